@@ -1,0 +1,1 @@
+"""Acquisition: the rig CAN database, loggers and the MCAP recording format."""

@@ -1,0 +1,1 @@
+"""Analysis: decoding recordings, rig SOC and range, alignment and correlation metrics."""

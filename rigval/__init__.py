@@ -1,0 +1,8 @@
+"""rigval: acquisition and validation for electric-powertrain test rigs."""
+
+from importlib.metadata import PackageNotFoundError, version
+
+try:
+    __version__ = version("rigval")
+except PackageNotFoundError:  # running from a source tree that was not installed
+    __version__ = "0.0.0+source"

@@ -1,0 +1,1 @@
+"""The `rigval` command line: one module per subcommand, found by name in this package."""

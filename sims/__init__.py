@@ -1,0 +1,1 @@
+"""Simulator of the paper's two-speed DCT electric vehicle (forward-facing, fixed step)."""
