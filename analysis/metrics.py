@@ -44,10 +44,8 @@ def error_metrics(reference: np.ndarray, comparison: np.ndarray) -> dict[str, fl
         pearson = 1.0
     else:
         pearson = nan
-    if ss_ref > 0:
-        r2 = 1.0 - float(np.sum(err**2)) / ss_ref
-    else:
-        r2 = 1.0 if rmse == 0 else nan
+    ss_res = float(np.sum(err**2))
+    r2 = 1.0 - ss_res / ss_ref if ss_ref > 0 else (1.0 if rmse == 0 else nan)
     return {
         "rmse": rmse,
         "nrmse": rmse / span if span > 0 else (0.0 if rmse == 0 else nan),

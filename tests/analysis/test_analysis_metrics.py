@@ -85,7 +85,9 @@ def _full_dtw_l1(x, y, half_width):
         for j in range(1, n + 1):
             if abs(i - j) > half_width:
                 continue
-            big[i, j] = (x[i - 1] - y[j - 1]) ** 2 + min(big[i - 1, j - 1], big[i - 1, j], big[i, j - 1])
+            big[i, j] = (x[i - 1] - y[j - 1]) ** 2 + min(
+                big[i - 1, j - 1], big[i - 1, j], big[i, j - 1]
+            )
     i, j, err, norm = n, n, 0.0, 0.0
     while i > 0 and j > 0:
         err += abs(x[i - 1] - y[j - 1])
@@ -131,7 +133,12 @@ def test_scaled_trace_magnitude_and_slope():
 
 def test_grades_and_bad_input():
     assert [grade(x) for x in (0.95, 0.94, 0.81, 0.6, 0.2)] == [
-        "excellent", "good", "good", "fair", "poor"]
+        "excellent",
+        "good",
+        "good",
+        "fair",
+        "poor",
+    ]
     t, y = _trace(50)
     with pytest.raises(ValueError):
         iso18571(t, y, y[:-1])
