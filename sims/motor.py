@@ -1,0 +1,207 @@
+"""Traction motor: torque envelope, McDonald parametric losses and a measured-map table.
+
+Public functions take numpy arrays (or scalars) and return arrays. The `*_scalar` twins are
+numba-compiled scalar kernels used inside the step loop; tests check both agree.
+Sign convention: torque > 0 motoring, < 0 generating; electrical power > 0 drawn from DC.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numba import njit
+
+from rigval.errors import RigvalError
+from sims.vehicle import Motor, MotorEfficiency
+
+RPM_TO_RAD_S = 2.0 * math.pi / 60.0
+TABLE_COLUMNS = ("speed_rpm", "torque_nm", "efficiency")
+
+
+def max_torque_nm(speed_rpm, motor: Motor) -> np.ndarray:
+    """Motoring envelope min(T_peak, P_peak/omega), zero above the maximum speed."""
+    n = np.abs(np.asarray(speed_rpm, dtype=float))
+    omega = np.maximum(n * RPM_TO_RAD_S, 1e-9)
+    t = np.minimum(motor.peak_torque_nm, motor.peak_power_kw * 1e3 / omega)
+    return np.where(n > motor.max_speed_rpm, 0.0, t)
+
+
+def min_torque_nm(speed_rpm, motor: Motor) -> np.ndarray:
+    """Generating envelope (negative): the motoring one mirrored, scaled (an assumption)."""
+    return -motor.generating_torque_scale * max_torque_nm(speed_rpm, motor)
+
+
+@njit(cache=True)
+def max_torque_scalar(speed_rpm, peak_torque_nm, peak_power_w, max_speed_rpm):
+    """Scalar motoring envelope for the compiled loop (same as `max_torque_nm`)."""
+    n = abs(speed_rpm)
+    if n > max_speed_rpm:
+        return 0.0
+    omega = max(n * RPM_TO_RAD_S, 1e-9)
+    return min(peak_torque_nm, peak_power_w / omega)
+
+
+def parametric_coefficients(eff: MotorEfficiency) -> np.ndarray:
+    """McDonald (AIAA 2014-0536) loss coefficients C0..C3 from the best-efficiency point."""
+    w = eff.best_speed_rpm * RPM_TO_RAD_S
+    t, e, k0 = eff.best_torque_nm, eff.best_efficiency, eff.parasitic_ratio
+    c0 = k0 * w * t / 6.0 * (1.0 - e) / e
+    c1 = -3.0 * c0 / (2.0 * w) + t * (1.0 - e) / (4.0 * e)
+    c2 = c0 / (2.0 * w**3) + t * (1.0 - e) / (4.0 * e * w**2)
+    c3 = w * (1.0 - e) / (2.0 * t * e)
+    return np.array([c0, c1, c2, c3])
+
+
+@njit(cache=True)
+def parametric_loss_w(omega_rad_s, torque_nm, c):
+    """P_loss = C0 + C1 w + C2 w^3 + C3 T^2 (arrays or scalars; w >= 0)."""
+    return c[0] + c[1] * omega_rad_s + c[2] * omega_rad_s**3 + c[3] * torque_nm * torque_nm
+
+
+def parametric_efficiency(speed_rpm, torque_nm, c: np.ndarray) -> np.ndarray:
+    """eta = P_mech/P_elec motoring, P_elec/P_mech generating (>= 0); 0 where P_mech = 0."""
+    omega = np.abs(np.asarray(speed_rpm, dtype=float)) * RPM_TO_RAD_S
+    torque = np.asarray(torque_nm, dtype=float)
+    p_mech = omega * np.abs(torque)
+    loss = parametric_loss_w(omega, torque, c)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        eta = np.where(torque >= 0, p_mech / (p_mech + loss), (p_mech - loss) / p_mech)
+    return np.where(p_mech > 0, np.clip(eta, 0.0, 1.0), 0.0)
+
+
+@dataclass(frozen=True)
+class MotorMap:
+    """Efficiency on a rectangular (speed, torque) grid; negative torque = generating."""
+
+    speed_rpm: np.ndarray
+    torque_nm: np.ndarray
+    efficiency: np.ndarray  # shape (len(speed_rpm), len(torque_nm))
+
+    def __call__(self, speed_rpm, torque_nm) -> np.ndarray:
+        """Bilinear efficiency at the query points (clamped to the grid edges)."""
+        return bilinear(self.speed_rpm, self.torque_nm, self.efficiency,
+                        np.abs(np.asarray(speed_rpm, float)), np.asarray(torque_nm, float))
+
+
+def bilinear(xg: np.ndarray, yg: np.ndarray, z: np.ndarray, x, y) -> np.ndarray:
+    """Vectorised bilinear interpolation of z[i, j] = f(xg[i], yg[j]), clamped at the edges."""
+    x = np.clip(np.asarray(x, float), xg[0], xg[-1])
+    y = np.clip(np.asarray(y, float), yg[0], yg[-1])
+    i = np.clip(np.searchsorted(xg, x, side="right") - 1, 0, len(xg) - 2)
+    j = np.clip(np.searchsorted(yg, y, side="right") - 1, 0, len(yg) - 2)
+    fx = (x - xg[i]) / (xg[i + 1] - xg[i])
+    fy = (y - yg[j]) / (yg[j + 1] - yg[j])
+    return ((1 - fx) * (1 - fy) * z[i, j] + fx * (1 - fy) * z[i + 1, j]
+            + (1 - fx) * fy * z[i, j + 1] + fx * fy * z[i + 1, j + 1])
+
+
+@njit(cache=True)
+def bilinear_scalar(xg, yg, z, x, y):
+    """Scalar bilinear interpolation for the compiled loop (same as `bilinear`)."""
+    x = min(max(x, xg[0]), xg[-1])
+    y = min(max(y, yg[0]), yg[-1])
+    i = min(max(np.searchsorted(xg, x, side="right") - 1, 0), len(xg) - 2)
+    j = min(max(np.searchsorted(yg, y, side="right") - 1, 0), len(yg) - 2)
+    fx = (x - xg[i]) / (xg[i + 1] - xg[i])
+    fy = (y - yg[j]) / (yg[j + 1] - yg[j])
+    return ((1 - fx) * (1 - fy) * z[i, j] + fx * (1 - fy) * z[i + 1, j]
+            + (1 - fx) * fy * z[i, j + 1] + fx * fy * z[i + 1, j + 1])
+
+
+def parametric_motor_map(motor: Motor, speed_rpm=None, torque_nm=None) -> MotorMap:
+    """Tabulate the parametric model (default grid: 0..max speed x -peak..+peak torque)."""
+    if speed_rpm is None:
+        speed_rpm = np.linspace(0.0, motor.max_speed_rpm, 19)
+    if torque_nm is None:
+        torque_nm = np.linspace(-motor.peak_torque_nm, motor.peak_torque_nm, 35)
+    s, t = np.meshgrid(speed_rpm, torque_nm, indexing="ij")
+    eta = parametric_efficiency(s, t, parametric_coefficients(motor.efficiency))
+    return MotorMap(np.asarray(speed_rpm, float), np.asarray(torque_nm, float), eta)
+
+
+def save_motor_map(m: MotorMap, path: str | Path) -> None:
+    """Write a map as long-format CSV: speed_rpm, torque_nm, efficiency (one row per node)."""
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(TABLE_COLUMNS)
+        for i, n in enumerate(m.speed_rpm):
+            for j, t in enumerate(m.torque_nm):
+                w.writerow((f"{n:g}", f"{t:g}", f"{m.efficiency[i, j]:.5f}"))
+
+
+def load_motor_map(path: str | Path) -> MotorMap:
+    """Read a long-format map CSV; every (speed, torque) node of the grid must be present."""
+    path = Path(path)
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            rows = list(csv.reader(f))
+    except OSError as exc:
+        raise RigvalError(f"cannot read motor map {path}: {exc.strerror}") from None
+    if not rows or tuple(c.strip() for c in rows[0]) != TABLE_COLUMNS:
+        raise RigvalError(f"{path}: header must be {','.join(TABLE_COLUMNS)}")
+    values = np.empty((len(rows) - 1, 3))
+    for k, row in enumerate(rows[1:]):
+        line = k + 2
+        if len(row) != 3:
+            raise RigvalError(f"{path}: line {line}: expected 3 values, got {len(row)}")
+        for c, (name, cell) in enumerate(zip(TABLE_COLUMNS, row, strict=True)):
+            try:
+                values[k, c] = float(cell)
+            except ValueError:
+                raise RigvalError(f"{path}: line {line}, column {name}: not a number: {cell!r}") from None
+            if not math.isfinite(values[k, c]):
+                raise RigvalError(f"{path}: line {line}, column {name}: not finite")
+        if not 0.0 <= values[k, 2] <= 1.0:
+            raise RigvalError(f"{path}: line {line}, column efficiency: {values[k, 2]} outside 0..1")
+        if values[k, 0] < 0:
+            raise RigvalError(f"{path}: line {line}, column speed_rpm: negative speed")
+    speeds, torques = np.unique(values[:, 0]), np.unique(values[:, 1])
+    if len(speeds) < 2 or len(torques) < 2:
+        raise RigvalError(f"{path}: need at least 2 speeds and 2 torques")
+    eta = np.full((len(speeds), len(torques)), np.nan)
+    i, j = np.searchsorted(speeds, values[:, 0]), np.searchsorted(torques, values[:, 1])
+    seen = np.zeros(eta.shape, dtype=int)
+    np.add.at(seen, (i, j), 1)
+    eta[i, j] = values[:, 2]
+    if (seen != 1).any():
+        a, b = np.argwhere(seen != 1)[0]
+        what = "missing" if seen[a, b] == 0 else "duplicated"
+        raise RigvalError(f"{path}: grid node speed {speeds[a]:g} rpm, torque {torques[b]:g} Nm is {what}")
+    return MotorMap(speeds, torques, eta)
+
+
+def efficiency_map(motor: Motor) -> MotorMap | None:
+    """The table map when the vehicle selects model = "table", else None (parametric)."""
+    if motor.efficiency.model != "table":
+        return None
+    return load_motor_map(motor.efficiency.table_path)
+
+
+def efficiency(speed_rpm, torque_nm, motor: Motor, table: MotorMap | None = None) -> np.ndarray:
+    """Motor efficiency with the model the vehicle selects (pass `table` to avoid re-reading)."""
+    if motor.efficiency.model == "table":
+        table = table if table is not None else efficiency_map(motor)
+        return table(speed_rpm, torque_nm)
+    return parametric_efficiency(speed_rpm, torque_nm, parametric_coefficients(motor.efficiency))
+
+
+def electrical_power_w(speed_rpm, torque_nm, motor: Motor, table: MotorMap | None = None):
+    """DC-side power of the motor+inverter: P_mech + losses (parametric) or P_mech/eta, P_mech*eta."""
+    omega = np.abs(np.asarray(speed_rpm, float)) * RPM_TO_RAD_S
+    torque = np.asarray(torque_nm, float)
+    p_mech = omega * torque
+    if motor.efficiency.model == "parametric":
+        c = parametric_coefficients(motor.efficiency)
+        p = p_mech + parametric_loss_w(omega, torque, c)
+        p = np.where((omega == 0) & (torque == 0), 0.0, p)
+    else:
+        eta = efficiency(speed_rpm, torque, motor, table)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            p = np.where(p_mech > 0, p_mech / np.maximum(eta, 1e-3), p_mech * eta)
+        p = np.where(p_mech == 0, 0.0, p)
+    inv = motor.inverter_efficiency
+    return np.where(p > 0, p / inv, p * inv)

@@ -1,0 +1,1 @@
+"""Shipped vehicle parameter files (TOML)."""
