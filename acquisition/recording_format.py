@@ -1,0 +1,164 @@
+"""Names and the raw-block codec of rigval's MCAP recording format (docs/recording-format.md).
+
+The raw layer stores many frames of one bus per MCAP message as columns (protobuf message
+`rigval.RawCanBlock` with `bytes` columns), so a reader turns a block into numpy arrays
+without touching single frames. Writer and reader both take every name from here.
+"""
+
+import re
+
+import numpy as np
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+
+from acquisition.raw_frames import RawFrames
+from rigval.errors import RigvalError
+
+FORMAT_VERSION = "1"
+PROFILE = "rigval-can"
+RAW_SCHEMA_NAME = "rigval.RawCanBlock"
+RAW_TOPIC_PREFIX = "/can/"  # raw layer: /can/<bus>/raw ; decoded: /can/<bus>/<Message>
+RAW_TOPIC_SUFFIX = "/raw"
+DBC_MEDIA_TYPE = "application/x-dbc"
+
+# Metadata record names (Metadata.name) and the keys rigval writes.
+SESSION_METADATA = "session"  # cycle, schedule, rig, operator, test, notes, host, ...
+BUS_METADATA_PREFIX = "bus."  # bus.<name>: interface, channel, bitrate, fd, dbc, ...
+BUS_STATS_PREFIX = "bus_stats."  # bus_stats.<name>: frames, error_frames, lost_frames, ...
+SESSION_KEYS = (
+    "cycle", "schedule", "rig", "operator", "test", "notes", "host",
+    "rigval_version", "start_time", "vehicle",
+)
+
+_RAW_FIELDS = (  # (name, number, type) of rigval.RawCanBlock; documented in the spec
+    ("bus", 1, "string"),
+    ("first_sequence", 2, "uint64"),
+    ("frame_count", 3, "uint32"),
+    ("first_timestamp_ns", 4, "int64"),
+    ("timestamp_delta_ns", 5, "bytes"),
+    ("arbitration_id", 6, "bytes"),
+    ("flags", 7, "bytes"),
+    ("dlc", 8, "bytes"),
+    ("length", 9, "bytes"),
+    ("data", 10, "bytes"),
+    ("device_timestamp_ns", 11, "bytes"),
+)
+_PB_TYPES = {
+    "string": descriptor_pb2.FieldDescriptorProto.TYPE_STRING,
+    "uint64": descriptor_pb2.FieldDescriptorProto.TYPE_UINT64,
+    "uint32": descriptor_pb2.FieldDescriptorProto.TYPE_UINT32,
+    "int64": descriptor_pb2.FieldDescriptorProto.TYPE_INT64,
+    "bytes": descriptor_pb2.FieldDescriptorProto.TYPE_BYTES,
+}
+
+
+def raw_topic(bus: str) -> str:
+    return f"{RAW_TOPIC_PREFIX}{bus}{RAW_TOPIC_SUFFIX}"
+
+
+def decoded_topic(bus: str, message: str) -> str:
+    return f"{RAW_TOPIC_PREFIX}{bus}/{message}"
+
+
+def check_bus_name(name: str) -> str:
+    """Bus names become topic parts: letters, digits, '_' and '-' only."""
+    if not re.fullmatch(r"[A-Za-z0-9_-]{1,64}", name):
+        raise RigvalError(f"bad bus name {name!r}: use letters, digits, '_' or '-'")
+    return name
+
+
+def _raw_file_descriptor() -> descriptor_pb2.FileDescriptorProto:
+    fdp = descriptor_pb2.FileDescriptorProto(
+        name="rigval/raw_can_block.proto", package="rigval", syntax="proto3"
+    )
+    msg = fdp.message_type.add(name="RawCanBlock")
+    for name, number, kind in _RAW_FIELDS:
+        msg.field.add(
+            name=name, number=number, type=_PB_TYPES[kind],
+            label=descriptor_pb2.FieldDescriptorProto.LABEL_OPTIONAL,
+        )
+    return fdp
+
+
+def raw_schema_data() -> bytes:
+    """The FileDescriptorSet stored as the raw channel's MCAP schema."""
+    return descriptor_pb2.FileDescriptorSet(file=[_raw_file_descriptor()]).SerializeToString()
+
+
+_POOL = descriptor_pool.DescriptorPool()
+_POOL.Add(_raw_file_descriptor())
+RawCanBlock = message_factory.GetMessageClass(_POOL.FindMessageTypeByName(RAW_SCHEMA_NAME))
+
+
+def encode_block(frames: RawFrames, first_sequence: int) -> bytes:
+    """Serialise the frames of one bus (all rows) as a RawCanBlock."""
+    n = len(frames)
+    ts = frames.timestamp_ns.astype(np.int64, copy=False)
+    deltas = np.diff(ts, prepend=ts[:1]) if n else ts
+    length = frames.length.astype(np.uint8, copy=False)
+    width = frames.data.shape[1] if frames.data.ndim == 2 else 0
+    if n and width and int(length.min()) == width:
+        payload = np.ascontiguousarray(frames.data[:, :width]).tobytes()
+    elif n and width:
+        keep = np.arange(width)[None, :] < length[:, None]
+        payload = frames.data[keep].tobytes()
+    else:
+        payload = b""
+    block = RawCanBlock(
+        bus=frames.bus_names[0] if frames.bus_names else "",
+        first_sequence=first_sequence,
+        frame_count=n,
+        first_timestamp_ns=int(ts[0]) if n else 0,
+        timestamp_delta_ns=deltas.astype("<i8").tobytes(),
+        arbitration_id=frames.arbitration_id.astype("<u4").tobytes(),
+        flags=frames.flags.astype(np.uint8).tobytes(),
+        dlc=frames.dlc.astype(np.uint8).tobytes(),
+        length=length.tobytes(),
+        data=payload,
+    )
+    if frames.device_timestamp_ns is not None:
+        block.device_timestamp_ns = frames.device_timestamp_ns.astype("<i8").tobytes()
+    return block.SerializeToString()
+
+
+class DecodedBlock:
+    """Columns of one RawCanBlock, data still packed (lengths say where each frame ends)."""
+
+    __slots__ = ("bus", "first_sequence", "timestamp_ns", "arbitration_id", "flags", "dlc",
+                 "length", "packed_data", "device_timestamp_ns")
+
+    def __init__(self, payload: bytes, where: str = "recording"):
+        block = RawCanBlock()
+        try:
+            block.ParseFromString(payload)
+        except Exception:
+            raise RigvalError(f"{where}: corrupt raw block") from None
+        n = block.frame_count
+        self.bus = block.bus
+        self.first_sequence = block.first_sequence
+        deltas = np.frombuffer(block.timestamp_delta_ns, "<i8")
+        self.arbitration_id = np.frombuffer(block.arbitration_id, "<u4")
+        self.flags = np.frombuffer(block.flags, np.uint8)
+        self.dlc = np.frombuffer(block.dlc, np.uint8)
+        self.length = np.frombuffer(block.length, np.uint8)
+        self.packed_data = np.frombuffer(block.data, np.uint8)
+        dev = block.device_timestamp_ns
+        self.device_timestamp_ns = np.frombuffer(dev, "<i8") if dev else None
+        sizes = {deltas.size, self.arbitration_id.size, self.flags.size, self.dlc.size,
+                 self.length.size}
+        if sizes != {n} or int(self.length.sum(dtype=np.int64)) != self.packed_data.size:
+            raise RigvalError(f"{where}: raw block with inconsistent column sizes")
+        self.timestamp_ns = np.cumsum(deltas) + (block.first_timestamp_ns - (deltas[0] if n else 0))
+
+
+def unpack_data(lengths: np.ndarray, packed: np.ndarray, width: int) -> np.ndarray:
+    """Scatter concatenated payloads into a zero-padded (N, width) uint8 array."""
+    n = lengths.size
+    out = np.zeros((n, width), np.uint8)
+    if n == 0 or width == 0:
+        return out
+    if int(lengths.min()) == width:
+        out[:] = packed.reshape(n, width)
+        return out
+    keep = np.arange(width)[None, :] < lengths[:, None]
+    out[keep] = packed
+    return out

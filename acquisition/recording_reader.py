@@ -1,0 +1,322 @@
+"""Reading rigval MCAP recordings: raw frames, metadata, attachments, DBCs, bus statistics.
+
+Walks the file's top-level records itself, so a truncated file (killed logger, no footer or
+summary) reads without any special step: every complete chunk is used, the torn tail is
+ignored. Raw blocks live in their own chunks; chunks of the decoded layer are skipped
+unread when a raw read does not need them.
+"""
+
+import struct
+import zlib
+from dataclasses import dataclass, field
+from io import BytesIO
+from pathlib import Path
+
+import lz4.frame
+import numpy as np
+import zstandard
+from cantools.database.can import Database
+from mcap.data_stream import ReadDataStream
+from mcap.opcode import Opcode
+from mcap.records import Attachment, Channel, Chunk, Metadata, Schema
+
+from acquisition.dbc import load_dbc_text
+from acquisition.mcap_records import MAGIC
+from acquisition.raw_frames import FLAG_ERROR, RawFrames
+from acquisition.recording_format import (
+    BUS_METADATA_PREFIX,
+    BUS_STATS_PREFIX,
+    RAW_SCHEMA_NAME,
+    DecodedBlock,
+    unpack_data,
+)
+from rigval.errors import RigvalError
+
+_RECORD_LIMIT = 1 << 32  # guard against garbage lengths in a torn tail
+
+
+@dataclass
+class _ChunkRef:
+    offset: int  # of the Chunk record's body
+    length: int
+    channels: set[int] = field(default_factory=set)
+
+
+@dataclass
+class RecordingIndex:
+    """What a scan of the top-level records found."""
+
+    path: Path
+    schemas: dict[int, Schema] = field(default_factory=dict)
+    channels: dict[int, Channel] = field(default_factory=dict)
+    metadata: list[Metadata] = field(default_factory=list)
+    attachments: list[Attachment] = field(default_factory=list)
+    chunks: list[_ChunkRef] = field(default_factory=list)
+    complete: bool = False  # DataEnd/Footer reached: the file was closed properly
+    truncated_at: int | None = None  # file offset of the torn tail, if any
+    file_size: int = 0
+
+    def raw_channels(self) -> dict[int, str]:
+        """Raw-layer channel id -> bus name."""
+        out = {}
+        for cid, ch in self.channels.items():
+            schema = self.schemas.get(ch.schema_id)
+            if schema is not None and schema.name == RAW_SCHEMA_NAME:
+                out[cid] = ch.metadata.get("bus") or ch.topic.split("/")[2]
+        return out
+
+
+def scan(path: str | Path) -> RecordingIndex:
+    """Index a recording by walking its top-level records (tolerates a torn tail)."""
+    path = Path(path)
+    if not path.is_file():
+        raise RigvalError(f"recording not found: {path}")
+    index = RecordingIndex(path=path, file_size=path.stat().st_size)
+    with open(path, "rb") as f:
+        if f.read(8) != MAGIC:
+            raise RigvalError(f"{path}: not an MCAP file (bad magic)")
+        pos = 8
+        current: _ChunkRef | None = None
+        while True:
+            head = f.read(9)
+            if len(head) < 9:
+                if head or not index.complete:
+                    index.truncated_at = pos if not index.complete else None
+                break
+            opcode, length = struct.unpack("<BQ", head)
+            body_at = pos + 9
+            if length > _RECORD_LIMIT or body_at + length > index.file_size:
+                index.truncated_at = pos
+                break
+            if opcode == Opcode.CHUNK:
+                current = _ChunkRef(body_at, length)
+                index.chunks.append(current)
+                f.seek(length, 1)
+            elif opcode == Opcode.MESSAGE_INDEX:
+                body = f.read(2)
+                if current is not None:
+                    current.channels.add(struct.unpack("<H", body)[0])
+                f.seek(length - 2, 1)
+            elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.METADATA, Opcode.ATTACHMENT):
+                _register(index, opcode, f.read(length))
+            elif opcode in (Opcode.DATA_END, Opcode.FOOTER):
+                index.complete = True
+                break
+            else:
+                f.seek(length, 1)
+            pos = body_at + length
+    return index
+
+
+def _register(index: RecordingIndex, opcode: int, body: bytes) -> None:
+    stream = ReadDataStream(BytesIO(body))
+    if opcode == Opcode.SCHEMA:
+        s = Schema.read(stream)
+        index.schemas[s.id] = s
+    elif opcode == Opcode.CHANNEL:
+        c = Channel.read(stream)
+        index.channels[c.id] = c
+    elif opcode == Opcode.METADATA:
+        index.metadata.append(Metadata.read(stream))
+    else:
+        index.attachments.append(Attachment.read(stream))
+
+
+def _chunk_records(f, ref: _ChunkRef, path: Path) -> bytes | None:
+    f.seek(ref.offset)
+    chunk = Chunk.read(ReadDataStream(BytesIO(f.read(ref.length))))
+    if chunk.compression == "zstd":
+        data = zstandard.ZstdDecompressor().decompress(chunk.data,
+                                                      max_output_size=chunk.uncompressed_size)
+    elif chunk.compression == "lz4":
+        data = lz4.frame.decompress(chunk.data)
+    elif chunk.compression == "":
+        data = chunk.data
+    else:
+        raise RigvalError(f"{path}: unsupported chunk compression {chunk.compression!r}")
+    if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
+        return None  # a damaged chunk: skip it rather than return wrong frames
+    return data
+
+
+def iter_chunk_messages(index: RecordingIndex, channel_ids: set[int]):
+    """Yield (channel id, log_time, payload memoryview) of the wanted channels, file order."""
+    unknown_layout = bool(index.chunks) and not any(c.channels for c in index.chunks)
+    with open(index.path, "rb") as f:
+        for ref in index.chunks:
+            if ref.channels and not (ref.channels & channel_ids) and not unknown_layout:
+                continue
+            data = _chunk_records(f, ref, index.path)
+            if data is None:
+                continue
+            view = memoryview(data)
+            pos, end = 0, len(data)
+            while pos + 9 <= end:
+                opcode, length = struct.unpack_from("<BQ", data, pos)
+                body = pos + 9
+                if opcode == Opcode.MESSAGE:
+                    cid = struct.unpack_from("<H", data, body)[0]
+                    if cid in channel_ids:
+                        log_time = struct.unpack_from("<Q", data, body + 6)[0]
+                        yield cid, log_time, view[body + 22:body + length]
+                elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
+                    _register(index, opcode, bytes(view[body:body + length]))
+                pos = body + length
+
+
+def _raw_channel_ids(index: RecordingIndex, bus) -> dict[int, str]:
+    raw = index.raw_channels()
+    if bus is None:
+        return raw
+    wanted = {bus} if isinstance(bus, str) else set(bus)
+    unknown = wanted - set(raw.values())
+    if unknown:
+        known = ", ".join(sorted(set(raw.values()))) or "none"
+        raise RigvalError(f"{index.path}: no bus {sorted(unknown)[0]!r} (buses: {known})")
+    return {cid: name for cid, name in raw.items() if name in wanted}
+
+
+def read_blocks(path: str | Path, bus: str | list[str] | None = None,
+                index: RecordingIndex | None = None) -> list[DecodedBlock]:
+    """Every raw block (of `bus`, if given) in file order."""
+    index = index or scan(path)
+    channels = _raw_channel_ids(index, bus)
+    where = str(index.path)
+    return [DecodedBlock(bytes(payload), where)
+            for _, _, payload in iter_chunk_messages(index, set(channels))]
+
+
+def read_raw(path: str | Path, bus: str | list[str] | None = None) -> RawFrames:
+    """All raw frames (of `bus`, if given) in time order, bus names in declaration order."""
+    index = scan(path)
+    channels = _raw_channel_ids(index, bus)
+    bus_names = _bus_order(index, set(channels.values()))
+    blocks = read_blocks(path, bus, index)
+    return frames_from_blocks(blocks, bus_names)
+
+
+def _bus_order(index: RecordingIndex, names: set[str]) -> list[str]:
+    ordered = [n for n in index.raw_channels().values() if n in names]
+    return list(dict.fromkeys(ordered))
+
+
+def frames_from_blocks(blocks: list[DecodedBlock], bus_names: list[str]) -> RawFrames:
+    """Concatenate decoded raw blocks into one RawFrames sorted by time (stable)."""
+    sizes = [b.length.size for b in blocks]
+    n = int(sum(sizes))
+    width = max((int(b.length.max()) for b in blocks if b.length.size), default=0)
+    ts = np.empty(n, np.int64)
+    ids = np.empty(n, np.uint32)
+    flags = np.empty(n, np.uint8)
+    dlc = np.empty(n, np.uint8)
+    length = np.empty(n, np.uint8)
+    bus = np.empty(n, np.uint16)
+    data = np.zeros((n, width), np.uint8)
+    any_dev = any(b.device_timestamp_ns is not None for b in blocks)
+    dev = np.full(n, -1, np.int64) if any_dev else None
+    lookup = {name: i for i, name in enumerate(bus_names)}
+    pos = 0
+    for b, k in zip(blocks, sizes, strict=True):
+        s = slice(pos, pos + k)
+        ts[s] = b.timestamp_ns
+        ids[s] = b.arbitration_id
+        flags[s] = b.flags
+        dlc[s] = b.dlc
+        length[s] = b.length
+        bus[s] = lookup[b.bus]
+        data[s] = unpack_data(b.length, b.packed_data, width)
+        if dev is not None and b.device_timestamp_ns is not None:
+            dev[s] = b.device_timestamp_ns
+        pos += k
+    frames = RawFrames(ts, ids, flags, dlc, length, data, bus, list(bus_names), dev)
+    if n > 1 and not bool((ts[1:] >= ts[:-1]).all()):
+        order = np.argsort(ts, kind="stable")
+        frames = RawFrames(ts[order], ids[order], flags[order], dlc[order], length[order],
+                           data[order], bus[order], list(bus_names),
+                           None if dev is None else dev[order])
+    return frames
+
+
+def read_metadata(path: str | Path) -> dict[str, dict[str, str]]:
+    """Metadata records by name (`session`, `bus.<name>`, `bus_stats.<name>`, ...)."""
+    return {m.name: dict(m.metadata) for m in scan(path).metadata}
+
+
+def read_attachments(path: str | Path) -> dict[str, bytes]:
+    """Attachments by name (the DBC files, ...)."""
+    return {a.name: bytes(a.data) for a in scan(path).attachments}
+
+
+def read_bus_config(path: str | Path) -> dict[str, dict[str, str]]:
+    """Bus name -> its configuration record (interface, channel, bitrate, fd, dbc, ...)."""
+    return {name.removeprefix(BUS_METADATA_PREFIX): meta
+            for name, meta in read_metadata(path).items()
+            if name.startswith(BUS_METADATA_PREFIX)}
+
+
+def read_bus_dbcs(path: str | Path) -> dict[str, Database]:
+    """Bus name -> the cantools Database of the DBC file(s) attached for that bus."""
+    index = scan(path)
+    attachments = {a.name: bytes(a.data).decode("utf-8") for a in index.attachments}
+    out: dict[str, Database] = {}
+    for m in index.metadata:
+        if not m.name.startswith(BUS_METADATA_PREFIX):
+            continue
+        names = [n for n in m.metadata.get("dbc", "").split(",") if n]
+        missing = [n for n in names if n not in attachments]
+        if missing:
+            raise RigvalError(f"{index.path}: DBC attachment {missing[0]!r} is missing")
+        if names:
+            db = load_dbc_text(attachments[names[0]], f"{index.path}:{names[0]}")
+            for extra in names[1:]:
+                db.add_dbc_string(attachments[extra])
+            out[m.name.removeprefix(BUS_METADATA_PREFIX)] = db
+    return out
+
+
+def read_bus_stats(path: str | Path) -> dict[str, dict[str, object]]:
+    """Per-bus statistics: the logger's `bus_stats.<bus>` record where the file has one,
+    otherwise (a file not closed) counted from the raw layer; sequence gaps count as lost."""
+    index = scan(path)
+    stored = {m.name.removeprefix(BUS_STATS_PREFIX): dict(m.metadata)
+              for m in index.metadata if m.name.startswith(BUS_STATS_PREFIX)}
+    derived = raw_layer_stats(path, index)
+    out: dict[str, dict[str, object]] = {}
+    for bus in dict.fromkeys([*derived, *stored]):
+        stats: dict[str, object] = dict(derived.get(bus, {}))
+        for key, value in stored.get(bus, {}).items():
+            stats[key] = _number(value)
+        stats["source"] = "stats record" if bus in stored else "raw layer"
+        out[bus] = stats
+    return out
+
+
+def raw_layer_stats(path: str | Path, index: RecordingIndex | None = None
+                    ) -> dict[str, dict[str, object]]:
+    """Frames, error frames, sequence gaps (lost frames), first/last time per bus."""
+    index = index or scan(path)
+    out: dict[str, dict[str, object]] = {}
+    expected: dict[str, int] = {}
+    for block in read_blocks(path, None, index):
+        n = block.length.size
+        s = out.setdefault(block.bus, {"frames": 0, "error_frames": 0, "sequence_gaps": 0,
+                                       "first_ns": None, "last_ns": None})
+        s["frames"] += n
+        s["error_frames"] += int(np.count_nonzero(block.flags & FLAG_ERROR))
+        if block.bus in expected and block.first_sequence != expected[block.bus]:
+            s["sequence_gaps"] += int(block.first_sequence) - expected[block.bus]
+        expected[block.bus] = int(block.first_sequence) + n
+        if n:
+            lo, hi = int(block.timestamp_ns.min()), int(block.timestamp_ns.max())
+            s["first_ns"] = lo if s["first_ns"] is None else min(s["first_ns"], lo)
+            s["last_ns"] = hi if s["last_ns"] is None else max(s["last_ns"], hi)
+    return out
+
+
+def _number(text: str) -> object:
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text

@@ -1,0 +1,301 @@
+"""`RecordingWriter`: writes a rigval MCAP recording (raw blocks, decoded layer, DBCs, metadata).
+
+Loggers, the virtual rig's recorder and `rigval import` all feed it `RawFrames` blocks or
+python-can Messages. Chunks are closed at least every `chunk_seconds` (crash safety: a
+SIGKILL loses at most that much), and the file stays readable after a write error.
+"""
+
+import contextlib
+import time
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+
+import can
+import numpy as np
+
+import rigval
+from acquisition.can_messages import frames_from_messages
+from acquisition.dbc import canonical_names, load_dbc_text
+from acquisition.decoded_layer import DecodedSchema, encode_pages, message_schema
+from acquisition.mcap_records import McapRecordWriter
+from acquisition.raw_frames import RawFrames
+from acquisition.recording_format import (
+    BUS_METADATA_PREFIX,
+    BUS_STATS_PREFIX,
+    DBC_MEDIA_TYPE,
+    FORMAT_VERSION,
+    PROFILE,
+    RAW_SCHEMA_NAME,
+    SESSION_METADATA,
+    check_bus_name,
+    decoded_topic,
+    encode_block,
+    raw_schema_data,
+    raw_topic,
+)
+from acquisition.signal_decoder import FrameDecoder
+from rigval.errors import RigvalError
+
+LIBRARY = f"rigval/{rigval.__version__}"
+RAW_GROUP = "raw"
+DECODED_GROUP = "decoded"
+
+
+class _Bus:
+    def __init__(self, name: str, raw_channel: int):
+        self.name = name
+        self.raw_channel = raw_channel
+        self.next_sequence = 0
+        self.frames = 0
+        self.decoder: FrameDecoder | None = None
+        self.decoded: dict[str, tuple[int, DecodedSchema]] = {}  # message -> channel, schema
+
+
+class RecordingWriter:
+    """Writes one recording file. Use as a context manager or call `close()`."""
+
+    def __init__(self, path: str | Path, *, chunk_seconds: float = 0.5,
+                 chunk_bytes: int = 4 << 20, fsync: bool = False):
+        self.path = Path(path)
+        try:
+            self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
+        except OSError as exc:
+            raise RigvalError(f"cannot write {self.path}: {exc.strerror}") from None
+        self.chunk_seconds = chunk_seconds
+        self._broken = False
+        self._closed = False
+        self._attached: dict[str, bytes] = {}
+        self._buses: dict[str, _Bus] = {}
+        self._raw_schema = 0
+        self.frames_written = 0
+        self.first_ns: int | None = None
+        self.last_ns: int | None = None
+        self._guard(lambda: setattr(self, "_w", McapRecordWriter(
+            self._file, profile=PROFILE, library=LIBRARY, chunk_bytes=chunk_bytes,
+            fsync=fsync)))
+
+    # -- errors ------------------------------------------------------------------------
+    def _guard(self, action):
+        if self._broken:
+            raise RigvalError(f"{self.path}: writing stopped after an earlier write error")
+        try:
+            return action()
+        except OSError as exc:
+            self._broken = True
+            raise RigvalError(f"write to {self.path} failed: {exc.strerror or exc}") from None
+
+    @property
+    def bytes_written(self) -> int:
+        return self._w.bytes_written + self._w.pending_bytes
+
+    @property
+    def buses(self) -> list[str]:
+        return list(self._buses)
+
+    def next_sequence(self, bus: str) -> int:
+        return self._buses[bus].next_sequence
+
+    # -- set-up ------------------------------------------------------------------------
+    def add_bus(self, name: str, *, dbcs: Sequence[tuple[str, str]] = (),
+                config: Mapping[str, str] | None = None, decode: bool = True,
+                first_sequence: int = 0) -> None:
+        """Declare a bus: its raw channel, its DBCs (attached; (file name, text) pairs),
+        its configuration (metadata `bus.<name>`) and, unless `decode` is False, one decoded
+        channel per DBC message."""
+        check_bus_name(name)
+        if name in self._buses:
+            raise RigvalError(f"bus {name!r} declared twice")
+        names = [self._attach_dbc(fname, text) for fname, text in dbcs]
+        meta = {k: str(v) for k, v in (config or {}).items()}
+        meta["dbc"] = ",".join(names)
+        meta["decoded"] = "true" if decode and names else "false"
+        self.add_metadata(f"{BUS_METADATA_PREFIX}{name}", meta)
+
+        def setup():
+            if not self._raw_schema:
+                self._raw_schema = self._w.add_schema(RAW_SCHEMA_NAME, "protobuf",
+                                                      raw_schema_data())
+            return self._w.add_channel(raw_topic(name), "protobuf", self._raw_schema,
+                                       {"bus": name, "layer": "raw",
+                                        "format_version": FORMAT_VERSION})
+
+        bus = _Bus(name, self._guard(setup))
+        bus.next_sequence = first_sequence
+        self._buses[name] = bus
+        if decode and names:
+            db = load_dbc_text(dbcs[0][1], dbcs[0][0])
+            for fname, text in dbcs[1:]:
+                try:
+                    db.add_dbc_string(text)
+                except Exception as exc:
+                    raise RigvalError(f"{fname}: invalid DBC: {exc}") from None
+            bus.decoder = FrameDecoder(db)
+            canon = canonical_names(db)
+            for message in db.messages:
+                schema = message_schema(f"rigval.decoded.{name}", message)
+                meta = {"bus": name, "layer": "decoded", "dbc_message": message.name,
+                        "frame_id": hex(message.frame_id)}
+                for sig in message.signals:
+                    meta[f"unit.{sig.name}"] = sig.unit or ""
+                    if (message.name, sig.name) in canon:
+                        meta[f"canonical.{sig.name}"] = canon[(message.name, sig.name)]
+                    if sig.choices:
+                        meta[f"choices.{sig.name}"] = ",".join(
+                            f"{int(k)}={v}" for k, v in sig.choices.items())
+
+                def add(schema=schema, meta=meta, message=message):
+                    sid = self._w.add_schema(schema.full_name, "protobuf", schema.data)
+                    return self._w.add_channel(decoded_topic(name, message.name), "protobuf",
+                                               sid, meta)
+
+                bus.decoded[message.name] = (self._guard(add), schema)
+
+    def _attach_dbc(self, fname: str, text: str) -> str:
+        data = text.encode("utf-8")
+        name = Path(fname).name
+        if name in self._attached and self._attached[name] != data:
+            stem, _, ext = name.rpartition(".")
+            k = 2
+            while f"{stem}-{k}.{ext}" in self._attached and self._attached[f"{stem}-{k}.{ext}"] != data:
+                k += 1
+            name = f"{stem}-{k}.{ext}"
+        if name not in self._attached:
+            self._attached[name] = data
+            self.add_attachment(name, data, DBC_MEDIA_TYPE)
+        return name
+
+    def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
+        self._guard(lambda: self._w.add_metadata(name, {k: str(v) for k, v in data.items()}))
+
+    def add_session_metadata(self, data: Mapping[str, str]) -> None:
+        """The `session` metadata record (cycle, schedule, rig, operator, ...)."""
+        self.add_metadata(SESSION_METADATA, data)
+
+    def add_attachment(self, name: str, data: bytes, media_type: str) -> None:
+        self._guard(lambda: self._w.add_attachment(name, media_type, data, time.time_ns()))
+
+    # -- frames ------------------------------------------------------------------------
+    def write_frames(self, frames: RawFrames, first_sequence: Mapping[str, int] | None = None
+                     ) -> None:
+        """Write frames of any of the declared buses (frames.bus_names name each index)."""
+        if len(frames) == 0:
+            return
+        names = frames.bus_names
+        if len(names) == 1 or (frames.bus == frames.bus[0]).all():
+            bus = names[int(frames.bus[0])]
+            one = frames if len(names) == 1 else _select(frames, slice(None), bus)
+            self.write_bus_frames(bus, one, (first_sequence or {}).get(bus))
+            return
+        for index in np.unique(frames.bus):
+            rows = np.flatnonzero(frames.bus == index)
+            bus = names[int(index)]
+            self.write_bus_frames(bus, _select(frames, rows, bus),
+                                  (first_sequence or {}).get(bus))
+
+    def write_messages(self, bus: str, messages: Sequence[can.Message]) -> None:
+        """Write python-can Messages received on `bus` (their timestamps: epoch seconds)."""
+        if messages:
+            self.write_bus_frames(bus, frames_from_messages(messages, bus))
+
+    def write_bus_frames(self, bus: str, frames: RawFrames,
+                         first_sequence: int | None = None) -> None:
+        """Write a block of frames of one bus; `first_sequence` numbers its first frame
+        (default: right after the previous block), so gaps mark frames lost upstream."""
+        state = self._buses.get(bus)
+        if state is None:
+            raise RigvalError(f"{self.path}: frames for undeclared bus {bus!r}")
+        n = len(frames)
+        if n == 0:
+            return
+        seq = state.next_sequence if first_sequence is None else int(first_sequence)
+        frames.bus_names = [bus]
+        payload = encode_block(frames, seq)
+        ts = frames.timestamp_ns
+        first = int(ts[0])
+
+        def write():
+            self._w.add_message(RAW_GROUP, state.raw_channel, first, payload, sequence=seq)
+            if state.decoder is not None:
+                for name, dec in state.decoder.decode(frames).items():
+                    channel, schema = state.decoded[name]
+                    for rows, payload_rows in encode_pages(schema, dec):
+                        self._w.add_messages(DECODED_GROUP, channel,
+                                             dec.timestamp_ns[rows].astype(np.uint64),
+                                             payload_rows)
+
+        self._guard(write)
+        state.next_sequence = seq + n
+        state.frames += n
+        self.frames_written += n
+        lo, hi = int(ts.min()), int(ts.max())
+        self.first_ns = lo if self.first_ns is None else min(self.first_ns, lo)
+        self.last_ns = hi if self.last_ns is None else max(self.last_ns, hi)
+        self.maybe_close_chunk()
+
+    def maybe_close_chunk(self) -> None:
+        """Close the open chunks if `chunk_seconds` passed since the last close."""
+        if time.monotonic() - self._w.last_close_monotonic >= self.chunk_seconds:
+            self.close_chunk()
+
+    def close_chunk(self) -> None:
+        self._guard(self._w.close_chunks)
+
+    def write_bus_stats(self, bus: str, stats: Mapping[str, object]) -> None:
+        """Per-bus statistics (metadata `bus_stats.<bus>`), written at the end."""
+        self.add_metadata(f"{BUS_STATS_PREFIX}{bus}", {k: str(v) for k, v in stats.items()})
+
+    def close(self) -> None:
+        """Finish the file (summary, footer). After a write error, only close the handle."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            if not self._broken:
+                self._guard(self._w.finish)
+        finally:
+            with contextlib.suppress(OSError):
+                self._file.close()
+
+    def __enter__(self) -> "RecordingWriter":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _select(frames: RawFrames, rows, bus: str) -> RawFrames:
+    dev = frames.device_timestamp_ns
+    return RawFrames(
+        timestamp_ns=frames.timestamp_ns[rows], arbitration_id=frames.arbitration_id[rows],
+        flags=frames.flags[rows], dlc=frames.dlc[rows], length=frames.length[rows],
+        data=frames.data[rows], bus=np.zeros(len(frames.timestamp_ns[rows]), np.uint16),
+        bus_names=[bus], device_timestamp_ns=None if dev is None else dev[rows],
+    )
+
+
+def write_recording(path: str | Path, frames: RawFrames, *,
+                    dbcs: Mapping[str, Sequence[tuple[str, str]]] | None = None,
+                    metadata: Mapping[str, str] | None = None, decode: bool = True,
+                    block_frames: int = 8192) -> None:
+    """Write `frames` (all buses) to a new recording in blocks of `block_frames` per bus."""
+    with RecordingWriter(path) as writer:
+        if metadata:
+            writer.add_session_metadata(metadata)
+        for bus in frames.bus_names:
+            writer.add_bus(bus, dbcs=(dbcs or {}).get(bus, ()), decode=decode)
+        for index, bus in enumerate(frames.bus_names):
+            rows = np.flatnonzero(frames.bus == index)
+            for start in range(0, rows.size, block_frames):
+                writer.write_bus_frames(bus, _select(frames, rows[start:start + block_frames], bus))
+
+
+def iter_message_blocks(messages: Iterable[can.Message], size: int = 8192):
+    """Group an iterable of Messages into lists of up to `size` (for `write_messages`)."""
+    block: list[can.Message] = []
+    for msg in messages:
+        block.append(msg)
+        if len(block) >= size:
+            yield block
+            block = []
+    if block:
+        yield block
