@@ -1,0 +1,103 @@
+"""Reports of one analysis: report.rrd (Rerun), report.html, report.md, report.json, JUnit XML.
+
+`write_reports(result, out_dir)` judges the acceptance criteria and writes every file; the
+exit code it returns is 1 when a criterion FAILs. Layout and criteria format: docs/reports.md.
+"""
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .criteria import FAIL, Criterion, CriterionResult, evaluate, load_criteria, verdict
+from .derived import with_derived
+from .junit_report import SessionResults, write_junit
+from .markdown_report import render_markdown, session_name
+
+__all__ = ["ReportOutcome", "write_reports", "load_criteria", "json_safe"]
+
+
+@dataclass
+class ReportOutcome:
+    """What write_reports did: files written, each criterion's verdict, the overall verdict."""
+
+    paths: dict[str, Path]
+    results: list[CriterionResult]
+    verdict: str
+    session: str
+    report: dict[str, Any] = field(repr=False, default_factory=dict)
+
+    @property
+    def exit_code(self) -> int:
+        """0 when every criterion passed (or was skipped), 1 when one FAILed."""
+        return 1 if self.verdict == FAIL else 0
+
+    @property
+    def failed(self) -> list[str]:
+        return [r.criterion.name for r in self.results if r.status == FAIL]
+
+
+def json_safe(value: Any) -> Any:
+    """NaN/inf -> None, numpy -> Python, recursively: valid JSON for json.dump."""
+    if isinstance(value, dict):
+        return {str(k): json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_safe(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return json_safe(value.tolist())
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def write_reports(
+    result: Any,
+    out_dir: str | Path,
+    criteria: str | Path | list[Criterion] | None = None,
+    junit_path: str | Path | None = None,
+    *,
+    formats: tuple[str, ...] = ("json", "md", "html", "rrd"),
+) -> ReportOutcome:
+    """Judge `criteria` (a TOML path, parsed criteria, or None for the defaults) on an
+    AnalysisResult and write report.{json,md,html,rrd} into out_dir (+ JUnit XML if asked).
+
+    report.json is the analysis report plus `range_vs_sim`, `criteria` and `verdict`.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    crit = criteria if isinstance(criteria, list) else load_criteria(criteria)
+    report = json_safe(with_derived(result.report, result.aligned))
+    results = evaluate(report, crit)
+    overall = verdict(results)
+    report["criteria"] = [r.to_dict() for r in results]
+    report["verdict"] = overall
+    name = session_name(report)
+    markdown = render_markdown(report, results, overall)
+    paths: dict[str, Path] = {}
+    if "json" in formats:
+        paths["json"] = out / "report.json"
+        paths["json"].write_text(json.dumps(json_safe(report), indent=2) + "\n", encoding="utf-8")
+    if "md" in formats:
+        paths["md"] = out / "report.md"
+        paths["md"].write_text(markdown, encoding="utf-8")
+    if "html" in formats:
+        from .html_report import render_html
+        from .plots import all_pngs
+
+        pngs = all_pngs(result.aligned, result.shifts, result.operating_points)
+        paths["html"] = out / "report.html"
+        paths["html"].write_text(render_html(report, results, overall, pngs), encoding="utf-8")
+    if "rrd" in formats:
+        from .rrd_report import write_rrd
+
+        paths["rrd"] = write_rrd(
+            out / "report.rrd", result.aligned, result.shifts, result.operating_points, markdown
+        )
+    if junit_path is not None:
+        paths["junit"] = write_junit(junit_path, [SessionResults(name, results)])
+    return ReportOutcome(paths, results, overall, name, report)

@@ -1,0 +1,218 @@
+"""Acceptance criteria: load them from TOML and judge a report.json dict PASS/FAIL/SKIP.
+
+A criterion names one value of the report by a dotted path (`j2951.rmsse_kmh`) and one limit
+(`max`, `min`, `abs_max`, `between`, `min_grade`); the file format is in docs/reports.md.
+"""
+
+import math
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from rigval.errors import RigvalError
+
+PASS, FAIL, SKIP = "PASS", "FAIL", "SKIP"
+
+# ISO/TS 18571 grades, worst to best (Table 2: poor <= 0.58 < fair <= 0.80 < good <= 0.94 < excellent).
+GRADES: tuple[str, ...] = ("poor", "fair", "good", "excellent")
+
+LIMIT_KEYS: tuple[str, ...] = ("max", "min", "abs_max", "between", "min_grade")
+_ALLOWED_KEYS = {"name", "metric", "description", "required", *LIMIT_KEYS}
+
+
+@dataclass(frozen=True)
+class Criterion:
+    """One acceptance limit on one report value."""
+
+    name: str
+    metric: str
+    kind: str  # one of LIMIT_KEYS
+    limit: Any  # float, (low, high) or a grade name
+    description: str = ""
+    required: bool = True
+
+    def limit_text(self) -> str:
+        """The limit as a person reads it, e.g. `<= 1.3` or `>= good`."""
+        if self.kind == "max":
+            return f"<= {self.limit:g}"
+        if self.kind == "min":
+            return f">= {self.limit:g}"
+        if self.kind == "abs_max":
+            return f"|x| <= {self.limit:g}"
+        if self.kind == "between":
+            return f"{self.limit[0]:g} ... {self.limit[1]:g}"
+        return f">= {self.limit}"
+
+
+@dataclass(frozen=True)
+class CriterionResult:
+    """The verdict of one criterion on one report: the measured value, PASS/FAIL/SKIP, why."""
+
+    criterion: Criterion
+    measured: Any
+    status: str
+    message: str
+
+    def to_dict(self) -> dict[str, Any]:
+        c = self.criterion
+        return {
+            "name": c.name,
+            "metric": c.metric,
+            "limit": c.limit_text(),
+            "measured": self.measured,
+            "status": self.status,
+            "message": self.message,
+            "description": c.description,
+        }
+
+
+DEFAULT_CRITERIA_FILE = "default_criteria.toml"
+
+
+def load_criteria(path: str | Path | None = None) -> list[Criterion]:
+    """Read criteria from a TOML file (None: the defaults shipped with rigval).
+
+    Raises RigvalError naming the file and the offending key for anything malformed.
+    """
+    if path is None:
+        text = resources.files(__package__).joinpath(DEFAULT_CRITERIA_FILE).read_text("utf-8")
+        where = f"<rigval>/{DEFAULT_CRITERIA_FILE}"
+    else:
+        p = Path(path)
+        if not p.is_file():
+            raise RigvalError(f"criteria file not found: {p}")
+        text, where = p.read_text("utf-8"), str(p)
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise RigvalError(f"{where}: not valid TOML: {exc}") from None
+    return parse_criteria(doc, where)
+
+
+def parse_criteria(doc: dict[str, Any], where: str = "<criteria>") -> list[Criterion]:
+    """Validate a parsed criteria document (`[[criterion]]` tables) into Criterion objects."""
+    extra = set(doc) - {"criterion"}
+    if extra:
+        raise RigvalError(
+            f"{where}: unknown top-level key {sorted(extra)[0]!r} (expected [[criterion]])"
+        )
+    entries = doc.get("criterion")
+    if not isinstance(entries, list) or not entries:
+        raise RigvalError(f"{where}: no [[criterion]] tables")
+    criteria: list[Criterion] = []
+    seen: set[str] = set()
+    for i, entry in enumerate(entries):
+        criterion = _parse_one(entry, f"{where}: criterion[{i}]")
+        if criterion.name in seen:
+            raise RigvalError(f"{where}: criterion[{i}].name: duplicate name {criterion.name!r}")
+        seen.add(criterion.name)
+        criteria.append(criterion)
+    return criteria
+
+
+def _parse_one(entry: dict[str, Any], where: str) -> Criterion:
+    unknown = set(entry) - _ALLOWED_KEYS
+    if unknown:
+        raise RigvalError(f"{where}: unknown key {sorted(unknown)[0]!r}")
+    for key in ("name", "metric"):
+        if not isinstance(entry.get(key), str) or not entry[key].strip():
+            raise RigvalError(f"{where}.{key}: missing or not a non-empty string")
+    name, metric = entry["name"], entry["metric"]
+    if any(not part for part in metric.split(".")):
+        raise RigvalError(f"{where}.metric: bad dotted path {metric!r}")
+    kinds = [k for k in LIMIT_KEYS if k in entry]
+    if len(kinds) != 1:
+        raise RigvalError(
+            f"{where} ({name}): needs exactly one of {', '.join(LIMIT_KEYS)}, got {kinds or 'none'}"
+        )
+    kind = kinds[0]
+    limit = entry[kind]
+    if kind == "min_grade":
+        if limit not in GRADES:
+            raise RigvalError(f"{where}.min_grade: {limit!r} is not one of {', '.join(GRADES)}")
+    elif kind == "between":
+        if (
+            not isinstance(limit, list)
+            or len(limit) != 2
+            or not all(_is_number(v) for v in limit)
+            or limit[0] > limit[1]
+        ):
+            raise RigvalError(
+                f"{where}.between: needs [low, high] numbers with low <= high, got {limit!r}"
+            )
+        limit = (float(limit[0]), float(limit[1]))
+    else:
+        if not _is_number(limit):
+            raise RigvalError(f"{where}.{kind}: needs a number, got {limit!r}")
+        limit = float(limit)
+        if kind == "abs_max" and limit < 0:
+            raise RigvalError(f"{where}.abs_max: must be >= 0, got {limit:g}")
+    description = entry.get("description", "")
+    if not isinstance(description, str):
+        raise RigvalError(f"{where}.description: needs a string")
+    required = entry.get("required", True)
+    if not isinstance(required, bool):
+        raise RigvalError(f"{where}.required: needs true or false, got {required!r}")
+    return Criterion(name, metric, kind, limit, description, required)
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def lookup(report: dict[str, Any], metric: str) -> Any:
+    """The value at a dotted path of the report (a list counts as its length); KeyError if absent."""
+    value: Any = report
+    for part in metric.split("."):
+        if not isinstance(value, dict) or part not in value:
+            raise KeyError(metric)
+        value = value[part]
+    if isinstance(value, list | tuple):
+        return len(value)
+    return value
+
+
+def evaluate(report: dict[str, Any], criteria: list[Criterion]) -> list[CriterionResult]:
+    """Judge every criterion against the report (see `judge`)."""
+    return [judge(report, c) for c in criteria]
+
+
+def judge(report: dict[str, Any], c: Criterion) -> CriterionResult:
+    """PASS/FAIL one criterion; a missing or non-finite value FAILs (SKIPs if not required)."""
+    try:
+        value = lookup(report, c.metric)
+    except KeyError:
+        value = None
+    missing = value is None or (isinstance(value, float) and not math.isfinite(value))
+    if missing:
+        status = FAIL if c.required else SKIP
+        return CriterionResult(c, None, status, f"{c.metric} not available in the report")
+    if c.kind == "min_grade":
+        if value not in GRADES:
+            return CriterionResult(
+                c, value, FAIL, f"{c.metric} = {value!r} is not an ISO 18571 grade"
+            )
+        ok = GRADES.index(value) >= GRADES.index(c.limit)
+        shown = str(value)
+    else:
+        if not _is_number(value):
+            return CriterionResult(c, value, FAIL, f"{c.metric} = {value!r} is not a number")
+        value = float(value)
+        ok = {
+            "max": lambda v: v <= c.limit,
+            "min": lambda v: v >= c.limit,
+            "abs_max": lambda v: abs(v) <= c.limit,
+            "between": lambda v: c.limit[0] <= v <= c.limit[1],
+        }[c.kind](value)
+        shown = f"{value:.4g}"
+    verb = "meets" if ok else "violates"
+    return CriterionResult(
+        c, value, PASS if ok else FAIL, f"{c.metric} = {shown} {verb} {c.limit_text()}"
+    )
+
+
+def verdict(results: list[CriterionResult]) -> str:
+    """PASS when no criterion FAILed."""
+    return FAIL if any(r.status == FAIL for r in results) else PASS

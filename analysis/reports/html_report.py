@@ -1,0 +1,111 @@
+"""report.html: one self-contained page (inline CSS, PNG plots as data: URIs, no network).
+
+It opens with the verdict, then the acceptance criteria, the metric tables and the plots.
+"""
+
+import base64
+import html
+from typing import Any
+
+from . import tables
+from .criteria import CriterionResult
+from .markdown_report import session_name
+from .panels import PANELS
+
+_CSS = """
+body{font-family:system-ui,-apple-system,'Segoe UI',sans-serif;margin:0 auto;max-width:1100px;
+     padding:1.5em;color:#222;line-height:1.4}
+h1{font-size:1.5em;margin:.2em 0} h2{font-size:1.15em;margin-top:1.6em;border-bottom:1px solid #ddd}
+.verdict{font-size:2em;font-weight:700;padding:.4em .8em;border-radius:6px;display:inline-block}
+.verdict.PASS{background:#e3f4e3;color:#1d6b1d;border:2px solid #1d6b1d}
+.verdict.FAIL{background:#fbe4e4;color:#a11;border:2px solid #a11}
+table{border-collapse:collapse;margin:.5em 0;font-size:.9em}
+th,td{border:1px solid #ccc;padding:.25em .6em;text-align:left}
+th{background:#f3f3f3} td.num{text-align:right;font-variant-numeric:tabular-nums}
+td.PASS{color:#1d6b1d;font-weight:700} td.FAIL{color:#a11;font-weight:700} td.SKIP{color:#777}
+figure{margin:1em 0} figure img{max-width:100%;border:1px solid #eee}
+.meta{color:#555} .warn{color:#8a5a00}
+"""
+
+
+def _table(table: tables.Table, css_id: str, status_col: int | None = None) -> str:
+    header, rows = table
+    if not rows:
+        return "<p>None.</p>"
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
+    body = []
+    for row in rows:
+        cells = []
+        for i, cell in enumerate(row):
+            cls = cell if i == status_col else ("num" if _numeric(cell) else "")
+            cells.append(f'<td class="{cls}">{html.escape(cell)}</td>')
+        body.append("<tr>" + "".join(cells) + "</tr>")
+    return (
+        f'<table id="{css_id}"><thead><tr>{head}</tr></thead><tbody>{"".join(body)}</tbody></table>'
+    )
+
+
+def _numeric(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _figure(plot_id: str, png: bytes, caption: str) -> str:
+    data = base64.b64encode(png).decode("ascii")
+    alt = html.escape(caption)
+    return (
+        f'<figure id="plot-{plot_id.replace("/", "-")}"><img alt="{alt}" '
+        f'src="data:image/png;base64,{data}"><figcaption>{alt}</figcaption></figure>'
+    )
+
+
+def render_html(
+    report: dict[str, Any], results: list[CriterionResult], verdict: str, pngs: dict[str, bytes]
+) -> str:
+    """The page as a string; `pngs` maps plot ids (panel paths, 'operating_points') to PNG bytes."""
+    name = html.escape(session_name(report))
+    failed = [r.criterion.name for r in results if r.status == "FAIL"]
+    n_pass = sum(r.status == "PASS" for r in results)
+    summary = f"{n_pass} of {len(results)} criteria passed"
+    if failed:
+        summary += "; failed: " + ", ".join(html.escape(f) for f in failed)
+    titles = {p.path: p.title for p in PANELS} | {
+        "operating_points": "Motor operating points over the efficiency map"
+    }
+    figures = "".join(_figure(pid, png, titles.get(pid, pid)) for pid, png in pngs.items())
+    warnings = report.get("warnings") or []
+    warn_html = (
+        "<h2>Warnings</h2><ul>"
+        + "".join(f'<li class="warn">{html.escape(str(w))}</li>' for w in warnings)
+        + "</ul>"
+        if warnings
+        else ""
+    )
+    meta = " · ".join(html.escape(str(report[k])) for k in ("cycle", "schedule") if report.get(k))
+    return f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8">
+<meta name="viewport" content="width=device-width, initial-scale=1">
+<title>rigval report: {name} - {verdict}</title><style>{_CSS}</style></head>
+<body>
+<div id="verdict" class="verdict {verdict}">{verdict}</div>
+<h1>rigval report: {name}</h1>
+<p class="meta">{meta}{" · " if meta else ""}{summary}</p>
+<h2>Acceptance criteria</h2>{_table(tables.criteria_table(results), "criteria", status_col=4)}
+<h2>Range and energy</h2>{_table(tables.summary_table(report), "summary")}
+{_table(tables.energy_table(report), "energy")}
+<h2>Rig vs simulation, per signal</h2>
+<p>Errors are simulation - rig in the signal's unit; Z, EP, EM, ES, R and the grade are ISO/TS 18571
+scores with the rig as the measurement and the simulation as the comparison.</p>
+{_table(tables.signals_table(report), "signals")}
+<h2>Drive quality (SAE J2951)</h2>{_table(tables.j2951_table(report), "j2951")}
+<h2>Speed-tolerance violations (40 CFR 600.109)</h2>{_table(tables.violations_table(report), "violations")}
+<h2>Shifts</h2>{_table(tables.shifts_table(report), "shifts")}
+<h2>Session</h2>{_table(tables.metadata_table(report), "metadata")}
+{warn_html}
+<h2>Plots</h2>
+{figures}
+</body></html>
+"""

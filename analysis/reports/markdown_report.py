@@ -1,0 +1,64 @@
+"""report.md: the verdict, the criteria and every metric table in Markdown.
+
+The same text fills the metrics panel of report.rrd.
+"""
+
+from pathlib import Path
+from typing import Any
+
+from . import tables
+from .criteria import CriterionResult
+
+
+def _md_table(table: tables.Table) -> list[str]:
+    header, rows = table
+    if not rows:
+        return []
+    esc = [[c.replace("|", "\\|") for c in row] for row in [header, *rows]]
+    lines = ["| " + " | ".join(esc[0]) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(r) + " |" for r in esc[1:]]
+    return [*lines, ""]
+
+
+def session_name(report: dict[str, Any]) -> str:
+    """The session's name: the recording's file stem, else the cycle and schedule."""
+    path = (report.get("recording") or {}).get("path")
+    if path:
+        return Path(str(path)).stem
+    parts = [str(report[k]) for k in ("cycle", "schedule") if report.get(k)]
+    return " ".join(parts) or "rig session"
+
+
+def render_markdown(report: dict[str, Any], results: list[CriterionResult], verdict: str) -> str:
+    """The whole report as Markdown, opening with the verdict."""
+    title = session_name(report)
+    failed = [r.criterion.name for r in results if r.status == "FAIL"]
+    lines = [f"# rigval report: {title}", "", f"## Verdict: **{verdict}**", ""]
+    if failed:
+        lines += [f"Failed criteria: {', '.join(failed)}.", ""]
+    lines += ["## Acceptance criteria", "", *_md_table(tables.criteria_table(results))]
+    lines += ["## Session", "", *_md_table(tables.metadata_table(report))]
+    lines += [
+        "## Range and energy",
+        "",
+        *_md_table(tables.summary_table(report)),
+        *_md_table(tables.energy_table(report)),
+    ]
+    lines += [
+        "## Rig vs simulation, per signal",
+        "",
+        "Errors are simulation - rig in the signal's unit; Z, EP, EM, ES, R and the grade "
+        "are ISO/TS 18571 scores with the rig as the measurement (reference) and the "
+        "simulation as the comparison.",
+        "",
+        *_md_table(tables.signals_table(report)),
+    ]
+    lines += ["## Drive quality (SAE J2951)", "", *_md_table(tables.j2951_table(report))]
+    violations = tables.violations_table(report)
+    lines += ["## Speed-tolerance violations (40 CFR 600.109)", ""]
+    lines += _md_table(violations) if violations[1] else ["None.", ""]
+    lines += ["## Shifts", "", *_md_table(tables.shifts_table(report))]
+    warnings = report.get("warnings") or []
+    if warnings:
+        lines += ["## Warnings", "", *[f"- {w}" for w in warnings], ""]
+    return "\n".join(lines)

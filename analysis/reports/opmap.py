@@ -1,0 +1,94 @@
+"""Motor operating points and the efficiency map under them, for the rrd and HTML views.
+
+The map comes from the analysis' OperatingPoints (a grid of efficiency over speed x torque)
+when it has one, else from the binned mean of a recorded motor_efficiency trace.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from .panels import SOURCES
+
+# Default grid when the analysis gives none: bins of 250 rpm and 10 N*m.
+_DEFAULT_BIN_RPM, _DEFAULT_BIN_NM = 250.0, 10.0
+# Points kept per source for scatter views (decimated evenly in time).
+MAX_POINTS = 4000
+
+
+@dataclass
+class EfficiencyMap:
+    """efficiency[i, j] at speed bin i, torque bin j (NaN where unknown); edges in rpm and N*m."""
+
+    speed_edges_rpm: np.ndarray
+    torque_edges_nm: np.ndarray
+    efficiency: np.ndarray | None
+    source: str
+
+
+def operating_points(aligned: pd.DataFrame, source: str) -> np.ndarray:
+    """(N, 2) [motor_speed_rpm, motor_torque_nm] of `source`, finite rows, at most MAX_POINTS."""
+    cols = [f"{source}.motor_speed_rpm", f"{source}.motor_torque_nm"]
+    if not all(c in aligned for c in cols):
+        return np.empty((0, 2))
+    xy = aligned[cols].to_numpy(dtype=np.float64)
+    xy = xy[np.isfinite(xy).all(axis=1)]
+    step = max(1, int(np.ceil(len(xy) / MAX_POINTS)))
+    return xy[::step]
+
+
+def _edges(op: object, name: str) -> np.ndarray | None:
+    value = op.get(name) if isinstance(op, dict) else getattr(op, name, None)
+    if value is None:
+        return None
+    arr = np.asarray(value, dtype=np.float64)
+    return arr if arr.ndim == 1 and arr.size >= 2 else None
+
+
+def efficiency_map(aligned: pd.DataFrame, op: object = None) -> EfficiencyMap:
+    """The map to draw under the operating points (see the module docstring)."""
+    speed_edges = _edges(op, "speed_edges_rpm") if op is not None else None
+    torque_edges = _edges(op, "torque_edges_nm") if op is not None else None
+    if speed_edges is None or torque_edges is None:
+        speed_edges, torque_edges = _default_edges(aligned)
+    shape = (speed_edges.size - 1, torque_edges.size - 1)
+    if op is not None:
+        for name in ("efficiency", "efficiency_map"):
+            grid = op.get(name) if isinstance(op, dict) else getattr(op, name, None)
+            if grid is not None and np.shape(grid) == shape:
+                return EfficiencyMap(
+                    speed_edges, torque_edges, np.asarray(grid, np.float64), "motor map"
+                )
+    return EfficiencyMap(
+        speed_edges, torque_edges, *_binned_efficiency(aligned, speed_edges, torque_edges)
+    )
+
+
+def _default_edges(aligned: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    pts = np.vstack([operating_points(aligned, s) for s in SOURCES] + [np.zeros((1, 2))])
+    rpm_max = max(_DEFAULT_BIN_RPM, float(np.max(pts[:, 0])))
+    nm_max = max(_DEFAULT_BIN_NM, float(np.max(np.abs(pts[:, 1]))))
+    speed = np.arange(0.0, rpm_max + _DEFAULT_BIN_RPM, _DEFAULT_BIN_RPM)
+    half = np.arange(0.0, nm_max + _DEFAULT_BIN_NM, _DEFAULT_BIN_NM)
+    return speed, np.concatenate([-half[:0:-1], half])
+
+
+def _binned_efficiency(
+    aligned: pd.DataFrame, speed_edges: np.ndarray, torque_edges: np.ndarray
+) -> tuple[np.ndarray | None, str]:
+    """Mean recorded motor_efficiency per bin (sim preferred: it covers the map smoothly)."""
+    for src in ("sim", "rig"):
+        cols = [f"{src}.motor_speed_rpm", f"{src}.motor_torque_nm", f"{src}.motor_efficiency"]
+        if not all(c in aligned for c in cols):
+            continue
+        x, y, eta = (aligned[c].to_numpy(dtype=np.float64) for c in cols)
+        ok = np.isfinite(x) & np.isfinite(y) & np.isfinite(eta)
+        total, _, _ = np.histogram2d(
+            x[ok], y[ok], bins=(speed_edges, torque_edges), weights=eta[ok]
+        )
+        count, _, _ = np.histogram2d(x[ok], y[ok], bins=(speed_edges, torque_edges))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            grid = np.where(count > 0, total / count, np.nan)
+        return grid, f"recorded {src} motor_efficiency"
+    return None, "none"

@@ -1,0 +1,68 @@
+"""Which traces each report panel shows: one list shared by the Rerun and the HTML report."""
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+
+@dataclass(frozen=True)
+class Panel:
+    """One time-series panel: the canonical signal it compares rig vs simulation on."""
+
+    path: str  # entity path in report.rrd, also the plot's id
+    title: str
+    signal: str
+    with_target: bool = False
+
+
+PANELS: tuple[Panel, ...] = (
+    Panel("speed", "Vehicle speed (km/h)", "vehicle_speed_kmh", with_target=True),
+    Panel("motor/speed", "Motor speed (rpm)", "motor_speed_rpm"),
+    Panel("motor/torque", "Motor torque (N·m)", "motor_torque_nm"),
+    Panel("dc/voltage", "DC voltage (V)", "dc_voltage_v"),
+    Panel("dc/current", "DC current (A)", "dc_current_a"),
+    Panel("dc/power", "DC power (kW)", "dc_power_kw"),
+    Panel("soc", "State of charge (%)", "soc_pct"),
+    Panel("gear", "Gear (shift events marked)", "gear"),
+)
+
+SOURCES: tuple[str, ...] = ("rig", "sim")
+# RGB per trace: the cycle target grey, the rig orange-red, the simulation blue.
+COLORS: dict[str, tuple[int, int, int]] = {
+    "target": (150, 150, 150),
+    "rig": (230, 85, 13),
+    "sim": (49, 130, 189),
+}
+LABELS: dict[str, str] = {"target": "target", "rig": "rig", "sim": "simulation"}
+
+
+def traces(aligned: pd.DataFrame, panel: Panel) -> dict[str, np.ndarray]:
+    """{'target'|'rig'|'sim': values} for the columns of `panel` present in `aligned`."""
+    out: dict[str, np.ndarray] = {}
+    if panel.with_target and "target_speed_kmh" in aligned:
+        out["target"] = aligned["target_speed_kmh"].to_numpy(dtype=np.float64)
+    for src in SOURCES:
+        col = f"{src}.{panel.signal}"
+        if col in aligned:
+            out[src] = aligned[col].to_numpy(dtype=np.float64)
+    return out
+
+
+def shift_events(shifts: pd.DataFrame | None, source: str, aligned: pd.DataFrame) -> pd.DataFrame:
+    """The shifts seen in `source` ('rig'|'sim'): columns time_s, kind, gear (the gear after
+    the shift: `to_gear`, else the source's gear one raster step later); empty if none."""
+    col = f"{source}_time_s"
+    if shifts is None or len(shifts) == 0 or col not in shifts:
+        return pd.DataFrame({"time_s": [], "kind": [], "gear": []})
+    s = shifts.dropna(subset=[col])
+    t_event = s[col].to_numpy(dtype=np.float64)
+    if "to_gear" in s:
+        gear = s["to_gear"].to_numpy(dtype=np.float64)
+    elif f"{source}.gear" in aligned:
+        t = aligned["time_s"].to_numpy(dtype=np.float64)
+        idx = np.clip(np.searchsorted(t, t_event) + 1, 0, t.size - 1)
+        gear = aligned[f"{source}.gear"].to_numpy(dtype=np.float64)[idx]
+    else:
+        gear = np.full(t_event.size, np.nan)
+    return pd.DataFrame({"time_s": t_event, "kind": s["kind"].astype(str).to_numpy(), "gear": gear})

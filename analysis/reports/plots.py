@@ -1,0 +1,131 @@
+"""The HTML report's figures: matplotlib (Agg, no display) rendered to PNG bytes."""
+
+import io
+
+import numpy as np
+import pandas as pd
+
+from .opmap import efficiency_map, operating_points
+from .panels import COLORS, LABELS, PANELS, SOURCES, Panel, shift_events, traces
+
+_DPI = 100
+
+
+def _rgb(key: str) -> tuple[float, float, float]:
+    return tuple(c / 255 for c in COLORS[key])
+
+
+def _png(fig) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=_DPI, bbox_inches="tight")
+    return buf.getvalue()
+
+
+def _figure(width_in: float, height_in: float):
+    # The object-oriented API with no pyplot: no global state, safe in worker processes.
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=(width_in, height_in), layout="constrained")
+
+
+def time_series_png(
+    aligned: pd.DataFrame, panel: Panel, shifts: pd.DataFrame | None = None
+) -> bytes | None:
+    """One panel's target/rig/sim traces over time (shift markers on the gear panel); None if no data."""
+    series = traces(aligned, panel)
+    if not series:
+        return None
+    t = aligned["time_s"].to_numpy(dtype=np.float64)
+    fig = _figure(10, 2.6)
+    ax = fig.add_subplot()
+    for key, values in series.items():
+        draw = ax.step if panel.signal == "gear" else ax.plot
+        kwargs = {"where": "post"} if panel.signal == "gear" else {}
+        draw(
+            t,
+            values,
+            color=_rgb(key),
+            lw=0.9 if key != "target" else 1.4,
+            label=LABELS[key],
+            **kwargs,
+        )
+    if panel.signal == "gear":
+        for src in SOURCES:
+            events = shift_events(shifts, src, aligned)
+            for kind, marker in (("up", "^"), ("down", "v")):
+                sel = events[events["kind"] == kind]
+                if not sel.empty:
+                    ax.scatter(
+                        sel["time_s"],
+                        sel["gear"],
+                        marker=marker,
+                        color=_rgb(src),
+                        s=28,
+                        zorder=3,
+                        label=f"{LABELS[src]} {kind}-shift",
+                    )
+    ax.set_title(panel.title, loc="left", fontsize=10)
+    ax.set_xlabel("time from test start (s)")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper right", fontsize=8, ncols=3)
+    ax.set_xlim(t[0], t[-1])
+    return _png(fig)
+
+
+def operating_points_png(aligned: pd.DataFrame, op: object = None) -> bytes | None:
+    """Rig and sim motor operating points over the efficiency map (contours); None if no points."""
+    clouds = {src: operating_points(aligned, src) for src in SOURCES}
+    if not any(c.size for c in clouds.values()):
+        return None
+    emap = efficiency_map(aligned, op)
+    fig = _figure(7, 4.6)
+    ax = fig.add_subplot()
+    if emap.efficiency is not None and np.isfinite(emap.efficiency).any():
+        sc = (emap.speed_edges_rpm[:-1] + emap.speed_edges_rpm[1:]) / 2
+        tc = (emap.torque_edges_nm[:-1] + emap.torque_edges_nm[1:]) / 2
+        grid = np.ma.masked_invalid(emap.efficiency.T)
+        mesh = ax.pcolormesh(
+            emap.speed_edges_rpm,
+            emap.torque_edges_nm,
+            grid,
+            cmap="viridis",
+            shading="flat",
+            alpha=0.85,
+        )
+        levels = [lv for lv in (0.7, 0.8, 0.85, 0.9, 0.93, 0.95) if lv < np.nanmax(emap.efficiency)]
+        if levels:
+            cs = ax.contour(sc, tc, grid, levels=levels, colors="white", linewidths=0.6)
+            ax.clabel(cs, fontsize=7, fmt="%.2f")
+        fig.colorbar(mesh, ax=ax, label=f"motor efficiency ({emap.source})")
+    for src, pts in clouds.items():
+        if pts.size:
+            ax.scatter(
+                pts[:, 0],
+                pts[:, 1],
+                s=3,
+                color=_rgb(src),
+                alpha=0.35,
+                label=LABELS[src],
+                edgecolors="none",
+            )
+    ax.axhline(0, color="k", lw=0.5)
+    ax.set_xlabel("motor speed (rpm)")
+    ax.set_ylabel("motor torque (N·m)")
+    ax.set_title("Motor operating points over the efficiency map", loc="left", fontsize=10)
+    ax.legend(loc="upper right", fontsize=8, markerscale=4)
+    return _png(fig)
+
+
+def all_pngs(
+    aligned: pd.DataFrame, shifts: pd.DataFrame | None, op: object = None
+) -> dict[str, bytes]:
+    """{plot id: PNG} for every panel with data, then the operating points."""
+    out: dict[str, bytes] = {}
+    for panel in PANELS:
+        png = time_series_png(aligned, panel, shifts)
+        if png is not None:
+            out[panel.path] = png
+    png = operating_points_png(aligned, op)
+    if png is not None:
+        out["operating_points"] = png
+    return out

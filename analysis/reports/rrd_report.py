@@ -1,0 +1,195 @@
+"""report.rrd: the aligned traces, shifts, operating points and metrics, laid out for Rerun.
+
+Everything is logged column-wise (`send_columns`) on one timeline, `time`, in seconds from
+the test start; the blueprint opens it as rig-vs-simulation plots, the operating points over
+the efficiency map and a text panel with the metrics and grades.
+"""
+
+import uuid
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import rerun as rr
+import rerun.blueprint as rrb
+
+from .opmap import EfficiencyMap, efficiency_map, operating_points
+from .panels import COLORS, LABELS, PANELS, SOURCES, shift_events, traces
+
+APPLICATION_ID = "rigval_report"
+TIMELINE = "time"
+METRICS_ENTITY = "metrics"
+MAP_ENTITY = "operating_points"
+_MISSING_RGB = (40, 40, 40)
+
+
+def write_rrd(
+    path: str | Path,
+    aligned: pd.DataFrame,
+    shifts: pd.DataFrame | None,
+    op: object,
+    metrics_markdown: str,
+) -> Path:
+    """Write report.rrd at `path` (recording + blueprint) and return the path."""
+    path = Path(path)
+    rec = rr.RecordingStream(APPLICATION_ID, recording_id=str(uuid.uuid4()), send_properties=False)
+    rec.save(path)
+    t_s = aligned["time_s"].to_numpy(dtype=np.float64)
+    for panel in PANELS:
+        for key, values in traces(aligned, panel).items():
+            _send_series(rec, f"{panel.path}/{key}", t_s, values, key)
+    _send_shifts(rec, aligned, shifts)
+    emap = efficiency_map(aligned, op)
+    _send_operating_points(rec, aligned, emap)
+    rec.log(
+        METRICS_ENTITY,
+        rr.TextDocument(metrics_markdown, media_type=rr.MediaType.MARKDOWN),
+        static=True,
+    )
+    rec.send_blueprint(blueprint(emap))
+    rec.flush()
+    rec.disconnect()
+    return path
+
+
+def _send_series(
+    rec: rr.RecordingStream, entity: str, t_s: np.ndarray, values: np.ndarray, key: str
+) -> None:
+    ok = np.isfinite(values)
+    rec.log(entity, rr.SeriesLines(names=LABELS[key], colors=COLORS[key]), static=True)
+    rec.send_columns(
+        entity,
+        indexes=[rr.TimeColumn(TIMELINE, duration=t_s[ok])],
+        columns=rr.Scalars.columns(scalars=values[ok]),
+    )
+
+
+def _send_shifts(
+    rec: rr.RecordingStream, aligned: pd.DataFrame, shifts: pd.DataFrame | None
+) -> None:
+    """Shift events as markers on the gear plot at the gear after the shift, ▲ up / ▼ down."""
+    for src in SOURCES:
+        events = shift_events(shifts, src, aligned)
+        for kind, marker in (("up", "Up"), ("down", "Down")):
+            sel = events[(events["kind"] == kind) & np.isfinite(events["gear"])]
+            if sel.empty:
+                continue
+            entity = f"gear/shifts/{src}_{kind}"
+            points = rr.SeriesPoints(
+                names=f"{LABELS[src]} {kind}-shift",
+                colors=COLORS[src],
+                markers=marker,
+                marker_sizes=6.0,
+            )
+            rec.log(entity, points, static=True)
+            rec.send_columns(
+                entity,
+                indexes=[rr.TimeColumn(TIMELINE, duration=sel["time_s"].to_numpy())],
+                columns=rr.Scalars.columns(scalars=sel["gear"].to_numpy(dtype=np.float64)),
+            )
+
+
+def _pixels(emap: EfficiencyMap, xy: np.ndarray) -> np.ndarray:
+    """(rpm, N*m) -> image pixel coordinates (x right = speed, y down = decreasing torque)."""
+    ns, nt = emap.speed_edges_rpm.size - 1, emap.torque_edges_nm.size - 1
+    px = np.interp(xy[:, 0], emap.speed_edges_rpm, np.arange(ns + 1))
+    py = nt - np.interp(xy[:, 1], emap.torque_edges_nm, np.arange(nt + 1))
+    return np.column_stack([px, py])
+
+
+def map_rgb(emap: EfficiencyMap) -> np.ndarray:
+    """The efficiency map as an (n_torque, n_speed, 3) uint8 image, high torque on top."""
+    from matplotlib import colormaps
+
+    ns, nt = emap.speed_edges_rpm.size - 1, emap.torque_edges_nm.size - 1
+    if emap.efficiency is None:
+        return np.full((nt, ns, 3), _MISSING_RGB, dtype=np.uint8)
+    grid = emap.efficiency.T[::-1]
+    finite = grid[np.isfinite(grid)]
+    lo, hi = (np.percentile(finite, 5), np.max(finite)) if finite.size else (0.0, 1.0)
+    norm = np.clip((grid - lo) / max(hi - lo, 1e-9), 0, 1)
+    rgb = (colormaps["viridis"](np.nan_to_num(norm))[..., :3] * 255).astype(np.uint8)
+    rgb[~np.isfinite(grid)] = _MISSING_RGB
+    return rgb
+
+
+def _send_operating_points(
+    rec: rr.RecordingStream, aligned: pd.DataFrame, emap: EfficiencyMap
+) -> None:
+    """The map as an image, each source's points as a static cloud and as a moving cursor."""
+    ns, nt = emap.speed_edges_rpm.size - 1, emap.torque_edges_nm.size - 1
+    rec.log(f"{MAP_ENTITY}/efficiency_map", rr.Image(map_rgb(emap)), static=True)
+    corners = np.array(
+        [
+            [emap.speed_edges_rpm[0], emap.torque_edges_nm[0]],
+            [emap.speed_edges_rpm[-1], emap.torque_edges_nm[-1]],
+            [emap.speed_edges_rpm[-1], 0.0],
+        ]
+    )
+    labels = [f"{c[0]:.0f} rpm, {c[1]:+.0f} N·m" for c in corners]
+    rec.log(
+        f"{MAP_ENTITY}/axes",
+        rr.Points2D(
+            _pixels(emap, corners),
+            labels=labels,
+            radii=0.2,
+            colors=(255, 255, 255),
+            show_labels=True,
+        ),
+        static=True,
+    )
+    zero = _pixels(
+        emap, np.array([[emap.speed_edges_rpm[0], 0.0], [emap.speed_edges_rpm[-1], 0.0]])
+    )
+    rec.log(
+        f"{MAP_ENTITY}/zero_torque",
+        rr.LineStrips2D([zero], colors=(255, 255, 255), radii=0.05),
+        static=True,
+    )
+    t_s = aligned["time_s"].to_numpy(dtype=np.float64)
+    radius = 0.004 * max(ns, nt)
+    for src in SOURCES:
+        cloud = operating_points(aligned, src)
+        if cloud.size == 0:
+            continue
+        rec.log(
+            f"{MAP_ENTITY}/{src}/cloud",
+            rr.Points2D(_pixels(emap, cloud), radii=radius, colors=(*COLORS[src], 110)),
+            static=True,
+        )
+        xy = aligned[[f"{src}.motor_speed_rpm", f"{src}.motor_torque_nm"]].to_numpy(
+            dtype=np.float64
+        )
+        ok = np.isfinite(xy).all(axis=1)
+        rec.send_columns(
+            f"{MAP_ENTITY}/{src}/now",
+            indexes=[rr.TimeColumn(TIMELINE, duration=t_s[ok])],
+            columns=rr.Points2D.columns(positions=_pixels(emap, xy[ok])),
+        )
+        rec.log(
+            f"{MAP_ENTITY}/{src}/now",
+            rr.Points2D.from_fields(
+                radii=4 * radius, colors=COLORS[src], labels=LABELS[src], show_labels=True
+            ),
+            static=True,
+        )
+
+
+def blueprint(emap: EfficiencyMap) -> rrb.Blueprint:
+    """Left: speed, motor and gear plots; middle: DC and SOC; right: the map and the metrics."""
+    views = {p.path: rrb.TimeSeriesView(origin=f"/{p.path}", name=p.title) for p in PANELS}
+    map_name = f"Operating points over the efficiency map ({emap.source})"
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(
+                views["speed"], views["motor/speed"], views["motor/torque"], views["gear"]
+            ),
+            rrb.Vertical(views["dc/voltage"], views["dc/current"], views["dc/power"], views["soc"]),
+            rrb.Vertical(
+                rrb.Spatial2DView(origin=f"/{MAP_ENTITY}", name=map_name),
+                rrb.TextDocumentView(origin=f"/{METRICS_ENTITY}", name="Metrics and grades"),
+            ),
+            column_shares=[2, 2, 1.6],
+        ),
+        collapse_panels=True,
+    )

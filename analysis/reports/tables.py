@@ -1,0 +1,147 @@
+"""The report's tables as rows of strings: one source for the Markdown, HTML and Rerun text.
+
+Each function takes the report.json dict (and criteria results) and returns
+`(header, rows)`; renderers only format them.
+"""
+
+import math
+from typing import Any
+
+from .criteria import CriterionResult
+
+Table = tuple[list[str], list[list[str]]]
+
+# Per-signal error metrics shown, in order: (report key, column title).
+SIGNAL_METRICS: tuple[tuple[str, str], ...] = (
+    ("rmse", "RMSE"),
+    ("nrmse", "NRMSE"),
+    ("mae", "MAE"),
+    ("max_abs_error", "max |err|"),
+    ("bias", "bias"),
+    ("pearson_r", "r"),
+    ("r2", "R²"),
+)
+ISO_SCORES: tuple[tuple[str, str], ...] = (
+    ("corridor", "Z"),
+    ("phase", "EP"),
+    ("magnitude", "EM"),
+    ("slope", "ES"),
+    ("overall", "R"),
+)
+J2951_METRICS: tuple[tuple[str, str], ...] = (
+    ("rmsse_kmh", "RMSSE (km/h)"),
+    ("er_pct", "ER: energy rating (%)"),
+    ("dr_pct", "DR: distance rating (%)"),
+    ("eer_pct", "EER: energy economy rating (%)"),
+    ("ascr_pct", "ASCR: absolute speed change rating (%)"),
+    ("iwr_pct", "IWR: inertial work rating (%)"),
+)
+SUMMARY_FIELDS: tuple[tuple[str, str], ...] = (
+    ("distance_km", "distance (km)"),
+    ("soc_start_pct", "SOC start (%)"),
+    ("soc_end_pct", "SOC end (%)"),
+    ("range_km", "range, SOC extrapolated (km)"),
+    ("range_energy_km", "range, SAE J1634 energy (km)"),
+    ("time_offset_s", "rig-sim time offset (s)"),
+    ("drift_ppm", "clock drift (ppm)"),
+)
+
+
+def fmt(value: Any) -> str:
+    """A value as a short string: 4 significant digits for floats, '-' for missing/NaN."""
+    if value is None:
+        return "-"
+    if isinstance(value, bool):
+        return str(value)
+    if isinstance(value, int | float):
+        if isinstance(value, float) and not math.isfinite(value):
+            return "-"
+        return f"{value:.4g}" if isinstance(value, float) else str(value)
+    return str(value)
+
+
+def criteria_table(results: list[CriterionResult]) -> Table:
+    header = ["criterion", "metric", "measured", "limit", "result"]
+    rows = [
+        [r.criterion.name, r.criterion.metric, fmt(r.measured), r.criterion.limit_text(), r.status]
+        for r in results
+    ]
+    return header, rows
+
+
+def summary_table(report: dict[str, Any]) -> Table:
+    rows = [[title, fmt(report.get(key))] for key, title in SUMMARY_FIELDS if key in report]
+    rvs = report.get("range_vs_sim") or {}
+    if rvs:
+        rows += [
+            ["simulated range (km)", fmt(rvs.get("sim_range_km"))],
+            ["range, (sim - rig) / rig (%)", fmt(rvs.get("difference_pct"))],
+        ]
+    return ["quantity", "value"], rows
+
+
+def metadata_table(report: dict[str, Any]) -> Table:
+    meta = report.get("metadata") or {}
+    rows = [[str(k), fmt(v)] for k, v in meta.items() if not isinstance(v, dict | list)]
+    return ["field", "value"], rows
+
+
+def signals_table(report: dict[str, Any]) -> Table:
+    header = ["signal", *[t for _, t in SIGNAL_METRICS], *[t for _, t in ISO_SCORES], "grade"]
+    rows = []
+    for name, m in (report.get("signals") or {}).items():
+        iso = m.get("iso18571") or {}
+        rows.append(
+            [
+                name,
+                *[fmt(m.get(k)) for k, _ in SIGNAL_METRICS],
+                *[fmt(iso.get(k)) for k, _ in ISO_SCORES],
+                fmt(iso.get("grade")),
+            ]
+        )
+    return header, rows
+
+
+def j2951_table(report: dict[str, Any]) -> Table:
+    j = report.get("j2951") or {}
+    return ["SAE J2951 rating", "value"], [[t, fmt(j.get(k))] for k, t in J2951_METRICS if k in j]
+
+
+def energy_table(report: dict[str, Any]) -> Table:
+    energy = report.get("energy") or {}
+    return ["energy", "value"], [[str(k), fmt(v)] for k, v in _flatten(energy)]
+
+
+def shifts_table(report: dict[str, Any]) -> Table:
+    shifts = report.get("shifts") or {}
+    return ["shifts", "value"], [[str(k), fmt(v)] for k, v in _flatten(shifts)]
+
+
+def violations_table(report: dict[str, Any]) -> Table:
+    sv = report.get("speed_violations") or {}
+    items = sv.get("violations", []) if isinstance(sv, dict) else []
+    rows = [
+        [
+            fmt(v.get("start_s")),
+            fmt(v.get("end_s")),
+            fmt(v.get("duration_s")),
+            fmt(v.get("side")),
+            fmt(v.get("max_excess_kmh")),
+        ]
+        for v in items
+    ]
+    return ["start (s)", "end (s)", "duration (s)", "side", "max excess (km/h)"], rows
+
+
+def _flatten(d: dict[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
+    """Nested dict -> [('a.b', value)], lists shown by their length."""
+    out: list[tuple[str, Any]] = []
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.extend(_flatten(v, f"{key}."))
+        elif isinstance(v, list | tuple):
+            out.append((key, f"{len(v)} items"))
+        else:
+            out.append((key, v))
+    return out
