@@ -58,7 +58,7 @@ def _figure(plot_id: str, png: bytes, caption: str) -> str:
     alt = html.escape(caption)
     return (
         f'<figure id="plot-{plot_id.replace("/", "-")}"><img alt="{alt}" '
-        f'src="data:image/png;base64,{data}"><figcaption>{alt}</figcaption></figure>'
+        f'src="data:image/png;base64,{data}"></figure>'
     )
 
 

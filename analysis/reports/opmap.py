@@ -1,7 +1,8 @@
 """Motor operating points and the efficiency map under them, for the rrd and HTML views.
 
-The map comes from the analysis' OperatingPoints (a grid of efficiency over speed x torque)
-when it has one, else from the binned mean of a recorded motor_efficiency trace.
+The map comes from the analysis' OperatingPoints when it carries an efficiency grid, else
+from the simulator's motor model (sims.motor, the shipped vehicle unless `vehicle` is given)
+masked to its torque envelope, else from the binned mean of a recorded motor_efficiency.
 """
 
 from dataclasses import dataclass
@@ -13,6 +14,8 @@ from .panels import SOURCES
 
 # Default grid when the analysis gives none: bins of 250 rpm and 10 N*m.
 _DEFAULT_BIN_RPM, _DEFAULT_BIN_NM = 250.0, 10.0
+# Cells (speed, torque) of a map drawn from the simulator's model.
+MODEL_CELLS = (120, 100)
 # Points kept per source for scatter views (decimated evenly in time).
 MAX_POINTS = 4000
 
@@ -46,7 +49,9 @@ def _edges(op: object, name: str) -> np.ndarray | None:
     return arr if arr.ndim == 1 and arr.size >= 2 else None
 
 
-def efficiency_map(aligned: pd.DataFrame, op: object = None) -> EfficiencyMap:
+def efficiency_map(
+    aligned: pd.DataFrame, op: object = None, vehicle: object = None
+) -> EfficiencyMap:
     """The map to draw under the operating points (see the module docstring)."""
     speed_edges = _edges(op, "speed_edges_rpm") if op is not None else None
     torque_edges = _edges(op, "torque_edges_nm") if op is not None else None
@@ -60,9 +65,36 @@ def efficiency_map(aligned: pd.DataFrame, op: object = None) -> EfficiencyMap:
                 return EfficiencyMap(
                     speed_edges, torque_edges, np.asarray(grid, np.float64), "motor map"
                 )
+    # a model can be drawn finer than the analysis' grid, over the same extent
+    fine_speed = np.linspace(speed_edges[0], speed_edges[-1], MODEL_CELLS[0] + 1)
+    fine_torque = np.linspace(torque_edges[0], torque_edges[-1], MODEL_CELLS[1] + 1)
+    model = _model_efficiency(fine_speed, fine_torque, vehicle)
+    if model is not None:
+        return EfficiencyMap(fine_speed, fine_torque, model, "sims.motor")
     return EfficiencyMap(
         speed_edges, torque_edges, *_binned_efficiency(aligned, speed_edges, torque_edges)
     )
+
+
+def _model_efficiency(
+    speed_edges: np.ndarray, torque_edges: np.ndarray, vehicle: object
+) -> np.ndarray | None:
+    """The simulator's efficiency at the cell centres, NaN outside the motor's torque envelope."""
+    try:
+        from sims import motor as sim_motor
+        from sims.vehicle import load_vehicle
+
+        motor = (vehicle if vehicle is not None else load_vehicle()).motor
+        n = (speed_edges[:-1] + speed_edges[1:]) / 2
+        t = (torque_edges[:-1] + torque_edges[1:]) / 2
+        nn, tt = np.meshgrid(n, t, indexing="ij")
+        eta = np.asarray(sim_motor.efficiency(nn, tt, motor), dtype=np.float64)
+        inside = (tt <= sim_motor.max_torque_nm(nn, motor)) & (
+            tt >= sim_motor.min_torque_nm(nn, motor)
+        )
+    except Exception:  # no simulator or vehicle: fall back to the recorded efficiency
+        return None
+    return np.where(inside & (eta > 0), eta, np.nan)
 
 
 def _default_edges(aligned: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:

@@ -88,13 +88,13 @@ def operating_points_png(aligned: pd.DataFrame, op: object = None) -> bytes | No
             emap.speed_edges_rpm,
             emap.torque_edges_nm,
             grid,
-            cmap="viridis",
+            cmap="Greys",
             shading="flat",
-            alpha=0.85,
+            alpha=0.5,
         )
         levels = [lv for lv in (0.7, 0.8, 0.85, 0.9, 0.93, 0.95) if lv < np.nanmax(emap.efficiency)]
         if levels:
-            cs = ax.contour(sc, tc, grid, levels=levels, colors="white", linewidths=0.6)
+            cs = ax.contour(sc, tc, grid, levels=levels, colors="0.25", linewidths=0.6)
             ax.clabel(cs, fontsize=7, fmt="%.2f")
         fig.colorbar(mesh, ax=ax, label=f"motor efficiency ({emap.source})")
     for src, pts in clouds.items():
