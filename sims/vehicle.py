@@ -78,6 +78,7 @@ class Regen:
 
     max_power_kw: float
     max_torque_fraction: float
+    brake_share: float
     fade_start_kmh: float
     fade_end_kmh: float
     brake_max_decel_m_s2: float
@@ -329,6 +330,7 @@ def load_vehicle(path: str | Path | None = None) -> Vehicle:
     regen = Regen(
         max_power_kw=rg.num("max_power_kw", 0.0),
         max_torque_fraction=rg.num("max_torque_fraction", 0.0, 1.0),
+        brake_share=rg.num("brake_share", 0.0, 1.0),
         fade_start_kmh=rg.num("fade_start_kmh", 0.0),
         fade_end_kmh=rg.num("fade_end_kmh", 0.0),
         brake_max_decel_m_s2=rg.pos("brake_max_decel_m_s2"),

@@ -1,0 +1,47 @@
+"""Full-throttle acceleration test (paper sec 5: 0-100 km/h) with a chosen shift schedule."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from rigval.errors import RigvalError
+from sims.shift_schedule import ShiftSchedule, resolve_schedule
+from sims.simulate import KMH_PER_MPS, loop_arrays, pack_params
+from sims.step_loop import SUMMARY_NAMES, run_loop
+from sims.vehicle import Vehicle, load_vehicle
+
+MAX_TEST_S = 120.0  # give up if the car has not reached the end speed by then
+
+
+def accel_time_s(vehicle: Vehicle | str | Path | None = None,
+                 schedule: ShiftSchedule | str | Path = "general", end_kmh: float = 100.0,
+                 dt: float = 0.01, soc0_pct: float = 95.0) -> dict:
+    """Seconds from standstill to end_kmh at full throttle; also shifts and the up-shift speed."""
+    if not isinstance(vehicle, Vehicle):
+        vehicle = load_vehicle(vehicle)
+    schedule = resolve_schedule(schedule, vehicle)
+    if not (0 < end_kmh < 400):
+        raise RigvalError(f"end speed {end_kmh} km/h out of range")
+    n = int(round(MAX_TEST_S / dt)) + 1
+    p = pack_params(vehicle, dt, soc0_pct, full_throttle=True, stop_speed_mps=end_kmh / KMH_PER_MPS)
+    zeros = np.zeros(n)
+    out = np.zeros((n, 15))
+    s, rows = run_loop(p, zeros, zeros, zeros, *loop_arrays(vehicle, schedule), 1, out)
+    summary = dict(zip(SUMMARY_NAMES, s, strict=True))
+    t = summary["t_stop_s"]
+    if not math.isfinite(t):
+        raise RigvalError(f"{vehicle.name} does not reach {end_kmh:g} km/h within {MAX_TEST_S:g} s")
+    gear = out[:rows, 5]
+    first_up = np.flatnonzero(np.diff(gear) > 0)
+    return {
+        "t_0_100_s" if end_kmh == 100.0 else f"t_0_{end_kmh:g}_s": t,
+        "schedule": schedule.name,
+        "vehicle": vehicle.name,
+        "end_speed_kmh": end_kmh,
+        "upshifts": int(summary["upshifts"]),
+        "first_upshift_kmh": float(out[first_up[0] + 1, 2]) if first_up.size else None,
+        "distance_m": summary["distance_m"],
+    }

@@ -1,0 +1,163 @@
+"""`simulate(vehicle, cycle, schedule)`: one forward-facing fixed-step run -> SimResult.
+
+The per-step work is the numba loop in `sims.step_loop`; this module prepares its arrays
+from the vehicle, cycle and schedule, and turns its output into the canonical DataFrame
+(`rigval.signals.SIM_RESULT_COLUMNS`) and a summary dict.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from rigval.errors import RigvalError
+from rigval.signals import SIM_RESULT_COLUMNS
+from sims import motor as motor_model
+from sims.battery import FORCED_CONVECTION_REF_AIR_M_S, FORCED_CONVECTION_REF_W_M2_K
+from sims.cycles import Cycle, load_cycle
+from sims.shift_schedule import ShiftSchedule, resolve_schedule
+from sims.step_loop import PARAM_NAMES, SUMMARY_NAMES, run_loop
+from sims.vehicle import Vehicle, load_vehicle
+
+KMH_PER_MPS = 3.6
+
+
+@dataclass
+class SimResult:
+    """A run's canonical trace (`frame`) and its summary figures (`summary`)."""
+
+    frame: pd.DataFrame
+    summary: dict
+
+
+def pack_params(vehicle: Vehicle, dt_s: float, soc0_pct: float, v0_mps: float = 0.0,
+                full_throttle: bool = False, stop_speed_mps: float = math.inf) -> np.ndarray:
+    """The scalar parameter vector of the step loop, in `step_loop.PARAM_NAMES` order."""
+    rl, mo, tr, rg, ba, dr = (vehicle.road_load, vehicle.motor, vehicle.transmission,
+                              vehicle.regen, vehicle.battery, vehicle.driver)
+    th = ba.thermal
+    values = {
+        "dt_s": dt_s, "mass_kg": vehicle.mass_kg, "gravity_m_s2": rl.gravity_m_s2,
+        "rolling_resistance": rl.rolling_resistance,
+        "drag_area_half_rho": 0.5 * rl.air_density_kg_m3 * rl.drag_coefficient * rl.frontal_area_m2,
+        "wheel_radius_m": vehicle.wheel_radius_m, "driveline_efficiency": tr.efficiency,
+        "peak_torque_nm": mo.peak_torque_nm, "peak_power_w": mo.peak_power_kw * 1e3,
+        "max_speed_rpm": mo.max_speed_rpm, "generating_torque_scale": mo.generating_torque_scale,
+        "inverter_efficiency": mo.inverter_efficiency,
+        "motor_model_table": float(mo.efficiency.model == "table"),
+        "regen_max_power_w": rg.max_power_kw * 1e3, "regen_max_torque_fraction": rg.max_torque_fraction,
+        "regen_brake_share": rg.brake_share,
+        "regen_fade_start_mps": rg.fade_start_kmh / KMH_PER_MPS,
+        "regen_fade_end_mps": rg.fade_end_kmh / KMH_PER_MPS,
+        "brake_max_decel_m_s2": rg.brake_max_decel_m_s2, "shift_duration_s": tr.shift_duration_s,
+        "min_shift_interval_s": tr.min_time_between_shifts_s,
+        "torque_interruption": float(tr.torque_interruption),
+        "kp": dr.kp_per_s, "ki": dr.ki_per_s2, "kd": dr.kd, "integral_limit": dr.integral_limit_m_s,
+        "cells_series": ba.cells_series, "cells_parallel": ba.cells_parallel,
+        "capacity_ah": ba.capacity_ah, "soc_min_pct": ba.soc_min_pct, "soc_max_pct": ba.soc_max_pct,
+        "charge_efficiency": ba.charge_coulombic_efficiency, "aux_power_w": ba.aux_power_w,
+        "soc0_pct": soc0_pct, "cell_mass_kg": th.cell_mass_kg, "cell_cp": th.cell_specific_heat_j_kg_k,
+        "cell_area_m2": th.cell_cooling_area_m2, "ambient_c": th.ambient_temp_c,
+        "temp0_c": th.initial_temp_c, "cooling_threshold_c": th.cooling_threshold_c,
+        "h_free": th.free_convection_w_m2_k,
+        "h_forced": FORCED_CONVECTION_REF_W_M2_K
+        * (th.forced_air_speed_m_s / FORCED_CONVECTION_REF_AIR_M_S) ** 0.8,
+        "full_throttle": float(full_throttle), "stop_speed_mps": stop_speed_mps, "v0_mps": v0_mps,
+    }
+    return np.array([values[name] for name in PARAM_NAMES], dtype=float)
+
+
+def loop_arrays(vehicle: Vehicle, schedule: ShiftSchedule) -> tuple:
+    """Vehicle/schedule tables for the loop: ratios .. battery tables, then shift lines."""
+    mo, tr, ba = vehicle.motor, vehicle.transmission, vehicle.battery
+    table = motor_model.efficiency_map(mo)
+    if table is None:  # a 2x2 dummy keeps the loop signature fixed
+        table = motor_model.MotorMap(np.array([0.0, 1.0]), np.array([0.0, 1.0]), np.zeros((2, 2)))
+    return (np.asarray(tr.ratios, float), np.asarray(tr.rotating_mass_factors, float),
+            motor_model.parametric_coefficients(mo.efficiency),
+            table.speed_rpm, table.torque_nm, np.ascontiguousarray(table.efficiency),
+            np.asarray(ba.soc_table, float), np.asarray(ba.ocv_table_v, float),
+            np.asarray(ba.r_discharge_table_ohm, float), np.asarray(ba.r_charge_table_ohm, float),
+            *schedule.compiled())
+
+
+def _check_dt(dt: float, name: str) -> None:
+    if not (isinstance(dt, int | float) and math.isfinite(dt) and 0 < dt <= 1.0):
+        raise RigvalError(f"{name} must be a number in (0, 1] s, got {dt!r}")
+
+
+def simulate(vehicle: Vehicle | str | Path | None, cycle: Cycle | str | Path,
+             schedule: ShiftSchedule | str | Path = "general", dt: float = 0.01,
+             output_dt: float | None = None, soc0_pct: float = 95.0,
+             grade_pct: float | None = None) -> SimResult:
+    """Drive `cycle` with the PID driver; frame at the step rate (or every output_dt)."""
+    if not isinstance(vehicle, Vehicle):
+        vehicle = load_vehicle(vehicle)
+    if not isinstance(cycle, Cycle):
+        cycle = load_cycle(cycle)
+    schedule = resolve_schedule(schedule, vehicle)
+    _check_dt(dt, "dt")
+    stride = 1
+    if output_dt is not None:
+        _check_dt(output_dt, "output_dt")
+        stride = round(output_dt / dt)
+        if stride < 1 or abs(stride * dt - output_dt) > 1e-9 * max(output_dt, 1.0):
+            raise RigvalError(f"output_dt {output_dt} must be a whole multiple of dt {dt}")
+    ba = vehicle.battery
+    if not ba.soc_min_pct <= soc0_pct <= ba.soc_max_pct:
+        raise RigvalError(f"soc0_pct {soc0_pct} outside {ba.soc_min_pct}..{ba.soc_max_pct} %")
+
+    n_steps = int(round(cycle.duration_s / dt))
+    t = cycle.time_s[0] + np.arange(n_steps + 1) * dt
+    v_tgt = cycle.speed_at(t)
+    preview = vehicle.driver.preview_s
+    a_ff = (cycle.speed_at(t + preview) - v_tgt) / preview
+    grade = cycle.grade_at(t) if grade_pct is None else np.full(t.shape, float(grade_pct))
+    grade_rad = np.arctan(grade / 100.0)
+    p = pack_params(vehicle, dt, soc0_pct, v0_mps=float(v_tgt[0]))
+    out = np.zeros((n_steps // stride + 1, len(SIM_RESULT_COLUMNS)))
+    s, rows = run_loop(p, v_tgt, a_ff, grade_rad, *loop_arrays(vehicle, schedule), stride, out)
+    out[:, 0] += cycle.time_s[0]
+    frame = pd.DataFrame(out[:rows], columns=list(SIM_RESULT_COLUMNS))
+    frame["gear"] = frame["gear"].astype(np.int64)
+    return SimResult(frame, _summary(vehicle, cycle, schedule, dict(zip(SUMMARY_NAMES, s, strict=True)),
+                                     soc0_pct, dt))
+
+
+def _summary(vehicle: Vehicle, cycle: Cycle, schedule: ShiftSchedule, s: dict, soc0: float,
+             dt: float) -> dict:
+    ba = vehicle.battery
+    distance_km = s["distance_m"] / 1000.0
+    energy_kwh = s["dc_energy_j"] / 3.6e6
+    dsoc = soc0 - s["soc_end"]
+    window = ba.soc_max_pct - ba.soc_min_pct
+    return {
+        "cycle": cycle.name,
+        "schedule": schedule.name,
+        "vehicle": vehicle.name,
+        "dt_s": dt,
+        "steps": int(s["steps"]),
+        "duration_s": cycle.duration_s,
+        "distance_km": distance_km,
+        "target_distance_km": cycle.distance_km,
+        "dc_energy_kwh": energy_kwh,
+        "dc_discharge_kwh": s["dc_discharge_j"] / 3.6e6,
+        "dc_charge_kwh": s["dc_charge_j"] / 3.6e6,
+        "consumption_wh_per_km": energy_kwh * 1000.0 / distance_km if distance_km > 0 else None,
+        "soc_start_pct": soc0,
+        "soc_end_pct": s["soc_end"],
+        "range_km": distance_km * window / dsoc if dsoc > 0 else None,
+        "upshifts": int(s["upshifts"]),
+        "downshifts": int(s["downshifts"]),
+        "rmsse_kmh": math.sqrt(s["sq_err_sum"] / max(s["steps"], 1)) * KMH_PER_MPS,
+        "max_speed_error_kmh": s["max_abs_err_mps"] * KMH_PER_MPS,
+        "regen_wheel_kwh": s["regen_wheel_j"] / 3.6e6,
+        "friction_brake_kwh": s["friction_brake_j"] / 3.6e6,
+        "motor_loss_kwh": s["motor_loss_j"] / 3.6e6,
+        "driveline_loss_kwh": s["driveline_loss_j"] / 3.6e6,
+        "battery_temp_end_c": s["temp_end"],
+    }
