@@ -1,0 +1,237 @@
+"""Batch validation: analyse many recordings in parallel on Dask, one report folder each.
+
+Each task analyses one recording and writes its reports inside the worker, returning only a
+small summary row, so nothing large crosses the network. A recording that fails to analyse
+becomes an ERROR row; it never stops the batch. With a remote `--scheduler`, OUT must be a
+path every worker can write (a shared file system).
+"""
+
+import re
+import sys
+import time
+import traceback
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from analysis.reports.criteria import FAIL, Criterion, CriterionResult, load_criteria
+from rigval.errors import RigvalError
+
+ERROR = "ERROR"
+RECORDING_SUFFIX = ".mcap"
+
+AnalyzeFn = Callable[[Path], Any]
+
+
+@dataclass
+class SessionOutcome:
+    """One recording's summary row, its criteria results, and its error if it failed."""
+
+    row: dict[str, Any]
+    results: list[CriterionResult] = field(default_factory=list)
+    error: str | None = None
+
+
+@dataclass
+class BatchOutcome:
+    """Every session's outcome (input order) and the files the batch wrote."""
+
+    sessions: list[SessionOutcome]
+    paths: dict[str, Path]
+
+    @property
+    def exit_code(self) -> int:
+        """1 when any session failed a criterion or could not be analysed, else 0."""
+        return 1 if any(s.row["status"] in (FAIL, ERROR) for s in self.sessions) else 0
+
+
+def expand_paths(paths: Sequence[str | Path]) -> list[Path]:
+    """Files as given, directories expanded to their *.mcap files (recursively, sorted)."""
+    out: list[Path] = []
+    for raw in paths:
+        p = Path(raw)
+        if p.is_dir():
+            found = sorted(f for f in p.rglob(f"*{RECORDING_SUFFIX}") if f.is_file())
+            if not found:
+                raise RigvalError(f"no {RECORDING_SUFFIX} recordings in directory {p}")
+            out.extend(found)
+        elif p.is_file():
+            out.append(p)
+        else:
+            raise RigvalError(f"recording not found: {p}")
+    seen: set[Path] = set()
+    return [p for p in out if not (p.resolve() in seen or seen.add(p.resolve()))]
+
+
+def session_names(paths: Sequence[Path]) -> list[str]:
+    """A unique, file-system-safe folder name per recording: its stem, -2, -3 on clashes."""
+    names: list[str] = []
+    used: set[str] = set()
+    for p in paths:
+        base = re.sub(r"[^A-Za-z0-9._-]+", "_", p.stem) or "session"
+        name, i = base, 1
+        while name in used:
+            i += 1
+            name = f"{base}-{i}"
+        used.add(name)
+        names.append(name)
+    return names
+
+
+def _default_analyze(path: Path) -> Any:
+    from analysis.pipeline import analyze_recording
+
+    return analyze_recording(path, sim="auto")
+
+
+def summary_row(
+    name: str, path: Path, report: dict[str, Any], verdict: str, failed: list[str]
+) -> dict[str, Any]:
+    """The summary table's columns for one analysed session (report = written report.json)."""
+    energy = report.get("energy") or {}
+    j2951 = report.get("j2951") or {}
+    row: dict[str, Any] = {
+        "session": name,
+        "recording": str(path),
+        "status": verdict,
+        "cycle": report.get("cycle") or (report.get("metadata") or {}).get("cycle"),
+        "schedule": report.get("schedule") or (report.get("metadata") or {}).get("schedule"),
+        "duration_s": report.get("duration_s"),
+        "distance_km": report.get("distance_km"),
+        "soc_start_pct": report.get("soc_start_pct"),
+        "soc_end_pct": report.get("soc_end_pct"),
+        "range_km": report.get("range_km"),
+        "range_energy_km": report.get("range_energy_km"),
+        "sim_range_km": (report.get("range_vs_sim") or {}).get("sim_range_km"),
+        "range_diff_pct": (report.get("range_vs_sim") or {}).get("difference_pct"),
+        "rig_wh_per_km": (energy.get("rig") or {}).get("wh_per_km"),
+        "sim_wh_per_km": (energy.get("sim") or {}).get("wh_per_km"),
+        "energy_diff_pct": energy.get("difference_pct"),
+        "rmsse_kmh": j2951.get("rmsse_kmh"),
+    }
+    for signal, metrics in (report.get("signals") or {}).items():
+        row[f"grade.{signal}"] = ((metrics or {}).get("iso18571") or {}).get("grade")
+    row["failed_criteria"] = ", ".join(failed)
+    row["error"] = None
+    return row
+
+
+def process_recording(
+    path: Path,
+    name: str,
+    out_dir: Path,
+    criteria: list[Criterion],
+    analyze: AnalyzeFn | None = None,
+) -> SessionOutcome:
+    """Analyse one recording and write its reports into out_dir/name (runs on a worker).
+
+    Any exception becomes an ERROR outcome carrying its message.
+    """
+    from analysis.reports import write_reports
+
+    start = time.perf_counter()
+    session_dir = Path(out_dir) / name
+    try:
+        result = (analyze or _default_analyze)(Path(path))
+        outcome = write_reports(result, session_dir, criteria)
+        row = summary_row(name, path, outcome.report, outcome.verdict, outcome.failed)
+        row["elapsed_s"] = time.perf_counter() - start
+        row["report_dir"] = name
+        return SessionOutcome(row, outcome.results)
+    except Exception as exc:  # a bad recording must not stop the batch
+        message = f"{type(exc).__name__}: {exc}" if not isinstance(exc, RigvalError) else str(exc)
+        session_dir.mkdir(parents=True, exist_ok=True)
+        (session_dir / "error.txt").write_text(traceback.format_exc(), encoding="utf-8")
+        return error_outcome(name, path, message, time.perf_counter() - start)
+
+
+def error_outcome(name: str, path: Path, message: str, elapsed_s: float = 0.0) -> SessionOutcome:
+    row = {
+        "session": name,
+        "recording": str(path),
+        "status": ERROR,
+        "error": message,
+        "elapsed_s": elapsed_s,
+        "report_dir": name,
+    }
+    return SessionOutcome(row, [], message)
+
+
+def _client(workers: int, scheduler: str | None):
+    """(client, cluster or None): the user's scheduler, or a local process cluster on 127.0.0.1."""
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        try:
+            return Client(scheduler, timeout="10s"), None
+        except OSError as exc:
+            raise RigvalError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
+    if workers < 1:
+        raise RigvalError(f"--workers must be >= 1, got {workers}")
+    cluster = LocalCluster(
+        n_workers=workers,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address=None,
+    )
+    return Client(cluster), cluster
+
+
+def run_batch(
+    paths: Sequence[str | Path],
+    out_dir: str | Path,
+    *,
+    workers: int = 2,
+    scheduler: str | None = None,
+    criteria: str | Path | list[Criterion] | None = None,
+    junit_path: str | Path | None = None,
+    analyze: AnalyzeFn | None = None,
+    progress: bool = True,
+) -> BatchOutcome:
+    """Analyse every recording on Dask, write OUT/<session>/report.* and the summary files.
+
+    `analyze(path) -> AnalysisResult` replaces analysis.pipeline.analyze_recording (it must be
+    importable by the workers: a module-level function).
+    """
+    from distributed import as_completed
+    from tqdm import tqdm
+
+    from analysis.batch_summary import write_summary
+
+    recordings = expand_paths(paths)
+    names = session_names(recordings)
+    crit = criteria if isinstance(criteria, list) else load_criteria(criteria)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    client, cluster = _client(workers, scheduler)
+    outcomes: dict[str, SessionOutcome] = {}
+    try:
+        futures = {
+            client.submit(
+                process_recording, p, n, out.resolve(), crit, analyze, pure=False, key=f"rigval-{n}"
+            ): (p, n)
+            for p, n in zip(recordings, names, strict=True)
+        }
+        bar = tqdm(
+            as_completed(futures),
+            total=len(futures),
+            desc="rigval batch",
+            unit="rec",
+            file=sys.stderr,
+            disable=not progress,
+        )
+        for future in bar:
+            p, n = futures[future]
+            try:
+                outcomes[n] = future.result()
+            except Exception as exc:  # the worker died (e.g. out of memory): keep going
+                outcomes[n] = error_outcome(n, p, f"{type(exc).__name__}: {exc}")
+            bar.set_postfix_str(f"{n}: {outcomes[n].row['status']}")
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    sessions = [outcomes[n] for n in names]
+    return BatchOutcome(sessions, write_summary(sessions, out, junit_path))

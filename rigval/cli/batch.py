@@ -1,0 +1,70 @@
+"""`rigval batch`: validate many recordings in parallel on Dask, with a summary across them."""
+
+NAME = "batch"
+HELP = "analyse many recordings in parallel (Dask) and summarise them"
+ORDER = 41
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument(
+        "paths",
+        nargs="+",
+        metavar="PATH",
+        help="recordings (.mcap) or directories searched for *.mcap",
+    )
+    parser.add_argument(
+        "--out",
+        default="rigval-batch",
+        metavar="DIR",
+        help="output directory: summary.csv/html and one folder per session "
+        "(default ./rigval-batch)",
+    )
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=2,
+        metavar="N",
+        help="worker processes of the local Dask cluster (default 2)",
+    )
+    parser.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="use this Dask scheduler (e.g. tcp://host:8786) instead of a local "
+        "cluster; --out must then be on a file system the workers share",
+    )
+    parser.add_argument(
+        "--criteria",
+        metavar="FILE.toml",
+        help="acceptance criteria (default: the shipped defaults)",
+    )
+    parser.add_argument(
+        "--junit", metavar="FILE.xml", help="write JUnit XML, one testsuite per session"
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def run(args) -> int:
+    import sys
+
+    from analysis.batch import run_batch
+
+    outcome = run_batch(
+        args.paths,
+        args.out,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        criteria=args.criteria,
+        junit_path=args.junit,
+        progress=not args.quiet,
+    )
+    for s in outcome.sessions:
+        row = s.row
+        detail = row.get("error") or row.get("failed_criteria") or ""
+        print(f"{row['status']:5}  {row['session']}" + (f"  ({detail})" if detail else ""))
+    counts = {
+        k: sum(s.row["status"] == k for s in outcome.sessions) for k in ("PASS", "FAIL", "ERROR")
+    }
+    print(f"{len(outcome.sessions)} sessions: " + ", ".join(f"{n} {k}" for k, n in counts.items()))
+    for kind, path in outcome.paths.items():
+        print(f"{kind}: {path}", file=sys.stderr if kind == "csv" else sys.stdout)
+    return outcome.exit_code

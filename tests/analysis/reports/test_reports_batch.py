@@ -1,0 +1,88 @@
+"""rigval batch on a real local Dask cluster with a fake analysis injected."""
+
+import xml.etree.ElementTree as ET
+
+import pandas as pd
+import pytest
+
+from analysis.batch import expand_paths, run_batch, session_names
+from analysis.reports.criteria import parse_criteria
+from rigval.errors import RigvalError
+
+from .fake_batch import fake_analyze, write_inputs
+
+CRITERIA = parse_criteria(
+    {
+        "criterion": [
+            {"name": "rmsse", "metric": "j2951.rmsse_kmh", "max": 1.0},
+            {
+                "name": "speed_grade",
+                "metric": "signals.vehicle_speed_kmh.iso18571.grade",
+                "min_grade": "good",
+            },
+        ]
+    }
+)
+
+
+def test_expand_and_name(tmp_path):
+    a = write_inputs(tmp_path / "a", {"run1": {}, "run2": {}})
+    b = write_inputs(tmp_path / "b", {"run1": {}})
+    (tmp_path / "a" / "notes.txt").write_text("not a recording")
+    found = expand_paths([tmp_path / "a", b[0], a[0]])  # a[0] twice: kept once
+    assert found == [a[0], a[1], b[0]]
+    assert session_names(found) == ["run1", "run2", "run1-2"]
+    with pytest.raises(RigvalError, match="recording not found"):
+        expand_paths([tmp_path / "nope.mcap"])
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(RigvalError, match="no .mcap recordings"):
+        expand_paths([tmp_path / "empty"])
+
+
+@pytest.mark.slow
+def test_batch_on_local_cluster(tmp_path):
+    inputs = write_inputs(
+        tmp_path / "in",
+        {
+            "good": {"duration_s": 60.0, "rmsse_kmh": 0.5},
+            "bad_rmsse": {"duration_s": 60.0, "rmsse_kmh": 1.7, "seed": 1},
+            "broken": {"broken": True},
+        },
+    )
+    out = tmp_path / "out"
+    outcome = run_batch(
+        inputs[:2] + [tmp_path / "in"],
+        out,
+        workers=2,
+        criteria=CRITERIA,
+        junit_path=out / "junit.xml",
+        analyze=fake_analyze,
+        progress=False,
+    )
+    status = {s.row["session"]: s.row["status"] for s in outcome.sessions}
+    assert status == {"good": "PASS", "bad_rmsse": "FAIL", "broken": "ERROR"}
+    assert outcome.exit_code == 1
+    summary = pd.read_csv(out / "summary.csv")
+    assert list(summary["session"]) == ["good", "bad_rmsse", "broken"]
+    assert summary.loc[1, "failed_criteria"] == "rmsse"
+    assert summary.loc[1, "rmsse_kmh"] == 1.7
+    assert (
+        summary.loc[0, "cycle"] == "NEDC"
+        and summary.loc[0, "grade.vehicle_speed_kmh"] == "excellent"
+    )
+    assert "truncated recording" in summary.loc[2, "error"]
+    for name in ("good", "bad_rmsse"):
+        assert {p.name for p in (out / name).iterdir()} >= {
+            "report.json",
+            "report.html",
+            "report.rrd",
+            "report.md",
+        }
+    assert (out / "broken" / "error.txt").read_text().startswith("Traceback")
+    page = (out / "summary.html").read_text()
+    assert '<a href="good/report.html">good</a>' in page and "Batch: FAIL" in page
+    root = ET.parse(out / "junit.xml").getroot()
+    suites = {s.get("name"): s for s in root.findall("testsuite")}
+    assert set(suites) == {"good", "bad_rmsse", "broken"}
+    assert suites["bad_rmsse"].get("failures") == "1" and suites["broken"].get("errors") == "1"
+    assert root.get("tests") == "5"
