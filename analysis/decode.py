@@ -173,22 +173,15 @@ def _column(values: np.ndarray, present: np.ndarray | None):
 
 
 def _decode_message(
-    codec: _MessageCodec, data: np.ndarray, lengths: np.ndarray
+    codec: _MessageCodec, le: np.ndarray, lengths: np.ndarray
 ) -> dict[str, np.ndarray]:
-    n = data.shape[0]
-    width = codec.n_words * 8
-    if data.shape[1] >= width:
-        block = np.ascontiguousarray(data[:, :width])
-    else:
-        block = np.zeros((n, width), np.uint8)
-        block[:, : data.shape[1]] = data
-    le = block.view("<u8")
-    be = block.view(">u8").astype(np.uint64) if any(s.big_endian for s in codec.signals) else le
+    """Signals of one message from its frames' payload as (n, n_words) little-endian words."""
+    be = le.byteswap() if any(s.big_endian for s in codec.signals) else le
     out: dict[str, np.ndarray] = {}
     present_of: dict[str, np.ndarray | None] = {}
     values_of: dict[str, np.ndarray] = {}
-    short = lengths < width  # only such frames can miss a signal for lack of bytes
-    any_short = bool(short.any())
+    # only frames shorter than the message's words can miss a signal for lack of bytes
+    any_short = bool((lengths < codec.n_words * 8).any())
     for s in codec.signals:
         value = _physical(s, _raw_bits(s, le, be))
         present = None
@@ -208,6 +201,66 @@ def _decode_message(
     return out
 
 
+def _matrix_words(data: np.ndarray) -> np.ndarray:
+    """(N, W) zero-padded payload bytes as (N, ceil(W/8)) little-endian uint64 words."""
+    n, width = data.shape
+    if width % 8 or not data.flags.c_contiguous or width == 0:
+        padded = np.zeros((n, max(8, -(-width // 8) * 8)), np.uint8)
+        padded[:, :width] = data
+        data = padded
+    return data.view("<u8")
+
+
+def _words_from_matrix(words: np.ndarray, idx: np.ndarray, n_words: int) -> np.ndarray:
+    have = min(n_words, words.shape[1])
+    sel = words[idx, :have]
+    if have < n_words:
+        sel = np.concatenate([sel, np.zeros((idx.size, n_words - have), np.uint64)], axis=1)
+    return sel
+
+
+def _words_from_packed(aligned: np.ndarray, offsets: np.ndarray, n_words: int) -> np.ndarray:
+    """Words at (possibly unaligned) byte offsets of a packed payload stream: each is built
+    from the two aligned words it straddles. Bytes past a frame's end are garbage, but only
+    signals that do not fit the frame (marked absent) can see them."""
+    q = offsets >> 3
+    r = ((offsets & 7) * 8).astype(np.uint64)
+    aligned_only = not r.any()
+    out = np.empty((offsets.size, n_words), np.uint64)
+    for k in range(n_words):
+        lo = aligned[q + k]
+        out[:, k] = lo if aligned_only else (lo >> r) | (aligned[q + k + 1] << (np.uint64(64) - r))
+    return out
+
+
+def _frame_keys(arbitration_id: np.ndarray, flags: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    keys = arbitration_id.astype(np.uint32) | ((flags & FLAG_EXTENDED).astype(np.uint32) << 31)
+    return np.where(keep, keys, np.uint32(0x7FFFFFFF))  # no 29-bit id reaches this key
+
+
+def _decode_columns(
+    db: Database,
+    timestamp_ns: np.ndarray,
+    keys: np.ndarray,
+    lengths: np.ndarray,
+    words_of,
+    t0_ns: int,
+) -> dict[str, pd.DataFrame]:
+    out = {}
+    for codec in compile_database(db):
+        idx = np.flatnonzero(keys == codec.key)
+        if idx.size == 0:
+            continue
+        ts = timestamp_ns[idx]
+        if ts.size > 1 and not bool((ts[1:] >= ts[:-1]).all()):
+            order = np.argsort(ts, kind="stable")
+            idx, ts = idx[order], ts[order]
+        columns = _decode_message(codec, words_of(idx, codec.n_words), lengths[idx])
+        frame = {"timestamp_ns": ts, "time_s": (ts - t0_ns) / 1e9} | columns
+        out[codec.name] = pd.DataFrame(frame, copy=False)
+    return out
+
+
 def decode_frames(
     frames: RawFrames,
     db: Database,
@@ -218,29 +271,78 @@ def decode_frames(
     """Decode every frame that matches a DBC message: one DataFrame per message name with
     `timestamp_ns`, `time_s` (seconds since t0_ns, default the first frame) and one column
     per signal. Remote and error frames are skipped; `bus` restricts to one bus name."""
-    n = len(frames)
     keep = (frames.flags & (FLAG_REMOTE | FLAG_ERROR)) == 0
     if bus is not None:
         if bus not in frames.bus_names:
             raise RigvalError(f"no bus {bus!r} in the recording (has {frames.bus_names})")
         keep &= frames.bus == frames.bus_names.index(bus)
-    keys = frames.arbitration_id.astype(np.int64) | (
-        (frames.flags & FLAG_EXTENDED).astype(np.int64) << 31
-    )
-    keys = np.where(keep, keys, -1)
     if t0_ns is None:
-        t0_ns = int(frames.timestamp_ns[0]) if n else 0
-    out = {}
-    for codec in compile_database(db):
-        idx = np.flatnonzero(keys == codec.key)
-        if idx.size == 0:
-            continue
-        width = min(codec.n_words * 8, frames.data.shape[1])
-        data = frames.data[idx, :width]
-        columns = _decode_message(codec, data, frames.length[idx])
-        ts = frames.timestamp_ns[idx]
-        frame = {"timestamp_ns": ts, "time_s": (ts - t0_ns) / 1e9} | columns
-        out[codec.name] = pd.DataFrame(frame, copy=False)
+        t0_ns = int(frames.timestamp_ns[0]) if len(frames) else 0
+    words = _matrix_words(frames.data)
+    return _decode_columns(
+        db,
+        frames.timestamp_ns,
+        _frame_keys(frames.arbitration_id, frames.flags, keep),
+        frames.length,
+        lambda idx, n_words: _words_from_matrix(words, idx, n_words),
+        t0_ns,
+    )
+
+
+def decode_blocks(
+    blocks: list, db: Database, *, t0_ns: int | None = None
+) -> dict[str, pd.DataFrame]:
+    """Decode raw blocks of one bus (`acquisition.recording_reader.read_blocks`) straight
+    from their packed payloads, without building the padded (N, 64) byte matrix."""
+    blocks = [b for b in blocks if b.length.size]
+    if not blocks:
+        return {}
+    ts = np.concatenate([b.timestamp_ns for b in blocks])
+    ids = np.concatenate([b.arbitration_id for b in blocks])
+    flags = np.concatenate([b.flags for b in blocks])
+    lengths = np.concatenate([b.length for b in blocks])
+    packed = np.concatenate([*(b.packed_data for b in blocks), np.zeros(64 + 16, np.uint8)])
+    packed = np.concatenate([packed, np.zeros(-packed.size % 8, np.uint8)])
+    aligned = packed.view("<u8")
+    offsets = np.zeros(lengths.size, np.int64)
+    np.cumsum(lengths[:-1], out=offsets[1:])
+    keep = (flags & (FLAG_REMOTE | FLAG_ERROR)) == 0
+    if t0_ns is None:
+        t0_ns = int(ts.min())
+    return _decode_columns(
+        db,
+        ts,
+        _frame_keys(ids, flags, keep),
+        lengths,
+        lambda idx, n_words: _words_from_packed(aligned, offsets[idx], n_words),
+        t0_ns,
+    )
+
+
+def decode_recording(
+    path: str | Path, *, bus: str | None = None, db: Database | None = None
+) -> dict[str, pd.DataFrame]:
+    """Decode a rigval recording (a truncated one too) with the DBC embedded for each bus
+    (or `db`). Keys are message names; with several decoded buses, "bus/message"."""
+    from acquisition import recording_reader as reader
+
+    index = reader.scan(path)
+    dbcs = {bus: db} if (db is not None and bus is not None) else None
+    if dbcs is None:
+        dbcs = reader.read_bus_dbcs(path)
+        if db is not None:
+            dbcs = dict.fromkeys(dbcs or index.raw_channels().values(), db)
+    if bus is not None:
+        dbcs = {bus: dbcs[bus]} if bus in dbcs else {}
+        if not dbcs:
+            raise RigvalError(f"{path}: no DBC for bus {bus!r}")
+    blocks = reader.read_blocks(path, None, index)
+    t0_ns = min((int(b.timestamp_ns[0]) for b in blocks if b.length.size), default=0)
+    out: dict[str, pd.DataFrame] = {}
+    for name, bus_db in dbcs.items():
+        decoded = decode_blocks([b for b in blocks if b.bus == name], bus_db, t0_ns=t0_ns)
+        prefix = f"{name}/" if len(dbcs) > 1 else ""
+        out.update({prefix + k: v for k, v in decoded.items()})
     return out
 
 

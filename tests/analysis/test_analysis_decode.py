@@ -13,6 +13,7 @@ from analysis.decode import (
     canonical_names,
     canonical_series,
     decode_frames,
+    decode_recording,
     load_dbc,
     to_long,
     value_tables,
@@ -157,3 +158,44 @@ def test_bad_dbc_is_a_rigval_error(tmp_path):
         load_dbc(bad)
     with pytest.raises(RigvalError):
         load_dbc(tmp_path / "missing.dbc")
+
+
+def _write(path, frames, dbc_file):
+    from acquisition.recording_writer import write_recording
+
+    write_recording(
+        path,
+        frames,
+        dbcs={"can0": [(dbc_file.name, dbc_file.read_text())]},
+        decode=False,
+        block_frames=500,
+    )
+
+
+@pytest.mark.parametrize("truncate", [False, True])
+def test_decode_recording_equals_decode_frames(tmp_path, truncate):
+    db = load_dbc(DATA / "decode_test.dbc")
+    frames = _frames_for(db, 300, seed=5, truncate=truncate)  # unaligned packed offsets
+    path = tmp_path / "run.mcap"
+    _write(path, frames, DATA / "decode_test.dbc")
+    from_file = decode_recording(path)
+    in_memory = decode_frames(frames, db)
+    assert from_file.keys() == in_memory.keys()
+    for name, df in in_memory.items():
+        pd.testing.assert_frame_equal(from_file[name], df)
+
+
+def test_decode_torn_recording_keeps_complete_chunks(tmp_path):
+    db = load_dbc(DATA / "decode_test.dbc")
+    frames = _frames_for(db, 15000, seed=6)  # several 1 MiB chunks
+    path = tmp_path / "run.mcap"
+    _write(path, frames, DATA / "decode_test.dbc")
+    raw = path.read_bytes()
+    torn = tmp_path / "torn.mcap"
+    torn.write_bytes(raw[: int(len(raw) * 0.6)])
+    decoded = decode_recording(torn)
+    n = sum(len(df) for df in decoded.values())
+    assert 0 < n < len(frames)
+    full = decode_frames(frames, db)
+    for name, df in decoded.items():  # a prefix of the full decode, message by message
+        pd.testing.assert_frame_equal(df, full[name].iloc[: len(df)].reset_index(drop=True))
