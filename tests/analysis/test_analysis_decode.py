@@ -160,16 +160,24 @@ def test_bad_dbc_is_a_rigval_error(tmp_path):
         load_dbc(tmp_path / "missing.dbc")
 
 
-def _write(path, frames, dbc_file):
-    from acquisition.recording_writer import write_recording
+def _write(path, frames, dbc_file, chunk_bytes: int = 4 << 20):
+    from acquisition.recording_writer import RecordingWriter
 
-    write_recording(
-        path,
-        frames,
-        dbcs={"can0": [(dbc_file.name, dbc_file.read_text())]},
-        decode=False,
-        block_frames=500,
-    )
+    with RecordingWriter(path, chunk_bytes=chunk_bytes) as writer:
+        writer.add_bus("can0", dbcs=[(dbc_file.name, dbc_file.read_text())], decode=False)
+        for start in range(0, len(frames), 500):
+            rows = np.arange(start, min(start + 500, len(frames)))
+            part = RawFrames(
+                frames.timestamp_ns[rows],
+                frames.arbitration_id[rows],
+                frames.flags[rows],
+                frames.dlc[rows],
+                frames.length[rows],
+                frames.data[rows],
+                frames.bus[rows],
+                frames.bus_names,
+            )
+            writer.write_bus_frames("can0", part)
 
 
 @pytest.mark.parametrize("truncate", [False, True])
@@ -187,9 +195,9 @@ def test_decode_recording_equals_decode_frames(tmp_path, truncate):
 
 def test_decode_torn_recording_keeps_complete_chunks(tmp_path):
     db = load_dbc(DATA / "decode_test.dbc")
-    frames = _frames_for(db, 15000, seed=6)  # several 1 MiB chunks
+    frames = _frames_for(db, 1000, seed=6)
     path = tmp_path / "run.mcap"
-    _write(path, frames, DATA / "decode_test.dbc")
+    _write(path, frames, DATA / "decode_test.dbc", chunk_bytes=16 << 10)
     raw = path.read_bytes()
     torn = tmp_path / "torn.mcap"
     torn.write_bytes(raw[: int(len(raw) * 0.6)])
