@@ -46,7 +46,8 @@ def test_electrical_power_adds_losses():
     w = 3000 * 2 * math.pi / 60
     p = m.electrical_power_w([3000, 3000, 0], [100.0, -100.0, 0.0], MOTOR)
     loss = C[0] + C[1] * w + C[2] * w**3 + C[3] * 100.0**2
-    np.testing.assert_allclose(p, [w * 100 + loss, -w * 100 + loss, 0.0])
+    inv = MOTOR.inverter_efficiency
+    np.testing.assert_allclose(p, [(w * 100 + loss) / inv, (-w * 100 + loss) * inv, 0.0])
 
 
 def test_bilinear_is_exact_for_bilinear_functions():
