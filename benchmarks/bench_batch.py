@@ -1,0 +1,108 @@
+"""Batch validation: 2 Dask workers vs 1 on the same recordings (goal: speedup >= 1.8).
+
+Inputs: the fixture recordings in recordings/*.mcap analysed by analysis.pipeline when both
+exist; otherwise generated inputs (NEDC-length synthetic analysis results, tests'
+fake_result) so the figure measures the batch machinery plus real report writing.
+Each cluster is started and warmed (imports done) before the clock starts; `speedup` is the
+ratio of the best batch wall times of alternating runs, `end_to_end_*_s` include starting
+the cluster.
+"""
+
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+GOAL_SPEEDUP = 1.8
+N_GENERATED = 6
+REPEATS = 2
+GENERATED_DURATION_S = 1180.0  # one NEDC
+
+
+def _inputs(tmp: Path):
+    """(paths, analyze function or None for the real pipeline, description)."""
+    recordings = sorted((ROOT / "recordings").glob("*.mcap"))
+    try:
+        from analysis.pipeline import analyze_recording  # noqa: F401
+
+        have_pipeline = True
+    except ImportError:
+        have_pipeline = False
+    if recordings and have_pipeline:
+        return recordings, None, f"{len(recordings)} fixture recordings"
+    if str(ROOT) not in sys.path:
+        sys.path.insert(0, str(ROOT))  # workers inherit sys.path and import the fake from tests/
+    from tests.analysis.reports.fake_batch import fake_analyze, write_inputs
+
+    specs = {f"gen{i}": {"duration_s": GENERATED_DURATION_S, "seed": i} for i in range(N_GENERATED)}
+    return (
+        write_inputs(tmp / "in", specs),
+        fake_analyze,
+        f"{N_GENERATED} generated NEDC-length results",
+    )
+
+
+def _warm(dask_worker=None) -> None:
+    import matplotlib.figure  # noqa: F401
+    import rerun  # noqa: F401
+
+    import analysis.reports.html_report  # noqa: F401
+    import analysis.reports.rrd_report  # noqa: F401
+
+
+def _timed_batch(paths, analyze, out: Path, workers: int) -> tuple[float, float]:
+    """(batch wall time on a warm cluster, end-to-end time including cluster start)."""
+    from distributed import Client, LocalCluster
+
+    from analysis.batch import run_batch
+
+    t0 = time.perf_counter()
+    with (
+        LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+        ) as cluster,
+        Client(cluster) as client,
+    ):
+        client.run(_warm)
+        t1 = time.perf_counter()
+        outcome = run_batch(
+            paths, out, scheduler=cluster.scheduler_address, analyze=analyze, progress=False
+        )
+        t2 = time.perf_counter()
+    errors = [s.row for s in outcome.sessions if s.row["status"] == "ERROR"]
+    if errors:
+        raise RuntimeError(f"batch benchmark: {errors[0]['session']}: {errors[0]['error']}")
+    return t2 - t1, t2 - t0
+
+
+def run() -> dict:
+    tmp = Path(tempfile.mkdtemp(prefix="rigval-bench-batch-"))
+    try:
+        paths, analyze, what = _inputs(tmp)
+        # alternate 1, 2, 1, 2 workers and keep each best: the machine is shared and noisy
+        runs = {1: [], 2: []}
+        for i in range(REPEATS):
+            for workers in (1, 2):
+                runs[workers].append(_timed_batch(paths, analyze, tmp / f"out{workers}-{i}", workers))
+        one, one_e2e = min(runs[1])
+        two, two_e2e = min(runs[2])
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    speedup = one / two
+    return {
+        "inputs": what,
+        "sessions": len(paths),
+        "one_worker_s": round(one, 2),
+        "two_workers_s": round(two, 2),
+        "speedup": round(speedup, 2),
+        "end_to_end_one_worker_s": round(one_e2e, 2),
+        "end_to_end_two_workers_s": round(two_e2e, 2),
+        "goal": f"speedup >= {GOAL_SPEEDUP}",
+        "meets_goal": speedup >= GOAL_SPEEDUP,
+    }
