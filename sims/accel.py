@@ -42,6 +42,6 @@ def accel_time_s(vehicle: Vehicle | str | Path | None = None,
         "vehicle": vehicle.name,
         "end_speed_kmh": end_kmh,
         "upshifts": int(summary["upshifts"]),
-        "first_upshift_kmh": float(out[first_up[0] + 1, 2]) if first_up.size else None,
+        "first_upshift_done_kmh": float(out[first_up[0] + 1, 2]) if first_up.size else None,
         "distance_m": summary["distance_m"],
     }

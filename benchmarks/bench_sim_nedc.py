@@ -1,0 +1,34 @@
+"""sim_nedc: one NEDC at dt = 0.01 s (118,000 steps) after warm-up; goal under 0.1 s."""
+
+import statistics
+import time
+
+GOAL_SECONDS = 0.1  # issue 2, Speed
+REPEATS = 7
+
+
+def run() -> dict:
+    from sims.cycles import load_cycle
+    from sims.shift_schedule import resolve_schedule
+    from sims.simulate import simulate
+    from sims.vehicle import load_vehicle
+
+    vehicle = load_vehicle()
+    cycle = load_cycle("nedc")
+    schedule = resolve_schedule("general", vehicle)
+    simulate(vehicle, cycle, schedule)  # warm-up: numba compile or cache load
+    times = []
+    for _ in range(REPEATS):
+        t0 = time.perf_counter()
+        result = simulate(vehicle, cycle, schedule, dt=0.01)
+        times.append(time.perf_counter() - t0)
+    seconds = statistics.median(times)
+    steps = result.summary["steps"] - 1
+    return {
+        "seconds": seconds,
+        "us_per_step": seconds / steps * 1e6,
+        "steps": steps,
+        "min_seconds": min(times),
+        "goal_seconds": GOAL_SECONDS,
+        "meets_goal": seconds < GOAL_SECONDS,
+    }

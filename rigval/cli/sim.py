@@ -1,0 +1,48 @@
+"""`rigval sim`: drive a cycle with the paper's two-speed EV and summarise (or save) the run."""
+
+NAME = "sim"
+HELP = "simulate the two-speed EV on a drive cycle (NEDC, UDDS, HWFET or a CSV)"
+ORDER = 30
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--cycle", default="nedc", metavar="nedc|udds|hwfet|FILE.csv",
+                        help="drive cycle (default nedc); a CSV needs time_s and speed_kmh or speed_mps")
+    parser.add_argument("--schedule", default="general", metavar="general|FILE",
+                        help="shift schedule: a built-in name or a .toml/.csv schedule file")
+    parser.add_argument("--vehicle", metavar="FILE.toml", help="vehicle file (default: shipped C70GB)")
+    parser.add_argument("--dt", type=float, default=0.01, metavar="S", help="time step (default 0.01 s)")
+    parser.add_argument("--output-dt", type=float, metavar="S",
+                        help="trace sample interval for --out (a multiple of --dt; default every step)")
+    parser.add_argument("--soc0", type=float, default=95.0, metavar="PCT",
+                        help="initial SOC (default 95 %%)")
+    parser.add_argument("--grade", type=float, metavar="PCT",
+                        help="constant road grade (default: the cycle's grade_pct, else 0)")
+    parser.add_argument("--out", metavar="FILE.parquet|FILE.csv", help="write the canonical trace")
+    parser.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+
+
+def run(args) -> int:
+    import sys
+    from pathlib import Path
+
+    from rigval.errors import RigvalError
+    from sims.output import format_summary, summary_json, write_frame
+    from sims.simulate import simulate
+
+    out = Path(args.out) if args.out else None
+    if out is not None and out.suffix.lower() not in (".parquet", ".csv"):
+        raise RigvalError(f"--out {out}: use a .parquet or .csv file name")
+    if sys.stderr.isatty():
+        print(f"rigval sim: simulating {args.cycle} ...", file=sys.stderr, flush=True)
+    result = simulate(args.vehicle, args.cycle, args.schedule, dt=args.dt,
+                      output_dt=args.output_dt, soc0_pct=args.soc0, grade_pct=args.grade)
+    if out is not None:
+        write_frame(result.frame, out)
+    if args.json:
+        print(summary_json(result.summary))
+    else:
+        print(format_summary(result.summary))
+        if out is not None:
+            print(f"trace: {out} ({len(result.frame)} rows)")
+    return 0

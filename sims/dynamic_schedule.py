@@ -1,0 +1,177 @@
+"""Dynamic (best-acceleration) shift schedule, paper sec 2 / Figs 1-2, for N gears.
+
+For each throttle the up-shift speed of the pair (n, n+1) is where the acceleration curves
+of eq (1) in both gears intersect (gear n accelerates harder before it, gear n+1 after);
+the down-shift line follows eq (2). Points are found by a sign scan on a fine speed grid
+and refined with brentq, so the result is exact to the solver tolerance.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq
+
+from rigval.errors import RigvalError
+from sims.motor import RPM_TO_RAD_S, max_torque_nm
+from sims.shift_schedule import (
+    DOWNSHIFT_OFFSET_AN,
+    ShiftSchedule,
+    downshift_speed_kmh,
+    make_line,
+    register_schedule,
+    validate,
+)
+from sims.vehicle import Vehicle
+
+KMH_PER_MPS = 3.6
+DEFAULT_THROTTLES = tuple(np.round(np.arange(0.1, 1.0001, 0.1), 6))  # paper: 10-100 %
+SCAN_STEP_KMH = 0.25  # sign-scan resolution before brentq refines a bracket
+
+
+@dataclass(frozen=True)
+class Crossing:
+    """One shift point of a sweep: where (speed) and at which throttles, or why none exists."""
+
+    pair: int  # lower gear of the pair (1-based)
+    key: float  # the swept quantity: throttle (dynamic) or output torque Nm (economic)
+    speed_kmh: float | None
+    throttle_low: float | None  # throttle in the lower gear at the point
+    throttle_high: float | None  # throttle in the higher gear delivering the same output
+    reason: str = ""  # why there is no point (empty when there is one)
+
+
+def motor_speed_rpm(vehicle: Vehicle, gear: int, speed_kmh) -> np.ndarray:
+    """Motor speed in `gear` (1-based) at vehicle speed(s) in km/h."""
+    i = vehicle.transmission.ratios[gear - 1]
+    return np.asarray(speed_kmh, float) / KMH_PER_MPS / vehicle.wheel_radius_m * i / RPM_TO_RAD_S
+
+
+def gear_max_speed_kmh(vehicle: Vehicle, gear: int) -> float:
+    """Vehicle speed at which `gear` reaches the motor's maximum speed."""
+    i = vehicle.transmission.ratios[gear - 1]
+    return vehicle.motor.max_speed_rpm * RPM_TO_RAD_S * vehicle.wheel_radius_m / i * KMH_PER_MPS
+
+
+def road_load_n(vehicle: Vehicle, speed_kmh) -> np.ndarray:
+    """Level-road resistance m g f + 1/2 rho C_D A v^2 (eq 1, alpha = 0)."""
+    rl, v = vehicle.road_load, np.asarray(speed_kmh, float) / KMH_PER_MPS
+    aero = 0.5 * rl.air_density_kg_m3 * rl.drag_coefficient * rl.frontal_area_m2
+    return vehicle.mass_kg * rl.gravity_m_s2 * rl.rolling_resistance + aero * v * v
+
+
+def wheel_force_n(vehicle: Vehicle, gear: int, speed_kmh, throttle) -> np.ndarray:
+    """Tractive force at throttle alpha: alpha T_max(n) i eta_T / r (zero beyond max speed)."""
+    tr = vehicle.transmission
+    t = np.asarray(throttle, float) * max_torque_nm(motor_speed_rpm(vehicle, gear, speed_kmh),
+                                                     vehicle.motor)
+    return t * tr.ratios[gear - 1] * tr.efficiency / vehicle.wheel_radius_m
+
+
+def acceleration_m_s2(vehicle: Vehicle, gear: int, speed_kmh, throttle) -> np.ndarray:
+    """Eq (1) on a level road: (F_trac - F_road) / (delta_n m)."""
+    delta = vehicle.transmission.rotating_mass_factors[gear - 1]
+    f = wheel_force_n(vehicle, gear, speed_kmh, throttle) - road_load_n(vehicle, speed_kmh)
+    return f / (delta * vehicle.mass_kg)
+
+
+def first_sign_change(f, lo: float, hi: float, step: float = SCAN_STEP_KMH,
+                      tol: float = 1e-12) -> float | None:
+    """Smallest x in [lo, hi] where vectorised f goes from > tol to < -tol, refined by brentq."""
+    x = np.arange(lo, hi + step / 2, step)
+    x[-1] = min(x[-1], hi)
+    y = f(x)
+    sign = np.where(y > tol, 1, np.where(y < -tol, -1, 0))
+    nz = np.flatnonzero(sign)
+    if nz.size < 2:
+        return None
+    s = sign[nz]
+    k = np.flatnonzero((s[:-1] > 0) & (s[1:] < 0))
+    if not k.size:
+        return None
+    a, b = x[nz[k[0]]], x[nz[k[0] + 1]]
+    return float(brentq(lambda z: float(f(np.array([z]))[0]), a, b, xtol=1e-9))
+
+
+def dynamic_crossings(vehicle: Vehicle, throttles=DEFAULT_THROTTLES) -> list[Crossing]:
+    """Acceleration-curve intersections of every adjacent pair at every throttle (Fig 1)."""
+    out = []
+    for n in range(1, vehicle.transmission.n_gears):
+        v_max = gear_max_speed_kmh(vehicle, n)
+        for alpha in throttles:
+            def diff(v, n=n, alpha=alpha):
+                return (acceleration_m_s2(vehicle, n, v, alpha)
+                        - acceleration_m_s2(vehicle, n + 1, v, alpha))
+            v = first_sign_change(diff, SCAN_STEP_KMH, v_max)
+            if v is None:
+                out.append(Crossing(n, float(alpha), None, None, None,
+                                    f"gear {n} accelerates at least as hard as gear {n + 1} up to "
+                                    f"its maximum speed {v_max:.1f} km/h"))
+            else:
+                out.append(Crossing(n, float(alpha), v, float(alpha), float(alpha)))
+    return out
+
+
+def monotone_line_points(speeds, throttles) -> list[tuple[float, float]]:
+    """Points ordered by speed; a speed decreasing with throttle keeps the order by speed."""
+    pts = sorted(zip(speeds, throttles, strict=True))
+    return [(float(v), float(a)) for v, a in pts]
+
+
+def schedule_from_points(vehicle: Vehicle, name: str, kind: str, up_pts: list, down_pts: list,
+                         notes: str, params: dict) -> ShiftSchedule:
+    """Assemble and validate a schedule from per-pair point lists."""
+    up = tuple(make_line(p, f"{name} pair {k + 1} up") for k, p in enumerate(up_pts))
+    dn = tuple(make_line(p, f"{name} pair {k + 1} down") for k, p in enumerate(down_pts))
+    s = ShiftSchedule(name, kind, up, dn, notes, params)
+    validate(s, vehicle.transmission.n_gears)
+    check_speed_range(s, vehicle)
+    return s
+
+
+def check_speed_range(schedule: ShiftSchedule, vehicle: Vehicle) -> None:
+    """Every shift point must be reachable: within the lower gear's motor speed range."""
+    for k, (up, dn) in enumerate(zip(schedule.upshift, schedule.downshift, strict=True)):
+        v_max = gear_max_speed_kmh(vehicle, k + 1)
+        for tag, ln in (("up", up), ("down", dn)):
+            if max(ln.speed_kmh) > v_max + 1e-6:
+                raise RigvalError(
+                    f"schedule {schedule.name!r}: gears {k + 1}-{k + 2} {tag}-shift line reaches "
+                    f"{max(ln.speed_kmh):.1f} km/h, above gear {k + 1}'s motor limit "
+                    f"{v_max:.1f} km/h"
+                )
+
+
+def dynamic_schedule(vehicle: Vehicle, throttles=DEFAULT_THROTTLES,
+                     an: float = DOWNSHIFT_OFFSET_AN, form: str = "ratio") -> ShiftSchedule:
+    """Up-shift line through the acceleration intersections, down-shift line from eq (2)."""
+    crossings = dynamic_crossings(vehicle, throttles)
+    ratios = vehicle.transmission.ratios
+    up_pts, dn_pts = [], []
+    for n in range(1, vehicle.transmission.n_gears):
+        pts = [c for c in crossings if c.pair == n and c.speed_kmh is not None]
+        if not pts:
+            raise RigvalError(f"{vehicle.name}: no dynamic shift point for gears {n}-{n + 1} "
+                              "at any throttle")
+        v = np.array([c.speed_kmh for c in pts])
+        a = [c.key for c in pts]
+        v_dn = downshift_speed_kmh(v, ratios[n - 1], ratios[n], an, form)
+        up_pts.append(monotone_line_points(v, a))
+        dn_pts.append(monotone_line_points(v_dn, a))
+    missing = [c for c in crossings if c.speed_kmh is None]
+    notes = (f"acceleration-curve intersections at throttles {min(throttles):g}-{max(throttles):g}; "
+             f"down-shift by eq (2) form {form!r}, A_n = {an}")
+    if missing:
+        notes += f"; {len(missing)} throttle(s) without intersection"
+    params = {"throttles": [float(x) for x in throttles], "an": an, "form": form,
+              "no_crossing": [{"pair": c.pair, "throttle": c.key, "reason": c.reason}
+                              for c in missing]}
+    return schedule_from_points(vehicle, "dynamic", "dynamic", up_pts, dn_pts, notes, params)
+
+
+def _registered(vehicle: Vehicle) -> ShiftSchedule:
+    return dynamic_schedule(vehicle)
+
+
+register_schedule("dynamic", _registered)
