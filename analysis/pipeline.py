@@ -14,7 +14,11 @@ import numpy as np
 import pandas as pd
 
 import rigval
+from analysis import align, drive_quality, shift_events, soc
+from analysis import range as range_
 from analysis.metrics import error_metrics, iso18571
+from analysis.operating_points import OperatingPoints, model_efficiency, operating_points
+from rigval.errors import RigvalError
 
 SCHEMA_VERSION = 1
 # Signal pairs rated rig vs sim (issue 6).
@@ -36,7 +40,7 @@ class AnalysisResult:
     report: dict
     aligned: pd.DataFrame
     shifts: pd.DataFrame = field(default_factory=pd.DataFrame)
-    operating_points: object | None = None
+    operating_points: OperatingPoints | None = None
     warnings: list[str] = field(default_factory=list)
 
 
@@ -66,14 +70,14 @@ def signal_metrics(aligned: pd.DataFrame, warnings: list[str]) -> dict[str, dict
     return out
 
 
-def _json_safe(value):
+def json_safe(value):
     """NaN/inf -> None and numpy scalars -> Python, recursively, so json.dump writes valid JSON."""
     if isinstance(value, dict):
-        return {str(k): _json_safe(v) for k, v in value.items()}
+        return {str(k): json_safe(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
+        return [json_safe(v) for v in value]
     if isinstance(value, np.ndarray):
-        return [_json_safe(v) for v in value.tolist()]
+        return [json_safe(v) for v in value.tolist()]
     if isinstance(value, np.generic):
         value = value.item()
     if isinstance(value, float) and not math.isfinite(value):
@@ -89,7 +93,7 @@ def write_outputs(result: AnalysisResult, out_dir: str | Path) -> list[Path]:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     report_path = out / "report.json"
-    report_path.write_text(json.dumps(_json_safe(result.report), indent=2) + "\n")
+    report_path.write_text(json.dumps(json_safe(result.report), indent=2) + "\n")
     aligned_path = out / "aligned.parquet"
     result.aligned.to_parquet(aligned_path, index=False)
     return [report_path, aligned_path]
@@ -98,3 +102,393 @@ def write_outputs(result: AnalysisResult, out_dir: str | Path) -> list[Path]:
 def base_report() -> dict:
     """The report skeleton every analysis starts from."""
     return {"schema_version": SCHEMA_VERSION, "rigval_version": rigval.__version__}
+
+
+Series = dict[str, tuple[np.ndarray, np.ndarray]]
+SimSource = str | Path | pd.DataFrame | None
+
+
+def _as_series(data: pd.DataFrame | Series) -> Series:
+    return align.frame_series(data) if isinstance(data, pd.DataFrame) else dict(data)
+
+
+def _span(series: Series) -> tuple[float, float]:
+    starts = [t[0] for t, _ in series.values() if t.size]
+    ends = [t[-1] for t, _ in series.values() if t.size]
+    return (min(starts), max(ends)) if starts else (0.0, 0.0)
+
+
+def _end_values(t: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+    ok = np.isfinite(y)
+    return (float(y[ok][0]), float(y[ok][-1])) if ok.any() else (math.nan, math.nan)
+
+
+def _dc_power_kw(series: Series, aligned: pd.DataFrame, side: str) -> np.ndarray | None:
+    """DC power of one side on the raster: the signal, else V * I."""
+    if f"{side}.dc_power_kw" in aligned:
+        return aligned[f"{side}.dc_power_kw"].to_numpy(dtype=float)
+    v, i = f"{side}.dc_voltage_v", f"{side}.dc_current_a"
+    if v in aligned and i in aligned:
+        return aligned[v].to_numpy(dtype=float) * aligned[i].to_numpy(dtype=float) / 1000.0
+    return None
+
+
+def _distance_km(aligned: pd.DataFrame, side: str) -> float | None:
+    """Distance of one side: its distance_km signal, else the integral of its speed."""
+    t = aligned["time_s"].to_numpy()
+    col = f"{side}.distance_km"
+    if col in aligned and np.isfinite(aligned[col]).sum() > 1:
+        a, b = _end_values(t, aligned[col].to_numpy(dtype=float))
+        return b - a
+    col = f"{side}.vehicle_speed_kmh"
+    if col in aligned and np.isfinite(aligned[col]).any():
+        return float(soc.cumulative_integral(t, aligned[col].to_numpy(dtype=float))[-1] / 3600.0)
+    return None
+
+
+def _road_load(vehicle) -> dict:
+    """SAE J2951 road-load coefficients from the vehicle model: F0 = m g f, F2 = rho Cd A / 2."""
+    rl = vehicle.road_load
+    return {
+        "f0_n": vehicle.mass_kg * rl.gravity_m_s2 * rl.rolling_resistance,
+        "f1_n_per_mps": 0.0,
+        "f2_n_per_mps2": 0.5 * rl.air_density_kg_m3 * rl.drag_coefficient * rl.frontal_area_m2,
+        "etw_kg": vehicle.mass_kg,
+    }
+
+
+def _soc_section(aligned: pd.DataFrame, rating: soc.BatteryRating, warnings: list[str]) -> dict:
+    t = aligned["time_s"].to_numpy()
+    out: dict = {
+        "initial_pct": soc.SOC_INITIAL_PCT,
+        "window_pct": [rating.soc_min_pct, rating.soc_max_pct],
+        "capacity_ah": rating.capacity_ah,
+        "energy_kwh": rating.energy_kwh,
+        "coulomb": None,
+        "energy": None,
+        "controller": None,
+    }
+    soc0 = soc.SOC_INITIAL_PCT
+    if "rig.soc_pct" in aligned and np.isfinite(aligned["rig.soc_pct"]).any():
+        soc0 = _end_values(t, aligned["rig.soc_pct"].to_numpy(dtype=float))[0]
+    coulomb = None
+    if "rig.dc_current_a" in aligned and np.isfinite(aligned["rig.dc_current_a"]).any():
+        coulomb = soc.soc_from_current(
+            t,
+            aligned["rig.dc_current_a"].to_numpy(dtype=float),
+            soc0_pct=soc0,
+            capacity_ah=rating.capacity_ah,
+        )
+        out["coulomb"] = {"start_pct": float(coulomb[0]), "end_pct": float(coulomb[-1])}
+    power = _dc_power_kw({}, aligned, "rig")
+    if power is not None and np.isfinite(power).any():
+        energy = soc.soc_from_power(t, power, soc0_pct=soc0, energy_kwh=rating.energy_kwh)
+        out["energy"] = {"start_pct": float(energy[0]), "end_pct": float(energy[-1])}
+    if "rig.soc_pct" in aligned and np.isfinite(aligned["rig.soc_pct"]).any():
+        ctrl = aligned["rig.soc_pct"].to_numpy(dtype=float)
+        a, b = _end_values(t, ctrl)
+        diff = float(np.nanmax(np.abs(ctrl - coulomb))) if coulomb is not None else None
+        out["controller"] = {"start_pct": a, "end_pct": b, "max_abs_diff_vs_coulomb_pct": diff}
+    for source in ("controller", "coulomb", "energy"):
+        if out[source] is not None:
+            out["source"] = source
+            break
+    else:
+        out["source"] = None
+        warnings.append(
+            "no soc_pct, dc_current_a or dc_power_kw in the rig trace: no SOC, no range"
+        )
+    return out
+
+
+def _energy_section(aligned: pd.DataFrame, distances: dict) -> dict:
+    t = aligned["time_s"].to_numpy()
+    out: dict = {"rig": None, "sim": None, "difference_pct": None}
+    for side in ("rig", "sim"):
+        power = _dc_power_kw({}, aligned, side)
+        if power is None or not np.isfinite(power).any():
+            continue
+        e_kwh = soc.dc_energy_kwh(t, power)
+        d = distances.get(side)
+        out[side] = {
+            "dc_energy_kwh": e_kwh,
+            "wh_per_km": 1000.0 * e_kwh / d if d else None,
+            "distance_km": d,
+        }
+    if out["rig"] and out["sim"] and out["rig"]["wh_per_km"] and out["sim"]["wh_per_km"]:
+        r, m = out["rig"]["wh_per_km"], out["sim"]["wh_per_km"]
+        out["difference_pct"] = 100.0 * (m - r) / r
+    return out
+
+
+def _alignment(rig: Series, sim: Series, warnings: list[str]) -> align.Alignment:
+    for name in ("vehicle_speed_kmh", "motor_speed_rpm"):
+        if name in rig and name in sim and rig[name][0].size > 20 and sim[name][0].size > 20:
+            try:
+                return align.estimate_alignment(*rig[name], *sim[name])
+            except ValueError as exc:
+                warnings.append(f"alignment on {name} failed ({exc})")
+    warnings.append("no vehicle or motor speed on both sides: sim not time-aligned (offset 0)")
+    return align.Alignment(0.0, 0.0, math.nan)
+
+
+def analyze_frames(
+    rig: pd.DataFrame | Series,
+    sim: pd.DataFrame | None = None,
+    *,
+    metadata: dict | None = None,
+    vehicle=None,
+    warnings: list[str] | None = None,
+    report_extra: dict | None = None,
+) -> AnalysisResult:
+    """The whole analysis on canonical signals: `rig` as a DataFrame with time_s (rig time
+    base, s) or name -> (time_s, values); `sim` a simulator frame (SIM_RESULT_COLUMNS)."""
+    warnings = list(warnings or [])
+    metadata = dict(metadata or {})
+    rig_series = _as_series(rig)
+    if not rig_series:
+        raise RigvalError("the rig trace holds no canonical signal")
+    t_start, t_end = _span(rig_series)
+    rig_series = {k: (t - t_start, y) for k, (t, y) in rig_series.items()}
+    dt = align.RASTER_DT_S
+    grid = np.arange(int(np.floor((t_end - t_start) / dt + 1e-9)) + 1) * dt
+
+    sim_series: Series = {}
+    alignment = align.Alignment(0.0, 0.0, math.nan)
+    if sim is not None:
+        sim_series = _as_series(sim)
+        alignment = _alignment(rig_series, sim_series, warnings)
+        sim_series = {k: (alignment.sim_to_rig_time(t), y) for k, (t, y) in sim_series.items()}
+
+    rig_cols = align.resample_series(rig_series, grid, prefix="rig.")
+    sim_cols = align.resample_series(sim_series, grid, prefix="sim.", max_gap_s=align.MAX_GAP_S)
+    aligned = pd.concat([pd.DataFrame({"time_s": grid}), rig_cols, sim_cols], axis=1)
+    target = None
+    for col in ("rig.target_speed_kmh", "sim.target_speed_kmh"):  # the rig's own target first
+        if col in aligned and np.isfinite(aligned[col]).any():
+            target = aligned[col].to_numpy(dtype=float)
+            break
+    aligned.insert(1, "target_speed_kmh", target if target is not None else np.nan)
+    gaps = [g for name, (t, _) in rig_series.items() for g in align.find_gaps(name, t)]
+
+    report = base_report()
+    report.update(report_extra or {})
+    report["metadata"] = metadata
+    report["cycle"] = metadata.get("cycle")
+    report["schedule"] = metadata.get("schedule")
+    report["duration_s"] = float(grid[-1]) if grid.size else 0.0
+    report["time_offset_s"] = alignment.time_offset_s if sim is not None else None
+    report["drift_ppm"] = alignment.drift_ppm if sim is not None else None
+    report["alignment"] = {
+        "time_offset_s": report["time_offset_s"],
+        "drift_ppm": report["drift_ppm"],
+        "correlation": alignment.correlation if sim is not None else None,
+        "raster_dt_s": dt,
+        "max_gap_s": align.MAX_GAP_S,
+        "gaps": gaps,
+    }
+    if gaps:
+        warnings.append(f"{len(gaps)} gap(s) in the rig signals: left as NaN, see alignment.gaps")
+
+    # SOC, distance, range, energy
+    rating = soc.battery_rating(vehicle)
+    soc_info = _soc_section(aligned, rating, warnings)
+    report["soc"] = soc_info
+    src = soc_info.get("source")
+    report["soc_source"] = src
+    report["soc_start_pct"] = soc_info[src]["start_pct"] if src else None
+    report["soc_end_pct"] = soc_info[src]["end_pct"] if src else None
+    distances = {side: _distance_km(aligned, side) for side in ("rig", "sim")}
+    report["distance_km"] = distances["rig"]
+    if distances["rig"] is None:
+        warnings.append(
+            "no distance_km or vehicle_speed_kmh in the rig trace: no distance, no range"
+        )
+    window = (rating.soc_min_pct, rating.soc_max_pct)
+    report["range_km"] = None
+    if src and distances["rig"]:
+        try:
+            report["range_km"] = range_.extrapolated_range_km(
+                distances["rig"],
+                report["soc_start_pct"],
+                report["soc_end_pct"],
+                soc_window_pct=window,
+            )
+        except ValueError as exc:
+            warnings.append(f"range_km not computed: {exc}")
+    energy = _energy_section(aligned, distances)
+    report["energy"] = energy
+    report["range_energy_km"] = None
+    if energy["rig"] and distances["rig"]:
+        try:
+            report["range_energy_km"] = range_.energy_range_km(
+                energy["rig"]["dc_energy_kwh"],
+                distances["rig"],
+                range_.usable_energy_kwh(rating.energy_kwh, soc_window_pct=window),
+            )
+        except ValueError as exc:
+            warnings.append(f"range_energy_km not computed: {exc}")
+    elif not energy["rig"]:
+        warnings.append(
+            "no dc_power_kw (or dc_voltage_v and dc_current_a) in the rig trace: no energy"
+        )
+
+    # Rig vs sim
+    if sim is not None:
+        report["signals"] = signal_metrics(aligned, warnings)
+    else:
+        report["signals"] = {}
+        warnings.append("no simulation: signals, shifts and alignment not compared")
+
+    shifts = pd.DataFrame(columns=shift_events.MATCH_COLUMNS)
+    report["shifts"] = None
+    if "rig.gear" in aligned and "sim.gear" in aligned:
+        shifts, report["shifts"] = shift_events.shift_analysis(aligned)
+    elif sim is not None:
+        warnings.append("gear missing in the rig or sim trace: shifts not compared")
+
+    # Drive quality against the target
+    report["j2951"] = None
+    report["speed_violations"] = None
+    if target is not None and "rig.vehicle_speed_kmh" in aligned:
+        v = aligned["rig.vehicle_speed_kmh"].to_numpy(dtype=float)
+        ok = np.isfinite(v) & np.isfinite(target)
+        if ok.sum() > 10:
+            t_ok = grid[ok]
+            road = _road_load(vehicle) if vehicle is not None else None
+            if road is not None:
+                report["j2951"] = drive_quality.j2951(t_ok, target[ok], v[ok], **road).to_dict()
+            else:
+                warnings.append("no vehicle model: SAE J2951 (needs road load) not computed")
+            found = drive_quality.speed_tolerance_violations(t_ok, target[ok], v[ok])
+            report["speed_violations"] = {
+                "count": len(found),
+                "total_s": float(sum(x["duration_s"] for x in found)),
+                "violations": found,
+            }
+    else:
+        warnings.append("no target speed or rig vehicle speed: drive quality not rated")
+
+    # Motor operating points
+    eff_fn = model_efficiency(vehicle) if vehicle is not None else None
+    ops = operating_points(aligned, vehicle, eff_fn)
+    report["operating_points"] = None
+    if ops is not None:
+        report["operating_points"] = {
+            "speed_edges_rpm": ops.speed_edges_rpm.tolist(),
+            "torque_edges_nm": ops.torque_edges_nm.tolist(),
+            "rig": ops.summary.get("rig"),
+            "sim": ops.summary.get("sim"),
+            "efficiency_source": "sims.motor" if eff_fn is not None else None,
+        }
+    report["warnings"] = warnings
+    return AnalysisResult(report, aligned, shifts, ops, warnings)
+
+
+def _load_vehicle(vehicle, metadata: dict, warnings: list[str]):
+    """The vehicle model: the given file, else the shipped one (None without sims)."""
+    try:
+        from sims.vehicle import load_vehicle
+    except ImportError:
+        warnings.append("simulator not installed: vehicle defaults from the paper")
+        return None
+    if vehicle is not None:
+        return load_vehicle(vehicle)
+    named = metadata.get("vehicle")
+    if named and Path(named).is_file():
+        return load_vehicle(named)
+    v = load_vehicle(None)
+    if named and named != v.name:
+        warnings.append(f"recording names vehicle {named!r}: not a file, using {v.name!r}")
+    return v
+
+
+def _simulate(metadata: dict, vehicle, warnings: list[str]) -> pd.DataFrame | None:
+    """Run the simulator on the cycle and schedule the recording's metadata names."""
+    cycle = metadata.get("cycle")
+    if not cycle:
+        warnings.append("recording metadata names no cycle: --sim auto skipped, no simulation")
+        return None
+    schedule = metadata.get("schedule") or "general"
+    if not metadata.get("schedule"):
+        warnings.append("recording metadata names no schedule: simulating with 'general'")
+    from sims.simulate import simulate
+
+    soc0 = float(metadata.get("soc0_pct", soc.SOC_INITIAL_PCT))
+    return simulate(vehicle, cycle, schedule, dt=0.01, output_dt=0.1, soc0_pct=soc0).frame
+
+
+def _read_sim(sim: SimSource, metadata: dict, vehicle, warnings: list[str]):
+    if sim is None:
+        return None, None
+    if isinstance(sim, pd.DataFrame):
+        return sim, "dataframe"
+    if str(sim) == "auto":
+        return _simulate(metadata, vehicle, warnings), "auto"
+    path = Path(sim)
+    if not path.is_file():
+        raise RigvalError(f"simulation file not found: {path}")
+    try:
+        frame = pd.read_parquet(path)
+    except Exception as exc:  # pyarrow raises several types for a non-parquet file
+        raise RigvalError(f"{path}: not a parquet simulation result ({exc})") from None
+    if "time_s" not in frame:
+        raise RigvalError(f"{path}: simulation result has no time_s column")
+    return frame, f"file:{path}"
+
+
+def read_rig_signals(path: str | Path, warnings: list[str]) -> tuple[Series, dict, dict]:
+    """Decode a recording into canonical rig series, its session metadata, and file facts."""
+    from acquisition import recording_reader as reader
+    from analysis.decode import canonical_series, decode_recording
+
+    p = Path(path)
+    if not p.is_file():
+        raise RigvalError(f"recording not found: {p}")
+    index = reader.scan(p)  # RigvalError for a file that is not a recording
+    dbcs = reader.read_bus_dbcs(p)
+    if not dbcs:
+        raise RigvalError(f"{p}: no DBC attached to any bus, nothing can be decoded")
+    meta = {m.name: dict(m.metadata) for m in index.metadata}
+    session = meta.get("session", {})
+    if not session:
+        warnings.append("recording has no session metadata: cycle, schedule and vehicle unknown")
+    series: Series = {}
+    frames = 0
+    for bus, db in dbcs.items():
+        decoded = decode_recording(p, bus=bus, db=db)
+        frames += sum(len(df) for df in decoded.values())
+        for name, (t, y) in canonical_series(decoded, db).items():
+            if name in series:
+                warnings.append(f"{name} decoded on several buses: using the first ({bus} ignored)")
+                continue
+            series[name] = (t, y)
+    info = {
+        "path": str(p),
+        "decoded_frames": frames,
+        "buses": list(dbcs),
+        "truncated": not index.complete,
+    }
+    return series, session, info
+
+
+def analyze_recording(
+    path: str | Path, sim: SimSource = "auto", vehicle: str | Path | None = None
+) -> AnalysisResult:
+    """Analyse one recording against a simulation ("auto": run the simulator on the
+    cycle/schedule in the recording's metadata; a parquet path; a DataFrame; or None)."""
+    warnings: list[str] = []
+    series, session, info = read_rig_signals(path, warnings)
+    missing = [s for s in RATED_SIGNALS if s not in series]
+    if missing:
+        warnings.append(f"recording lacks {', '.join(missing)}")
+    veh = _load_vehicle(vehicle, session, warnings)
+    sim_frame, source = _read_sim(sim, session, veh, warnings)
+    return analyze_frames(
+        series,
+        sim_frame,
+        metadata=session,
+        vehicle=veh,
+        warnings=warnings,
+        report_extra={"recording": info, "sim_source": source},
+    )

@@ -1,0 +1,60 @@
+"""`rigval analyze`: one recording against the simulation -> report.json + aligned.parquet."""
+
+NAME = "analyze"
+HELP = "analyse a recording against the simulation: SOC/range, alignment, metrics, shifts"
+ORDER = 40
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("file", metavar="FILE.mcap", help="recording")
+    parser.add_argument(
+        "--sim",
+        default="auto",
+        metavar="auto|FILE.parquet|none",
+        help="simulation to compare with: 'auto' runs the simulator on the cycle and schedule "
+        "named in the recording's metadata (default), a parquet of a simulator run, or 'none'",
+    )
+    parser.add_argument("--vehicle", metavar="FILE", help="vehicle TOML (default: shipped C70GB)")
+    parser.add_argument(
+        "--out", metavar="DIR", help="output directory (default: FILE without .mcap)"
+    )
+    parser.add_argument("--json", action="store_true", help="print report.json to stdout")
+
+
+def run(args) -> int:
+    import json
+    import sys
+    from pathlib import Path
+
+    from analysis.pipeline import analyze_recording, json_safe, write_outputs
+
+    sim = None if args.sim == "none" else args.sim
+    sys.stderr.write(f"analysing {args.file} (sim: {args.sim}) ...\n")
+    result = analyze_recording(args.file, sim=sim, vehicle=args.vehicle)
+    out = Path(args.out) if args.out else Path(args.file).with_suffix("")
+    paths = write_outputs(result, out)
+    for warning in result.warnings:
+        sys.stderr.write(f"warning: {warning}\n")
+    if args.json:
+        print(json.dumps(json_safe(result.report), indent=2))
+    else:
+        r = result.report
+
+        def fmt(key, unit, digits=2):
+            value = r.get(key)
+            return f"{value:.{digits}f} {unit}" if isinstance(value, float) else "n/a"
+
+        print(
+            f"SOC {fmt('soc_start_pct', '%')} -> {fmt('soc_end_pct', '%')} over {fmt('distance_km', 'km', 3)}"
+        )
+        print(
+            f"range (SOC extrapolation) {fmt('range_km', 'km')}, energy-based {fmt('range_energy_km', 'km')}"
+        )
+        print(f"time offset {fmt('time_offset_s', 's', 3)}, drift {fmt('drift_ppm', 'ppm', 1)}")
+        for name, m in (r.get("signals") or {}).items():
+            iso = m.get("iso18571") or {}
+            rating = f"ISO 18571 {iso['overall']:.3f} {iso['grade']}" if iso else "ISO n/a"
+            print(f"  {name:20s} RMSE {m['rmse']:.4g}  r {m['pearson_r']:.4f}  {rating}")
+        for p in paths:
+            print(f"wrote {p}")
+    return 0
