@@ -151,6 +151,7 @@ def _summary(vehicle: Vehicle, cycle: Cycle, schedule: ShiftSchedule, s: dict, s
         "soc_start_pct": soc0,
         "soc_end_pct": s["soc_end"],
         "range_km": distance_km * window / dsoc if dsoc > 0 else None,
+        "soc_floor_reached": bool(s["soc_end"] <= ba.soc_min_pct + 1e-9),
         "upshifts": int(s["upshifts"]),
         "downshifts": int(s["downshifts"]),
         "rmsse_kmh": math.sqrt(s["sq_err_sum"] / max(s["steps"], 1)) * KMH_PER_MPS,
