@@ -178,6 +178,44 @@ class McapRecordWriter:
                            sequence & 0xFFFFFFFF, log_time_ns, log_time_ns)
         self._add(group, channel_id, np.array([log_time_ns], np.uint64), 0, head + data)
 
+    def add_schema_record(self, schema: Schema) -> None:
+        """Copy a schema keeping its id (recovery)."""
+        self._schemas[schema.id] = schema
+        self._stats.schema_count += 1
+        self._write_record(schema)
+
+    def add_channel_record(self, channel: Channel) -> None:
+        """Copy a channel keeping its id (recovery)."""
+        self._channels[channel.id] = channel
+        self._stats.channel_count += 1
+        self._write_record(channel)
+
+    def add_records(self, group: str, blob: bytes, channel_ids: np.ndarray,
+                    log_times_ns: np.ndarray, offsets: np.ndarray) -> None:
+        """Append already-serialised Message records (recovery); offsets within `blob`."""
+        if channel_ids.size == 0:
+            return
+        chunk = self._chunks.get(group)
+        if chunk is None:
+            chunk = self._chunks[group] = _OpenChunk()
+        base = chunk.size
+        for cid in np.unique(channel_ids):
+            sel = channel_ids == cid
+            chunk.index[int(cid)].append((log_times_ns[sel].astype(np.uint64),
+                                          offsets[sel].astype(np.uint64) + np.uint64(base)))
+            self._counts[int(cid)] += int(sel.sum())
+        lo, hi = int(log_times_ns.min()), int(log_times_ns.max())
+        chunk.start_ns = lo if chunk.count == 0 else min(chunk.start_ns, lo)
+        chunk.end_ns = max(chunk.end_ns, hi)
+        chunk.count += int(channel_ids.size)
+        chunk.parts.append(blob)
+        chunk.size += len(blob)
+        stats = self._stats
+        stats.message_start_time = lo if stats.message_count == 0 else min(
+            stats.message_start_time, lo)
+        stats.message_end_time = max(stats.message_end_time, hi)
+        stats.message_count += int(channel_ids.size)
+
     def _add(self, group: str, channel_id: int, log_times: np.ndarray, size: int,
              blob: bytes) -> None:
         chunk = self._chunks.get(group)

@@ -39,7 +39,7 @@ _RECORD_LIMIT = 1 << 32  # guard against garbage lengths in a torn tail
 class _ChunkRef:
     offset: int  # of the Chunk record's body
     length: int
-    channels: set[int] = field(default_factory=set)
+    channels: dict[int, int] = field(default_factory=dict)  # channel id -> message count
 
 
 @dataclass
@@ -55,6 +55,14 @@ class RecordingIndex:
     complete: bool = False  # DataEnd/Footer reached: the file was closed properly
     truncated_at: int | None = None  # file offset of the torn tail, if any
     file_size: int = 0
+
+    def message_counts(self) -> dict[int, int]:
+        """Channel id -> messages, from the message indexes of the complete chunks."""
+        out: dict[int, int] = {}
+        for ref in self.chunks:
+            for cid, n in ref.channels.items():
+                out[cid] = out.get(cid, 0) + n
+        return out
 
     def raw_channels(self) -> dict[int, str]:
         """Raw-layer channel id -> bus name."""
@@ -93,10 +101,10 @@ def scan(path: str | Path) -> RecordingIndex:
                 index.chunks.append(current)
                 f.seek(length, 1)
             elif opcode == Opcode.MESSAGE_INDEX:
-                body = f.read(2)
+                channel_id, records = struct.unpack("<HI", f.read(6))
                 if current is not None:
-                    current.channels.add(struct.unpack("<H", body)[0])
-                f.seek(length - 2, 1)
+                    current.channels[channel_id] = records // 16
+                f.seek(length - 6, 1)
             elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.METADATA, Opcode.ATTACHMENT):
                 _register(index, opcode, f.read(length))
             elif opcode in (Opcode.DATA_END, Opcode.FOOTER):
@@ -144,7 +152,7 @@ def iter_chunk_messages(index: RecordingIndex, channel_ids: set[int]):
     unknown_layout = bool(index.chunks) and not any(c.channels for c in index.chunks)
     with open(index.path, "rb") as f:
         for ref in index.chunks:
-            if ref.channels and not (ref.channels & channel_ids) and not unknown_layout:
+            if ref.channels and not (ref.channels.keys() & channel_ids) and not unknown_layout:
                 continue
             data = _chunk_records(f, ref, index.path)
             if data is None:

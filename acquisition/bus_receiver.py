@@ -1,0 +1,176 @@
+"""Per-bus receive thread: `bus.recv()` into a bounded queue, nothing else on that path.
+
+The writer drains the queue in blocks, so reception never waits on disk. Frames arriving
+while the queue is full are counted as lost. A bus that fails (unplugged adapter, driver
+error) is closed and reopened with exponential back-off; the session goes on.
+"""
+
+import contextlib
+import os
+import socket
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+
+import can
+
+from acquisition.rig_profile import BusConfig
+from rigval.errors import RigvalError
+
+EPOCH_WINDOW_S = 86400.0  # a timestamp within a day of the host clock is taken as epoch time
+BACKOFF_S = (0.2, 0.5, 1.0, 2.0, 5.0)
+RECEIVE_BUFFER_BYTES = 4 << 20  # capped by net.core.rmem_max
+
+
+def open_bus(config: BusConfig) -> can.BusABC:
+    """Open the python-can bus of `config`; RigvalError (one line) for a bad interface."""
+    try:
+        bus = can.Bus(**config.bus_kwargs())
+        enlarge_receive_buffer(bus)
+        return bus
+    except (can.exceptions.CanInterfaceNotImplementedError, NotImplementedError) as exc:
+        known = ", ".join(sorted(can.interfaces.VALID_INTERFACES))
+        detail = str(exc).splitlines()[0] if str(exc) else ""
+        if config.interface not in can.interfaces.VALID_INTERFACES:
+            raise RigvalError(f"bus {config.name!r}: unknown interface {config.interface!r} "
+                              f"(python-can knows: {known})") from None
+        raise RigvalError(f"bus {config.name!r}: interface {config.interface!r} "
+                          f"unavailable: {detail}") from None
+    except (can.CanError, OSError, ValueError, TypeError, ImportError) as exc:
+        text = " ".join(str(exc).split()) or type(exc).__name__
+        raise RigvalError(f"bus {config.name!r} ({config.interface} {config.channel}): "
+                          f"cannot open: {text}") from None
+
+
+def enlarge_receive_buffer(bus: can.BusABC, size_bytes: int = RECEIVE_BUFFER_BYTES) -> None:
+    """Ask the kernel for a larger receive buffer on socket-based buses (socketcan,
+    udp_multicast), so a short stall of this process does not drop frames in the kernel."""
+    try:
+        fd = bus.fileno()
+    except (NotImplementedError, AttributeError, OSError):
+        return
+    if not isinstance(fd, int) or fd < 0:
+        return
+    try:
+        with socket.socket(fileno=os.dup(fd)) as sock:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, size_bytes)
+    except OSError:
+        pass  # not a socket, or not allowed: keep the default buffer
+
+
+def _shutdown(bus: can.BusABC) -> None:
+    """Close a bus; a failing driver must not stop the session's shutdown."""
+    with contextlib.suppress(Exception):
+        bus.shutdown()
+
+
+class BusReceiver:
+    """Receives one bus on a daemon thread into `queue` (bounded by `max_queue`)."""
+
+    def __init__(self, config: BusConfig, max_queue: int = 1_000_000,
+                 log: Callable[[str], None] | None = None, bus: can.BusABC | None = None):
+        self.config = config
+        self.name = config.name
+        self.queue: deque = deque()
+        self.host_times: deque | None = None  # set when the interface clock is not epoch
+        self.max_queue = max_queue
+        self.received = 0
+        self.lost = 0
+        self.reconnects = 0
+        self.connected = True
+        self.last_error = ""
+        self._log = log or (lambda text: None)
+        self._bus = bus if bus is not None else open_bus(config)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name=f"rx-{self.name}", daemon=True)
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self, timeout: float = 2.0) -> None:
+        self._stop.set()
+        self._thread.join(timeout)
+        if self._bus is not None:
+            _shutdown(self._bus)
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                self._receive_loop()
+            except (can.CanError, OSError, ValueError) as exc:
+                self.connected = False
+                self.last_error = " ".join(str(exc).split()) or type(exc).__name__
+                self._log(f"bus {self.name}: {self.last_error}; reconnecting")
+                self._reconnect()
+
+    def _receive_loop(self) -> None:
+        bus, queue, stop = self._bus, self.queue, self._stop
+        recv, append, cap = bus.recv, queue.append, self.max_queue
+        first = None
+        while first is None and not stop.is_set():
+            first = recv(0.1)
+        if first is None:
+            return
+        if self.host_times is None and abs(first.timestamp - time.time()) > EPOCH_WINDOW_S:
+            self.host_times = deque()
+        if self.host_times is not None:
+            self._receive_host_stamped(first)
+            return
+        append(first)
+        self.received += 1
+        while not stop.is_set():
+            msg = recv(0.1)
+            if msg is None:
+                continue
+            self.received += 1
+            if len(queue) < cap:
+                append(msg)
+            else:
+                self.lost += 1
+
+    def _receive_host_stamped(self, first: can.Message) -> None:
+        bus, queue, times, stop = self._bus, self.queue, self.host_times, self._stop
+        now = time.time_ns
+        msg = first
+        while True:
+            if msg is not None:
+                self.received += 1
+                if len(queue) < self.max_queue:
+                    times.append(now())
+                    queue.append(msg)
+                else:
+                    self.lost += 1
+            if stop.is_set():
+                return
+            msg = bus.recv(0.1)
+
+    def _reconnect(self) -> None:
+        _shutdown(self._bus)
+        attempt = 0
+        while not self._stop.is_set():
+            delay = BACKOFF_S[min(attempt, len(BACKOFF_S) - 1)]
+            if self._stop.wait(delay):
+                return
+            attempt += 1
+            try:
+                self._bus = open_bus(self.config)
+            except RigvalError as exc:
+                self.last_error = str(exc)
+                continue
+            self.reconnects += 1
+            self.connected = True
+            self._log(f"bus {self.name}: reconnected after {attempt} attempt(s)")
+            return
+
+    def drain(self) -> tuple[list[can.Message], list[int] | None, int]:
+        """Take every queued frame: (messages, host times or None, frames lost so far)."""
+        queue = self.queue
+        n = len(queue)
+        pop = queue.popleft
+        msgs = [pop() for _ in range(n)]
+        times = None
+        if self.host_times is not None:
+            tpop = self.host_times.popleft
+            times = [tpop() for _ in range(n)]
+        return msgs, times, self.lost

@@ -1,0 +1,208 @@
+"""A logging session: receive threads per bus, one writer loop, rotation, live status.
+
+The writer loop wakes every `block_period_s`, drains each bus's queue into one raw block
+(plus the decoded layer), closes chunks on the time bound and rolls files over. It stops on
+the duration, on `stop()` (SIGINT/SIGTERM from the CLI) or on a write error, and always
+closes what it wrote.
+"""
+
+import socket
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+
+import rigval
+from acquisition.bus_load import bus_seconds
+from acquisition.bus_receiver import BusReceiver
+from acquisition.can_messages import frames_from_messages
+from acquisition.raw_frames import FLAG_ERROR
+from acquisition.rig_profile import BusConfig
+from acquisition.rotation import RotatingRecording, make_namer
+from rigval.errors import RigvalError
+
+
+@dataclass
+class SessionOptions:
+    out: Path
+    duration_s: float | None = None
+    rotate_bytes: int | None = None
+    rotate_s: float | None = None
+    decode: bool = True
+    metadata: dict[str, str] = field(default_factory=dict)
+    chunk_seconds: float = 0.5
+    block_period_s: float = 0.1
+    max_queue: int = 2_000_000
+    fsync: bool = False
+
+
+@dataclass
+class _BusCounters:
+    frames: int = 0  # written to files
+    error_frames: int = 0
+    bus_seconds: float = 0.0
+    file_frames: int = 0
+    file_error_frames: int = 0
+    file_lost_start: int = 0
+    file_bus_seconds: float = 0.0
+    file_start: float = 0.0
+    window_frames: int = 0
+
+
+class LoggingSession:
+    """Logs `buses` into MCAP files under `options.out`."""
+
+    def __init__(self, buses: list[BusConfig], options: SessionOptions,
+                 log: Callable[[str], None] | None = None,
+                 receivers: list[BusReceiver] | None = None, status: bool = True):
+        if not buses:
+            raise RigvalError("no bus to log")
+        self.buses = buses
+        self.options = options
+        self._log = log or (lambda text: sys.stderr.write(f"\n{text}\n"))
+        self._status = status
+        self._status_period = 0.5 if sys.stderr.isatty() else 10.0
+        self._stop = threading.Event()
+        self.error: str | None = None
+        dbcs = {b.name: b.dbc_texts() for b in buses}  # checked before any bus opens
+        rotating = bool(options.rotate_bytes or options.rotate_s)
+        namer = make_namer(Path(options.out), rotating)
+        self.receivers = receivers or [BusReceiver(b, options.max_queue, self._log)
+                                       for b in buses]
+        self.counters = {b.name: _BusCounters() for b in buses}
+        start = datetime.now(UTC)
+        meta = {"host": socket.gethostname(), "rigval_version": rigval.__version__,
+                "start_time": start.isoformat(timespec="microseconds"),
+                "buses": ",".join(b.name for b in buses)}
+        meta.update(options.metadata)
+        try:
+            self.recording = RotatingRecording(
+                namer, [{"name": b.name, "dbcs": dbcs[b.name], "config": b.metadata(),
+                         "decode": options.decode} for b in buses],
+                meta, rotate_bytes=options.rotate_bytes, rotate_s=options.rotate_s,
+                chunk_seconds=options.chunk_seconds, fsync=options.fsync)
+        except Exception:
+            for r in self.receivers:
+                r.stop(0.2)
+            raise
+
+    @property
+    def files(self) -> list[Path]:
+        return self.recording.files
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    def run(self) -> int:
+        """Log until the duration passes or `stop()`; returns frames written."""
+        opts = self.options
+        started = time.monotonic()
+        for c in self.counters.values():
+            c.file_start = started
+        for r in self.receivers:
+            r.start()
+        last_status = started
+        try:
+            while True:
+                stop = self._stop.wait(opts.block_period_s)
+                now = time.monotonic()
+                if opts.duration_s is not None and now - started >= opts.duration_s:
+                    stop = True
+                if stop:
+                    for r in self.receivers:
+                        r.stop()
+                self._write_pending()
+                if stop:
+                    break
+                if self.recording.should_rollover():
+                    self.recording.do_rollover(self.file_stats())
+                    self._reset_file_counters()
+                else:
+                    self.recording.tick()
+                if self._status and now - last_status >= self._status_period:
+                    self._print_status(now - last_status, now - started)
+                    last_status = now
+        except RigvalError as exc:
+            self.error = str(exc)
+            for r in self.receivers:
+                r.stop(0.5)
+            self.recording.abandon()
+            raise
+        self.recording.close(self.file_stats())
+        if self._status:
+            sys.stderr.write("\n")
+        return sum(c.frames for c in self.counters.values())
+
+    def _write_pending(self) -> None:
+        for receiver in self.receivers:
+            msgs, host_times, lost = receiver.drain()
+            if not msgs:
+                continue
+            c = self.counters[receiver.name]
+            frames = frames_from_messages(
+                msgs, receiver.name,
+                None if host_times is None else np.array(host_times, np.int64))
+            # sequence of the first frame: frames taken so far plus frames lost so far
+            first_sequence = c.frames + lost
+            self.recording.write(receiver.name, frames, first_sequence)
+            n = len(frames)
+            errors = int(np.count_nonzero(frames.flags & FLAG_ERROR))
+            config = receiver.config
+            seconds = bus_seconds(frames.flags, frames.length, config.bitrate or 0,
+                                  config.data_bitrate)
+            c.frames += n
+            c.file_frames += n
+            c.window_frames += n
+            c.error_frames += errors
+            c.file_error_frames += errors
+            c.bus_seconds += seconds
+            c.file_bus_seconds += seconds
+
+    def file_stats(self) -> dict[str, dict[str, object]]:
+        """Statistics of the current file, per bus."""
+        now = time.monotonic()
+        out = {}
+        for r in self.receivers:
+            c = self.counters[r.name]
+            elapsed = max(now - c.file_start, 1e-9)
+            out[r.name] = {
+                "frames": c.file_frames, "error_frames": c.file_error_frames,
+                "lost_frames": r.lost - c.file_lost_start,
+                "bus_load_pct": round(100.0 * c.file_bus_seconds / elapsed, 2)
+                if r.config.bitrate else "",
+                "reconnects": r.reconnects, "session_frames": c.frames,
+                "session_lost_frames": r.lost, "received_frames": r.received,
+                "connected": str(r.connected).lower(), "last_error": r.last_error,
+            }
+        return out
+
+    def _reset_file_counters(self) -> None:
+        now = time.monotonic()
+        for r in self.receivers:
+            c = self.counters[r.name]
+            c.file_frames = c.file_error_frames = 0
+            c.file_bus_seconds = 0.0
+            c.file_lost_start = r.lost
+            c.file_start = now
+
+    def _print_status(self, window_s: float, elapsed_s: float) -> None:
+        parts = [f"{elapsed_s:7.1f} s"]
+        for r in self.receivers:
+            c = self.counters[r.name]
+            state = "" if r.connected else " DOWN"
+            parts.append(f"{r.name} {c.window_frames / window_s:8.0f} f/s lost {r.lost}{state}")
+            c.window_frames = 0
+        path = self.recording.files[-1]
+        size = self.recording.writer.bytes_written if self.recording.writer else 0
+        parts.append(f"{size / 1e6:7.1f} MB {path.name}")
+        line = " | ".join(parts)
+        if sys.stderr.isatty():
+            sys.stderr.write("\r" + line)
+        else:
+            sys.stderr.write(line + "\n")
+        sys.stderr.flush()

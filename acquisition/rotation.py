@@ -1,0 +1,113 @@
+"""Recording files of a session: naming and rotation by size or duration.
+
+Follows the `logging.handlers.BaseRotatingHandler` contract (`should_rollover`,
+`do_rollover`, `namer`). A block of frames always goes whole into one file and every bus's
+sequence numbers continue across files, so nothing is lost or duplicated at a boundary.
+File names sort in time order (UTC start time, then a 4-digit segment number).
+"""
+
+import time
+from collections.abc import Callable, Mapping, Sequence
+from datetime import UTC, datetime
+from pathlib import Path
+
+from acquisition.raw_frames import RawFrames
+from acquisition.recording_writer import RecordingWriter
+from rigval.errors import RigvalError
+
+
+def make_namer(out: Path, rotating: bool, start: datetime | None = None) -> Callable[[int], Path]:
+    """Segment number (1, 2, ...) -> file path.
+
+    `out` an existing directory (or a path without suffix): DIR/rigval-<UTC start>-NNNN.mcap;
+    a file name: that file, or <stem>-NNNN<suffix> when rotating.
+    """
+    start = start or datetime.now(UTC)
+    stamp = start.strftime("%Y%m%dT%H%M%SZ")
+    if out.is_dir() or not out.suffix:
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise RigvalError(f"cannot create output directory {out}: {exc.strerror}") from None
+        return lambda k: out / f"rigval-{stamp}-{k:04d}.mcap"
+    if not out.parent.is_dir():
+        raise RigvalError(f"output directory does not exist: {out.parent}")
+    if rotating:
+        return lambda k: out.with_name(f"{out.stem}-{k:04d}{out.suffix}")
+    return lambda k: out
+
+
+class RotatingRecording:
+    """The current RecordingWriter of a session, rolled over by size and/or duration."""
+
+    def __init__(self, namer: Callable[[int], Path], buses: Sequence[dict],
+                 metadata: Mapping[str, str], *, rotate_bytes: int | None = None,
+                 rotate_s: float | None = None, chunk_seconds: float = 0.5, fsync: bool = False):
+        self.namer = namer
+        self.buses = list(buses)  # dicts: name, dbcs, config, decode
+        self.metadata = dict(metadata)
+        self.rotate_bytes = rotate_bytes
+        self.rotate_s = rotate_s
+        self.chunk_seconds = chunk_seconds
+        self.fsync = fsync
+        self.files: list[Path] = []
+        self.writer: RecordingWriter | None = None
+        self._sequences: dict[str, int] = {b["name"]: 0 for b in self.buses}
+        self._opened = 0.0
+        self._open_next()
+
+    def _open_next(self) -> None:
+        k = len(self.files) + 1
+        path = self.namer(k)
+        writer = RecordingWriter(path, chunk_seconds=self.chunk_seconds, fsync=self.fsync)
+        try:
+            meta = dict(self.metadata)
+            meta["segment"] = str(k)
+            if self.files:
+                meta["previous_file"] = self.files[-1].name
+            writer.add_session_metadata(meta)
+            for bus in self.buses:
+                writer.add_bus(bus["name"], dbcs=bus.get("dbcs", ()), config=bus.get("config"),
+                               decode=bus.get("decode", True),
+                               first_sequence=self._sequences[bus["name"]])
+        except Exception:
+            writer.close()
+            raise
+        self.writer = writer
+        self.files.append(path)
+        self._opened = time.monotonic()
+
+    def write(self, bus: str, frames: RawFrames, first_sequence: int) -> None:
+        self.writer.write_bus_frames(bus, frames, first_sequence)
+        self._sequences[bus] = first_sequence + len(frames)
+
+    def tick(self) -> None:
+        """Close chunks on the time bound."""
+        self.writer.maybe_close_chunk()
+
+    def should_rollover(self) -> bool:
+        w = self.writer
+        if self.rotate_bytes and w.bytes_written >= self.rotate_bytes:
+            return True
+        return bool(self.rotate_s and time.monotonic() - self._opened >= self.rotate_s)
+
+    def do_rollover(self, stats: Mapping[str, Mapping[str, object]]) -> None:
+        """Close the current file (with its bus statistics) and open the next one."""
+        self.close(stats)
+        self._open_next()
+
+    def close(self, stats: Mapping[str, Mapping[str, object]]) -> None:
+        if self.writer is None:
+            return
+        writer, self.writer = self.writer, None
+        try:
+            for bus, values in stats.items():
+                writer.write_bus_stats(bus, values)
+        finally:
+            writer.close()
+
+    def abandon(self) -> None:
+        """After a write error: release the file without writing more."""
+        if self.writer is not None:
+            writer, self.writer = self.writer, None
+            writer.close()

@@ -1,0 +1,98 @@
+"""`rigval log`: record one or several CAN buses into MCAP files."""
+
+NAME = "log"
+HELP = "log CAN buses (any python-can interface) into MCAP recordings"
+ORDER = 20
+
+
+def add_arguments(parser) -> None:
+    src = parser.add_argument_group("buses (a rig profile, or flags for one interface)")
+    src.add_argument("--config", metavar="RIG.toml", help="rig profile listing the buses")
+    src.add_argument("--interface", help="python-can interface: socketcan, pcan, vector, "
+                     "virtual, udp_multicast, ...")
+    src.add_argument("--channel", action="append", default=[],
+                     help="channel; repeat for several buses on the same interface")
+    src.add_argument("--bus-name", action="append", default=[],
+                     help="name of each bus (default: from the channel)")
+    src.add_argument("--bitrate", type=int, help="nominal bit rate, bit/s")
+    src.add_argument("--fd", action="store_true", help="CAN FD")
+    src.add_argument("--data-bitrate", type=int, help="CAN FD data-phase bit rate, bit/s")
+    src.add_argument("--dbc", action="append", default=[],
+                     help="DBC file for the decoded layer ('rig' = the shipped rig.dbc)")
+    parser.add_argument("--out", required=True, metavar="DIR|FILE.mcap",
+                        help="output directory (time-stamped names) or file")
+    parser.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    parser.add_argument("--rotate-mb", type=float, metavar="N", help="new file every N MB")
+    parser.add_argument("--rotate-s", type=float, metavar="S", help="new file every S seconds")
+    parser.add_argument("--meta", action="append", default=[], metavar="KEY=VALUE",
+                        help="session metadata (cycle, schedule, rig, operator, test, notes, "
+                        "vehicle, ...); repeatable")
+    parser.add_argument("--no-decode", action="store_true",
+                        help="raw layer only (no decoded signal channels)")
+    parser.add_argument("--chunk-s", type=float, default=0.5, metavar="S",
+                        help="close chunks at least every S s: the most a crash loses "
+                        "(default 0.5)")
+    parser.add_argument("--fsync", action="store_true", help="fsync after every chunk")
+    parser.add_argument("--quiet", action="store_true", help="no live status line")
+
+
+def parse_meta(items: list[str]) -> dict[str, str]:
+    from rigval.errors import RigvalError
+
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise RigvalError(f"--meta expects KEY=VALUE, got {item!r}")
+        out[key.strip()] = value
+    return out
+
+
+def _positive(value, flag: str):
+    from rigval.errors import RigvalError
+
+    if value is not None and value <= 0:
+        raise RigvalError(f"{flag} must be > 0, got {value}")
+    return value
+
+
+def run(args) -> int:
+    import signal
+    import sys
+    from pathlib import Path
+
+    from acquisition.logger import LoggingSession, SessionOptions
+    from acquisition.rig_profile import buses_from_flags, load_profile
+    from rigval.errors import RigvalError
+
+    meta = {}
+    if args.config:
+        if args.interface or args.channel:
+            raise RigvalError("give either --config or --interface/--channel, not both")
+        profile = load_profile(args.config)
+        buses, meta = profile.buses, dict(profile.metadata)
+    else:
+        if not args.interface or not args.channel:
+            raise RigvalError("say which buses to log: --config RIG.toml, or "
+                              "--interface and --channel")
+        buses = buses_from_flags(args.interface, args.channel, args.bitrate, args.fd,
+                                 args.data_bitrate, args.dbc, args.bus_name)
+    meta.update(parse_meta(args.meta))
+    options = SessionOptions(
+        out=Path(args.out), duration_s=_positive(args.duration, "--duration"),
+        rotate_bytes=int(_positive(args.rotate_mb, "--rotate-mb") * 1e6) if args.rotate_mb
+        else None,
+        rotate_s=_positive(args.rotate_s, "--rotate-s"), decode=not args.no_decode,
+        metadata=meta, chunk_seconds=_positive(args.chunk_s, "--chunk-s"), fsync=args.fsync)
+    session = LoggingSession(buses, options, status=not args.quiet)
+
+    def on_signal(signum, frame):
+        session.stop()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    frames = session.run()
+    lost = sum(r.lost for r in session.receivers)
+    names = ", ".join(str(p) for p in session.files)
+    sys.stderr.write(f"rigval log: {frames} frames, {lost} lost, written to {names}\n")
+    return 0

@@ -1,0 +1,127 @@
+"""One round-trip suite for every CAN file format rigval reads or writes.
+
+Like python-can's `test/logformats_test.py`: a format subclasses `FormatRoundTrip`, says
+what it can store through capability flags, and implements `write`/`read` on `RawFrames`.
+The suite then checks a bit-exact round trip of random frames of every kind the format
+supports. (Formats added later - BLF, ASC, log, CSV, MF4 - subclass it the same way.)
+"""
+
+import numpy as np
+import pytest
+
+from acquisition.raw_frames import (
+    FD_DLC_TO_LEN,
+    FLAG_BRS,
+    FLAG_ERROR,
+    FLAG_ESI,
+    FLAG_EXTENDED,
+    FLAG_FD,
+    FLAG_REMOTE,
+    RawFrames,
+)
+
+START_NS = 1_765_000_000_123_456_789
+
+
+def random_frames(n: int, *, seed: int = 0, fd: bool = True, remote: bool = True,
+                  error: bool = True, extended: bool = True, buses: tuple[str, ...] = ("can0",),
+                  step_ns: int = 20_000, min_step_ns: int = 1) -> RawFrames:
+    """n random frames, time-sorted: classic/FD, base/extended, remote and error frames."""
+    rng = np.random.default_rng(seed)
+    kind = rng.integers(0, 10, n)
+    flags = np.zeros(n, np.uint8)
+    is_fd = (kind >= 7) if fd else np.zeros(n, bool)
+    is_remote = (kind == 5) if remote else np.zeros(n, bool)
+    is_error = (kind == 6) if error else np.zeros(n, bool)
+    is_ext = rng.random(n) < 0.4 if extended else np.zeros(n, bool)
+    flags |= np.where(is_ext, FLAG_EXTENDED, 0).astype(np.uint8)
+    flags |= np.where(is_remote, FLAG_REMOTE, 0).astype(np.uint8)
+    flags |= np.where(is_error, FLAG_ERROR, 0).astype(np.uint8)
+    flags |= np.where(is_fd, FLAG_FD, 0).astype(np.uint8)
+    flags |= np.where(is_fd & (rng.random(n) < 0.7), FLAG_BRS, 0).astype(np.uint8)
+    flags |= np.where(is_fd & (rng.random(n) < 0.2), FLAG_ESI, 0).astype(np.uint8)
+    ids = np.where(is_ext, rng.integers(0, 1 << 29, n), rng.integers(0, 1 << 11, n))
+    dlc = np.where(is_fd, rng.integers(0, 16, n), rng.integers(0, 9, n)).astype(np.uint8)
+    length = np.where(is_fd, FD_DLC_TO_LEN[dlc], dlc).astype(np.uint8)
+    length[is_remote] = 0
+    width = int(length.max()) if n else 0
+    data = rng.integers(0, 256, (n, width), dtype=np.uint8)
+    data[np.arange(width)[None, :] >= length[:, None]] = 0
+    ts = START_NS + np.cumsum(rng.integers(min_step_ns, 2 * step_ns, n)).astype(np.int64)
+    bus = rng.integers(0, len(buses), n).astype(np.uint16)
+    return RawFrames(ts, ids.astype(np.uint32), flags, dlc, length, data, bus, list(buses))
+
+
+def assert_frames_equal(got: RawFrames, want: RawFrames, timestamp_tolerance_ns: int = 0,
+                        check_buses: bool = True) -> None:
+    assert len(got) == len(want)
+    if timestamp_tolerance_ns:
+        diff = np.abs(got.timestamp_ns - want.timestamp_ns)
+        assert int(diff.max(initial=0)) <= timestamp_tolerance_ns
+    else:
+        np.testing.assert_array_equal(got.timestamp_ns, want.timestamp_ns)
+    np.testing.assert_array_equal(got.arbitration_id, want.arbitration_id)
+    np.testing.assert_array_equal(got.flags, want.flags)
+    np.testing.assert_array_equal(got.dlc, want.dlc)
+    np.testing.assert_array_equal(got.length, want.length)
+    width = max(got.data.shape[1], want.data.shape[1])
+    pad = lambda d: np.pad(d, ((0, 0), (0, width - d.shape[1])))  # noqa: E731
+    np.testing.assert_array_equal(pad(got.data), pad(want.data))
+    if check_buses:
+        assert [got.bus_names[i] for i in got.bus] == [want.bus_names[i] for i in want.bus]
+
+
+class FormatRoundTrip:
+    """Base of a format's round-trip tests; subclasses set the flags and write/read."""
+
+    suffix = ".bin"
+    check_fd = True
+    check_remote_frames = True
+    check_error_frames = True
+    check_extended = True
+    preserves_buses = True  # several buses in one file, with their names
+    timestamp_tolerance_ns = 0
+    min_step_ns = 1  # smallest time step between frames the format keeps in order
+    frames = 100_000
+
+    def write(self, path, frames: RawFrames) -> None:
+        raise NotImplementedError
+
+    def read(self, path) -> RawFrames:
+        raise NotImplementedError
+
+    def _frames(self, n: int, seed: int = 0) -> RawFrames:
+        buses = ("can0", "can1", "fd_bus") if self.preserves_buses else ("can0",)
+        return random_frames(n, seed=seed, fd=self.check_fd, remote=self.check_remote_frames,
+                             error=self.check_error_frames, extended=self.check_extended,
+                             buses=buses, min_step_ns=self.min_step_ns)
+
+    def test_round_trip_random_frames_bit_exact(self, tmp_path):
+        frames = self._frames(self.frames)
+        path = tmp_path / f"frames{self.suffix}"
+        self.write(path, frames)
+        assert_frames_equal(self.read(path), frames, self.timestamp_tolerance_ns,
+                            self.preserves_buses)
+
+    def test_round_trip_one_frame(self, tmp_path):
+        frames = self._frames(1, seed=3)
+        path = tmp_path / f"one{self.suffix}"
+        self.write(path, frames)
+        assert_frames_equal(self.read(path), frames, self.timestamp_tolerance_ns,
+                            self.preserves_buses)
+
+    def test_frame_kinds_present(self):
+        frames = self._frames(2000, seed=1)
+        kinds = {"fd": FLAG_FD, "remote": FLAG_REMOTE, "error": FLAG_ERROR,
+                 "extended": FLAG_EXTENDED}
+        wanted = {"fd": self.check_fd, "remote": self.check_remote_frames,
+                  "error": self.check_error_frames, "extended": self.check_extended}
+        for name, bit in kinds.items():
+            assert bool(np.any(frames.flags & bit)) == wanted[name], name
+
+    def test_missing_file_is_a_one_line_error(self, tmp_path):
+        from rigval.errors import RigvalError
+
+        with pytest.raises((RigvalError, FileNotFoundError)) as info:
+            self.read(tmp_path / f"missing{self.suffix}")
+        assert "\n" not in str(info.value)
