@@ -14,6 +14,7 @@ car braking to a stop returns to gear 1 through the down-shift lines.
 from __future__ import annotations
 
 import csv
+import importlib
 import math
 import tomllib
 from collections.abc import Callable
@@ -289,11 +290,22 @@ def register_schedule(name: str, builder: ScheduleBuilder) -> None:
     BUILDERS[name] = builder
 
 
+def _builder(name: str) -> ScheduleBuilder | None:
+    """The registered builder; a name N not yet registered may live in `sims.N_schedule`."""
+    if name not in BUILDERS and name.isidentifier():
+        try:
+            importlib.import_module(f"sims.{name}_schedule")  # registers itself on import
+        except ModuleNotFoundError as exc:
+            if exc.name != f"sims.{name}_schedule":
+                raise
+    return BUILDERS.get(name)
+
+
 def resolve_schedule(name_or_path: str | Path | ShiftSchedule, vehicle) -> ShiftSchedule:
     """A registered name (e.g. "general"), a schedule file, or a schedule; checked vs the car."""
     if isinstance(name_or_path, ShiftSchedule):
         schedule = name_or_path
-    elif str(name_or_path) in BUILDERS:
+    elif _builder(str(name_or_path)) is not None:
         schedule = BUILDERS[str(name_or_path)](vehicle)
     else:
         path = Path(name_or_path)
