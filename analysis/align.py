@@ -19,6 +19,8 @@ MAX_GAP_S = 0.5  # a longer silence of a signal is a gap (NaN), not interpolated
 GAP_MEDIAN_FACTOR = 2.5  # ... or longer than this many of the signal's own sample intervals
 DRIFT_WINDOWS = 6  # windows whose offsets the drift is fitted through
 DRIFT_SEARCH_S = 2.0  # each window searches +- this around the global offset
+TIME_EPS_S = 1e-4  # a sample this close to a raster point counts as on it (offset estimates
+# resolve ~1e-3 of a sample; clocks round): keeps held signals from flipping one step late
 
 
 @dataclass(frozen=True)
@@ -187,12 +189,12 @@ def resample_signal(
     if t.size == 0:
         return np.full(grid.shape, np.nan)
     threshold = _gap_threshold_s(t, max_gap_s)
-    idx = np.searchsorted(t, grid, side="right") - 1  # last sample at or before grid
-    inside = (idx >= 0) & (grid <= t[-1])
+    idx = np.searchsorted(t, grid + TIME_EPS_S, side="right") - 1  # last sample at/before
+    inside = (idx >= 0) & (grid <= t[-1] + TIME_EPS_S)
     nxt = np.clip(idx + 1, 0, t.size - 1)
     prev = np.clip(idx, 0, t.size - 1)
     span = t[nxt] - t[prev]
-    at_sample = grid == t[prev]
+    at_sample = np.abs(grid - t[prev]) <= TIME_EPS_S
     ok = inside & ((span <= threshold) | at_sample)
     out = np.interp(grid, t, y) if kind == "float" else y[prev]
     return np.where(ok, out, np.nan)

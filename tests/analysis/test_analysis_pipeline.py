@@ -1,0 +1,135 @@
+"""The analysis pipeline end to end: DataFrames, synthetic recordings, `rigval analyze`."""
+
+import json
+from functools import cache
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from analysis.pipeline import analyze_frames, analyze_recording, write_outputs
+from rigval.cli.main import main
+from rigval.errors import RigvalError
+
+from .synthetic_recording import write_synthetic_recording
+
+
+@cache
+def _nedc_sim() -> pd.DataFrame:
+    from sims.simulate import simulate
+
+    return simulate(None, "NEDC", "general", dt=0.01, output_dt=0.1).frame
+
+
+@pytest.mark.slow
+def test_identical_frames_rate_perfectly():
+    from sims.vehicle import load_vehicle
+
+    sim = _nedc_sim()
+    r = analyze_frames(sim.copy(), sim, metadata={"cycle": "NEDC"}, vehicle=load_vehicle())
+    rep = r.report
+    # offset and drift are estimated, not assumed: zero to well within a sample
+    assert abs(rep["time_offset_s"]) < 0.005 and abs(rep["drift_ppm"]) < 5
+    for name, m in rep["signals"].items():
+        span = float(np.ptp(sim[name]))
+        assert m["rmse"] <= 1e-4 * span, name
+        assert m["iso18571"]["overall"] > 0.999, name
+    assert rep["shifts"]["matches"] == sum(rep["shifts"]["counts"]["sim"].values())
+    assert rep["shifts"]["gear_agreement_pct"] == 100.0
+    assert rep["soc_source"] == "controller" and rep["soc_start_pct"] == 95.0
+    want = rep["distance_km"] * 85 / (95.0 - rep["soc_end_pct"])
+    assert rep["range_km"] == pytest.approx(want)
+    assert rep["energy"]["difference_pct"] == pytest.approx(0, abs=1e-3)
+    assert set(r.aligned.columns) >= {"time_s", "target_speed_kmh", "rig.gear", "sim.gear"}
+
+
+def test_recording_with_delay_and_drift(tmp_path):
+    sim = _nedc_sim()
+    path = write_synthetic_recording(
+        tmp_path / "run.mcap",
+        sim,
+        metadata={"cycle": "NEDC", "schedule": "general"},
+        delay_s=0.0,
+        drift_ppm=300.0,
+    )
+    # the rig trace starts 4.2 s into the simulation: the sim must be shifted by -4.2 s
+    late = sim[sim["time_s"] >= 4.2].copy()
+    path = write_synthetic_recording(
+        tmp_path / "late.mcap",
+        late,
+        metadata={"cycle": "NEDC", "schedule": "general"},
+        drift_ppm=300.0,
+    )
+    r = analyze_recording(path, sim="auto")
+    rep = r.report
+    assert rep["time_offset_s"] == pytest.approx(-4.2 * (1 + 300e-6), abs=0.05)
+    assert rep["drift_ppm"] == pytest.approx(300, abs=30)
+    assert rep["signals"]["vehicle_speed_kmh"]["iso18571"]["grade"] == "excellent"
+    assert rep["shifts"]["unmatched_rig"] == 0
+    assert rep["recording"]["truncated"] is False
+    assert rep["sim_source"] == "auto"
+    assert rep["j2951"]["rmsse_kmh"] < 0.5
+    paths = write_outputs(r, tmp_path / "out")
+    doc = json.loads(paths[0].read_text())
+    assert doc["soc_start_pct"] == pytest.approx(95.0, abs=0.01)
+    assert pd.read_parquet(paths[1]).shape[0] == len(r.aligned)
+
+
+def test_missing_signals_and_metadata_give_warnings_and_partial_report(tmp_path):
+    sim = _nedc_sim()
+    path = write_synthetic_recording(
+        tmp_path / "bare.mcap", sim, omit=("dc_current_a", "dc_power_kw", "dc_voltage_v", "soc_pct")
+    )
+    r = analyze_recording(path, sim="auto")
+    text = " ".join(r.warnings)
+    assert "no session metadata" in text and "no cycle" in text
+    assert "no SOC" in text and "no energy" in text
+    assert r.report["soc_start_pct"] is None and r.report["range_km"] is None
+    assert r.report["distance_km"] == pytest.approx(sim["distance_km"].iat[-1], rel=0.01)
+    assert r.report["speed_violations"] is not None  # the rig's own target speed
+    sim_file = tmp_path / "sim.parquet"
+    sim.to_parquet(sim_file)
+    r2 = analyze_recording(path, sim=sim_file)
+    assert "dc_current_a" not in r2.report["signals"] and "motor_speed_rpm" in r2.report["signals"]
+    assert any("dc_current_a: not in the rig trace" in w for w in r2.warnings)
+
+
+def test_cli_analyze_writes_report(tmp_path, capsys):
+    sim = _nedc_sim()
+    sim_file = tmp_path / "sim.parquet"
+    sim.to_parquet(sim_file)
+    path = write_synthetic_recording(
+        tmp_path / "run.mcap", sim.iloc[:3000], metadata={"cycle": "NEDC"}
+    )
+    code = main(
+        ["analyze", str(path), "--sim", str(sim_file), "--out", str(tmp_path / "o"), "--json"]
+    )
+    assert code == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert (tmp_path / "o" / "report.json").exists() and (
+        tmp_path / "o" / "aligned.parquet"
+    ).exists()
+    for key in (
+        "soc_start_pct",
+        "soc_end_pct",
+        "distance_km",
+        "range_km",
+        "range_energy_km",
+        "time_offset_s",
+        "drift_ppm",
+        "signals",
+        "shifts",
+        "j2951",
+        "warnings",
+    ):
+        assert key in doc
+
+
+def test_not_a_recording_is_a_rigval_error(tmp_path):
+    bad = tmp_path / "x.mcap"
+    bad.write_text("hello")
+    with pytest.raises(RigvalError):
+        analyze_recording(bad)
+    assert main(["analyze", str(tmp_path / "missing.mcap")]) == 2
+    with pytest.raises(RigvalError):
+        analyze_frames(pd.DataFrame({"time_s": np.arange(3.0)}))
