@@ -101,8 +101,8 @@ def test_bad_csv_and_gear_count(tmp_path):
     three = ss.speed_only_schedule([30, 60], [20, 50], "three")
     with pytest.raises(RigvalError, match="lines for 3 gears, the vehicle has 2"):
         ss.resolve_schedule(three, VEH)
-    with pytest.raises(RigvalError, match="unknown schedule 'economic'"):
-        ss.resolve_schedule("economic", VEH)
+    with pytest.raises(RigvalError, match="unknown schedule 'fastest'"):
+        ss.resolve_schedule("fastest", VEH)
 
 
 def test_registry_extends_resolution():
