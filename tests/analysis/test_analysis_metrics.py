@@ -155,3 +155,44 @@ def test_flat_zero_reference_does_not_divide_by_zero():
     z = np.zeros(30)
     r = iso18571(t, z, z)
     assert r.overall == 1.0
+
+
+def _reference_rating(ref, cmp_):
+    """ISO/TS 18571 written out directly (loops, full DTW matrix) as the open reference
+    implementation computes it, for a small trace."""
+    n = ref.size
+    max_lag = int(np.floor(0.2 * n))
+    best, shift = -2.0, 0
+    for lag in sorted(range(-max_lag, max_lag + 1), key=abs):
+        r = ref[max(0, -lag) : n - max(0, lag)]
+        c = cmp_[max(0, lag) : n - max(0, -lag)]
+        rho = np.corrcoef(r, c)[0, 1]
+        if rho > best + 1e-12:
+            best, shift = rho, lag
+    t_norm = np.max(np.abs(ref))
+    dev = np.abs(cmp_ - ref)
+    a, b = 0.05 * t_norm, 0.5 * t_norm
+    z = np.mean([1.0 if d < a else 0.0 if d > b else ((b - d) / (b - a)) ** 2 for d in dev])
+    e_p = max(0.0, (0.2 * n - abs(shift)) / (0.2 * n))
+    r_s = ref[max(0, -shift) : n - max(0, shift)]
+    c_s = cmp_[max(0, shift) : n - max(0, -shift)]
+    m = r_s.size
+    err, norm = _full_dtw_l1(c_s, r_s, int(np.ceil(0.1 * m)) - 1)
+    e_m = max(0.0, (0.5 - err / norm) / 0.5)
+    d_r = iso._smoothed_derivative(r_s, 0.1)
+    d_c = iso._smoothed_derivative(c_s, 0.1)
+    e_s = max(0.0, (2 - np.sum(np.abs(d_c - d_r)) / np.sum(np.abs(d_r))) / 2)
+    return z, e_p, e_m, e_s
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_rating_equals_direct_reference_computation(seed):
+    rng = np.random.default_rng(seed)
+    t, y = _trace(200, seed=seed)
+    cmp_ = np.roll(y, int(rng.integers(-8, 9))) * rng.uniform(0.8, 1.2) + rng.normal(0, 2, 200)
+    r = iso18571(t, y, cmp_)
+    z, e_p, e_m, e_s = _reference_rating(y, cmp_)
+    assert (r.corridor, r.phase, r.magnitude, r.slope) == pytest.approx(
+        (z, e_p, e_m, e_s), rel=1e-9
+    )
+    assert r.overall == pytest.approx(0.4 * z + 0.2 * (e_p + e_m + e_s), rel=1e-9)

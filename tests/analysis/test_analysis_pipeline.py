@@ -133,3 +133,21 @@ def test_not_a_recording_is_a_rigval_error(tmp_path):
     assert main(["analyze", str(tmp_path / "missing.mcap")]) == 2
     with pytest.raises(RigvalError):
         analyze_frames(pd.DataFrame({"time_s": np.arange(3.0)}))
+
+
+def test_table3_nedc_through_the_pipeline():
+    # paper Table 3: the controller's SOC 93.7 -> 86.2 % over 11 km -> 124.66 km
+    t = np.arange(0, 1180.01, 0.1)
+    rig = pd.DataFrame(
+        {
+            "time_s": t,
+            "soc_pct": np.linspace(93.7, 86.2, t.size),
+            "distance_km": np.linspace(0, 11.0, t.size),
+            "dc_current_a": np.full(t.size, 20.0),
+        }
+    )
+    r = analyze_frames(rig)
+    assert r.report["soc_source"] == "controller"
+    assert r.report["range_km"] == pytest.approx(124.66, abs=0.01)
+    assert r.report["soc"]["coulomb"]["start_pct"] == 93.7  # coulomb counting starts there too
+    assert "no simulation" in " ".join(r.warnings)
