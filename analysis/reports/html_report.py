@@ -19,7 +19,7 @@ h1{font-size:1.5em;margin:.2em 0} h2{font-size:1.15em;margin-top:1.6em;border-bo
 .verdict{font-size:2em;font-weight:700;padding:.4em .8em;border-radius:6px;display:inline-block}
 .verdict.PASS{background:#e3f4e3;color:#1d6b1d;border:2px solid #1d6b1d}
 .verdict.FAIL{background:#fbe4e4;color:#a11;border:2px solid #a11}
-table{border-collapse:collapse;margin:.5em 0;font-size:.9em}
+table{border-collapse:collapse;margin:.5em 0;font-size:.9em} .scroll{overflow-x:auto}
 th,td{border:1px solid #ccc;padding:.25em .6em;text-align:left}
 th{background:#f3f3f3} td.num{text-align:right;font-variant-numeric:tabular-nums}
 td.PASS{color:#1d6b1d;font-weight:700} td.FAIL{color:#a11;font-weight:700} td.SKIP{color:#777}
@@ -40,9 +40,10 @@ def _table(table: tables.Table, css_id: str, status_col: int | None = None) -> s
             cls = cell if i == status_col else ("num" if _numeric(cell) else "")
             cells.append(f'<td class="{cls}">{html.escape(cell)}</td>')
         body.append("<tr>" + "".join(cells) + "</tr>")
-    return (
+    table = (
         f'<table id="{css_id}"><thead><tr>{head}</tr></thead><tbody>{"".join(body)}</tbody></table>'
     )
+    return f'<div class="scroll">{table}</div>'
 
 
 def _numeric(text: str) -> bool:

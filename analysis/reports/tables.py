@@ -61,9 +61,17 @@ def fmt(value: Any) -> str:
 
 
 def criteria_table(results: list[CriterionResult]) -> Table:
-    header = ["criterion", "metric", "measured", "limit", "result"]
+    """One row per criterion; `note` explains a FAIL or SKIP whose value is missing."""
+    header = ["criterion", "metric", "measured", "limit", "result", "note"]
     rows = [
-        [r.criterion.name, r.criterion.metric, fmt(r.measured), r.criterion.limit_text(), r.status]
+        [
+            r.criterion.name,
+            r.criterion.metric,
+            fmt(r.measured),
+            r.criterion.limit_text(),
+            r.status,
+            r.message if r.measured is None or r.status == "SKIP" else "",
+        ]
         for r in results
     ]
     return header, rows
