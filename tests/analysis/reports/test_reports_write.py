@@ -88,3 +88,24 @@ def test_junit_error_session(tmp_path):
     root = ET.parse(path).getroot()
     assert root.get("errors") == "1" and root.get("tests") == "1"
     assert root.find("testsuite/testcase/error").get("message") == "recording truncated"
+
+
+def test_minimal_result_still_reports(tmp_path):
+    """No simulation, no shifts, no operating points: every file is written, criteria FAIL."""
+    import pandas as pd
+
+    from .fake_result import FakeResult
+
+    aligned = pd.DataFrame(
+        {"time_s": np.arange(20) * 0.1, "rig.vehicle_speed_kmh": np.linspace(0, 10, 20)}
+    )
+    result = FakeResult(
+        report={"warnings": ["no simulation"]},
+        aligned=aligned,
+        shifts=pd.DataFrame(),
+        operating_points=None,
+    )
+    outcome = write_reports(result, tmp_path)
+    assert set(outcome.paths) == {"json", "md", "html", "rrd"}
+    assert outcome.verdict == "FAIL" and outcome.exit_code == 1
+    assert "no simulation" in (tmp_path / "report.html").read_text()
