@@ -120,13 +120,14 @@ def monotone_line_points(speeds, throttles) -> list[tuple[float, float]]:
 
 
 def schedule_from_points(vehicle: Vehicle, name: str, kind: str, up_pts: list, down_pts: list,
-                         notes: str, params: dict) -> ShiftSchedule:
-    """Assemble and validate a schedule from per-pair point lists."""
+                         notes: str, params: dict, check: bool = True) -> ShiftSchedule:
+    """Assemble a schedule from per-pair point lists; validated unless check=False."""
     up = tuple(make_line(p, f"{name} pair {k + 1} up") for k, p in enumerate(up_pts))
     dn = tuple(make_line(p, f"{name} pair {k + 1} down") for k, p in enumerate(down_pts))
     s = ShiftSchedule(name, kind, up, dn, notes, params)
-    validate(s, vehicle.transmission.n_gears)
-    check_speed_range(s, vehicle)
+    if check:
+        validate(s, vehicle.transmission.n_gears)
+        check_speed_range(s, vehicle)
     return s
 
 

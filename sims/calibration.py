@@ -1,0 +1,245 @@
+"""Calibrate the parameters the paper leaves out against its reported numbers (scipy).
+
+Bounded, deterministic `scipy.optimize.least_squares` (trust-region reflective, forward
+differences with a coarse step, because shift events make the model piecewise smooth) over
+physically plausible ranges. Residuals: the nine paper numbers as relative error / 5 %, and
+the economic-over-dynamic gains as error / 2 percentage points. Run it with
+`python -m sims.calibration [--write]`; see docs/calibration.md. Not run by the tests.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses as dc
+import json
+import re
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from sims.paper import CYCLES, GAIN_TOL_PP, REL_TOL, SCHEDULES, paper_schedules, run_paper
+from sims.vehicle import DEFAULT_VEHICLE, Vehicle, load_vehicle
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One fitted quantity: where it lives in the vehicle file and its plausible bounds."""
+
+    name: str
+    section: str  # TOML table, e.g. "road_load"
+    key: str
+    lo: float
+    hi: float
+    why: str
+    index: int | None = None  # element of a list value (rotating_mass_factors)
+
+
+PARAMETERS = (
+    Parameter("drag_coefficient", "road_load", "drag_coefficient", 0.28, 0.35,
+              "mid-size saloons of the period"),
+    Parameter("frontal_area_m2", "road_load", "frontal_area_m2", 2.1, 2.4,
+              "0.80-0.90 x width x height (1.820 x 1.461 m)"),
+    Parameter("rolling_resistance", "road_load", "rolling_resistance", 0.008, 0.016,
+              "passenger-car tyres, low-rolling-resistance to ordinary"),
+    Parameter("delta_gear1", "transmission", "rotating_mass_factors", 1.04, 1.15,
+              "1.04 + 0.0025 i^2 = 1.22 is an ICE-car estimate; an EV motor is lighter", 0),
+    Parameter("delta_gear2", "transmission", "rotating_mass_factors", 1.02, 1.10,
+              "as gear 1, with i = 5.36", 1),
+    Parameter("aux_power_w", "battery", "aux_power_w", 0.0, 1000.0,
+              "12 V loads, pumps, controllers; no HVAC in a cycle test"),
+    Parameter("regen_brake_share", "regen", "brake_share", 0.0, 0.7,
+              "share of the braking demand the motor takes (0 = no regeneration)"),
+    Parameter("motor_best_speed_rpm", "motor.efficiency", "best_speed_rpm", 1500.0, 6000.0,
+              "PMSM best-efficiency speed, 0.5-2 x base speed"),
+    Parameter("motor_best_torque_nm", "motor.efficiency", "best_torque_nm", 40.0, 150.0,
+              "best-efficiency torque, 15-60 % of peak"),
+    Parameter("motor_best_efficiency", "motor.efficiency", "best_efficiency", 0.92, 0.97,
+              "motor + inverter peak efficiency of an 80 kW PMSM"),
+    Parameter("motor_parasitic_ratio", "motor.efficiency", "parasitic_ratio", 0.1, 1.0,
+              "McDonald k0 (share of speed-independent loss)"),
+    Parameter("general_upshift_kmh", "calibration.parameters", "general_upshift_kmh", 25.0, 60.0,
+              "the paper's unspecified pre-optimisation speed-only schedule"),
+)
+NAMES = tuple(p.name for p in PARAMETERS)
+
+
+def current_values(vehicle: Vehicle) -> dict[str, float]:
+    """The parameter values of a loaded vehicle (general speed: calibrated or the default)."""
+    from sims.paper import calibrated_general_upshift_kmh
+    from sims.shift_schedule import GENERAL_UPSHIFT_KMH
+
+    rl, tr, e = vehicle.road_load, vehicle.transmission, vehicle.motor.efficiency
+    v_gen = calibrated_general_upshift_kmh(vehicle)
+    return {
+        "drag_coefficient": rl.drag_coefficient, "frontal_area_m2": rl.frontal_area_m2,
+        "rolling_resistance": rl.rolling_resistance,
+        "delta_gear1": tr.rotating_mass_factors[0], "delta_gear2": tr.rotating_mass_factors[1],
+        "aux_power_w": vehicle.battery.aux_power_w, "regen_brake_share": vehicle.regen.brake_share,
+        "motor_best_speed_rpm": e.best_speed_rpm, "motor_best_torque_nm": e.best_torque_nm,
+        "motor_best_efficiency": e.best_efficiency, "motor_parasitic_ratio": e.parasitic_ratio,
+        "general_upshift_kmh": GENERAL_UPSHIFT_KMH if v_gen is None else v_gen,
+    }
+
+
+def with_values(vehicle: Vehicle, values: dict[str, float]) -> Vehicle:
+    """A copy of `vehicle` with the (physical) parameter values replaced."""
+    rl = dc.replace(vehicle.road_load, drag_coefficient=values["drag_coefficient"],
+                    frontal_area_m2=values["frontal_area_m2"],
+                    rolling_resistance=values["rolling_resistance"])
+    deltas = (values["delta_gear1"], values["delta_gear2"],
+              *vehicle.transmission.rotating_mass_factors[2:])
+    tr = dc.replace(vehicle.transmission, rotating_mass_factors=deltas)
+    eff = dc.replace(vehicle.motor.efficiency, best_speed_rpm=values["motor_best_speed_rpm"],
+                     best_torque_nm=values["motor_best_torque_nm"],
+                     best_efficiency=values["motor_best_efficiency"],
+                     parasitic_ratio=values["motor_parasitic_ratio"])
+    return dc.replace(vehicle, road_load=rl, transmission=tr,
+                      motor=dc.replace(vehicle.motor, efficiency=eff),
+                      battery=dc.replace(vehicle.battery, aux_power_w=values["aux_power_w"]),
+                      regen=dc.replace(vehicle.regen, brake_share=values["regen_brake_share"]))
+
+
+def residual_vector(result: dict) -> np.ndarray:
+    """Scaled residuals: 1.0 = exactly at the tolerance of the issue's targets."""
+    r = [result[key][name]["rel_err"] / REL_TOL
+         for key in ("accel_s", "nedc_range_km", "udds_range_km") for name in SCHEDULES]
+    for c in CYCLES:
+        g = result["economic_gain_over_dynamic_pct"][c]
+        r.append((g["ours"] - g["paper"]) / GAIN_TOL_PP)
+    return np.array(r)
+
+
+def evaluate(vehicle: Vehicle, values: dict[str, float]) -> dict:
+    """`run_paper` for the vehicle with these values (the paper's result dict)."""
+    car = with_values(vehicle, values)
+    return run_paper(car, paper_schedules(car, values["general_upshift_kmh"])).result
+
+
+def _to_values(z: np.ndarray) -> dict[str, float]:
+    return {p.name: p.lo + float(zi) * (p.hi - p.lo) for p, zi in zip(PARAMETERS, z, strict=True)}
+
+
+def calibrate(vehicle: Vehicle | None = None, max_nfev: int = 200, log=print) -> dict:
+    """Fit PARAMETERS from the vehicle's current values; returns values, residuals, result."""
+    vehicle = vehicle or load_vehicle()
+    start = current_values(vehicle)
+    z0 = np.array([np.clip((start[p.name] - p.lo) / (p.hi - p.lo), 0.0, 1.0) for p in PARAMETERS])
+    t0, calls = time.time(), [0]
+
+    def fun(z):
+        calls[0] += 1
+        try:
+            res = residual_vector(evaluate(vehicle, _to_values(z)))
+        except Exception as exc:  # a corner without a valid schedule: push away from it
+            log(f"  eval {calls[0]}: {exc}")
+            return np.full(11, 10.0)
+        log(f"  eval {calls[0]:4d} {time.time() - t0:7.1f} s  cost {0.5 * res @ res:9.4f}")
+        return res
+
+    fit = least_squares(fun, z0, bounds=(0.0, 1.0), method="trf", diff_step=0.03,
+                        x_scale=1.0, max_nfev=max_nfev)
+    values = _to_values(fit.x)
+    result = evaluate(vehicle, values)
+    return {
+        "method": "scipy.optimize.least_squares(method='trf', diff_step=0.03, bounds=[0,1] "
+                  "scaled per parameter)",
+        "status": fit.message, "evaluations": int(fit.nfev), "seconds": time.time() - t0,
+        "start": start, "values": values,
+        "bounds": {p.name: [p.lo, p.hi] for p in PARAMETERS},
+        "at_bound": [p.name for p, z in zip(PARAMETERS, fit.x, strict=True)
+                     if z < 1e-3 or z > 1 - 1e-3],
+        "scaled_residuals": dict(zip(_residual_names(), residual_vector(result).tolist(),
+                                     strict=True)),
+        "result": result,
+    }
+
+
+def _residual_names() -> list[str]:
+    return ([f"{k}.{n}" for k in ("accel_s", "nedc_range_km", "udds_range_km") for n in SCHEDULES]
+            + [f"gain_pp.{c}" for c in CYCLES])
+
+
+def _fmt(x: float) -> str:
+    return repr(round(float(x), 6))
+
+
+def write_vehicle_file(fit: dict, path: Path = DEFAULT_VEHICLE) -> None:
+    """Targeted edits of the fitted keys, plus a [calibration] table replacing any old one."""
+    text = path.read_text(encoding="utf-8")
+    marker = "\n# ---- calibration (written by sims/calibration.py) ----"
+    text = text.split(marker)[0].rstrip("\n") + "\n"
+    v = fit["values"]
+    for p in PARAMETERS:
+        if p.section.startswith("calibration"):
+            continue
+        value = v[p.name]
+        if p.index is not None:
+            value = [v[q.name] for q in PARAMETERS if q.key == p.key]
+            new = "[" + ", ".join(_fmt(x) for x in value) + "]"
+        else:
+            new = _fmt(value)
+        text = _set_key(text, p.section, p.key, new)
+    text += marker + "\n" + _calibration_table(fit)
+    path.write_text(text, encoding="utf-8")
+
+
+def _set_key(text: str, section: str, key: str, value: str) -> str:
+    """Replace `key = ...` inside [section], keeping its comment (marked as calibrated)."""
+    head = re.search(rf"^\[{re.escape(section)}\]\s*$", text, flags=re.M)
+    if head is None:
+        raise KeyError(section)
+    nxt = re.search(r"^\[", text[head.end():], flags=re.M)
+    end = head.end() + (nxt.start() if nxt else len(text[head.end():]))
+    body = text[head.end():end]
+    pat = re.compile(rf"^({re.escape(key)}\s*=\s*)([^#\n]*?)(\s*#.*)?$", flags=re.M)
+    m = pat.search(body)
+    if m is None:
+        raise KeyError(f"{section}.{key}")
+    comment = (m.group(3) or "").strip()
+    comment = comment.replace("# calibrated (see [calibration]); ", "# ")
+    comment = "# calibrated (see [calibration]); " + comment.lstrip("# ") if comment else \
+        "# calibrated (see [calibration])"
+    body = body[:m.start()] + m.group(1) + value + "  " + comment + body[m.end():]
+    return text[:head.end()] + body + text[end:]
+
+
+def _calibration_table(fit: dict) -> str:
+    lines = ["[calibration]",
+             f"method = {json.dumps(fit['method'])}",
+             f"status = {json.dumps(str(fit['status']))}",
+             f"evaluations = {fit['evaluations']}",
+             "reproduce = \"python -m sims.calibration --write\"",
+             "residual_scale = \"rel_err / 0.05 for the nine numbers, gain error / 2 pp\"",
+             "", "[calibration.parameters]"]
+    lines += [f"{k} = {_fmt(x)}" for k, x in fit["values"].items()]
+    lines += ["", "[calibration.bounds]"]
+    lines += [f"{k} = [{_fmt(a)}, {_fmt(b)}]" for k, (a, b) in fit["bounds"].items()]
+    lines += ["", "[calibration.residuals]"]
+    lines += [f"{json.dumps(k)} = {_fmt(x)}" for k, x in fit["scaled_residuals"].items()]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m sims.calibration", description=__doc__)
+    ap.add_argument("--vehicle", help="vehicle TOML (default: the shipped C70GB)")
+    ap.add_argument("--max-evals", type=int, default=200)
+    ap.add_argument("--out", default="calibration-fit.json", help="fit report (JSON)")
+    ap.add_argument("--write", action="store_true", help="write the fit into the vehicle file")
+    args = ap.parse_args(argv)
+    path = Path(args.vehicle) if args.vehicle else DEFAULT_VEHICLE
+    fit = calibrate(load_vehicle(path), args.max_evals,
+                    log=lambda m: print(m, file=sys.stderr, flush=True))
+    Path(args.out).write_text(json.dumps(fit, indent=2, default=float), encoding="utf-8")
+    if args.write:
+        write_vehicle_file(fit, path)
+    print(json.dumps({"values": fit["values"], "scaled_residuals": fit["scaled_residuals"],
+                      "at_bound": fit["at_bound"]}, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,174 @@
+"""Reproduce the paper's experiments (sec 5, sec 6) with our model; ours beside theirs.
+
+0-100 km/h at full throttle, range over NEDC and UDDS from SOC 95 % down to 10 % (the cycle
+repeated until the pack reaches the lower limit, as Table 2 states), and the economic
+schedule's shifts on one NEDC (rig: 9 up, 9 down, first up-shift about 30 km/h).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from rigval.errors import RigvalError
+from sims.accel import accel_time_s
+from sims.cycles import Cycle, load_cycle
+from sims.dynamic_schedule import dynamic_schedule
+from sims.economic_schedule import economic_schedule
+from sims.shift_schedule import ShiftSchedule, general_schedule
+from sims.simulate import SimResult, simulate
+from sims.vehicle import Vehicle, load_vehicle
+
+SCHEDULES = ("dynamic", "economic", "general")
+CYCLES = ("nedc", "udds")
+# Paper sec 5 (Fig 9 text): 0-100 km/h, s
+PAPER_ACCEL_S = {"dynamic": 13.30, "economic": 13.45, "general": 13.78}
+# Paper Table 2: simulated range from SOC 95 % to 10 %, km
+PAPER_RANGE_KM = {
+    "nedc": {"dynamic": 111.73, "economic": 118.68, "general": 114.09},
+    "udds": {"dynamic": 107.97, "economic": 112.97, "general": 110.36},
+}
+# Paper sec 6 (Fig 16 text): rig NEDC with the economic schedule
+PAPER_UPSHIFTS, PAPER_DOWNSHIFTS, PAPER_FIRST_UPSHIFT_KMH = 9, 9, 30.0
+REL_TOL = 0.05  # issue 3 targets: every number within 5 %
+GAIN_TOL_PP = 2.0  # economic gain over dynamic within 2 percentage points
+SHIFT_TOL = 1  # 9 +- 1 shifts
+FIRST_UPSHIFT_KMH_RANGE = (25.0, 35.0)
+RANGE_DT_S = 0.05  # range runs: within 0.1 % of dt = 0.01 s (measured) and 5x faster
+TRACE_DT_S = 0.01  # single-cycle runs for shift counts and figures
+
+
+@dataclass
+class PaperRun:
+    """All numbers of one reproduction plus the single-cycle traces (for the figures)."""
+
+    result: dict
+    traces: dict[str, SimResult]
+    schedules: dict[str, ShiftSchedule]
+
+
+def calibrated_general_upshift_kmh(vehicle: Vehicle) -> float | None:
+    """The general schedule's up-shift speed from the vehicle file's [calibration], if any."""
+    try:
+        doc = tomllib.loads(Path(vehicle.path).read_text(encoding="utf-8"))
+    except (OSError, tomllib.TOMLDecodeError):
+        return None
+    value = doc.get("calibration", {}).get("parameters", {}).get("general_upshift_kmh")
+    return float(value) if isinstance(value, int | float) else None
+
+
+def paper_schedules(vehicle: Vehicle, general_upshift_kmh: float | None = None) -> dict:
+    """The three schedules of the paper's comparison, built for this vehicle."""
+    v_gen = general_upshift_kmh if general_upshift_kmh is not None else \
+        calibrated_general_upshift_kmh(vehicle)
+    return {"dynamic": dynamic_schedule(vehicle), "economic": economic_schedule(vehicle),
+            "general": general_schedule(vehicle, v_gen)}
+
+
+def repeat_cycle(cycle: Cycle, times: int) -> Cycle:
+    """`cycle` driven `times` times back to back (shared end/start point kept once)."""
+    t, v = cycle.time_s - cycle.time_s[0], cycle.speed_mps
+    span = t[-1]
+    ts = np.concatenate([t[:-1] + k * span for k in range(times)] + [t[-1:] + (times - 1) * span])
+    vs = np.concatenate([v[:-1]] * times + [v[-1:]])
+    return Cycle(f"{cycle.name}x{times}", ts, vs)
+
+
+def depletion_range_km(vehicle: Vehicle, cycle: Cycle, schedule: ShiftSchedule,
+                       dt: float = RANGE_DT_S) -> float:
+    """Distance driven repeating `cycle` from SOC max until SOC falls to the lower limit."""
+    ba = vehicle.battery
+    one = simulate(vehicle, cycle, schedule, dt=dt, soc0_pct=ba.soc_max_pct)
+    estimate = one.summary["range_km"]
+    if estimate is None:
+        raise RigvalError(f"{cycle.name}: the pack does not discharge over one cycle")
+    times = int(math.ceil(1.15 * estimate / one.summary["distance_km"])) + 1
+    for _ in range(3):
+        run = simulate(vehicle, repeat_cycle(cycle, times), schedule, dt=dt, output_dt=1.0,
+                       soc0_pct=ba.soc_max_pct)
+        soc, dist = run.frame["soc_pct"].to_numpy(), run.frame["distance_km"].to_numpy()
+        below = np.flatnonzero(soc <= ba.soc_min_pct + 1e-9)
+        if below.size:
+            k = below[0]
+            if k == 0:
+                return 0.0
+            frac = (soc[k - 1] - ba.soc_min_pct) / (soc[k - 1] - soc[k])
+            return float(dist[k - 1] + frac * (dist[k] - dist[k - 1]))
+        times *= 2
+    raise RigvalError(f"{cycle.name}: SOC never reached {ba.soc_min_pct} %")
+
+
+def first_upshift_kmh(frame) -> float | None:
+    """Vehicle speed at the first gear increase of a trace (None without up-shifts)."""
+    gear = frame["gear"].to_numpy()
+    k = np.flatnonzero(np.diff(gear) > 0)
+    return float(frame["vehicle_speed_kmh"].to_numpy()[k[0] + 1]) if k.size else None
+
+
+def compare(ours: float, paper: float) -> dict:
+    """{ours, paper, rel_err} with rel_err = ours / paper - 1."""
+    return {"ours": float(ours), "paper": float(paper), "rel_err": float(ours / paper - 1.0)}
+
+
+def run_paper(vehicle: Vehicle | str | Path | None = None, schedules: dict | None = None,
+              progress: Callable[[str], None] | None = None) -> PaperRun:
+    """Run every experiment; the result dict is what `rigval paper --json` prints."""
+    if not isinstance(vehicle, Vehicle):
+        vehicle = load_vehicle(vehicle)
+    schedules = schedules or paper_schedules(vehicle)
+    say = progress or (lambda _msg: None)
+    res: dict = {"vehicle": vehicle.name, "accel_s": {}}
+    for name in SCHEDULES:
+        say(f"0-100 km/h, {name}")
+        t = accel_time_s(vehicle, schedules[name])["t_0_100_s"]
+        res["accel_s"][name] = compare(t, PAPER_ACCEL_S[name])
+    traces = {}
+    for c in CYCLES:
+        cycle = load_cycle(c)
+        res[f"{c}_range_km"] = {}
+        for name in SCHEDULES:
+            say(f"{c.upper()} range, {name}")
+            d = depletion_range_km(vehicle, cycle, schedules[name])
+            res[f"{c}_range_km"][name] = compare(d, PAPER_RANGE_KM[c][name])
+        say(f"{c.upper()} trace, economic")
+        traces[c] = simulate(vehicle, cycle, schedules["economic"], dt=TRACE_DT_S)
+    nedc = traces["nedc"]
+    res["nedc_economic_upshifts"] = nedc.summary["upshifts"]
+    res["nedc_economic_downshifts"] = nedc.summary["downshifts"]
+    res["first_upshift_kmh"] = first_upshift_kmh(nedc.frame)
+    res["economic_gain_over_dynamic_pct"] = {
+        c: {"ours": 100.0 * (res[f"{c}_range_km"]["economic"]["ours"]
+                             / res[f"{c}_range_km"]["dynamic"]["ours"] - 1.0),
+            "paper": 100.0 * (PAPER_RANGE_KM[c]["economic"] / PAPER_RANGE_KM[c]["dynamic"] - 1.0)}
+        for c in CYCLES}
+    res["checks"] = check_targets(res)
+    res["all_targets_met"] = all(res["checks"].values())
+    return PaperRun(res, traces, schedules)
+
+
+def check_targets(res: dict) -> dict[str, bool]:
+    """Issue 3's targets, one boolean each."""
+    checks = {}
+    for key in ("accel_s", "nedc_range_km", "udds_range_km"):
+        for name in SCHEDULES:
+            checks[f"{key}.{name} within 5 %"] = abs(res[key][name]["rel_err"]) <= REL_TOL
+    a = {k: v["ours"] for k, v in res["accel_s"].items()}
+    checks["accel order dynamic < economic < general"] = a["dynamic"] < a["economic"] < a["general"]
+    for c in CYCLES:
+        r = {k: v["ours"] for k, v in res[f"{c}_range_km"].items()}
+        checks[f"{c} range order economic > general > dynamic"] = \
+            r["economic"] > r["general"] > r["dynamic"]
+        g = res["economic_gain_over_dynamic_pct"][c]
+        checks[f"{c} economic gain within 2 pp"] = abs(g["ours"] - g["paper"]) <= GAIN_TOL_PP
+    checks["nedc upshifts 9 +- 1"] = abs(res["nedc_economic_upshifts"] - PAPER_UPSHIFTS) <= SHIFT_TOL
+    checks["nedc downshifts 9 +- 1"] = \
+        abs(res["nedc_economic_downshifts"] - PAPER_DOWNSHIFTS) <= SHIFT_TOL
+    v1 = res["first_upshift_kmh"]
+    lo, hi = FIRST_UPSHIFT_KMH_RANGE
+    checks["first upshift 25-35 km/h"] = v1 is not None and lo <= v1 <= hi
+    return checks
