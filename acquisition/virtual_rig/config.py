@@ -1,0 +1,84 @@
+"""`RigConfig`: every way the virtual rig differs from the simulator, as named parameters.
+
+Defaults describe the paper's rig (sec 6): a 380 V DC supply instead of a battery, a VCU
+whose driver is a PI controller without acceleration feed-forward, the DCT's real shift
+timing, sensor noise, one logger clock with an offset and a drift, and an imperfect bus.
+"""
+
+from dataclasses import asdict, dataclass, field
+
+from rigval.errors import RigvalError
+
+# 1-sigma sensor noise per canonical signal, in the signal's unit (assumption: typical
+# resolver, shunt, LEM and torque-flange noise on a powertrain rig).
+DEFAULT_NOISE = {
+    "motor_speed_rpm": 1.5,
+    "motor_torque_nm": 0.4,
+    "dc_voltage_v": 0.08,
+    "dc_current_a": 0.25,
+    "halfshaft_torque_nm": 3.0,
+    "output_shaft_speed_rpm": 0.3,
+    "supply_voltage_v": 0.05,
+    "supply_current_a": 0.2,
+    "motor_temp_c": 0.2,
+    "inverter_temp_c": 0.2,
+}
+
+
+@dataclass(frozen=True)
+class RigConfig:
+    """Parameters of the virtual rig; `seed` makes every random draw reproducible."""
+
+    seed: int = 0
+    # DC supply (paper sec 6: "a high voltage DC power is used with 380V")
+    supply_voltage_v: float = 380.0
+    supply_droop_ohm: float = 0.02  # assumption: load regulation of the supply, 4 V at 200 A
+    cable_resistance_ohm: float = 0.004  # assumption: supply -> inverter DC cables
+    ripple_v: float = 0.3  # assumption: amplitude of the rectifier ripple
+    ripple_hz: float = 300.0  # six-pulse rectifier on a 50 Hz grid
+    lv_from_supply: bool = False  # the rig's 12 V loads have their own supply (paper Fig 14)
+    # the controller's simulated SOC (paper sec 6): coulomb counting of the DC current
+    soc0_pct: float = 95.0
+    # VCU driver: PI without acceleration feed-forward (paper sec 6: a different control
+    # strategy, higher torque peaks at high torque / low speed than the calibrated PID)
+    driver_kp_per_s: float = 1.5
+    driver_ki_per_s2: float = 1.0
+    driver_feedforward: bool = False
+    # DCT: measured handover and inhibit times (assumption: typical dry DCT values)
+    shift_duration_s: float = 0.6
+    min_time_between_shifts_s: float = 2.5
+    # one logger clock: the cycle starts clock_offset_s after the first frame, and the rig
+    # clock runs clock_drift_ppm fast against the simulator's timeline
+    clock_offset_s: float = 1.734
+    clock_drift_ppm: float = 35.0
+    post_roll_s: float = 1.0
+    send_jitter_s: float = 0.0001  # 1-sigma jitter of each ECU's cyclic send time
+    # bus faults
+    error_frames_per_s: float = 0.05
+    lost_frame_probability: float = 2e-5
+    noise: dict = field(default_factory=lambda: dict(DEFAULT_NOISE))
+    plant_dt_s: float = 0.01
+
+    def to_metadata(self) -> dict[str, str]:
+        """Flat `rig.<name>` strings for the recording's session metadata."""
+        out = {}
+        for key, value in asdict(self).items():
+            if key == "noise":
+                for name, sigma in sorted(value.items()):
+                    out[f"rig.noise.{name}"] = repr(float(sigma))
+            else:
+                out[f"rig.{key}"] = repr(value) if isinstance(value, float) else str(value)
+        return out
+
+    def check(self) -> None:
+        """RigvalError for values that make no physical sense."""
+        if self.supply_voltage_v <= 0:
+            raise RigvalError(f"supply_voltage_v must be > 0, got {self.supply_voltage_v}")
+        if not 0 <= self.lost_frame_probability < 1:
+            raise RigvalError("lost_frame_probability must be in [0, 1)")
+        if self.error_frames_per_s < 0:
+            raise RigvalError("error_frames_per_s must be >= 0")
+        if self.clock_offset_s < 0 or self.post_roll_s < 0:
+            raise RigvalError("clock_offset_s and post_roll_s must be >= 0")
+        if not 10.0 <= self.soc0_pct <= 100.0:
+            raise RigvalError(f"soc0_pct must be within 10..100 %, got {self.soc0_pct}")
