@@ -72,6 +72,7 @@ def session_metadata(run: RigRun) -> dict[str, str]:
         "rig_frames_sent": str(traffic.stats["frames"] + traffic.stats["lost_frames"]),
         "rig_error_frames": str(traffic.stats["error_frames"]),
         "rig_lost_frames": str(traffic.stats["lost_frames"]),
+        "soc0_pct": repr(config.soc0_pct),
     }
     meta.update(config.to_metadata())
     return meta

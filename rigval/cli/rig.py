@@ -1,0 +1,90 @@
+"""`rigval rig`: the virtual rig - live on a python-can bus, or recorded directly to MCAP."""
+
+NAME = "rig"
+HELP = "run the virtual rig: CAN traffic per rig.dbc on a bus, or straight into a recording"
+ORDER = 20
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--cycle", default="nedc", help="nedc, udds, hwfet or a cycle CSV "
+                        "(default nedc)")
+    parser.add_argument("--schedule", default="economic",
+                        help="shift schedule: economic, dynamic, general or a .toml/.csv file "
+                        "(default economic)")
+    parser.add_argument("--vehicle", metavar="FILE.toml", help="vehicle file (default C70GB)")
+    parser.add_argument("--interface", default="virtual",
+                        help="python-can interface (default virtual; udp_multicast only "
+                        "inside a private network namespace)")
+    parser.add_argument("--channel", default="rigval-rig", help="bus channel (default "
+                        "rigval-rig; an IPv4 group such as 239.74.163.2 for udp_multicast)")
+    parser.add_argument("--speed", type=float, default=1.0,
+                        help="run X times faster than real time (timestamps stay rig time)")
+    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    parser.add_argument("--duration", type=float, metavar="S",
+                        help="stop after S s of rig time (default: the whole cycle)")
+    parser.add_argument("--out", metavar="FILE.mcap",
+                        help="record directly into this file (no bus, deterministic)")
+    parser.add_argument("--decoded", action="store_true",
+                        help="with --out: also write the decoded layer")
+    parser.add_argument("--error-rate", type=float, metavar="PER_S",
+                        help="bus error frames per second (default 0.05)")
+    parser.add_argument("--loss-rate", type=float, metavar="P",
+                        help="probability that a frame is lost (default 2e-5)")
+    parser.add_argument("--drift-ppm", type=float, help="rig clock drift, ppm (default 35)")
+    parser.add_argument("--offset", type=float, metavar="S",
+                        help="rig time before the cycle starts, s (default 1.734)")
+    parser.add_argument("--quiet", action="store_true", help="no progress line")
+
+
+def rig_config(args):
+    """RigConfig from the command line (only the options given change the defaults)."""
+    from dataclasses import replace
+
+    from acquisition.virtual_rig import RigConfig
+
+    changes = {"seed": args.seed}
+    for flag, key in (("error_rate", "error_frames_per_s"), ("loss_rate", "lost_frame_probability"),
+                      ("drift_ppm", "clock_drift_ppm"), ("offset", "clock_offset_s")):
+        value = getattr(args, flag)
+        if value is not None:
+            changes[key] = float(value)
+    config = replace(RigConfig(), **changes)
+    config.check()
+    return config
+
+
+def run(args) -> int:
+    import signal
+    import sys
+    import threading
+    import time
+    from pathlib import Path
+
+    from acquisition.replay import needs_fd, open_send_bus, send_frames
+    from acquisition.virtual_rig import FIXTURE_START_NS, build_run, record_direct
+
+    config = rig_config(args)
+    start_ns = FIXTURE_START_NS if args.out else time.time_ns()
+    run_ = build_run(args.cycle, args.schedule, args.vehicle, config, start_ns, args.duration)
+    stats = run_.traffic.stats
+    if args.out:
+        path = record_direct(Path(args.out), run_, decode=args.decoded)
+        sys.stderr.write(f"rigval rig: {stats['frames']} frames ({stats['error_frames']} error "
+                         f"frames, {stats['lost_frames']} lost) written to {path}\n")
+        return 0
+    frames = run_.traffic.frames
+    bus = open_send_bus(args.interface, args.channel, fd=needs_fd(frames),
+                        preserve_timestamps=True)
+    stop = threading.Event()
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    try:
+        sent = send_frames(bus, frames, speed=args.speed, stop=stop, status=not args.quiet,
+                           label="rigval rig")
+    finally:
+        bus.shutdown()
+    sys.stderr.write(f"rigval rig: {sent.sent} frames sent on {args.interface} "
+                     f"{args.channel} ({run_.plant.cycle.name}, {run_.plant.schedule.name}, "
+                     f"seed {config.seed}, x{args.speed:g}); {stats['lost_frames']} frames "
+                     f"dropped as lost, {sent.skipped} refused by the interface\n")
+    return 0
