@@ -90,7 +90,8 @@ class BusReceiver:
 
     def stop(self, timeout: float = 2.0) -> None:
         self._stop.set()
-        self._thread.join(timeout)
+        if self._thread.is_alive():
+            self._thread.join(timeout)
         if self._bus is not None:
             _shutdown(self._bus)
 

@@ -72,8 +72,7 @@ class LoggingSession:
         dbcs = {b.name: b.dbc_texts() for b in buses}  # checked before any bus opens
         rotating = bool(options.rotate_bytes or options.rotate_s)
         namer = make_namer(Path(options.out), rotating)
-        self.receivers = receivers or [BusReceiver(b, options.max_queue, self._log)
-                                       for b in buses]
+        self.receivers = receivers or self._open_receivers(buses)
         self.counters = {b.name: _BusCounters() for b in buses}
         start = datetime.now(UTC)
         meta = {"host": socket.gethostname(), "rigval_version": rigval.__version__,
@@ -90,6 +89,17 @@ class LoggingSession:
             for r in self.receivers:
                 r.stop(0.2)
             raise
+
+    def _open_receivers(self, buses: list[BusConfig]) -> list[BusReceiver]:
+        opened: list[BusReceiver] = []
+        try:
+            for b in buses:
+                opened.append(BusReceiver(b, self.options.max_queue, self._log))
+        except Exception:
+            for r in opened:
+                r.stop(0.2)
+            raise
+        return opened
 
     @property
     def files(self) -> list[Path]:

@@ -19,12 +19,12 @@ from rigval.errors import RigvalError
 def make_namer(out: Path, rotating: bool, start: datetime | None = None) -> Callable[[int], Path]:
     """Segment number (1, 2, ...) -> file path.
 
-    `out` an existing directory (or a path without suffix): DIR/rigval-<UTC start>-NNNN.mcap;
+    `out` an existing directory (or a new path without suffix): DIR/rigval-<UTC start>-NNNN.mcap;
     a file name: that file, or <stem>-NNNN<suffix> when rotating.
     """
     start = start or datetime.now(UTC)
     stamp = start.strftime("%Y%m%dT%H%M%SZ")
-    if out.is_dir() or not out.suffix:
+    if out.is_dir() or (not out.exists() and not out.suffix):
         try:
             out.mkdir(parents=True, exist_ok=True)
         except OSError as exc:

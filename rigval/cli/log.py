@@ -89,9 +89,12 @@ def run(args) -> int:
     def on_signal(signum, frame):
         session.stop()
 
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
-    frames = session.run()
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        frames = session.run()
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
     lost = sum(r.lost for r in session.receivers)
     names = ", ".join(str(p) for p in session.files)
     sys.stderr.write(f"rigval log: {frames} frames, {lost} lost, written to {names}\n")

@@ -1,0 +1,62 @@
+"""The virtual rig and the logger in one process on python-can's `virtual` bus: nothing
+touches the network. Used by `rigval demo` and the tests that log a live rig or a replay.
+"""
+
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import can
+
+from acquisition.bus_receiver import BusReceiver
+from acquisition.dbc import rig_dbc_path
+from acquisition.logger import LoggingSession, SessionOptions
+from acquisition.replay import SendStats, send_frames
+from acquisition.rig_profile import BusConfig
+from acquisition.virtual_rig.session import BUS_NAME, RigRun, session_metadata
+
+DRAIN_TIMEOUT_S = 10.0
+
+
+def log_virtual(send: Callable[[can.BusABC], SendStats], out: Path, channel: str, *,
+                metadata: dict[str, str] | None = None, decode: bool = True,
+                bus_name: str = BUS_NAME, preserve_timestamps: bool = False,
+                dbc: Path | None = None) -> tuple[list[Path], SendStats, int]:
+    """Log `channel` of the virtual bus into `out` while `send(bus)` sends on it.
+
+    Returns the files written, the sender's stats and the frames the logger received.
+    """
+    config = BusConfig(name=bus_name, interface="virtual", channel=channel, fd=True,
+                       bitrate=500_000, data_bitrate=2_000_000, dbc=[dbc or rig_dbc_path()])
+    receiver = BusReceiver(config, bus=can.Bus(interface="virtual", channel=channel))
+    session = LoggingSession([config], SessionOptions(out=out, decode=decode,
+                                                      metadata=dict(metadata or {})),
+                             receivers=[receiver], status=False)
+    worker = threading.Thread(target=session.run, name="demo-logger", daemon=True)
+    worker.start()
+    sender = can.Bus(interface="virtual", channel=channel,
+                     preserve_timestamps=preserve_timestamps)
+    try:
+        stats = send(sender)
+    finally:
+        sender.shutdown()
+    deadline = time.monotonic() + DRAIN_TIMEOUT_S
+    while receiver.received < stats.sent and time.monotonic() < deadline:
+        time.sleep(0.02)
+    session.stop()
+    worker.join()
+    if session.error:
+        from rigval.errors import RigvalError
+
+        raise RigvalError(f"logger: {session.error}")
+    return session.files, stats, receiver.received
+
+
+def log_rig_run(run: RigRun, out: Path, channel: str, speed: float, *, decode: bool = True,
+                status: bool = False) -> tuple[list[Path], SendStats, int]:
+    """Send a rig run live at `speed` (rig-time stamps kept) and log it into `out`."""
+    return log_virtual(
+        lambda bus: send_frames(bus, run.traffic.frames, speed=speed, status=status,
+                                label="virtual rig"),
+        out, channel, metadata=session_metadata(run), decode=decode, preserve_timestamps=True)

@@ -1,0 +1,274 @@
+"""The logger: crash safety (SIGKILL), clean stop (SIGINT/SIGTERM), rotation without loss or
+duplicates, a bus that goes away, udp_multicast between two processes, bad inputs."""
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import can
+import numpy as np
+import pytest
+
+from acquisition.bus_receiver import BusReceiver
+from acquisition.logger import LoggingSession, SessionOptions
+from acquisition.recording_reader import read_bus_stats, read_metadata, read_raw, scan
+from acquisition.rig_profile import BusConfig
+from acquisition.traffic_sender import send
+
+ROOT = Path(__file__).resolve().parents[2]
+CHILD = Path(__file__).with_name("logger_child.py")
+ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
+
+
+def sequence(frames) -> np.ndarray:
+    """The sender's frame counter (bytes 0-3, little-endian)."""
+    return frames.data[:, :4].copy().view("<u4").ravel().astype(np.int64)
+
+
+def _wait_for_frames(path: Path, minimum: int, timeout_s: float = 30.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if path.exists() and path.stat().st_size > 0:
+            try:
+                if len(read_raw(path)) >= minimum:
+                    return
+            except Exception:  # noqa: BLE001 - the file is being written
+                pass
+        time.sleep(0.2)
+    raise AssertionError(f"logger wrote fewer than {minimum} frames in {timeout_s} s")
+
+
+def _start_child(tmp_path: Path, channel: str, rate: int, *extra: str):
+    out = tmp_path / "run.mcap"
+    proc = subprocess.Popen([sys.executable, str(CHILD), channel, str(rate), "--out", str(out),
+                             "--quiet", *extra], env=ENV, stderr=subprocess.PIPE, text=True)
+    return proc, out
+
+
+@pytest.mark.slow
+def test_sigkill_loses_at_most_the_last_second(tmp_path):
+    proc, out = _start_child(tmp_path, "kill-test", 2000)
+    try:
+        _wait_for_frames(out, 3000)
+        time.sleep(1.0)
+        killed_at_ns = time.time_ns()
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(10)
+    finally:
+        proc.kill()
+    assert not scan(out).complete
+    frames = read_raw(out)
+    seq = sequence(frames)
+    assert np.array_equal(np.diff(seq), np.ones(len(seq) - 1, np.int64))
+    lost_s = (killed_at_ns - int(frames.timestamp_ns[-1])) / 1e9
+    assert lost_s <= 1.0, f"lost the last {lost_s:.2f} s"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_sigint_and_sigterm_close_the_file_cleanly(tmp_path, signum):
+    proc, out = _start_child(tmp_path, f"stop-{signum}", 2000, "--meta", "cycle=UDDS")
+    try:
+        _wait_for_frames(out, 1000)
+        proc.send_signal(signum)
+        _, err = proc.communicate(timeout=20)
+    finally:
+        proc.kill()
+    assert proc.returncode == 0, err
+    index = scan(out)
+    assert index.complete and index.truncated_at is None
+    frames = read_raw(out)
+    seq = sequence(frames)
+    assert np.array_equal(np.diff(seq), np.ones(len(seq) - 1, np.int64))
+    stats = read_bus_stats(out)[f"stop-{signum}"]
+    assert stats["source"] == "stats record" and stats["frames"] == len(frames)
+    assert stats["lost_frames"] == 0
+    assert read_metadata(out)["session"]["cycle"] == "UDDS"
+
+
+def _virtual_session(tmp_path, channel, **options):
+    config = BusConfig(name="rig", interface="virtual", channel=channel)
+    return LoggingSession([config], SessionOptions(out=tmp_path / "out", **options),
+                          status=False)
+
+
+def _sender_thread(channel: str, count: int, rate: int) -> threading.Thread:
+    def run():
+        with can.Bus(interface="virtual", channel=channel) as bus:
+            send(bus, count, rate)
+
+    thread = threading.Thread(target=run, daemon=True)
+    return thread
+
+
+@pytest.mark.parametrize("rotation", [{"rotate_s": 0.4}, {"rotate_bytes": 20_000}])
+def test_rotation_loses_and_duplicates_nothing(tmp_path, rotation):
+    session = _virtual_session(tmp_path, f"rot-{len(rotation)}-{list(rotation)[0]}",
+                               duration_s=2.5, **rotation)
+    sender = _sender_thread(session.buses[0].channel, 4000, 2500)
+    sender.start()
+    session.run()
+    sender.join(5)
+    files = session.files
+    assert len(files) >= 3
+    assert files == sorted(files) == sorted((tmp_path / "out").iterdir())
+    seq = np.concatenate([sequence(read_raw(f)) for f in files])
+    assert np.array_equal(seq, np.arange(4000))
+    for k, f in enumerate(files, start=1):
+        index = scan(f)
+        assert index.complete
+        assert read_metadata(f)["session"]["segment"] == str(k)
+    # the per-bus frame sequence continues across files
+    firsts = [int(read_bus_stats(f)["rig"]["frames"]) for f in files]
+    assert sum(firsts) == 4000
+
+
+class _FlakyBus(can.BusABC):
+    """Delivers `good` frames, then fails like an unplugged adapter."""
+
+    def __init__(self, good: int):
+        super().__init__(channel="flaky")
+        self.left = good
+
+    def _recv_internal(self, timeout):
+        if self.left == 0:
+            raise can.CanOperationError("adapter unplugged")
+        self.left -= 1
+        return can.Message(arbitration_id=1, data=b"\x01", timestamp=time.time()), False
+
+    def send(self, msg, timeout=None):
+        raise NotImplementedError
+
+
+def test_bus_that_goes_away_is_reopened_and_the_session_goes_on():
+    config = BusConfig(name="rig", interface="virtual", channel="reconnect-test")
+    logged: list[str] = []
+    receiver = BusReceiver(config, log=logged.append, bus=_FlakyBus(good=5))
+    receiver.start()
+    deadline = time.monotonic() + 10
+    while receiver.reconnects == 0 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert receiver.reconnects == 1 and receiver.connected
+    with can.Bus(interface="virtual", channel="reconnect-test") as bus:
+        for i in range(3):
+            bus.send(can.Message(arbitration_id=2, data=bytes([i])))
+        deadline = time.monotonic() + 5
+        while receiver.received < 8 and time.monotonic() < deadline:
+            time.sleep(0.05)
+    receiver.stop()
+    msgs, _, lost = receiver.drain()
+    assert [m.arbitration_id for m in msgs] == [1] * 5 + [2] * 3 and lost == 0
+    assert any("adapter unplugged" in line for line in logged)
+    assert any("reconnected" in line for line in logged)
+
+
+def _namespaces_work() -> str | None:
+    try:
+        proc = subprocess.run(["unshare", "--net", "--map-root-user", "true"],
+                              capture_output=True, timeout=10)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        return f"unshare unavailable: {exc}"
+    return None if proc.returncode == 0 else f"unshare failed: {proc.stderr.decode().strip()}"
+
+
+@pytest.mark.slow
+def test_udp_multicast_between_two_processes(tmp_path):
+    reason = _namespaces_work()
+    if reason:
+        pytest.skip(f"needs a private network namespace for udp_multicast: {reason}")
+    out = tmp_path / "udp.mcap"
+    py = sys.executable
+    script = (
+        "set -e; ip link set lo up; ip route add 224.0.0.0/4 dev lo; "
+        f"{py} -m rigval.cli.main log --interface udp_multicast --channel 239.74.163.2 "
+        f"--bus-name udp --out {out} --duration 6 --quiet & L=$!; "
+        f"{py} -m acquisition.traffic_sender --interface udp_multicast "
+        "--channel 239.74.163.2 --count 10000 --rate 5000 --start-delay 2; wait $L")
+    proc = subprocess.run(["unshare", "--net", "--map-root-user", "bash", "-c", script],
+                          capture_output=True, text=True, env=ENV, cwd=ROOT, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    frames = read_raw(out)
+    assert np.array_equal(sequence(frames), np.arange(10000))
+    assert read_bus_stats(out)["udp"]["lost_frames"] == 0
+
+
+def _rigval(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "rigval.cli.main", *args], capture_output=True,
+                          text=True, env=ENV, timeout=60)
+
+
+def _main(capsys, *args: str) -> tuple[int, str, str]:
+    """Run `rigval ARGS` in this process (a subprocess costs seconds of imports)."""
+    from rigval.cli.main import main
+
+    code = main(list(args))
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+def _assert_one_line_error(result, text: str) -> None:
+    code, err = (result.returncode, result.stderr) if hasattr(result, "returncode") else \
+        (result[0], result[2])
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err, err
+    assert text in lines[0], lines[0]
+
+
+def test_bad_input_in_a_real_process_is_one_line_exit_2(tmp_path):
+    _assert_one_line_error(
+        _rigval("log", "--interface", "no_such_if", "--channel", "x", "--out",
+                str(tmp_path / "x.mcap")), "unknown interface 'no_such_if'")
+
+
+def test_bad_inputs_are_one_line_exit_2(tmp_path, capsys):
+    bad_dbc = tmp_path / "bad.dbc"
+    bad_dbc.write_text('VERSION ""\nBO_ 1 X: 8 A\n SG_ S 0|8@1+\n')
+    base = ["log", "--interface", "virtual", "--channel", "bad-inputs", "--duration", "0.2",
+            "--quiet"]
+    out = ["--out", str(tmp_path / "x.mcap")]
+    cases = [
+        ([*base, "--dbc", str(tmp_path / "missing.dbc"), *out], "DBC file not found"),
+        ([*base, "--dbc", str(bad_dbc), *out], "invalid DBC"),
+        (["log", "--interface", "no_such_if", "--channel", "x", *out],
+         "unknown interface 'no_such_if'"),
+        ([*base, "--out", "/proc/rigval-test/x.mcap"], "output directory does not exist"),
+        ([*base, "--out", "/proc/x.mcap"], "cannot write"),
+        ([*base, "--out", "/dev/full"], "No space left on device"),
+        ([*base, "--meta", "novalue", *out], "KEY=VALUE"),
+        (["log", "--out", str(tmp_path)], "say which buses"),
+        (["info", str(tmp_path / "none.mcap")], "recording not found"),
+        (["recover", str(bad_dbc), "-o", str(tmp_path / "r.mcap")], "not an MCAP file"),
+    ]
+    profile = tmp_path / "rig.toml"
+    profile.write_text('[[bus]]\nname = "a"\ninterface = "virtual"\nchannel = "c"\nspeed = 1\n')
+    cases.append((["log", "--config", str(profile), *out], "unknown key 'speed'"))
+    for args, text in cases:
+        _assert_one_line_error(_main(capsys, *args), text)
+
+
+def test_cli_log_info_recover_end_to_end(tmp_path, capsys):
+    import json
+
+    out = tmp_path / "rec"
+    code, _, err = _main(capsys, "log", "--config",
+                         str(ROOT / "acquisition/profiles/example-rig.toml"), "--out", str(out),
+                         "--duration", "0.5", "--quiet", "--meta", "test=smoke")
+    assert code == 0, err
+    files = sorted(out.iterdir())
+    assert len(files) == 1 and files[0].name.startswith("rigval-")
+    code, text, err = _main(capsys, "info", str(files[0]), "--json")
+    assert code == 0, err
+    summary = json.loads(text)
+    assert set(summary["buses"]) == {"powertrain", "dyno"}
+    assert summary["metadata"]["session"]["test"] == "smoke"
+    assert summary["metadata"]["session"]["rig"] == "rig-2-speed-dct"
+    assert "/can/powertrain/PSU_Status" in summary["decoded_channels"]
+    code, text, _ = _main(capsys, "info", str(files[0]))
+    assert code == 0 and "closed cleanly" in text
+    code, text, _ = _main(capsys, "recover", str(files[0]), "-o", str(tmp_path / "fixed.mcap"))
+    assert code == 0 and "recovered 0 frames" in text
