@@ -78,20 +78,28 @@ def acceleration_m_s2(vehicle: Vehicle, gear: int, speed_kmh, throttle) -> np.nd
 
 def first_sign_change(f, lo: float, hi: float, step: float = SCAN_STEP_KMH,
                       tol: float = 1e-12) -> float | None:
-    """Smallest x in [lo, hi] where vectorised f goes from > tol to < -tol, refined by brentq."""
+    """Smallest x in [lo, hi] where vectorised f stops being > tol after having been > tol.
+
+    A strict sign change is refined with brentq; a curve that only touches zero (equal
+    curves beyond a point) by bisection on `f > tol`.
+    """
     x = np.arange(lo, hi + step / 2, step)
     x[-1] = min(x[-1], hi)
-    y = f(x)
-    sign = np.where(y > tol, 1, np.where(y < -tol, -1, 0))
-    nz = np.flatnonzero(sign)
-    if nz.size < 2:
-        return None
-    s = sign[nz]
-    k = np.flatnonzero((s[:-1] > 0) & (s[1:] < 0))
+    pos = f(x) > tol
+    k = np.flatnonzero(pos[:-1] & ~pos[1:])
     if not k.size:
         return None
-    a, b = x[nz[k[0]]], x[nz[k[0] + 1]]
-    return float(brentq(lambda z: float(f(np.array([z]))[0]), a, b, xtol=1e-9))
+    a, b = float(x[k[0]]), float(x[k[0] + 1])
+
+    def f1(z: float) -> float:
+        return float(f(np.array([z]))[0])
+
+    if f1(b) < -tol:
+        return float(brentq(f1, a, b, xtol=1e-9))
+    for _ in range(60):
+        m = 0.5 * (a + b)
+        a, b = (m, b) if f1(m) > tol else (a, m)
+    return b
 
 
 def dynamic_crossings(vehicle: Vehicle, throttles=DEFAULT_THROTTLES) -> list[Crossing]:

@@ -50,6 +50,7 @@ class PaperRun:
     result: dict
     traces: dict[str, SimResult]
     schedules: dict[str, ShiftSchedule]
+    vehicle: Vehicle
 
 
 def calibrated_general_upshift_kmh(vehicle: Vehicle) -> float | None:
@@ -148,7 +149,7 @@ def run_paper(vehicle: Vehicle | str | Path | None = None, schedules: dict | Non
         for c in CYCLES}
     res["checks"] = check_targets(res)
     res["all_targets_met"] = all(res["checks"].values())
-    return PaperRun(res, traces, schedules)
+    return PaperRun(res, traces, schedules, vehicle)
 
 
 def check_targets(res: dict) -> dict[str, bool]:
@@ -172,3 +173,12 @@ def check_targets(res: dict) -> dict[str, bool]:
     lo, hi = FIRST_UPSHIFT_KMH_RANGE
     checks["first upshift 25-35 km/h"] = v1 is not None and lo <= v1 <= hi
     return checks
+
+
+def write_figures(run: PaperRun, out_dir: Path) -> list[Path]:
+    """Figs 1-6 (schedules) and one speed/gear/operating-point figure per cycle into out_dir."""
+    from sims.schedule_plots import paper_figures
+
+    vehicle = run.vehicle
+    raw = economic_schedule(vehicle, adjusted=False)
+    return paper_figures(vehicle, run.schedules, raw, out_dir, run.traces)

@@ -1,0 +1,61 @@
+"""`rigval paper`: rerun the paper's experiments with our model; ours beside the paper's."""
+
+NAME = "paper"
+HELP = "reproduce the paper (0-100 km/h, NEDC/UDDS range, shifts) with relative errors"
+ORDER = 32
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--vehicle", metavar="FILE.toml", help="vehicle file (default: shipped C70GB)")
+    parser.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    parser.add_argument("--out", metavar="DIR", help="write the schedule and cycle figures (PNG) here")
+
+
+def format_result(res: dict) -> str:
+    """A plain-text table: ours, the paper's, relative error; then shifts and checks."""
+    lines = [f"{'experiment':<28}{'ours':>10}{'paper':>10}{'rel err':>10}"]
+    for key, label in (("accel_s", "0-100 km/h (s)"), ("nedc_range_km", "NEDC range (km)"),
+                       ("udds_range_km", "UDDS range (km)")):
+        for name, row in res[key].items():
+            lines.append(f"{label + ', ' + name:<28}{row['ours']:>10.2f}{row['paper']:>10.2f}"
+                         f"{100 * row['rel_err']:>9.1f}%")
+    for c, g in res["economic_gain_over_dynamic_pct"].items():
+        lines.append(f"{c.upper() + ' economic gain (%)':<28}{g['ours']:>10.2f}{g['paper']:>10.2f}"
+                     f"{g['ours'] - g['paper']:>8.1f}pp")
+    v1 = res["first_upshift_kmh"]
+    lines.append(f"NEDC economic shifts: {res['nedc_economic_upshifts']} up, "
+                 f"{res['nedc_economic_downshifts']} down (rig: 9, 9); first up-shift at "
+                 + (f"{v1:.1f} km/h" if v1 is not None else "none") + " (rig: about 30)")
+    if "regen_schedule" in res:
+        for c, r in res["regen_schedule"].items():
+            lines.append(f"braking schedule, {c.upper()} economic range: {r['without_km']:.2f} -> "
+                         f"{r['with_km']:.2f} km ({r['gain_pct']:+.2f} %)")
+    failed = [k for k, ok in res["checks"].items() if not ok]
+    lines.append("all targets met" if not failed else "targets missed: " + "; ".join(failed))
+    return "\n".join(lines)
+
+
+def run(args) -> int:
+    import json
+    import sys
+    from pathlib import Path
+
+    from sims.paper import run_paper, write_figures
+
+    def progress(msg: str) -> None:
+        if sys.stderr.isatty():
+            print(f"\rrigval paper: {msg:<40}", end="", file=sys.stderr, flush=True)
+
+    paper = run_paper(args.vehicle, progress=progress)
+    if sys.stderr.isatty():
+        print(file=sys.stderr)
+    res = paper.result
+    if args.out:
+        res["figures"] = [str(p) for p in write_figures(paper, Path(args.out))]
+    if args.json:
+        print(json.dumps(res, indent=2))
+    else:
+        print(format_result(res))
+        for p in res.get("figures", []):
+            print(f"wrote {p}")
+    return 0
