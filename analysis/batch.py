@@ -10,6 +10,7 @@ import re
 import sys
 import time
 import traceback
+import uuid
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -207,10 +208,18 @@ def run_batch(
     out.mkdir(parents=True, exist_ok=True)
     client, cluster = _client(workers, scheduler)
     outcomes: dict[str, SessionOutcome] = {}
+    batch_id = uuid.uuid4().hex[:8]  # task keys unique on a shared scheduler
     try:
         futures = {
             client.submit(
-                process_recording, p, n, out.resolve(), crit, analyze, pure=False, key=f"rigval-{n}"
+                process_recording,
+                p,
+                n,
+                out.resolve(),
+                crit,
+                analyze,
+                pure=False,
+                key=f"rigval-{n}-{batch_id}",
             ): (p, n)
             for p, n in zip(recordings, names, strict=True)
         }
