@@ -19,6 +19,8 @@ MAX_GAP_S = 0.5  # a longer silence of a signal is a gap (NaN), not interpolated
 GAP_MEDIAN_FACTOR = 2.5  # ... or longer than this many of the signal's own sample intervals
 DRIFT_WINDOWS = 6  # windows whose offsets the drift is fitted through
 DRIFT_SEARCH_S = 2.0  # each window searches +- this around the global offset
+MIN_OVERLAP_FRACTION = 0.5  # of the shorter trace: shorter overlaps correlate by chance
+PEAK_TIE_R = 0.01  # correlation peaks this close to the best tie; the smallest shift wins
 TIME_EPS_S = 1e-4  # a sample this close to a raster point counts as on it (offset estimates
 # resolve ~1e-3 of a sample; clocks round): keeps held signals from flipping one step late
 
@@ -72,6 +74,27 @@ def _normalized_xcorr(ref: np.ndarray, window: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(r), r, -np.inf)
 
 
+def _pearson_all_lags(yr: np.ndarray, ys: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pearson r of rig[k + lag] vs sim[k] over each lag's overlap, for every lag; and the
+    lags and overlap lengths. Sums by FFT correlation and cumulative sums (O(n log n))."""
+    lags = np.arange(-(ys.size - 1), yr.size)
+    r_lo = np.maximum(lags, 0)
+    s_lo = np.maximum(-lags, 0)
+    m = np.minimum(yr.size - r_lo, ys.size - s_lo)
+    cr = np.concatenate(([0.0], np.cumsum(yr)))
+    cr2 = np.concatenate(([0.0], np.cumsum(yr * yr)))
+    cs = np.concatenate(([0.0], np.cumsum(ys)))
+    cs2 = np.concatenate(([0.0], np.cumsum(ys * ys)))
+    sx, sxx = cr[r_lo + m] - cr[r_lo], cr2[r_lo + m] - cr2[r_lo]
+    sy, syy = cs[s_lo + m] - cs[s_lo], cs2[s_lo + m] - cs2[s_lo]
+    sxy = correlate(yr, ys, mode="full", method="fft")
+    cov = sxy - sx * sy / m
+    var = np.maximum(sxx - sx * sx / m, 0.0) * np.maximum(syy - sy * sy / m, 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        r = cov / np.sqrt(var)
+    return np.where(np.isfinite(r), r, -np.inf), lags, m
+
+
 def estimate_offset_s(
     rig_t: np.ndarray,
     rig_y: np.ndarray,
@@ -81,30 +104,35 @@ def estimate_offset_s(
     dt: float = RASTER_DT_S,
     max_lag_s: float | None = None,
 ) -> tuple[float, float]:
-    """Offset (rig_time - sim_time) maximising the cross-correlation, sub-sample; and the
-    peak Pearson r. max_lag_s bounds the search (default: half the shorter trace)."""
+    """Offset (rig_time - sim_time) maximising the Pearson correlation over the overlap,
+    sub-sample; and the peak r. Overlaps shorter than half the shorter trace are not
+    considered; among peaks within PEAK_TIE_R of the best (a repeated cycle such as the
+    NEDC's four ECE-15 parts) the smallest |offset| wins. max_lag_s bounds the search."""
     gr, yr = _uniform(rig_t, rig_y, dt)
     gs, ys = _uniform(sim_t, sim_y, dt)
-    yr0 = yr - yr.mean()
-    ys0 = ys - ys.mean()
-    full = correlate(yr0, ys0, mode="full", method="fft")
-    lags = np.arange(-(ys.size - 1), yr.size)  # rig[k + lag] ~ sim[k]
-    limit = max_lag_s if max_lag_s is not None else 0.5 * min(gr[-1] - gr[0], gs[-1] - gs[0])
-    allowed = np.abs(lags * dt + gr[0] - gs[0]) <= limit + dt
-    # normalise by the overlap so long overlaps do not win by length alone
-    overlap = np.minimum(yr.size, lags + ys.size) - np.maximum(0, lags)
-    score = np.where(allowed & (overlap > 1), full / np.maximum(overlap, 1), -np.inf)
-    i = int(np.argmax(score))
+    r, lags, overlap = _pearson_all_lags(yr, ys)
+    offsets = gr[0] + lags * dt - gs[0]
+    ok = overlap >= max(3, MIN_OVERLAP_FRACTION * min(yr.size, ys.size))
+    if max_lag_s is not None:
+        ok &= np.abs(offsets) <= max_lag_s + dt
+    score = np.where(ok, r, -np.inf)
+    if not np.isfinite(score).any():
+        raise ValueError("no overlap with a defined correlation")
+    best = float(np.max(score))
+    left = np.concatenate(([-np.inf], score[:-1]))
+    right = np.concatenate((score[1:], [-np.inf]))
+    peaks = np.flatnonzero((score >= best - PEAK_TIE_R) & (score >= left) & (score >= right))
+    i = int(peaks[np.argmin(np.abs(offsets[peaks]))])
 
     def pearson_at(lag: int) -> float:
         r_lo, s_lo = max(0, lag), max(0, -lag)
         n = min(yr.size - r_lo, ys.size - s_lo)
         if n < 3:
             return -np.inf
-        r = np.corrcoef(yr[r_lo : r_lo + n], ys[s_lo : s_lo + n])[0, 1]
-        return float(r) if np.isfinite(r) else -np.inf
+        rho = np.corrcoef(yr[r_lo : r_lo + n], ys[s_lo : s_lo + n])[0, 1]
+        return float(rho) if np.isfinite(rho) else -np.inf
 
-    # sub-sample peak from the Pearson r (scale-free, so unequal overlaps do not bias it)
+    # sub-sample peak from the exact Pearson r at the three lags around it
     near = np.array(
         [pearson_at(int(lags[j])) if 0 <= j < lags.size else -np.inf for j in (i - 1, i, i + 1)]
     )
@@ -124,19 +152,23 @@ def estimate_alignment(
     max_lag_s: float | None = None,
     windows: int = DRIFT_WINDOWS,
 ) -> Alignment:
-    """Global offset, then the offsets of `windows` sim windows fitted by a line through
-    (sim time, offset): slope = drift, intercept = offset at sim time 0."""
+    """Global offset, then the offsets of `windows` sim windows (spread over the part of the
+    sim the rig trace overlaps) fitted by a line through (sim time, offset): slope = drift,
+    intercept = offset at sim time 0. Drift 0 when fewer than 3 windows find a clear peak."""
     offset, rho = estimate_offset_s(rig_t, rig_y, sim_t, sim_y, dt=dt, max_lag_s=max_lag_s)
     gr, yr = _uniform(rig_t, rig_y, dt)
     gs, ys = _uniform(sim_t, sim_y, dt)
-    n_win = ys.size // windows
+    first = int(np.clip(np.ceil((gr[0] - offset - gs[0]) / dt), 0, ys.size))
+    last = int(np.clip(np.floor((gr[-1] - offset - gs[0]) / dt) + 1, first, ys.size))
+    n_win = (last - first) // windows
     search = int(round(DRIFT_SEARCH_S / dt))
     centres, offsets, weights = [], [], []
     for w in range(windows):
-        window = ys[w * n_win : (w + 1) * n_win]
+        k0 = first + w * n_win
+        window = ys[k0 : k0 + n_win]
         if n_win < 20 or np.std(window) <= 1e-9 * (1 + np.abs(window).max()):
             continue
-        t_start = gs[w * n_win]
+        t_start = gs[k0]
         # rig index where this window starts under the global offset
         r0 = int(round((t_start + offset - gr[0]) / dt)) - search
         lo, hi = max(r0, 0), min(r0 + n_win + 2 * search, yr.size)

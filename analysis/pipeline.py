@@ -221,15 +221,20 @@ def _energy_section(aligned: pd.DataFrame, distances: dict) -> dict:
     return out
 
 
-def _alignment(rig: Series, sim: Series, warnings: list[str]) -> align.Alignment:
-    for name in ("vehicle_speed_kmh", "motor_speed_rpm"):
+# Signals the clocks are aligned on, best first: the cycle target is one timeline on both
+# clocks (free of driver and plant dynamics); vehicle and motor speed also carry those.
+ALIGN_SIGNALS = ("target_speed_kmh", "vehicle_speed_kmh", "motor_speed_rpm")
+
+
+def _alignment(rig: Series, sim: Series, warnings: list[str]) -> tuple[align.Alignment, str | None]:
+    for name in ALIGN_SIGNALS:
         if name in rig and name in sim and rig[name][0].size > 20 and sim[name][0].size > 20:
             try:
-                return align.estimate_alignment(*rig[name], *sim[name])
+                return align.estimate_alignment(*rig[name], *sim[name]), name
             except ValueError as exc:
                 warnings.append(f"alignment on {name} failed ({exc})")
-    warnings.append("no vehicle or motor speed on both sides: sim not time-aligned (offset 0)")
-    return align.Alignment(0.0, 0.0, math.nan)
+    warnings.append("no target, vehicle or motor speed on both sides: sim not time-aligned")
+    return align.Alignment(0.0, 0.0, math.nan), None
 
 
 def analyze_frames(
@@ -255,9 +260,10 @@ def analyze_frames(
 
     sim_series: Series = {}
     alignment = align.Alignment(0.0, 0.0, math.nan)
+    align_signal = None
     if sim is not None:
         sim_series = _as_series(sim)
-        alignment = _alignment(rig_series, sim_series, warnings)
+        alignment, align_signal = _alignment(rig_series, sim_series, warnings)
         sim_series = {k: (alignment.sim_to_rig_time(t), y) for k, (t, y) in sim_series.items()}
 
     rig_cols = align.resample_series(rig_series, grid, prefix="rig.")
@@ -283,6 +289,7 @@ def analyze_frames(
         "time_offset_s": report["time_offset_s"],
         "drift_ppm": report["drift_ppm"],
         "correlation": alignment.correlation if sim is not None else None,
+        "signal": align_signal,
         "raster_dt_s": dt,
         "max_gap_s": align.MAX_GAP_S,
         "gaps": gaps,

@@ -78,3 +78,16 @@ def test_resample_series_uses_canonical_kind():
     out = resample_series(frame_series(df), np.array([0.0, 0.5, 1.0]), prefix="rig.", max_gap_s=2)
     assert out["rig.gear"].tolist() == [1, 1, 2]
     assert out["rig.motor_speed_rpm"].tolist() == [0, 50, 100]
+
+
+def test_repeated_cycle_prefers_the_smallest_shift():
+    # four identical 100 s "ECE" parts; the rig saw only the first 150 s, started 2.5 s late
+    part_t = np.arange(0, 100, 0.1)
+    part = _speed(part_t)
+    sim_t = np.arange(0, 400, 0.1)
+    sim_v = np.tile(part, 4)
+    rig_t = np.arange(0, 150, 0.1)
+    rig_v = np.interp(rig_t - 2.5, sim_t, sim_v)
+    a = estimate_alignment(rig_t, rig_v, sim_t, sim_v)
+    assert a.time_offset_s == pytest.approx(2.5, abs=0.02)
+    assert abs(a.drift_ppm) < 50

@@ -151,3 +151,23 @@ def test_table3_nedc_through_the_pipeline():
     assert r.report["range_km"] == pytest.approx(124.66, abs=0.01)
     assert r.report["soc"]["coulomb"]["start_pct"] == 93.7  # coulomb counting starts there too
     assert "no simulation" in " ".join(r.warnings)
+
+
+@pytest.mark.slow
+def test_virtual_rig_recording_recovers_the_rig_clock(tmp_path):
+    from acquisition.virtual_rig import build_run, record_direct
+
+    run = build_run("NEDC", "general", duration_s=400)
+    path = record_direct(tmp_path / "vr.mcap", run, decode=False)
+    rep = analyze_recording(path, sim="auto").report
+    assert rep["alignment"]["signal"] == "target_speed_kmh"
+    assert rep["time_offset_s"] == pytest.approx(run.config.clock_offset_s, abs=0.02)
+    assert rep["drift_ppm"] == pytest.approx(run.config.clock_drift_ppm, abs=15)
+    assert rep["soc_source"] == "controller"
+    assert rep["soc"]["controller"]["max_abs_diff_vs_coulomb_pct"] < 0.1
+    assert rep["signals"]["vehicle_speed_kmh"]["iso18571"]["grade"] == "excellent"
+    assert (
+        rep["shifts"]["counts"]["rig"] == rep["shifts"]["counts"]["sim"]
+        or rep["shifts"]["matches"] > 0
+    )
+    assert rep["j2951"]["rmsse_kmh"] < 1.3
