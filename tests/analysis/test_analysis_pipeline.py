@@ -166,8 +166,6 @@ def test_virtual_rig_recording_recovers_the_rig_clock(tmp_path):
     assert rep["soc_source"] == "controller"
     assert rep["soc"]["controller"]["max_abs_diff_vs_coulomb_pct"] < 0.1
     assert rep["signals"]["vehicle_speed_kmh"]["iso18571"]["grade"] == "excellent"
-    assert (
-        rep["shifts"]["counts"]["rig"] == rep["shifts"]["counts"]["sim"]
-        or rep["shifts"]["matches"] > 0
-    )
+    # the sim drives the whole cycle, the rig its first 400 s: each rig shift has its match
+    assert rep["shifts"]["matches"] >= 1 and rep["shifts"]["unmatched_rig"] == 0
     assert rep["j2951"]["rmsse_kmh"] < 1.3
