@@ -46,7 +46,7 @@ class RerunLiveSink:
         connect: str | None = None,
         max_queue_blocks: int = 64,
         max_rate_hz: float = 50.0,
-        flush_period_s: float = 0.2,
+        flush_period_s: float = 0.5,
         window_s: float = 60.0,
         unmapped: bool = False,
     ) -> None:
@@ -165,7 +165,7 @@ class RerunLiveSink:
         if self._t0_ns is None:
             self._t0_ns = int(min(int(b.timestamp_ns.min()) for b in blocks))
         series: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
-        for frames in blocks:
+        for frames in _merge_by_bus(blocks):
             for bus in frames.bus_names or [None]:
                 db = self._dbcs.get(bus, self._dbcs.get(None))
                 if db is None:
@@ -215,3 +215,27 @@ class RerunLiveSink:
             columns=rr.Scalars.columns(scalars=y),
         )
         self.logged_samples += int(t_s.size)
+
+
+def _merge_by_bus(blocks: list[RawFrames]) -> list[RawFrames]:
+    """Concatenate blocks that share one bus list: one vectorised decode per flush, not per block."""
+    groups: dict[tuple[str, ...], list[RawFrames]] = {}
+    for b in blocks:
+        groups.setdefault(tuple(b.bus_names), []).append(b)
+    merged = []
+    for names, group in groups.items():
+        if len(group) == 1:
+            merged.append(group[0])
+            continue
+        width = max(b.data.shape[1] for b in group)
+        data = np.concatenate(
+            [np.pad(b.data, ((0, 0), (0, width - b.data.shape[1]))) for b in group]
+        )
+        cols = [
+            np.concatenate([getattr(b, k) for b in group])
+            for k in ("timestamp_ns", "arbitration_id", "flags", "dlc", "length", "bus")
+        ]
+        merged.append(
+            RawFrames(cols[0], cols[1], cols[2], cols[3], cols[4], data, cols[5], list(names))
+        )
+    return merged
