@@ -12,6 +12,7 @@ from dataclasses import asdict, dataclass
 
 import numba
 import numpy as np
+from scipy.signal import correlate
 
 # ISO/TS 18571 parameters (Table 1 of the standard).
 CORRIDOR_INNER_A0 = 0.05  # inner corridor half width, fraction of max|T|
@@ -28,6 +29,7 @@ WEIGHTS = {"corridor": 0.4, "phase": 0.2, "magnitude": 0.2, "slope": 0.2}
 # Grade limits (ISO/TS 18571 Table 2): R > limit gives the grade.
 GRADES = ((0.94, "excellent"), (0.80, "good"), (0.58, "fair"))
 MIN_SAMPLES = 10  # the slope smoothing needs a 9-point window
+PEARSON_RECHECK = 1e-6  # lags whose FFT-summed r is this close to the best are recomputed
 
 
 @dataclass(frozen=True)
@@ -58,12 +60,12 @@ def grade(rating: float) -> str:
 
 
 @numba.njit(cache=True)
-def _pearson_by_lag(ref: np.ndarray, cmp_: np.ndarray, max_lag: int) -> np.ndarray:
-    """Pearson r of ref[i] vs cmp_[i + lag] over the overlap, lags -max_lag..max_lag."""
+def _pearson_at_lags(ref: np.ndarray, cmp_: np.ndarray, lags: np.ndarray) -> np.ndarray:
+    """Exact (two-pass) Pearson r of ref[i] vs cmp_[i + lag] over the overlap, per lag."""
     n = ref.shape[0]
-    out = np.full(2 * max_lag + 1, np.nan)
-    for idx in range(2 * max_lag + 1):
-        lag = idx - max_lag
+    out = np.full(lags.shape[0], np.nan)
+    for idx in range(lags.shape[0]):
+        lag = lags[idx]
         r0 = max(0, -lag)
         c0 = max(0, lag)
         m = n - abs(lag)
@@ -88,46 +90,77 @@ def _pearson_by_lag(ref: np.ndarray, cmp_: np.ndarray, max_lag: int) -> np.ndarr
     return out
 
 
+def _pearson_by_lag(ref: np.ndarray, cmp_: np.ndarray, max_lag: int) -> np.ndarray:
+    """Pearson r of ref[i] vs cmp_[i + lag], lags -max_lag..max_lag: every lag from FFT
+    sums in O(n log n), then the lags near the best recomputed exactly (two-pass), so the
+    choice of shift equals the direct computation's."""
+    n = ref.shape[0]
+    lags = np.arange(-max_lag, max_lag + 1)
+    m = n - np.abs(lags)
+    r0 = np.maximum(-lags, 0)
+    c0 = np.maximum(lags, 0)
+    # centre first: the sums then carry no large common offset
+    a = ref - ref.mean()
+    b = cmp_ - cmp_.mean()
+    ca = np.concatenate(([0.0], np.cumsum(a)))
+    ca2 = np.concatenate(([0.0], np.cumsum(a * a)))
+    cb = np.concatenate(([0.0], np.cumsum(b)))
+    cb2 = np.concatenate(([0.0], np.cumsum(b * b)))
+    sa, saa = ca[r0 + m] - ca[r0], ca2[r0 + m] - ca2[r0]
+    sb, sbb = cb[c0 + m] - cb[c0], cb2[c0 + m] - cb2[c0]
+    full = correlate(b, a, mode="full", method="fft")  # index n-1+lag: sum a[i] b[i+lag]
+    sab = full[n - 1 + lags]
+    var = np.maximum(saa - sa * sa / m, 0.0) * np.maximum(sbb - sb * sb / m, 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rho = (sab - sa * sb / m) / np.sqrt(var)
+    rho = np.where(var > 1e-300 * (1 + saa.max() * sbb.max()), rho, np.nan)
+    if np.all(np.isnan(rho)):
+        return _pearson_at_lags(ref, cmp_, lags)  # flat overlaps: let the exact pass decide
+    near = np.flatnonzero(rho >= np.nanmax(rho) - PEARSON_RECHECK)
+    rho[near] = _pearson_at_lags(ref, cmp_, lags[near])
+    return rho
+
+
 @numba.njit(cache=True)
 def _banded_dtw_l1(x: np.ndarray, y: np.ndarray, half_width: int, steps: np.ndarray) -> tuple:
     """DTW of x against y (squared-difference cost, symmetric steps of weight 1) inside
     |i - j| <= half_width; returns (sum |x_i - y_j|, sum |y_j|) along the optimal path.
 
     `steps` is a caller-owned (n, 2*half_width+1) uint8 scratch array: 0 diagonal,
-    1 from (i-1, j), 2 from (i, j-1).
+    1 from (i-1, j), 2 from (i, j-1); ties prefer the diagonal, then (i-1, j).
+    Cost rows are band-indexed (k = j - i + half_width) and padded by one inf each side.
     """
     n = x.shape[0]
     width = 2 * half_width + 1
     inf = np.inf
-    prev = np.full(width, inf)
-    curr = np.full(width, inf)
+    prev = np.full(width + 2, inf)
+    curr = np.full(width + 2, inf)
+    prev[half_width + 1] = 0.0  # the virtual cell (-1, -1) starts the path at (0, 0)
     for i in range(n):
-        for k in range(width):
-            curr[k] = inf
         j_lo = max(0, i - half_width)
         j_hi = min(n - 1, i + half_width)
-        for j in range(j_lo, j_hi + 1):
-            k = j - i + half_width
-            d = x[i] - y[j]
-            cost = d * d
-            if i == 0 and j == 0:
-                curr[k] = cost
-                steps[i, k] = 0
-                continue
-            best = inf
+        k_lo = j_lo - i + half_width
+        k_hi = j_hi - i + half_width
+        xi = x[i]
+        curr[k_lo] = inf  # sentinel left of the row (padded index k_lo - 1 + 1)
+        for k in range(k_lo, k_hi + 1):
+            p = k + 1
+            d = xi - y[i + k - half_width]
+            best = prev[p]
             step = 0
-            if i > 0:  # diagonal (i-1, j-1) sits at the same k in the previous row
-                if j > 0 and prev[k] < best:
-                    best = prev[k]
-                    step = 0
-                if k + 1 < width and prev[k + 1] < best:
-                    best = prev[k + 1]
-                    step = 1
-            if j > 0 and k > 0 and curr[k - 1] < best:
-                best = curr[k - 1]
+            up = prev[p + 1]
+            if up < best:
+                best = up
+                step = 1
+            left = curr[p - 1]
+            if left < best:
+                best = left
                 step = 2
-            curr[k] = cost + best
+            curr[p] = d * d + best
             steps[i, k] = step
+        curr[k_hi + 2] = inf  # sentinel right of the row
+        if i == 0:
+            prev[half_width + 1] = inf
         prev, curr = curr, prev
     i = n - 1
     j = n - 1
