@@ -119,7 +119,7 @@ def send_frames(bus: can.BusABC, frames: RawFrames, *, speed: float = 1.0,
                     last_status = now
                     end = "\r" if sys.stderr.isatty() else "\n"
                     sys.stderr.write(f"{label}: {stats.sent} frames, "
-                                     f"{(now - base) * speed:8.1f} s of recording{end}")
+                                     f"{rel_s[lo + i - 1] * speed:8.1f} s of recording{end}")
                     sys.stderr.flush()
         stats.passes += 1
         if not loop:

@@ -41,8 +41,8 @@ class RigConfig:
     soc0_pct: float = 95.0
     # VCU driver: PI without acceleration feed-forward (paper sec 6: a different control
     # strategy, higher torque peaks at high torque / low speed than the calibrated PID)
-    driver_kp_per_s: float = 1.5
-    driver_ki_per_s2: float = 1.0
+    driver_kp_per_s: float = 3.0
+    driver_ki_per_s2: float = 2.0
     driver_feedforward: bool = False
     # DCT: measured handover and inhibit times (assumption: typical dry DCT values)
     shift_duration_s: float = 0.6
