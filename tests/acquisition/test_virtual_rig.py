@@ -1,0 +1,197 @@
+"""The virtual rig: encoding equal to cantools, the rig's physics against hand
+calculations, traffic timing/faults, determinism, the direct recording and bad input."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from acquisition.dbc import load_dbc, rig_dbc_path
+from acquisition.raw_frames import FLAG_ERROR
+from acquisition.recording_reader import read_metadata, read_raw
+from acquisition.virtual_rig import RigConfig, build_run, record_direct
+from acquisition.virtual_rig.encode import encode_columns
+from acquisition.virtual_rig.plant import run_plant
+from analysis.decode import decode_frames
+from rigval.cli.main import main
+from rigval.errors import RigvalError
+from sims.simulate import simulate
+from sims.vehicle import load_vehicle
+
+START_NS = 1_767_261_600_000_000_000
+
+
+@pytest.fixture(scope="module")
+def db():
+    return load_dbc(rig_dbc_path())
+
+
+@pytest.fixture(scope="module")
+def nedc_plant():
+    return run_plant("nedc", "general")
+
+
+@pytest.fixture(scope="module")
+def short_run():
+    return build_run("nedc", "general", None, RigConfig(seed=7), START_NS, duration_s=120.0)
+
+
+def test_encoding_equals_cantools_for_every_message(db):
+    rng = np.random.default_rng(1)
+    n = 300
+    for message in db.messages:
+        physical = {}
+        for sig in message.signals:
+            lo, hi = sig.minimum, sig.maximum
+            physical[sig.name] = (rng.integers(0, 2, n) if sig.is_multiplexer
+                                  else rng.uniform(lo, hi, n))
+        payload = encode_columns(message, physical, n)
+        for i in range(n):
+            values = {s.name: physical[s.name][i].item() for s in message.signals
+                      if not s.multiplexer_ids
+                      or physical[s.multiplexer_signal][i] in s.multiplexer_ids}
+            want = message.encode(values, scaling=True, strict=False)
+            assert bytes(payload[i]) == want, (message.name, i)
+
+
+def test_supply_droop_and_power_balance(nedc_plant):
+    """V_link = 380 - (R_droop + R_cable) I and V_link I = the sim's DC power (no 12 V)."""
+    c = RigConfig()
+    f = nedc_plant.frame
+    r = c.supply_droop_ohm + c.cable_resistance_ohm
+    np.testing.assert_allclose(f.dc_voltage_v, 380.0 - r * f.dc_current_a, atol=1e-9)
+    sim = simulate(nedc_plant.rig_vehicle, nedc_plant.cycle, nedc_plant.schedule, dt=0.01)
+    p_sim_kw = sim.frame.dc_voltage_v * sim.frame.dc_current_a / 1e3
+    np.testing.assert_allclose(f.dc_power_kw, p_sim_kw, atol=1e-6)
+    assert 375.0 < f.dc_voltage_v.min() < f.dc_voltage_v.max() <= 380.0
+
+
+def test_soc_counts_dc_current_from_95_percent(nedc_plant):
+    """Paper sec 6: SOC = SOC_0 - int I dt / (3600 Q), SOC_0 = 95 %, Q = 66 Ah."""
+    f = nedc_plant.frame
+    assert f.soc_pct.iloc[0] == 95.0
+    i = np.where(f.dc_current_a > 0, f.dc_current_a, 0.99 * f.dc_current_a)
+    ah = np.trapezoid(i, f.time_s) / 3600.0
+    assert f.soc_pct.iloc[-1] == pytest.approx(95.0 - 100.0 * ah / 66.0, abs=1e-9)
+    assert 85.0 < f.soc_pct.iloc[-1] < 89.0  # paper Table 3: 93.7 -> 86.2 over one NEDC
+
+
+def test_rig_controller_has_higher_torque_peaks_at_low_speed(nedc_plant):
+    sim = simulate(load_vehicle(), "nedc", "general", dt=0.01).frame
+    rig = nedc_plant.frame
+
+    def peak(f):
+        low = (f.motor_speed_rpm < 1500) & (f.motor_torque_nm > 0)
+        return f.motor_torque_nm[low].max()
+
+    assert peak(rig) > 1.08 * peak(sim)
+
+
+def test_target_gear_leads_the_engaged_gear_by_the_shift_time(nedc_plant):
+    f = nedc_plant.frame
+    gear, target = f.gear.to_numpy(), f.target_gear.to_numpy()
+    changes = np.flatnonzero(np.diff(gear) != 0) + 1
+    assert changes.size > 0
+    steps = round(RigConfig().shift_duration_s / 0.01)
+    for k in changes:
+        assert target[k - steps] == gear[k] != gear[k - 1]
+        assert f.shift_in_progress.iloc[k - steps:k].all()
+        assert target[k - steps - 1] == gear[k - 1]
+
+
+def test_traffic_rates_counters_and_faults(short_run, db):
+    frames, stats = short_run.traffic.frames, short_run.traffic.stats
+    assert stats["frames"] == len(frames)
+    errors = (frames.flags & FLAG_ERROR) != 0
+    assert int(errors.sum()) == stats["error_frames"]
+    decoded = decode_frames(frames, db)
+    total_s = short_run.traffic.duration_s
+    lost_by_counter = 0
+    for message in db.messages:
+        df = decoded[message.name]
+        expected = total_s / (message.cycle_time / 1000.0)
+        assert abs(len(df) - expected) <= 2 + stats["lost_frames"], message.name
+        counter = next((s for s in message.signals if s.name.endswith("Counter")), None)
+        if counter is not None:
+            step = np.diff(df[counter.name].to_numpy()) % (1 << counter.length)
+            assert set(np.unique(step)) <= {1, 2, 3}
+            lost_by_counter += int((step - 1).sum())
+    # every lost frame of a message with a counter shows as a counter gap
+    assert lost_by_counter <= stats["lost_frames"]
+
+
+def test_lost_and_error_rates_are_configurable():
+    config = RigConfig(seed=3, error_frames_per_s=20.0, lost_frame_probability=0.01)
+    run = build_run("nedc", "general", None, config, START_NS, duration_s=30.0)
+    s = run.traffic.stats
+    sent = s["frames"] - s["error_frames"] + s["lost_frames"]
+    assert 400 < s["error_frames"] < 800  # Poisson, mean 600
+    assert 0.007 * sent < s["lost_frames"] < 0.013 * sent
+    quiet = build_run("nedc", "general", None, replace(config, error_frames_per_s=0.0,
+                                                        lost_frame_probability=0.0),
+                      START_NS, duration_s=30.0)
+    assert quiet.traffic.stats["error_frames"] == quiet.traffic.stats["lost_frames"] == 0
+
+
+def test_clock_offset_and_drift_place_the_cycle_on_rig_time(db):
+    config = RigConfig(seed=1, clock_offset_s=2.5, clock_drift_ppm=500.0)
+    run = build_run("nedc", "general", None, config, START_NS, duration_s=60.0)
+    df = decode_frames(run.traffic.frames, db, t0_ns=START_NS)["VCU_Driver"]
+    # NEDC: the first acceleration starts at 11 s of the cycle
+    first = df.time_s[df.TargetSpeed > 0].iloc[0]
+    assert first == pytest.approx((11.0 + 2.5) * (1 + 500e-6), abs=0.03)
+    assert run.traffic.frames.timestamp_ns[0] >= START_NS
+
+
+def test_decoded_signals_match_the_plant_within_noise(short_run, db):
+    frames, plant, config = short_run.traffic.frames, short_run.plant, short_run.config
+    df = decode_frames(frames, db, t0_ns=START_NS)["MCU_Power"]
+    t_true = df.time_s / (1 + config.clock_drift_ppm * 1e-6) - config.clock_offset_s
+    want = np.interp(t_true, plant.frame.time_s, plant.frame.dc_current_a)
+    err = df.DcCurrent - want
+    assert abs(err.mean()) < 0.05
+    assert err.std() == pytest.approx(np.hypot(config.noise["dc_current_a"], 0.05 / 12**0.5),
+                                      rel=0.2)
+
+
+def test_same_seed_same_traffic_other_seed_differs():
+    a = build_run("udds", "general", None, RigConfig(seed=5), START_NS, duration_s=20.0)
+    b = build_run("udds", "general", None, RigConfig(seed=5), START_NS, duration_s=20.0)
+    c = build_run("udds", "general", None, RigConfig(seed=6), START_NS, duration_s=20.0)
+    np.testing.assert_array_equal(a.traffic.frames.timestamp_ns, b.traffic.frames.timestamp_ns)
+    np.testing.assert_array_equal(a.traffic.frames.data, b.traffic.frames.data)
+    assert not np.array_equal(a.traffic.frames.timestamp_ns[:100],
+                              c.traffic.frames.timestamp_ns[:100])
+
+
+def test_direct_recording_is_byte_identical_and_complete(tmp_path, short_run):
+    p1 = record_direct(tmp_path / "a.mcap", short_run)
+    p2 = record_direct(tmp_path / "b.mcap", short_run)
+    assert p1.read_bytes() == p2.read_bytes()
+    frames = read_raw(p1)
+    np.testing.assert_array_equal(frames.timestamp_ns, short_run.traffic.frames.timestamp_ns)
+    np.testing.assert_array_equal(frames.data, short_run.traffic.frames.data)
+    session = read_metadata(p1)["session"]
+    assert (session["cycle"], session["schedule"], session["vehicle"], session["rig"],
+            session["seed"]) == ("nedc", "general", "c70gb", "virtual", "7")
+    assert "host" not in session
+    assert not list(tmp_path.glob("*.part"))
+
+
+def test_bad_output_directory_writes_nothing(tmp_path, short_run):
+    with pytest.raises(RigvalError, match="does not exist"):
+        record_direct(tmp_path / "missing" / "x.mcap", short_run)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--cycle", "nocycle"], "unknown cycle"),
+    (["--schedule", "noschedule"], "unknown schedule"),
+    (["--duration", "-3"], "duration"),
+    (["--loss-rate", "2"], "lost_frame_probability"),
+])
+def test_rig_cli_bad_input_is_one_line_exit_2(tmp_path, capsys, argv, message):
+    out = tmp_path / "x.mcap"
+    assert main(["rig", *argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and "\n" not in err and err.startswith("rigval rig: error:")
+    assert not list(tmp_path.iterdir())
