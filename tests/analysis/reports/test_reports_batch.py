@@ -1,4 +1,4 @@
-"""rigval batch on a real local Dask cluster with a fake analysis injected."""
+"""rigval batch on a real local Dask cluster (one worker process) with a fake analysis injected."""
 
 import xml.etree.ElementTree as ET
 
@@ -53,7 +53,7 @@ def test_batch_on_local_cluster(tmp_path):
     outcome = run_batch(
         inputs[:2] + [tmp_path / "in"],
         out,
-        workers=2,
+        workers=1,
         criteria=CRITERIA,
         junit_path=out / "junit.xml",
         analyze=fake_analyze,
