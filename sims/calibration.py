@@ -21,7 +21,18 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import least_squares
 
-from sims.paper import CYCLES, GAIN_TOL_PP, REL_TOL, SCHEDULES, paper_schedules, run_paper
+from rigval.errors import RigvalError
+from sims.paper import (
+    CYCLES,
+    FIRST_UPSHIFT_KMH_RANGE,
+    GAIN_TOL_PP,
+    PAPER_UPSHIFTS,
+    REL_TOL,
+    SCHEDULES,
+    SHIFT_TOL,
+    paper_schedules,
+    run_paper,
+)
 from sims.vehicle import DEFAULT_VEHICLE, Vehicle, load_vehicle
 
 
@@ -61,7 +72,7 @@ PARAMETERS = (
               "motor + inverter peak efficiency of an 80 kW PMSM"),
     Parameter("motor_parasitic_ratio", "motor.efficiency", "parasitic_ratio", 0.1, 1.0,
               "McDonald k0 (share of speed-independent loss)"),
-    Parameter("general_upshift_kmh", "calibration.parameters", "general_upshift_kmh", 25.0, 60.0,
+    Parameter("general_upshift_kmh", "transmission", "general_upshift_kmh", 25.0, 60.0,
               "the paper's unspecified pre-optimisation speed-only schedule"),
 )
 NAMES = tuple(p.name for p in PARAMETERS)
@@ -69,11 +80,10 @@ NAMES = tuple(p.name for p in PARAMETERS)
 
 def current_values(vehicle: Vehicle) -> dict[str, float]:
     """The parameter values of a loaded vehicle (general speed: calibrated or the default)."""
-    from sims.paper import calibrated_general_upshift_kmh
     from sims.shift_schedule import GENERAL_UPSHIFT_KMH
 
     rl, tr, e = vehicle.road_load, vehicle.transmission, vehicle.motor.efficiency
-    v_gen = calibrated_general_upshift_kmh(vehicle)
+    v_gen = tr.general_upshift_kmh
     return {
         "drag_coefficient": rl.drag_coefficient, "frontal_area_m2": rl.frontal_area_m2,
         "rolling_resistance": rl.rolling_resistance,
@@ -92,7 +102,8 @@ def with_values(vehicle: Vehicle, values: dict[str, float]) -> Vehicle:
                     rolling_resistance=values["rolling_resistance"])
     deltas = (values["delta_gear1"], values["delta_gear2"],
               *vehicle.transmission.rotating_mass_factors[2:])
-    tr = dc.replace(vehicle.transmission, rotating_mass_factors=deltas)
+    tr = dc.replace(vehicle.transmission, rotating_mass_factors=deltas,
+                    general_upshift_kmh=values["general_upshift_kmh"])
     eff = dc.replace(vehicle.motor.efficiency, best_speed_rpm=values["motor_best_speed_rpm"],
                      best_torque_nm=values["motor_best_torque_nm"],
                      best_efficiency=values["motor_best_efficiency"],
@@ -110,33 +121,45 @@ def residual_vector(result: dict) -> np.ndarray:
     for c in CYCLES:
         g = result["economic_gain_over_dynamic_pct"][c]
         r.append((g["ours"] - g["paper"]) / GAIN_TOL_PP)
+    lo, hi = FIRST_UPSHIFT_KMH_RANGE
+    v1 = result["first_upshift_kmh"]
+    r.append(((v1 if v1 is not None else 0.0) - 0.5 * (lo + hi)) / (0.5 * (hi - lo)))
+    r.append((result["nedc_economic_upshifts"] - PAPER_UPSHIFTS) / SHIFT_TOL)
     return np.array(r)
+
+
+def barrier(r: np.ndarray) -> np.ndarray:
+    """Least squares on r alone trades one target far out for many well in; the tolerance is
+    what counts, so a residual grows 5x faster beyond 0.8 of its tolerance."""
+    excess = np.maximum(np.abs(r) - 0.8, 0.0)
+    return r + np.sign(r) * 4.0 * excess
 
 
 def evaluate(vehicle: Vehicle, values: dict[str, float]) -> dict:
     """`run_paper` for the vehicle with these values (the paper's result dict)."""
     car = with_values(vehicle, values)
-    return run_paper(car, paper_schedules(car, values["general_upshift_kmh"])).result
+    return run_paper(car, paper_schedules(car), braking=False).result
 
 
 def _to_values(z: np.ndarray) -> dict[str, float]:
     return {p.name: p.lo + float(zi) * (p.hi - p.lo) for p, zi in zip(PARAMETERS, z, strict=True)}
 
 
-def calibrate(vehicle: Vehicle | None = None, max_nfev: int = 200, log=print) -> dict:
-    """Fit PARAMETERS from the vehicle's current values; returns values, residuals, result."""
+def calibrate(vehicle: Vehicle | None = None, max_nfev: int = 200, log=print,
+              start: dict | None = None) -> dict:
+    """Fit PARAMETERS from the vehicle's values (or `start` overrides); values, residuals, result."""
     vehicle = vehicle or load_vehicle()
-    start = current_values(vehicle)
+    start = {**current_values(vehicle), **(start or {})}
     z0 = np.array([np.clip((start[p.name] - p.lo) / (p.hi - p.lo), 0.0, 1.0) for p in PARAMETERS])
-    t0, calls = time.time(), [0]
+    t0, calls = time.time(), [0]  # calls: every model run, finite differences included
 
     def fun(z):
         calls[0] += 1
         try:
-            res = residual_vector(evaluate(vehicle, _to_values(z)))
-        except Exception as exc:  # a corner without a valid schedule: push away from it
+            res = barrier(residual_vector(evaluate(vehicle, _to_values(z))))
+        except RigvalError as exc:  # a corner without a valid schedule: push away from it
             log(f"  eval {calls[0]}: {exc}")
-            return np.full(11, 10.0)
+            return np.full(len(_residual_names()), 10.0)
         log(f"  eval {calls[0]:4d} {time.time() - t0:7.1f} s  cost {0.5 * res @ res:9.4f}")
         return res
 
@@ -147,7 +170,8 @@ def calibrate(vehicle: Vehicle | None = None, max_nfev: int = 200, log=print) ->
     return {
         "method": "scipy.optimize.least_squares(method='trf', diff_step=0.03, bounds=[0,1] "
                   "scaled per parameter)",
-        "status": fit.message, "evaluations": int(fit.nfev), "seconds": time.time() - t0,
+        "status": fit.message, "evaluations": int(fit.nfev), "model_runs": calls[0],
+        "seconds": time.time() - t0,
         "start": start, "values": values,
         "bounds": {p.name: [p.lo, p.hi] for p in PARAMETERS},
         "at_bound": [p.name for p, z in zip(PARAMETERS, fit.x, strict=True)
@@ -160,7 +184,7 @@ def calibrate(vehicle: Vehicle | None = None, max_nfev: int = 200, log=print) ->
 
 def _residual_names() -> list[str]:
     return ([f"{k}.{n}" for k in ("accel_s", "nedc_range_km", "udds_range_km") for n in SCHEDULES]
-            + [f"gain_pp.{c}" for c in CYCLES])
+            + [f"gain_pp.{c}" for c in CYCLES] + ["first_upshift_kmh", "nedc_upshifts"])
 
 
 def _fmt(x: float) -> str:
@@ -174,37 +198,35 @@ def write_vehicle_file(fit: dict, path: Path = DEFAULT_VEHICLE) -> None:
     text = text.split(marker)[0].rstrip("\n") + "\n"
     v = fit["values"]
     for p in PARAMETERS:
-        if p.section.startswith("calibration"):
-            continue
-        value = v[p.name]
+        same = [q for q in PARAMETERS if q.key == p.key and q.section == p.section]
         if p.index is not None:
-            value = [v[q.name] for q in PARAMETERS if q.key == p.key]
-            new = "[" + ", ".join(_fmt(x) for x in value) + "]"
+            new = "[" + ", ".join(_fmt(v[q.name]) for q in same) + "]"
         else:
-            new = _fmt(value)
-        text = _set_key(text, p.section, p.key, new)
+            new = _fmt(v[p.name])
+        bounds = " / ".join(f"[{q.lo:g}, {q.hi:g}]" for q in same)
+        text = _set_key(text, p.section, p.key, new, f"calibrated in {bounds}, see [calibration]")
     text += marker + "\n" + _calibration_table(fit)
     path.write_text(text, encoding="utf-8")
 
 
-def _set_key(text: str, section: str, key: str, value: str) -> str:
-    """Replace `key = ...` inside [section], keeping its comment (marked as calibrated)."""
+def _set_key(text: str, section: str, key: str, value: str, note: str) -> str:
+    """Set `key = value` inside [section] (added when missing); the comment keeps the prior."""
     head = re.search(rf"^\[{re.escape(section)}\]\s*$", text, flags=re.M)
     if head is None:
         raise KeyError(section)
     nxt = re.search(r"^\[", text[head.end():], flags=re.M)
     end = head.end() + (nxt.start() if nxt else len(text[head.end():]))
     body = text[head.end():end]
-    pat = re.compile(rf"^({re.escape(key)}\s*=\s*)([^#\n]*?)(\s*#.*)?$", flags=re.M)
+    pat = re.compile(rf"^{re.escape(key)}\s*=\s*([^#\n]*?)\s*(#.*)?$", flags=re.M)
     m = pat.search(body)
     if m is None:
-        raise KeyError(f"{section}.{key}")
-    comment = (m.group(3) or "").strip()
-    comment = comment.replace("# calibrated (see [calibration]); ", "# ")
-    comment = "# calibrated (see [calibration]); " + comment.lstrip("# ") if comment else \
-        "# calibrated (see [calibration])"
-    body = body[:m.start()] + m.group(1) + value + "  " + comment + body[m.end():]
-    return text[:head.end()] + body + text[end:]
+        line = f"{key} = {value}  # {note}; prior: none (key added by the calibration)"
+        body = body.rstrip("\n") + "\n" + line + ("\n\n" if nxt else "\n")
+        return text[:head.end()] + body + text[end:]
+    old = (m.group(2) or "").lstrip("# ")
+    prior = old.split("prior: ", 1)[1] if "prior: " in old else f"{m.group(1).strip()} {old}".strip()
+    line = f"{key} = {value}  # {note}; prior: {prior}"
+    return text[:head.end()] + body[:m.start()] + line + body[m.end():] + text[end:]
 
 
 def _calibration_table(fit: dict) -> str:
@@ -212,8 +234,9 @@ def _calibration_table(fit: dict) -> str:
              f"method = {json.dumps(fit['method'])}",
              f"status = {json.dumps(str(fit['status']))}",
              f"evaluations = {fit['evaluations']}",
+             f"model_runs = {fit.get('model_runs', fit['evaluations'])}",
              "reproduce = \"python -m sims.calibration --write\"",
-             "residual_scale = \"rel_err / 0.05 for the nine numbers, gain error / 2 pp\"",
+             "residual_scale = \"rel_err / 0.05, gain error / 2 pp, (first up-shift - 30) / 5 km/h, (up-shifts - 9) / 1\"",
              "", "[calibration.parameters]"]
     lines += [f"{k} = {_fmt(x)}" for k, x in fit["values"].items()]
     lines += ["", "[calibration.bounds]"]
@@ -229,10 +252,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--max-evals", type=int, default=200)
     ap.add_argument("--out", default="calibration-fit.json", help="fit report (JSON)")
     ap.add_argument("--write", action="store_true", help="write the fit into the vehicle file")
+    ap.add_argument("--start", help="JSON object of starting values (names as in PARAMETERS)")
     args = ap.parse_args(argv)
     path = Path(args.vehicle) if args.vehicle else DEFAULT_VEHICLE
+    start = json.loads(args.start) if args.start else None
     fit = calibrate(load_vehicle(path), args.max_evals,
-                    log=lambda m: print(m, file=sys.stderr, flush=True))
+                    log=lambda m: print(m, file=sys.stderr, flush=True), start=start)
     Path(args.out).write_text(json.dumps(fit, indent=2, default=float), encoding="utf-8")
     if args.write:
         write_vehicle_file(fit, path)

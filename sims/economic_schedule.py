@@ -133,12 +133,17 @@ def economic_crossings(vehicle: Vehicle, steps: int = DEFAULT_TORQUE_STEPS,
 def economic_schedule(vehicle: Vehicle, steps: int = DEFAULT_TORQUE_STEPS, adjusted: bool = True,
                       an: float = DOWNSHIFT_OFFSET_AN, form: str = ECONOMIC_DOWNSHIFT_FORM,
                       down_base: str = "crossing",
-                      min_fraction: float = DEFAULT_MIN_TORQUE_FRACTION) -> ShiftSchedule:
+                      min_fraction: float = DEFAULT_MIN_TORQUE_FRACTION,
+                      generating: bool = False) -> ShiftSchedule:
     """Fig 5 (adjusted=False: down points at a') or Fig 6 (eq 2 applied to the `down_base`:
-    "crossing" = the a' points in the higher gear's throttle, "upshift" = the a points)."""
+    "crossing" = the a' points in the higher gear's throttle, "upshift" = the a points).
+
+    generating=True: the braking schedule (paper sec 7 future work) from the generating
+    quadrant; its "throttle" is the regen torque as a fraction of the generating envelope.
+    """
     if down_base not in DOWN_BASES:
         raise RigvalError(f"down_base {down_base!r}: choose {' or '.join(DOWN_BASES)}")
-    crossings = economic_crossings(vehicle, steps, min_fraction=min_fraction)
+    crossings = economic_crossings(vehicle, steps, generating, min_fraction)
     ratios = vehicle.transmission.ratios
     up_pts, dn_pts = [], []
     for n in range(1, vehicle.transmission.n_gears):
@@ -157,14 +162,15 @@ def economic_schedule(vehicle: Vehicle, steps: int = DEFAULT_TORQUE_STEPS, adjus
             v_dn = downshift_speed_kmh(v, ratios[n - 1], ratios[n], an, form)
             dn_pts.append(monotone_line_points(v_dn, a if down_base == "upshift" else a2))
     missing = [c for c in crossings if c.speed_kmh is None]
-    kind = "economic" if adjusted else "economic-raw"
-    notes = (f"motor-efficiency crossings along {steps} output torques per pair; "
+    kind = ("regen" if generating else "economic") + ("" if adjusted else "-raw")
+    quadrant = "generating (braking)" if generating else "motoring"
+    notes = (f"{quadrant} motor-efficiency crossings along {steps} output torques per pair; "
              + (f"down-shift by eq (2) form {form!r}, A_n = {an}, from the {down_base} points"
                 if adjusted else "down-shift points at a' (Fig 5, unadjusted)"))
     if missing:
         notes += f"; {len(missing)} torque(s) without crossing (see params.no_crossing)"
     params = {"torque_steps": steps, "min_torque_fraction": min_fraction, "adjusted": adjusted, "an": an, "form": form,
-              "down_base": down_base,
+              "down_base": down_base, "generating": generating,
               "no_crossing": [{"pair": c.pair, "output_torque_nm": c.key, "reason": c.reason}
                               for c in missing]}
     if not adjusted:

@@ -8,7 +8,6 @@ schedule's shifts on one NEDC (rig: 9 up, 9 down, first up-shift about 30 km/h).
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,6 +19,7 @@ from sims.accel import accel_time_s
 from sims.cycles import Cycle, load_cycle
 from sims.dynamic_schedule import dynamic_schedule
 from sims.economic_schedule import economic_schedule
+from sims.regen_schedule import regen_schedule
 from sims.shift_schedule import ShiftSchedule, general_schedule
 from sims.simulate import SimResult, simulate
 from sims.vehicle import Vehicle, load_vehicle
@@ -53,22 +53,10 @@ class PaperRun:
     vehicle: Vehicle
 
 
-def calibrated_general_upshift_kmh(vehicle: Vehicle) -> float | None:
-    """The general schedule's up-shift speed from the vehicle file's [calibration], if any."""
-    try:
-        doc = tomllib.loads(Path(vehicle.path).read_text(encoding="utf-8"))
-    except (OSError, tomllib.TOMLDecodeError):
-        return None
-    value = doc.get("calibration", {}).get("parameters", {}).get("general_upshift_kmh")
-    return float(value) if isinstance(value, int | float) else None
-
-
 def paper_schedules(vehicle: Vehicle, general_upshift_kmh: float | None = None) -> dict:
     """The three schedules of the paper's comparison, built for this vehicle."""
-    v_gen = general_upshift_kmh if general_upshift_kmh is not None else \
-        calibrated_general_upshift_kmh(vehicle)
     return {"dynamic": dynamic_schedule(vehicle), "economic": economic_schedule(vehicle),
-            "general": general_schedule(vehicle, v_gen)}
+            "general": general_schedule(vehicle, general_upshift_kmh)}
 
 
 def repeat_cycle(cycle: Cycle, times: int) -> Cycle:
@@ -81,17 +69,18 @@ def repeat_cycle(cycle: Cycle, times: int) -> Cycle:
 
 
 def depletion_range_km(vehicle: Vehicle, cycle: Cycle, schedule: ShiftSchedule,
-                       dt: float = RANGE_DT_S) -> float:
+                       dt: float = RANGE_DT_S, braking: ShiftSchedule | None = None) -> float:
     """Distance driven repeating `cycle` from SOC max until SOC falls to the lower limit."""
     ba = vehicle.battery
-    one = simulate(vehicle, cycle, schedule, dt=dt, soc0_pct=ba.soc_max_pct)
+    one = simulate(vehicle, cycle, schedule, dt=dt, soc0_pct=ba.soc_max_pct,
+                   braking_schedule=braking)
     estimate = one.summary["range_km"]
     if estimate is None:
         raise RigvalError(f"{cycle.name}: the pack does not discharge over one cycle")
     times = int(math.ceil(1.15 * estimate / one.summary["distance_km"])) + 1
     for _ in range(3):
         run = simulate(vehicle, repeat_cycle(cycle, times), schedule, dt=dt, output_dt=1.0,
-                       soc0_pct=ba.soc_max_pct)
+                       soc0_pct=ba.soc_max_pct, braking_schedule=braking)
         soc, dist = run.frame["soc_pct"].to_numpy(), run.frame["distance_km"].to_numpy()
         below = np.flatnonzero(soc <= ba.soc_min_pct + 1e-9)
         if below.size:
@@ -117,8 +106,12 @@ def compare(ours: float, paper: float) -> dict:
 
 
 def run_paper(vehicle: Vehicle | str | Path | None = None, schedules: dict | None = None,
-              progress: Callable[[str], None] | None = None) -> PaperRun:
-    """Run every experiment; the result dict is what `rigval paper --json` prints."""
+              progress: Callable[[str], None] | None = None, braking: bool = True) -> PaperRun:
+    """Run every experiment; the result dict is what `rigval paper --json` prints.
+
+    braking=True adds "Beyond the paper": the economic schedule's range with the braking
+    (regeneration) schedule deciding the gear while braking.
+    """
     if not isinstance(vehicle, Vehicle):
         vehicle = load_vehicle(vehicle)
     schedules = schedules or paper_schedules(vehicle)
@@ -147,6 +140,16 @@ def run_paper(vehicle: Vehicle | str | Path | None = None, schedules: dict | Non
                              / res[f"{c}_range_km"]["dynamic"]["ours"] - 1.0),
             "paper": 100.0 * (PAPER_RANGE_KM[c]["economic"] / PAPER_RANGE_KM[c]["dynamic"] - 1.0)}
         for c in CYCLES}
+    if braking:
+        regen = regen_schedule(vehicle)
+        res["regen_schedule"] = {}
+        for c in CYCLES:
+            say(f"{c.upper()} range, economic + braking schedule")
+            without = res[f"{c}_range_km"]["economic"]["ours"]
+            with_ = depletion_range_km(vehicle, load_cycle(c), schedules["economic"], braking=regen)
+            res["regen_schedule"][c] = {"without_km": without, "with_km": with_,
+                                        "gain_pct": 100.0 * (with_ / without - 1.0)}
+        res["regen_schedule"]["regen_brake_share"] = vehicle.regen.brake_share
     res["checks"] = check_targets(res)
     res["all_targets_met"] = all(res["checks"].values())
     return PaperRun(res, traces, schedules, vehicle)

@@ -325,11 +325,14 @@ GENERAL_UPSHIFT_KMH = 40.0  # see general_schedule(): reconstructed from the pap
 def general_schedule(vehicle, upshift_kmh: float | None = None) -> ShiftSchedule:
     """The paper's pre-optimisation "general" schedule, as a single-parameter (speed-only) one.
 
-    The paper gives only its 0-100 km/h time (13.78 s). For gear 1->2 we up-shift at
-    GENERAL_UPSHIFT_KMH whatever the throttle; further pairs (N > 2 gears) scale that speed by
+    The paper gives only its 0-100 km/h time (13.78 s). For gear 1->2 we up-shift at the
+    vehicle's transmission.general_upshift_kmh (calibrated, sims/calibration.py), else at
+    GENERAL_UPSHIFT_KMH, whatever the throttle; further pairs (N > 2 gears) scale that speed by
     the gear ratios. The down-shift speed follows paper eq (2) (ratio form, A_n = 0.40).
     """
     ratios = vehicle.transmission.ratios
+    if upshift_kmh is None:
+        upshift_kmh = getattr(vehicle.transmission, "general_upshift_kmh", None)
     v1 = GENERAL_UPSHIFT_KMH if upshift_kmh is None else float(upshift_kmh)
     ups = [v1 * ratios[0] / ratios[k] for k in range(len(ratios) - 1)]
     downs = [float(downshift_speed_kmh(u, ratios[k], ratios[k + 1])) for k, u in enumerate(ups)]

@@ -35,7 +35,8 @@ class SimResult:
 
 
 def pack_params(vehicle: Vehicle, dt_s: float, soc0_pct: float, v0_mps: float = 0.0,
-                full_throttle: bool = False, stop_speed_mps: float = math.inf) -> np.ndarray:
+                full_throttle: bool = False, stop_speed_mps: float = math.inf,
+                braking_schedule: bool = False) -> np.ndarray:
     """The scalar parameter vector of the step loop, in `step_loop.PARAM_NAMES` order."""
     rl, mo, tr, rg, ba, dr = (vehicle.road_load, vehicle.motor, vehicle.transmission,
                               vehicle.regen, vehicle.battery, vehicle.driver)
@@ -67,12 +68,15 @@ def pack_params(vehicle: Vehicle, dt_s: float, soc0_pct: float, v0_mps: float = 
         "h_forced": FORCED_CONVECTION_REF_W_M2_K
         * (th.forced_air_speed_m_s / FORCED_CONVECTION_REF_AIR_M_S) ** 0.8,
         "full_throttle": float(full_throttle), "stop_speed_mps": stop_speed_mps, "v0_mps": v0_mps,
+        "braking_schedule": float(braking_schedule),
     }
     return np.array([values[name] for name in PARAM_NAMES], dtype=float)
 
 
-def loop_arrays(vehicle: Vehicle, schedule: ShiftSchedule) -> tuple:
-    """Vehicle/schedule tables for the loop: ratios .. battery tables, then shift lines."""
+def loop_arrays(vehicle: Vehicle, schedule: ShiftSchedule,
+                braking: ShiftSchedule | None = None) -> tuple:
+    """Vehicle/schedule tables for the loop: ratios .. battery tables, then shift lines
+    (driving, then braking: the driving lines again when there is no braking schedule)."""
     mo, tr, ba = vehicle.motor, vehicle.transmission, vehicle.battery
     table = motor_model.efficiency_map(mo)
     if table is None:  # a 2x2 dummy keeps the loop signature fixed
@@ -82,7 +86,7 @@ def loop_arrays(vehicle: Vehicle, schedule: ShiftSchedule) -> tuple:
             table.speed_rpm, table.torque_nm, np.ascontiguousarray(table.efficiency),
             np.asarray(ba.soc_table, float), np.asarray(ba.ocv_table_v, float),
             np.asarray(ba.r_discharge_table_ohm, float), np.asarray(ba.r_charge_table_ohm, float),
-            *schedule.compiled())
+            *schedule.compiled(), *(braking or schedule).compiled())
 
 
 def _check_dt(dt: float, name: str) -> None:
@@ -93,13 +97,18 @@ def _check_dt(dt: float, name: str) -> None:
 def simulate(vehicle: Vehicle | str | Path | None, cycle: Cycle | str | Path,
              schedule: ShiftSchedule | str | Path = "general", dt: float = 0.01,
              output_dt: float | None = None, soc0_pct: float = 95.0,
-             grade_pct: float | None = None) -> SimResult:
-    """Drive `cycle` with the PID driver; frame at the step rate (or every output_dt)."""
+             grade_pct: float | None = None,
+             braking_schedule: ShiftSchedule | str | Path | None = None) -> SimResult:
+    """Drive `cycle` with the PID driver; frame at the step rate (or every output_dt).
+
+    `braking_schedule` (e.g. "regen") decides the gear while braking; default: `schedule`.
+    """
     if not isinstance(vehicle, Vehicle):
         vehicle = load_vehicle(vehicle)
     if not isinstance(cycle, Cycle):
         cycle = load_cycle(cycle)
     schedule = resolve_schedule(schedule, vehicle)
+    braking = None if braking_schedule is None else resolve_schedule(braking_schedule, vehicle)
     _check_dt(dt, "dt")
     stride = 1
     if output_dt is not None:
@@ -118,14 +127,18 @@ def simulate(vehicle: Vehicle | str | Path | None, cycle: Cycle | str | Path,
     a_ff = (cycle.speed_at(t + preview) - v_tgt) / preview
     grade = cycle.grade_at(t) if grade_pct is None else np.full(t.shape, float(grade_pct))
     grade_rad = np.arctan(grade / 100.0)
-    p = pack_params(vehicle, dt, soc0_pct, v0_mps=float(v_tgt[0]))
+    p = pack_params(vehicle, dt, soc0_pct, v0_mps=float(v_tgt[0]),
+                    braking_schedule=braking is not None)
     out = np.zeros((n_steps // stride + 1, len(SIM_RESULT_COLUMNS)))
-    s, rows = run_loop(p, v_tgt, a_ff, grade_rad, *loop_arrays(vehicle, schedule), stride, out)
+    s, rows = run_loop(p, v_tgt, a_ff, grade_rad, *loop_arrays(vehicle, schedule, braking),
+                       stride, out)
     out[:, 0] += cycle.time_s[0]
     frame = pd.DataFrame(out[:rows], columns=list(SIM_RESULT_COLUMNS))
     frame["gear"] = frame["gear"].astype(np.int64)
-    return SimResult(frame, _summary(vehicle, cycle, schedule, dict(zip(SUMMARY_NAMES, s, strict=True)),
-                                     soc0_pct, dt))
+    summary = _summary(vehicle, cycle, schedule, dict(zip(SUMMARY_NAMES, s, strict=True)),
+                       soc0_pct, dt)
+    summary["braking_schedule"] = braking.name if braking is not None else None
+    return SimResult(frame, summary)
 
 
 def _summary(vehicle: Vehicle, cycle: Cycle, schedule: ShiftSchedule, s: dict, soc0: float,

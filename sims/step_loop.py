@@ -23,13 +23,13 @@ PARAM_NAMES = (
     "torque_interruption", "kp", "ki", "kd", "integral_limit", "cells_series", "cells_parallel",
     "capacity_ah", "soc_min_pct", "soc_max_pct", "charge_efficiency", "aux_power_w", "soc0_pct",
     "cell_mass_kg", "cell_cp", "cell_area_m2", "ambient_c", "temp0_c", "cooling_threshold_c",
-    "h_free", "h_forced", "full_throttle", "stop_speed_mps", "v0_mps",
+    "h_free", "h_forced", "full_throttle", "stop_speed_mps", "v0_mps", "braking_schedule",
 )
 P = {name: k for k, name in enumerate(PARAM_NAMES)}
 (P_DT, P_MASS, P_G, P_F, P_AERO, P_R, P_ETA, P_TPK, P_PPK, P_NMAX, P_GEN, P_INV, P_TABLE,
  P_RG_P, P_RG_T, P_RG_SH, P_RG_V1, P_RG_V0, P_BRK, P_SH_DUR, P_SH_MIN, P_SH_INT, P_KP, P_KI, P_KD,
  P_ILIM, P_NS, P_NP, P_QAH, P_SOCMIN, P_SOCMAX, P_ETAC, P_AUX, P_SOC0, P_CM, P_CCP, P_CA,
- P_TAMB, P_T0, P_TTH, P_HFREE, P_HFORCED, P_FULL, P_STOP, P_V0) = range(len(PARAM_NAMES))
+ P_TAMB, P_T0, P_TTH, P_HFREE, P_HFORCED, P_FULL, P_STOP, P_V0, P_BRAKE_SCHED) = range(len(PARAM_NAMES))
 
 OUT_COLUMNS = 15  # rigval.signals.SIM_RESULT_COLUMNS, in that order
 SUMMARY_NAMES = (
@@ -81,8 +81,12 @@ def motor_electrical_w(n_rpm, torque_nm, table, coef, map_n, map_t, map_eta):
 @njit(cache=True)
 def run_loop(p, v_tgt, a_ff, grade_rad, ratios, deltas, coef, map_n, map_t, map_eta,
              soc_tab, ocv_tab, rdis_tab, rchg_tab, up_v, up_a, up_off, dn_v, dn_a, dn_off,
-             stride, out):
-    """Integrate len(v_tgt) - 1 steps; fill out[::stride] rows; return the summary array."""
+             bup_v, bup_a, bup_off, bdn_v, bdn_a, bdn_off, stride, out):
+    """Integrate len(v_tgt) - 1 steps; fill out[::stride] rows; return the summary array.
+
+    With p[P_BRAKE_SCHED] set, the TCU decides with the b* (braking) lines while braking,
+    using the regen torque request as a fraction of the generating envelope as "throttle".
+    """
     n = v_tgt.shape[0]
     dt = p[P_DT]
     m = p[P_MASS]
@@ -145,8 +149,15 @@ def run_loop(p, v_tgt, a_ff, grade_rad, ratios, deltas, coef, map_n, map_t, map_
         # --- transmission control unit: paper sec 4.3 logic, timing from the vehicle file ---
         shifting = shift_left > 0.0
         if not shifting and since_shift >= p[P_SH_MIN]:
-            want = decide_scalar(gear, n_gears, v * 3.6, throttle, up_v, up_a, up_off,
-                                 dn_v, dn_a, dn_off)
+            if brake > 0.0 and p[P_BRAKE_SCHED] > 0.5:
+                t_env = p[P_GEN] * t_max
+                t_req = p[P_RG_SH] * brake * m * p[P_BRK] * r * eta_t / i_g
+                regen_frac = min(t_req / t_env, 1.0) if t_env > 0.0 else 1.0
+                want = decide_scalar(gear, n_gears, v * 3.6, regen_frac, bup_v, bup_a, bup_off,
+                                     bdn_v, bdn_a, bdn_off)
+            else:
+                want = decide_scalar(gear, n_gears, v * 3.6, throttle, up_v, up_a, up_off,
+                                     dn_v, dn_a, dn_off)
             if want != gear:
                 if want > gear:
                     s[9] += 1

@@ -66,6 +66,7 @@ class Transmission:
     shift_duration_s: float
     min_time_between_shifts_s: float
     torque_interruption: bool
+    general_upshift_kmh: float | None = None  # the "general" baseline schedule (calibrated)
 
     @property
     def n_gears(self) -> int:
@@ -273,6 +274,7 @@ def _transmission(s: _Section) -> Transmission:
         shift_duration_s=s.num("shift_duration_s", 0.0),
         min_time_between_shifts_s=s.num("min_time_between_shifts_s", 0.0),
         torque_interruption=s.flag("torque_interruption"),
+        general_upshift_kmh=s.pos("general_upshift_kmh") if "general_upshift_kmh" in s.data else None,
     )
 
 

@@ -28,6 +28,8 @@ def format_result(res: dict) -> str:
                  + (f"{v1:.1f} km/h" if v1 is not None else "none") + " (rig: about 30)")
     if "regen_schedule" in res:
         for c, r in res["regen_schedule"].items():
+            if not isinstance(r, dict):
+                continue
             lines.append(f"braking schedule, {c.upper()} economic range: {r['without_km']:.2f} -> "
                          f"{r['with_km']:.2f} km ({r['gain_pct']:+.2f} %)")
     failed = [k for k, ok in res["checks"].items() if not ok]
