@@ -37,6 +37,8 @@ class RigRun:
     config: RigConfig
     dbc_name: str
     dbc_text: str
+    cycle_ref: str  # what the analysis passes to load_cycle: a built-in name or a file path
+    schedule_ref: str
 
 
 def build_run(cycle, schedule="general", vehicle=None, config: RigConfig | None = None,
@@ -51,7 +53,14 @@ def build_run(cycle, schedule="general", vehicle=None, config: RigConfig | None 
     db = load_dbc_text(text, str(path))
     plant = run_plant(cycle, schedule, vehicle, config)
     traffic = generate_traffic(plant, db, config, start_ns, duration_s, BUS_NAME)
-    return RigRun(plant, traffic, config, path.name, text)
+    return RigRun(plant, traffic, config, path.name, text, _ref(cycle, plant.cycle.name),
+                  _ref(schedule, plant.schedule.name))
+
+
+def _ref(given, name: str) -> str:
+    """A built-in name as is; a file as its absolute path (so the analysis can reload it)."""
+    path = Path(str(given))
+    return str(path.resolve()) if path.suffix and path.is_file() else name
 
 
 def session_metadata(run: RigRun) -> dict[str, str]:
@@ -60,8 +69,8 @@ def session_metadata(run: RigRun) -> dict[str, str]:
     plant, traffic, config = run.plant, run.traffic, run.config
     start = datetime.fromtimestamp(traffic.start_ns / 1e9, UTC)
     meta = {
-        "cycle": plant.cycle.name,
-        "schedule": plant.schedule.name,
+        "cycle": run.cycle_ref,
+        "schedule": run.schedule_ref,
         "vehicle": plant.vehicle.name,
         "rig": "virtual",
         "test": f"virtual rig, {plant.cycle.name}, {plant.schedule.name} schedule",

@@ -1,0 +1,103 @@
+"""Replay onto the in-process virtual bus, captured by the logger: every frame arrives
+unchanged, the spacing is kept (timing-error statistics), --loop, --bus and bad input."""
+
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from acquisition.raw_frames import RawFrames
+from acquisition.recording_reader import read_raw
+from acquisition.replay import load_for_replay, send_frames
+from acquisition.virtual_rig.live import log_virtual
+from rigval.cli.main import main
+from tests.acquisition.format_suite import assert_frames_equal
+
+FIXTURE = Path(__file__).resolve().parents[2] / "recordings" / "nedc-economic.mcap"
+
+
+def _window(frames: RawFrames, seconds: float) -> RawFrames:
+    keep = frames.timestamp_ns < frames.timestamp_ns[0] + int(seconds * 1e9)
+    return RawFrames(frames.timestamp_ns[keep], frames.arbitration_id[keep], frames.flags[keep],
+                     frames.dlc[keep], frames.length[keep], frames.data[keep], frames.bus[keep],
+                     frames.bus_names)
+
+
+@pytest.fixture(scope="module")
+def replayed(tmp_path_factory):
+    """8 s of the NEDC fixture (error frames included) replayed at x2 and logged."""
+    original = _window(read_raw(FIXTURE), 8.0)
+    out = tmp_path_factory.mktemp("replay") / "replayed.mcap"
+    files, stats, received = log_virtual(
+        lambda bus: send_frames(bus, original, speed=2.0), out, "test-replay-log",
+        decode=False)
+    return original, read_raw(files[0]), stats, received
+
+
+def test_replay_to_log_round_trip_keeps_every_frame(replayed):
+    original, logged, stats, received = replayed
+    assert stats.sent == received == len(original) == len(logged)
+    assert int(np.count_nonzero(original.is_error)) > 0 or len(original) > 3000
+    # the logger stamps frames at reception: compare everything but the timestamps
+    restamped = RawFrames(original.timestamp_ns, logged.arbitration_id, logged.flags,
+                          logged.dlc, logged.length, logged.data, logged.bus, logged.bus_names)
+    assert_frames_equal(restamped, original)
+
+
+def test_replay_keeps_the_spacing(replayed):
+    """Timing error of the captured frames against the original spacing / speed."""
+    original, logged, _, _ = replayed
+    want = (original.timestamp_ns - original.timestamp_ns[0]) / 2.0
+    got = (logged.timestamp_ns - logged.timestamp_ns[0]).astype(np.float64)
+    error = got - want
+    error -= np.median(error)  # the capture's start is arbitrary
+    cycle_ns = 10e6 / 2.0  # the fastest messages' period, at x2
+    assert np.median(np.abs(error)) < 0.2 * cycle_ns
+    assert np.percentile(np.abs(error), 95) < 1.0 * cycle_ns
+    # no drift: the last second is as much on time as the whole replay
+    assert abs(np.median(error[want > want[-1] - 0.5e9])) < 0.5 * cycle_ns
+
+
+def test_loop_starts_over_until_stopped():
+    import can
+
+    frames = _window(read_raw(FIXTURE), 0.1)
+    stop = threading.Event()
+    tx = can.Bus(interface="virtual", channel="test-loop")
+    rx = can.Bus(interface="virtual", channel="test-loop")
+    timer = threading.Timer(0.45, stop.set)
+    timer.start()
+    try:
+        stats = send_frames(tx, frames, speed=1.0, loop=True, stop=stop)
+    finally:
+        timer.cancel()
+        tx.shutdown()
+    got = 0
+    while rx.recv(0) is not None:
+        got += 1
+    rx.shutdown()
+    assert stats.passes >= 3 and got == stats.sent > 3 * len(frames)
+
+
+def test_bus_selects_one_bus(rig_recording):
+    frames = load_for_replay(rig_recording, "dyno")
+    assert frames.bus_names == ["dyno"] and len(frames) > 0
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda p: p.write_bytes(b"not an mcap file at all"), "not an MCAP file"),
+    (lambda p: None, "not found"),
+])
+def test_replay_cli_bad_input(tmp_path, capsys, make, message):
+    path = tmp_path / "bad.mcap"
+    make(path)
+    assert main(["replay", str(path), "--interface", "virtual", "--channel", "x"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and "\n" not in err
+
+
+def test_replay_cli_unknown_bus(capsys):
+    assert main(["replay", str(FIXTURE), "--interface", "virtual", "--channel", "x",
+                 "--bus", "nope"]) == 2
+    assert "no bus 'nope'" in capsys.readouterr().err
