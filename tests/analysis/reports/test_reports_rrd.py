@@ -82,13 +82,20 @@ def test_metrics_text_and_map(rrd):
     assert fmt[0][0]["width"] == 40 and fmt[0][0]["height"] == 40  # the map's speed x torque bins
 
 
-def test_blueprint_is_in_the_file(written):
+def test_blueprint_lays_out_every_view(written):
     _, outcome, _ = written
     reader = RrdReader(outcome.paths["rrd"])
     (bp,) = reader.blueprints()
-    paths = {c.entity_path for c in reader.stream(store=bp)}
-    assert any(p.startswith("/view/") for p in paths)
-    assert any(p.startswith("/container/") for p in paths)
+    views = set()
+    for chunk in reader.stream(store=bp):
+        d = chunk.to_record_batch().to_pydict()
+        if "ViewBlueprint:class_identifier" in d:
+            views.add(
+                (d["ViewBlueprint:class_identifier"][0][0], d["ViewBlueprint:space_origin"][0][0])
+            )
+    expected = {("TimeSeries", f"/{p.path}") for p in PANELS}
+    expected |= {("2D", "/operating_points"), ("TextDocument", "/metrics")}
+    assert views == expected
 
 
 def test_rerun_cli_verifies_the_file(written):
