@@ -8,6 +8,7 @@ selects another page or whose payload is too short to hold it (cantools' allow_t
 Value tables stay integer codes; `value_tables()` gives the labels.
 """
 
+import functools
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -319,23 +320,60 @@ def decode_blocks(
     )
 
 
+@functools.lru_cache(maxsize=16)
+def _parsed_dbc(text: str, where: str) -> Database:
+    """DBC text -> Database, parsed once per distinct text (a batch shares one rig.dbc;
+    parsing costs ~0.1 s). Decoding never mutates the Database."""
+    from acquisition.dbc import load_dbc_text
+
+    return load_dbc_text(text, where)
+
+
+def recording_dbcs(index) -> dict[str, Database]:
+    """Bus name -> Database of the DBC(s) attached for it, from a scanned recording (the
+    same records `acquisition.recording_reader.read_bus_dbcs` reads, parsed with a cache)."""
+    from acquisition.recording_format import BUS_METADATA_PREFIX
+
+    attachments = {a.name: bytes(a.data).decode("utf-8") for a in index.attachments}
+    out: dict[str, Database] = {}
+    for m in index.metadata:
+        if not m.name.startswith(BUS_METADATA_PREFIX):
+            continue
+        names = [n for n in m.metadata.get("dbc", "").split(",") if n]
+        missing = [n for n in names if n not in attachments]
+        if missing:
+            raise RigvalError(f"{index.path}: DBC attachment {missing[0]!r} is missing")
+        if not names:
+            continue
+        if len(names) == 1:
+            db = _parsed_dbc(attachments[names[0]], f"{index.path}:{names[0]}")
+        else:  # several DBCs on one bus: merged into a fresh Database, not cached
+            from acquisition.dbc import load_dbc_text
+
+            db = load_dbc_text(attachments[names[0]], f"{index.path}:{names[0]}")
+            for extra in names[1:]:
+                db.add_dbc_string(attachments[extra])
+        out[m.name.removeprefix(BUS_METADATA_PREFIX)] = db
+    return out
+
+
 def decode_recording(
-    path: str | Path, *, bus: str | None = None, db: Database | None = None
+    path: str | Path, *, bus: str | None = None, db: Database | None = None, index=None
 ) -> dict[str, pd.DataFrame]:
     """Decode a rigval recording (a truncated one too) with the DBC embedded for each bus
     (or `db`). Keys are message names; with several decoded buses, "bus/message"."""
     from acquisition import recording_reader as reader
 
-    index = reader.scan(path)
-    dbcs = {bus: db} if (db is not None and bus is not None) else None
-    if dbcs is None:
-        dbcs = reader.read_bus_dbcs(path)
-        if db is not None:
-            dbcs = dict.fromkeys(dbcs or index.raw_channels().values(), db)
-    if bus is not None:
-        dbcs = {bus: dbcs[bus]} if bus in dbcs else {}
-        if not dbcs:
-            raise RigvalError(f"{path}: no DBC for bus {bus!r}")
+    index = index or reader.scan(path)
+    if db is not None:
+        buses = [bus] if bus is not None else list(dict.fromkeys(index.raw_channels().values()))
+        dbcs = dict.fromkeys(buses, db)
+    else:
+        dbcs = recording_dbcs(index)
+        if bus is not None:
+            if bus not in dbcs:
+                raise RigvalError(f"{path}: no DBC for bus {bus!r}")
+            dbcs = {bus: dbcs[bus]}
     blocks = reader.read_blocks(path, None, index)
     t0_ns = min((int(b.timestamp_ns[0]) for b in blocks if b.length.size), default=0)
     out: dict[str, pd.DataFrame] = {}

@@ -447,13 +447,13 @@ def _read_sim(sim: SimSource, metadata: dict, vehicle, warnings: list[str]):
 def read_rig_signals(path: str | Path, warnings: list[str]) -> tuple[Series, dict, dict]:
     """Decode a recording into canonical rig series, its session metadata, and file facts."""
     from acquisition import recording_reader as reader
-    from analysis.decode import canonical_series, decode_recording
+    from analysis.decode import canonical_series, decode_recording, recording_dbcs
 
     p = Path(path)
     if not p.is_file():
         raise RigvalError(f"recording not found: {p}")
     index = reader.scan(p)  # RigvalError for a file that is not a recording
-    dbcs = reader.read_bus_dbcs(p)
+    dbcs = recording_dbcs(index)
     if not dbcs:
         raise RigvalError(f"{p}: no DBC attached to any bus, nothing can be decoded")
     meta = {m.name: dict(m.metadata) for m in index.metadata}
@@ -463,7 +463,7 @@ def read_rig_signals(path: str | Path, warnings: list[str]) -> tuple[Series, dic
     series: Series = {}
     frames = 0
     for bus, db in dbcs.items():
-        decoded = decode_recording(p, bus=bus, db=db)
+        decoded = decode_recording(p, bus=bus, db=db, index=index)
         frames += sum(len(df) for df in decoded.values())
         for name, (t, y) in canonical_series(decoded, db).items():
             if name in series:

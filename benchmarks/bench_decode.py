@@ -17,7 +17,7 @@ from acquisition.dbc import rig_dbc_path
 from acquisition.raw_frames import FD_DLC_TO_LEN, FLAG_EXTENDED, FLAG_FD, RawFrames
 from acquisition.recording_reader import read_bus_dbcs, read_raw
 from acquisition.recording_writer import write_recording
-from analysis.decode import decode_frames, decode_recording, load_dbc
+from analysis.decode import _parsed_dbc, decode_frames, decode_recording, load_dbc
 
 DURATION_S = 3600.0  # one hour of rig traffic at 430 frames/s: 1.55M frames
 GOAL_FRAMES_PER_S = 5e6
@@ -108,6 +108,10 @@ def run() -> dict:
         write_mf4(mf4_path, frames)
 
         def rigval_decode():
+            _parsed_dbc.cache_clear()  # the DBC parse counts, as it does for asammdf
+            return decode_recording(mcap_path)
+
+        def rigval_decode_dbc_cached():
             return decode_recording(mcap_path)
 
         def via_read_raw():
@@ -125,6 +129,7 @@ def run() -> dict:
         db_mem = load_dbc(dbc_path)
         decoded = rigval_decode()
         rigval_s = _best_of(rigval_decode, 3)
+        cached_s = _best_of(rigval_decode_dbc_cached, 3)
         decode_s = _best_of(decode_only, 3)
         read_raw_s = _best_of(via_read_raw, 1)
         asammdf_s = _best_of(asammdf_decode, 1)
@@ -134,6 +139,7 @@ def run() -> dict:
         "frames": n,
         "messages_decoded": len(decoded),
         "rigval_end_to_end_s": round(rigval_s, 4),
+        "rigval_end_to_end_dbc_cached_s": round(cached_s, 4),
         "rigval_decode_only_s": round(decode_s, 4),
         "rigval_read_raw_then_decode_s": round(read_raw_s, 4),
         "asammdf_extract_bus_logging_s": round(asammdf_s, 3),
