@@ -6,6 +6,7 @@ becomes an ERROR row; it never stops the batch. With a remote `--scheduler`, OUT
 path every worker can write (a shared file system).
 """
 
+import logging
 import re
 import sys
 import time
@@ -180,6 +181,18 @@ def _client(workers: int, scheduler: str | None):
     return Client(cluster), cluster
 
 
+def _close_quietly(cluster) -> None:
+    """Close our local cluster; a worker slow to exit (interpreter teardown after heavy
+    analyses takes seconds on a busy machine) is killed, which needs no warning per worker."""
+    nanny_log = logging.getLogger("distributed.nanny")
+    level = nanny_log.level
+    nanny_log.setLevel(logging.ERROR)
+    try:
+        cluster.close()
+    finally:
+        nanny_log.setLevel(level)
+
+
 def run_batch(
     paths: Sequence[str | Path],
     out_dir: str | Path,
@@ -241,6 +254,6 @@ def run_batch(
     finally:
         client.close()
         if cluster is not None:
-            cluster.close()
+            _close_quietly(cluster)
     sessions = [outcomes[n] for n in names]
     return BatchOutcome(sessions, write_summary(sessions, out, junit_path))
