@@ -32,7 +32,7 @@ TAIL_COLUMNS = ("failed_criteria", "error", "elapsed_s", "recording", "report_di
 
 _CSS = """
 body{font-family:system-ui,sans-serif;margin:1.5em;color:#222}
-table{border-collapse:collapse;font-size:.85em} th,td{border:1px solid #ccc;padding:.25em .5em}
+table{border-collapse:collapse;font-size:.85em} th,td{border:1px solid #ccc;padding:.25em .5em;white-space:nowrap}
 th{background:#f3f3f3;text-align:left} td.num{text-align:right;font-variant-numeric:tabular-nums}
 td.PASS{color:#1d6b1d;font-weight:700} td.FAIL{color:#a11;font-weight:700}
 td.ERROR{color:#fff;background:#a11;font-weight:700}

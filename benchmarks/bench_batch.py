@@ -1,8 +1,9 @@
 """Batch validation: 2 Dask workers vs 1 on the same recordings (goal: speedup >= 1.8).
 
-Inputs: the fixture recordings in recordings/*.mcap analysed by analysis.pipeline when both
-exist; otherwise generated inputs (NEDC-length synthetic analysis results, tests'
-fake_result) so the figure measures the batch machinery plus real report writing.
+Inputs: the fixture recordings in recordings/*.mcap (each twice, so tasks split evenly)
+analysed by analysis.pipeline when both exist; otherwise generated inputs (NEDC-length
+synthetic analysis results, tests' fake_result) so the figure measures the batch machinery
+plus real report writing.
 Each cluster is started and warmed (imports done) before the clock starts; `speedup` is the
 ratio of the best batch wall times of alternating runs, `end_to_end_*_s` include starting
 the cluster.
@@ -22,7 +23,7 @@ GENERATED_DURATION_S = 1180.0  # one NEDC
 
 
 def _inputs(tmp: Path):
-    """(paths, analyze function or None for the real pipeline, description)."""
+    """(paths, analyze function or None for the real pipeline, description, repeats)."""
     recordings = sorted((ROOT / "recordings").glob("*.mcap"))
     try:
         from analysis.pipeline import analyze_recording  # noqa: F401
@@ -31,17 +32,22 @@ def _inputs(tmp: Path):
     except ImportError:
         have_pipeline = False
     if recordings and have_pipeline:
-        return recordings, None, f"{len(recordings)} fixture recordings"
+        # every fixture twice (copies: the batch drops duplicate paths), so the tasks split
+        # evenly over 2 workers whatever the number of fixtures
+        (tmp / "in").mkdir()
+        paths = []
+        for copy in ("a", "b"):
+            for rec in recordings:
+                paths.append(tmp / "in" / f"{rec.stem}-{copy}.mcap")
+                shutil.copyfile(rec, paths[-1])
+        return paths, None, f"{len(recordings)} fixture recordings, each twice", 1
     if str(ROOT) not in sys.path:
         sys.path.insert(0, str(ROOT))  # workers inherit sys.path and import the fake from tests/
     from tests.analysis.reports.fake_batch import fake_analyze, write_inputs
 
     specs = {f"gen{i}": {"duration_s": GENERATED_DURATION_S, "seed": i} for i in range(N_GENERATED)}
-    return (
-        write_inputs(tmp / "in", specs),
-        fake_analyze,
-        f"{N_GENERATED} generated NEDC-length results",
-    )
+    paths = write_inputs(tmp / "in", specs)
+    return paths, fake_analyze, f"{N_GENERATED} generated NEDC-length results", REPEATS
 
 
 def _warm(dask_worker=None) -> None:
@@ -84,12 +90,14 @@ def _timed_batch(paths, analyze, out: Path, workers: int) -> tuple[float, float]
 def run() -> dict:
     tmp = Path(tempfile.mkdtemp(prefix="rigval-bench-batch-"))
     try:
-        paths, analyze, what = _inputs(tmp)
+        paths, analyze, what, repeats = _inputs(tmp)
         # alternate 1, 2, 1, 2 workers and keep each best: the machine is shared and noisy
         runs = {1: [], 2: []}
-        for i in range(REPEATS):
+        for i in range(repeats):
             for workers in (1, 2):
-                runs[workers].append(_timed_batch(paths, analyze, tmp / f"out{workers}-{i}", workers))
+                runs[workers].append(
+                    _timed_batch(paths, analyze, tmp / f"out{workers}-{i}", workers)
+                )
         one, one_e2e = min(runs[1])
         two, two_e2e = min(runs[2])
     finally:
