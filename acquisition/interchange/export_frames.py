@@ -1,0 +1,75 @@
+"""`rigval export --to FMT`: a recording's raw frames into another tool's CAN log format
+(python-can writers; MF4 through asammdf), written to a temporary file and renamed."""
+
+import os
+from pathlib import Path
+
+import can
+import numpy as np
+
+from acquisition.interchange.formats import FORMATS, format_of, losses
+from acquisition.interchange.messages import quiet_python_can, to_messages
+from acquisition.interchange.mf4_frames import write_mf4
+from acquisition.raw_frames import FLAG_ERROR, FLAG_FD, FLAG_REMOTE, RawFrames
+from acquisition.recording_reader import read_raw
+from rigval.errors import RigvalError
+
+BLOCK = 65536  # Messages built at a time
+
+
+def _writer(path: Path, key: str):
+    if key == "blf":
+        return can.BLFWriter(str(path))
+    if key == "asc":
+        return can.ASCWriter(str(path))
+    if key == "log":
+        return can.CanutilsLogWriter(str(path))
+    if key == "csv":
+        return can.CSVWriter(str(path))
+    return can.TRCWriter(str(path))
+
+
+def write_frames(path: str | Path, frames: RawFrames, key: str) -> None:
+    """Write `frames` to `path` in format `key` (what the format cannot hold: `losses`)."""
+    path = Path(path)
+    if key == "mf4":
+        write_mf4(path, frames)
+        return
+    if key == "trc":  # the TRC writer cannot write FD, error or remote frames
+        keep = np.flatnonzero((frames.flags & (FLAG_FD | FLAG_ERROR | FLAG_REMOTE)) == 0)
+        frames = RawFrames(frames.timestamp_ns[keep], frames.arbitration_id[keep],
+                           frames.flags[keep], frames.dlc[keep], frames.length[keep],
+                           frames.data[keep], frames.bus[keep], frames.bus_names)
+    writer = _writer(path, key)
+    try:
+        with quiet_python_can():
+            for lo in range(0, len(frames), BLOCK):
+                sl = slice(lo, lo + BLOCK)
+                part = RawFrames(frames.timestamp_ns[sl], frames.arbitration_id[sl],
+                                 frames.flags[sl], frames.dlc[sl], frames.length[sl],
+                                 frames.data[sl], frames.bus[sl], frames.bus_names)
+                for msg in to_messages(part):
+                    writer.on_message_received(msg)
+    finally:
+        writer.stop()
+
+
+def export_raw(recording: str | Path, out: str | Path, to: str | None = None,
+               bus: str | None = None) -> tuple[Path, list[str]]:
+    """Export the raw frames of `recording` (one bus or all) to `out`; returns the path and
+    what the format could not keep."""
+    out = Path(out)
+    key = format_of(out, to)
+    if not out.parent.is_dir():
+        raise RigvalError(f"output directory does not exist: {out.parent}")
+    frames = read_raw(recording, bus)
+    if len(frames) == 0:
+        raise RigvalError(f"{recording}: no raw frames to export")
+    part = out.with_name(out.name + ".part" + FORMATS[key].suffix)
+    try:
+        write_frames(part, frames, key)
+        os.replace(part, out)
+    except BaseException:
+        part.unlink(missing_ok=True)
+        raise
+    return out, losses(frames, key)

@@ -1,0 +1,103 @@
+"""`rigval import`: a CAN log of another tool -> a normal rigval recording (DBC attached,
+decoded layer), read with python-can's readers (candump `-L` .log, .asc, .blf, .trc, .csv,
+.mf4). Written to a temporary file and renamed, so a failure leaves nothing behind."""
+
+import os
+from datetime import UTC, datetime
+from pathlib import Path
+
+import can
+import numpy as np
+
+import rigval
+from acquisition.dbc import load_dbc_text, read_dbc_text, rig_dbc_path
+from acquisition.interchange.formats import FORMATS, format_of
+from acquisition.interchange.messages import from_messages, quiet_python_can
+from acquisition.raw_frames import FLAG_ERROR, FLAG_EXTENDED, FLAG_REMOTE, RawFrames
+from acquisition.recording_writer import write_recording
+from rigval.errors import RigvalError
+
+EPOCH_2001_S = 978_307_200  # timestamps below this are relative (seconds since the start)
+
+
+def read_can_file(path: str | Path, bus: str | None = None,
+                  start_time: datetime | None = None) -> RawFrames:
+    """All frames of a CAN log file; relative timestamps are put on `start_time` (default:
+    the file's modification time minus the log's length, i.e. it ended when last written)."""
+    path = Path(path)
+    key = format_of(path)
+    if not path.is_file():
+        raise RigvalError(f"file not found: {path}")
+    kwargs = {"relative_timestamp": False} if key == "asc" else {}
+    try:
+        with quiet_python_can():
+            messages = list(can.LogReader(str(path), **kwargs))
+    except Exception as exc:  # python-can readers raise many types for a foreign file
+        text = " ".join(str(exc).split())[:200] or type(exc).__name__
+        raise RigvalError(f"{path}: not a readable {FORMATS[key].name} file ({text})") from None
+    if not messages:
+        raise RigvalError(f"{path}: no CAN frames found (is it a {FORMATS[key].name} file?)")
+    if key == "trc":  # TRC numbers channels from 1, python-can's writer adds 1
+        for msg in messages:
+            if isinstance(msg.channel, int):
+                msg.channel -= 1
+    frames = from_messages(messages, bus)
+    last_s = frames.timestamp_ns[-1] / 1e9
+    if last_s < EPOCH_2001_S:  # relative times
+        if start_time is None:
+            base_ns = int(path.stat().st_mtime * 1e9) - int(frames.timestamp_ns[-1])
+        else:
+            base_ns = int(start_time.timestamp() * 1e9)
+        frames.timestamp_ns = frames.timestamp_ns + base_ns
+    return frames
+
+
+def check_dbc_matches(frames: RawFrames, db, dbc_name: str, source: Path) -> None:
+    """RigvalError when the DBC describes none of the file's data frames (wrong DBC), or a
+    matching frame is shorter than its DBC message."""
+    data = (frames.flags & (FLAG_ERROR | FLAG_REMOTE)) == 0
+    ids = frames.arbitration_id[data]
+    ext = (frames.flags[data] & FLAG_EXTENDED) != 0
+    lengths = frames.length[data]
+    matched = 0
+    for message in db.messages:
+        rows = (ids == message.frame_id) & (ext == message.is_extended_frame)
+        if rows.any():
+            matched += 1
+            short = int(np.count_nonzero(lengths[rows] < message.length))
+            if short:
+                raise RigvalError(f"{dbc_name} does not match {source}: {short} frames of "
+                                  f"{message.name} (0x{message.frame_id:x}) are shorter than "
+                                  f"its {message.length} bytes")
+    if matched == 0:
+        raise RigvalError(f"{dbc_name} does not match {source}: none of its "
+                          f"{len(db.messages)} messages is among the file's frame IDs")
+
+
+def import_file(source: str | Path, out: str | Path, dbcs: list[str | Path] | None = None,
+                bus: str | None = None, start_time: datetime | None = None,
+                decode: bool = True) -> tuple[Path, RawFrames]:
+    """Convert `source` into the rigval recording `out` (default DBC: the shipped rig.dbc)."""
+    source, out = Path(source), Path(out)
+    if not out.parent.is_dir():
+        raise RigvalError(f"output directory does not exist: {out.parent}")
+    frames = read_can_file(source, bus, start_time)
+    texts = []
+    for dbc in dbcs or [rig_dbc_path()]:
+        text = read_dbc_text(dbc)
+        check_dbc_matches(frames, load_dbc_text(text, str(dbc)), Path(dbc).name, source)
+        texts.append((Path(dbc).name, text))
+    start = datetime.fromtimestamp(frames.timestamp_ns[0] / 1e9, UTC)
+    meta = {"source_file": source.name, "source_format": format_of(source),
+            "imported_by": f"rigval {rigval.__version__}",
+            "start_time": start.isoformat(timespec="microseconds"),
+            "rigval_version": rigval.__version__}
+    part = out.with_name(out.name + ".part")
+    try:
+        write_recording(part, frames, dbcs={name: texts for name in frames.bus_names},
+                        metadata=meta, decode=decode)
+        os.replace(part, out)
+    except BaseException:
+        part.unlink(missing_ok=True)
+        raise
+    return out, frames

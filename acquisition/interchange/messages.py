@@ -1,0 +1,75 @@
+"""RawFrames <-> python-can Messages as python-can's file readers and writers expect them:
+`dlc` of an FD frame is its data length (python-can's convention), `channel` the bus
+index (an int, as BLF/ASC/MF4 store channel numbers)."""
+
+import contextlib
+import logging
+import warnings
+
+import can
+import numpy as np
+
+from acquisition.can_messages import frames_from_messages, messages_from_frames
+from acquisition.raw_frames import FD_DLC_TO_LEN, FLAG_FD, FLAG_REMOTE, RawFrames
+
+
+def to_messages(frames: RawFrames) -> list[can.Message]:
+    """Messages of `frames`, channel = bus index, FD dlc = data length."""
+    messages = messages_from_frames(frames)
+    fd = (frames.flags & FLAG_FD) != 0
+    for i in np.flatnonzero(fd).tolist():
+        messages[i].dlc = int(frames.length[i])
+    for msg, bus in zip(messages, frames.bus.tolist(), strict=True):
+        msg.channel = bus
+    return messages
+
+
+def channel_name(channel) -> str:
+    """Bus name for a python-can channel: can<N> for numbers, else the cleaned text."""
+    if channel is None or channel == "":
+        return "can0"
+    if isinstance(channel, int) or str(channel).isdigit():
+        return f"can{int(channel)}"
+    clean = "".join(c if c.isalnum() or c in "_-" else "_" for c in str(channel)).strip("_")
+    return clean[:64] or "can0"
+
+
+def from_messages(messages: list[can.Message], bus: str | None = None) -> RawFrames:
+    """Time-sorted RawFrames of Messages read from a file; one bus per channel, or all on
+    `bus`. FD DLC codes are recomputed from the data length."""
+    names = [bus or channel_name(m.channel) for m in messages]
+    order_names = list(dict.fromkeys(names)) or [bus or "can0"]
+    parts, index = [], []
+    for k, name in enumerate(order_names):
+        rows = [i for i, n in enumerate(names) if n == name]
+        part = frames_from_messages([messages[i] for i in rows], name)
+        parts.append(part)
+        index.append(np.full(len(rows), k, np.uint16))
+    width = max((p.data.shape[1] for p in parts), default=0)
+    cat = lambda key: np.concatenate([getattr(p, key) for p in parts])  # noqa: E731
+    data = np.concatenate([np.pad(p.data, ((0, 0), (0, width - p.data.shape[1])))
+                           for p in parts]) if parts else np.zeros((0, 0), np.uint8)
+    flags, length, dlc = cat("flags"), cat("length"), cat("dlc")
+    fd = (flags & FLAG_FD) != 0
+    # CAN FD has no remote frames (ISO 11898-1); python-can's ASC reader flags an empty FD
+    # frame as remote
+    flags = np.where(fd, flags & ~np.uint8(FLAG_REMOTE), flags).astype(np.uint8)
+    dlc = np.where(fd, np.searchsorted(FD_DLC_TO_LEN, length), dlc).astype(np.uint8)
+    ts = cat("timestamp_ns")
+    order = np.argsort(ts, kind="stable")
+    return RawFrames(ts[order], cat("arbitration_id")[order], flags[order], dlc[order],
+                     length[order], data[order], np.concatenate(index)[order], order_names)
+
+
+@contextlib.contextmanager
+def quiet_python_can():
+    """Silence python-can's per-frame warnings (e.g. TRC's "not implemented") meanwhile."""
+    log = logging.getLogger("can")
+    level = log.level
+    log.setLevel(logging.ERROR)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            yield
+    finally:
+        log.setLevel(level)

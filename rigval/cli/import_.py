@@ -1,0 +1,44 @@
+"""`rigval import`: another tool's CAN log -> a rigval recording (DBC attached, decoded)."""
+
+NAME = "import"
+HELP = "convert a CAN log (.log candump -L, .asc, .blf, .trc, .csv, .mf4) into a recording"
+ORDER = 41
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("file", metavar="FILE", help="CAN log: .log (candump -L), .asc, "
+                        ".blf, .trc, .csv (python-can) or .mf4")
+    parser.add_argument("-o", "--out", required=True, metavar="OUT.mcap", help="recording")
+    parser.add_argument("--dbc", action="append", default=[], metavar="FILE",
+                        help="DBC to attach and decode with (repeatable; default: the "
+                        "shipped rig.dbc)")
+    parser.add_argument("--bus", metavar="NAME", help="put every frame on this bus (default: "
+                        "one bus per channel, can<N>)")
+    parser.add_argument("--start-time", metavar="ISO",
+                        help="start of a log with relative timestamps, e.g. "
+                        "2026-01-01T10:00:00+00:00 (default: the file's time)")
+    parser.add_argument("--no-decode", action="store_true", help="raw layer only")
+
+
+def run(args) -> int:
+    import sys
+    from datetime import datetime
+
+    from acquisition.interchange.import_frames import import_file
+    from acquisition.recording_format import check_bus_name
+    from rigval.errors import RigvalError
+
+    start = None
+    if args.start_time:
+        try:
+            start = datetime.fromisoformat(args.start_time)
+        except ValueError:
+            raise RigvalError(f"--start-time: not an ISO 8601 time: {args.start_time!r}"
+                              ) from None
+    if args.bus:
+        check_bus_name(args.bus)
+    out, frames = import_file(args.file, args.out, args.dbc or None, args.bus, start,
+                              decode=not args.no_decode)
+    sys.stderr.write(f"rigval import: {len(frames)} frames on {', '.join(frames.bus_names)} "
+                     f"-> {out}\n")
+    return 0

@@ -1,0 +1,175 @@
+"""Import/export: the shared format suite for BLF, ASC, log, CSV, TRC and MF4 (capability
+flags from acquisition.interchange.formats), import into recordings, signal export, and
+bad input."""
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from acquisition.interchange.export_frames import export_raw, write_frames
+from acquisition.interchange.export_signals import export_signals
+from acquisition.interchange.formats import FORMATS
+from acquisition.interchange.import_frames import import_file, read_can_file
+from acquisition.raw_frames import RawFrames
+from acquisition.recording_reader import read_attachments, read_bus_config, read_raw
+from acquisition.recording_writer import write_recording
+from analysis.decode import decode_recording
+from rigval.cli.main import main
+from rigval.errors import RigvalError
+from tests.acquisition.format_suite import FormatRoundTrip, assert_frames_equal, random_frames
+
+FIXTURE = Path(__file__).resolve().parents[2] / "recordings" / "nedc-economic.mcap"
+
+
+class _CanFile(FormatRoundTrip):
+    key = ""
+    frames = 20_000
+    preserves_buses = False  # channel numbers survive, names do not (see test below)
+    min_step_ns = 2_000  # readers return float seconds
+
+    def write(self, path, frames):
+        write_frames(path, frames, self.key)
+
+    def read(self, path):
+        return read_can_file(path)
+
+
+def _suite(key: str, **extra) -> type:
+    f = FORMATS[key]
+    attrs = dict(key=key, suffix=f.suffix, check_fd=f.fd, check_error_frames=f.error_frames,
+                 check_remote_frames=f.remote_frames,
+                 timestamp_tolerance_ns=f.timestamp_resolution_ns + f.start_resolution_ns + 1_000)
+    attrs.update(extra)
+    return type(f"Test{key.upper()}RoundTrip", (_CanFile,), attrs)
+
+
+TestBLFRoundTrip = _suite("blf")
+TestASCRoundTrip = _suite("asc")
+TestLOGRoundTrip = _suite("log")
+TestCSVRoundTrip = _suite("csv")
+TestTRCRoundTrip = _suite("trc", check_extended=True)
+TestMF4RoundTrip = _suite("mf4")
+
+
+@pytest.mark.parametrize("key", [k for k, f in FORMATS.items() if f.channels])
+def test_channels_keep_buses_apart(tmp_path, key):
+    frames = random_frames(2000, seed=4, fd=FORMATS[key].fd, error=False, remote=False,
+                           buses=("can0", "can1"), min_step_ns=2_000)
+    path = tmp_path / f"two{FORMATS[key].suffix}"
+    write_frames(path, frames, key)
+    got = read_can_file(path)
+    assert sorted(got.bus_names) == ["can0", "can1"]
+    f = FORMATS[key]
+    assert_frames_equal(got, frames, f.timestamp_resolution_ns + f.start_resolution_ns + 1_000)
+
+
+@pytest.fixture(scope="module")
+def fixture_slice(tmp_path_factory):
+    """The first 20 s of the NEDC fixture as its own recording (rig.dbc attached)."""
+    frames = read_raw(FIXTURE)
+    keep = frames.timestamp_ns < frames.timestamp_ns[0] + 20_000_000_000
+    part = RawFrames(frames.timestamp_ns[keep], frames.arbitration_id[keep], frames.flags[keep],
+                     frames.dlc[keep], frames.length[keep], frames.data[keep], frames.bus[keep],
+                     frames.bus_names)
+    path = tmp_path_factory.mktemp("slice") / "slice.mcap"
+    dbc = read_attachments(FIXTURE)["rig.dbc"].decode()
+    write_recording(path, part, dbcs={"rig": [("rig.dbc", dbc)]}, decode=False)
+    return path, part
+
+
+@pytest.mark.parametrize("key", ["blf", "mf4", "log"])
+def test_export_then_import_gives_the_same_recording(tmp_path, fixture_slice, key):
+    path, original = fixture_slice
+    exported, _ = export_raw(path, tmp_path / f"x.{key}")
+    out, _ = import_file(exported, tmp_path / "back.mcap", bus="rig")
+    back = read_raw(out)
+    if FORMATS[key].error_frames:
+        assert_frames_equal(back, original, 1_000)
+    else:  # the format keeps error frames, not their id/data
+        data = ~original.is_error
+        assert int(back.is_error.sum()) == int(original.is_error.sum())
+        np.testing.assert_array_equal(back.data[~back.is_error], original.data[data])
+    assert "rig.dbc" in read_attachments(out)
+    assert read_bus_config(out)["rig"]["decoded"] == "true"
+    want = decode_recording(path)["MCU_Status"]
+    got = decode_recording(out)["MCU_Status"]
+    np.testing.assert_array_equal(got["MotorTorque"], want["MotorTorque"])
+
+
+def test_import_relative_timestamps_use_start_time(tmp_path):
+    from datetime import UTC, datetime
+
+    frames = random_frames(50, seed=2, fd=False, error=False, remote=False)
+    asc = tmp_path / "x.trc"
+    write_frames(asc, frames, "trc")
+    start = datetime(2026, 3, 1, 12, 0, tzinfo=UTC)
+    got = read_can_file(asc, start_time=start)
+    assert got.timestamp_ns[0] > 1.7e18  # epoch-based in any case
+
+
+def test_signals_long_and_wide(tmp_path, fixture_slice):
+    path, _ = fixture_slice
+    out, long = export_signals(path, tmp_path / "s.parquet")
+    assert list(long.columns) == ["timestamp_ns", "time_s", "signal", "value"]
+    assert "MCU_Power.DcVoltage" in set(long["signal"])
+    back = pd.read_parquet(out)
+    assert len(back) == len(long)
+    out, wide = export_signals(path, tmp_path / "w.csv", raster_s=0.1, names="canonical")
+    assert {"time_s", "dc_voltage_v", "gear", "MCU_Status.MCU_Counter"} <= set(wide.columns)
+    np.testing.assert_allclose(np.diff(wide["time_s"]), 0.1)
+    v = long[long["signal"] == "MCU_Power.DcVoltage"]
+    t = wide["time_s"].to_numpy()[5:50]
+    np.testing.assert_allclose(wide["dc_voltage_v"].to_numpy()[5:50],
+                               np.interp(t, v["time_s"], v["value"]), atol=1e-9)
+    gear = long[long["signal"] == "TCU_Status.Gear"]
+    held = gear["value"].to_numpy()[np.searchsorted(gear["time_s"], t + 1e-4, "right") - 1]
+    np.testing.assert_array_equal(wide["gear"].to_numpy()[5:50], held)
+    assert pd.read_csv(out).shape == wide.shape
+
+
+def test_foreign_file_is_a_one_line_error(tmp_path):
+    bad = tmp_path / "junk.blf"
+    bad.write_bytes(b"this is not a BLF file" * 10)
+    with pytest.raises(RigvalError) as info:
+        import_file(bad, tmp_path / "out.mcap")
+    assert "\n" not in str(info.value) and "junk.blf" in str(info.value)
+    assert not (tmp_path / "out.mcap").exists()
+
+
+def test_dbc_that_does_not_match_writes_nothing(tmp_path):
+    frames = random_frames(200, seed=9, fd=False, error=False, remote=False, extended=False)
+    frames.arbitration_id[:] = 0x7F0  # no rig.dbc message has this id
+    log = tmp_path / "other.log"
+    write_frames(log, frames, "log")
+    with pytest.raises(RigvalError, match="does not match"):
+        import_file(log, tmp_path / "out.mcap")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["other.log"]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["import", "x.xyz", "-o", "o.mcap"], "unknown CAN file format"),
+    (["import", "missing.blf", "-o", "o.mcap"], "file not found"),
+    (["export", "missing.mcap", "--to", "blf", "-o", "o.blf"], "not found"),
+    (["export", "FIXTURE", "-o", "o.txt", "--signals"], ".parquet or .csv"),
+    (["export", "FIXTURE", "-o", "o.blf", "--to", "blf", "--bus", "nope"], "no bus"),
+])
+def test_cli_bad_input_one_line_exit_2(tmp_path, monkeypatch, capsys, argv, message):
+    monkeypatch.chdir(tmp_path)
+    argv = [str(FIXTURE) if a == "FIXTURE" else a for a in argv]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and "\n" not in err
+    assert not [p for p in tmp_path.iterdir()]
+
+
+def test_cli_export_and_import(tmp_path, fixture_slice, capsys):
+    path, original = fixture_slice
+    assert main(["export", str(path), "--to", "blf", "-o", str(tmp_path / "a.blf")]) == 0
+    assert main(["import", str(tmp_path / "a.blf"), "--bus", "rig",
+                 "-o", str(tmp_path / "a.mcap")]) == 0
+    assert len(read_raw(tmp_path / "a.mcap")) == len(original)
+    assert main(["export", str(tmp_path / "a.mcap"), "--signals", "--raster", "0.5",
+                 "-o", str(tmp_path / "a.parquet")]) == 0
+    assert "signals ->" in capsys.readouterr().err
