@@ -15,6 +15,7 @@ import json
 import re
 import sys
 import time
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -114,7 +115,22 @@ def with_values(vehicle: Vehicle, values: dict[str, float]) -> Vehicle:
                       regen=dc.replace(vehicle.regen, brake_share=values["regen_brake_share"]))
 
 
-def residual_vector(result: dict) -> np.ndarray:
+# Plausibility of the motor map away from the cycles' operating points: a PMSM + inverter of
+# this size keeps light-load efficiency at top speed near the MODEL-NOTES value (0.861 at
+# 9000 rpm / 30 Nm); below MAP_MIN_ETA the ω³ loss term would be tens of kW (implausible).
+MAP_CHECK_POINT = (9000.0, 30.0)  # rpm, Nm
+MAP_MIN_ETA, MAP_ETA_SCALE = 0.85, 0.01
+
+
+def map_plausibility(vehicle: Vehicle) -> float:
+    """One-sided residual: 0 while eta(MAP_CHECK_POINT) >= MAP_MIN_ETA, else the shortfall / 1 %."""
+    from sims.motor import efficiency
+
+    eta = float(efficiency(*MAP_CHECK_POINT, vehicle.motor))
+    return max(0.0, MAP_MIN_ETA - eta) / MAP_ETA_SCALE
+
+
+def residual_vector(result: dict, vehicle: Vehicle | None = None) -> np.ndarray:
     """Scaled residuals: 1.0 = exactly at the tolerance of the issue's targets."""
     r = [result[key][name]["rel_err"] / REL_TOL
          for key in ("accel_s", "nedc_range_km", "udds_range_km") for name in SCHEDULES]
@@ -125,6 +141,7 @@ def residual_vector(result: dict) -> np.ndarray:
     v1 = result["first_upshift_kmh"]
     r.append(((v1 if v1 is not None else 0.0) - 0.5 * (lo + hi)) / (0.5 * (hi - lo)))
     r.append((result["nedc_economic_upshifts"] - PAPER_UPSHIFTS) / SHIFT_TOL)
+    r.append(map_plausibility(vehicle) if vehicle is not None else 0.0)
     return np.array(r)
 
 
@@ -156,7 +173,8 @@ def calibrate(vehicle: Vehicle | None = None, max_nfev: int = 200, log=print,
     def fun(z):
         calls[0] += 1
         try:
-            res = barrier(residual_vector(evaluate(vehicle, _to_values(z))))
+            values = _to_values(z)
+            res = barrier(residual_vector(evaluate(vehicle, values), with_values(vehicle, values)))
         except RigvalError as exc:  # a corner without a valid schedule: push away from it
             log(f"  eval {calls[0]}: {exc}")
             return np.full(len(_residual_names()), 10.0)
@@ -176,7 +194,8 @@ def calibrate(vehicle: Vehicle | None = None, max_nfev: int = 200, log=print,
         "bounds": {p.name: [p.lo, p.hi] for p in PARAMETERS},
         "at_bound": [p.name for p, z in zip(PARAMETERS, fit.x, strict=True)
                      if z < 1e-3 or z > 1 - 1e-3],
-        "scaled_residuals": dict(zip(_residual_names(), residual_vector(result).tolist(),
+        "scaled_residuals": dict(zip(_residual_names(),
+                                     residual_vector(result, with_values(vehicle, values)).tolist(),
                                      strict=True)),
         "result": result,
     }
@@ -184,7 +203,8 @@ def calibrate(vehicle: Vehicle | None = None, max_nfev: int = 200, log=print,
 
 def _residual_names() -> list[str]:
     return ([f"{k}.{n}" for k in ("accel_s", "nedc_range_km", "udds_range_km") for n in SCHEDULES]
-            + [f"gain_pp.{c}" for c in CYCLES] + ["first_upshift_kmh", "nedc_upshifts"])
+            + [f"gain_pp.{c}" for c in CYCLES]
+            + ["first_upshift_kmh", "nedc_upshifts", "motor_map_eta_9000rpm_30nm"])
 
 
 def _fmt(x: float) -> str:
@@ -235,10 +255,12 @@ def _calibration_table(fit: dict) -> str:
              f"status = {json.dumps(str(fit['status']))}",
              f"evaluations = {fit['evaluations']}",
              f"model_runs = {fit.get('model_runs', fit['evaluations'])}",
-             "reproduce = \"python -m sims.calibration --write\"",
-             "residual_scale = \"rel_err / 0.05, gain error / 2 pp, (first up-shift - 30) / 5 km/h, (up-shifts - 9) / 1\"",
+             "reproduce = \"python -m sims.calibration --restart --write\"",
+             "residual_scale = \"rel_err / 0.05, gain error / 2 pp, (first up-shift - 30) / 5 km/h, (up-shifts - 9) / 1, max(0, 0.85 - eta(9000 rpm, 30 Nm)) / 0.01\"",
              "", "[calibration.parameters]"]
     lines += [f"{k} = {_fmt(x)}" for k, x in fit["values"].items()]
+    lines += ["", "[calibration.start]"]
+    lines += [f"{k} = {_fmt(x)}" for k, x in fit["start"].items()]
     lines += ["", "[calibration.bounds]"]
     lines += [f"{k} = [{_fmt(a)}, {_fmt(b)}]" for k, (a, b) in fit["bounds"].items()]
     lines += ["", "[calibration.residuals]"]
@@ -253,9 +275,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="calibration-fit.json", help="fit report (JSON)")
     ap.add_argument("--write", action="store_true", help="write the fit into the vehicle file")
     ap.add_argument("--start", help="JSON object of starting values (names as in PARAMETERS)")
+    ap.add_argument("--restart", action="store_true",
+                    help="start from the file's [calibration.start] (reproduces the stored fit)")
     args = ap.parse_args(argv)
     path = Path(args.vehicle) if args.vehicle else DEFAULT_VEHICLE
     start = json.loads(args.start) if args.start else None
+    if args.restart:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+        start = {**doc.get("calibration", {}).get("start", {}), **(start or {})}
     fit = calibrate(load_vehicle(path), args.max_evals,
                     log=lambda m: print(m, file=sys.stderr, flush=True), start=start)
     Path(args.out).write_text(json.dumps(fit, indent=2, default=float), encoding="utf-8")

@@ -14,6 +14,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from rigval.errors import RigvalError
+from sims import dynamics
 from sims.motor import RPM_TO_RAD_S, max_torque_nm
 from sims.shift_schedule import (
     DOWNSHIFT_OFFSET_AN,
@@ -25,7 +26,7 @@ from sims.shift_schedule import (
 )
 from sims.vehicle import Vehicle
 
-KMH_PER_MPS = 3.6
+KMH_PER_MPS = dynamics.KMH_PER_MPS
 DEFAULT_THROTTLES = tuple(np.round(np.arange(0.1, 1.0001, 0.1), 6))  # paper: 10-100 %
 SCAN_STEP_KMH = 0.25  # sign-scan resolution before brentq refines a bracket
 
@@ -43,9 +44,8 @@ class Crossing:
 
 
 def motor_speed_rpm(vehicle: Vehicle, gear: int, speed_kmh) -> np.ndarray:
-    """Motor speed in `gear` (1-based) at vehicle speed(s) in km/h."""
-    i = vehicle.transmission.ratios[gear - 1]
-    return np.asarray(speed_kmh, float) / KMH_PER_MPS / vehicle.wheel_radius_m * i / RPM_TO_RAD_S
+    """Motor speed in `gear` (1-based) at vehicle speed(s) in km/h (sims.dynamics, in km/h)."""
+    return dynamics.motor_speed_rpm(vehicle, np.asarray(speed_kmh, float) / KMH_PER_MPS, gear)
 
 
 def gear_max_speed_kmh(vehicle: Vehicle, gear: int) -> float:
@@ -54,26 +54,17 @@ def gear_max_speed_kmh(vehicle: Vehicle, gear: int) -> float:
     return vehicle.motor.max_speed_rpm * RPM_TO_RAD_S * vehicle.wheel_radius_m / i * KMH_PER_MPS
 
 
-def road_load_n(vehicle: Vehicle, speed_kmh) -> np.ndarray:
-    """Level-road resistance m g f + 1/2 rho C_D A v^2 (eq 1, alpha = 0)."""
-    rl, v = vehicle.road_load, np.asarray(speed_kmh, float) / KMH_PER_MPS
-    aero = 0.5 * rl.air_density_kg_m3 * rl.drag_coefficient * rl.frontal_area_m2
-    return vehicle.mass_kg * rl.gravity_m_s2 * rl.rolling_resistance + aero * v * v
-
-
 def wheel_force_n(vehicle: Vehicle, gear: int, speed_kmh, throttle) -> np.ndarray:
-    """Tractive force at throttle alpha: alpha T_max(n) i eta_T / r (zero beyond max speed)."""
-    tr = vehicle.transmission
+    """Tractive force at throttle alpha: alpha T_max(n) through the driveline (sims.dynamics)."""
     t = np.asarray(throttle, float) * max_torque_nm(motor_speed_rpm(vehicle, gear, speed_kmh),
                                                      vehicle.motor)
-    return t * tr.ratios[gear - 1] * tr.efficiency / vehicle.wheel_radius_m
+    return dynamics.tractive_force_n(vehicle, t, gear)
 
 
 def acceleration_m_s2(vehicle: Vehicle, gear: int, speed_kmh, throttle) -> np.ndarray:
-    """Eq (1) on a level road: (F_trac - F_road) / (delta_n m)."""
-    delta = vehicle.transmission.rotating_mass_factors[gear - 1]
-    f = wheel_force_n(vehicle, gear, speed_kmh, throttle) - road_load_n(vehicle, speed_kmh)
-    return f / (delta * vehicle.mass_kg)
+    """Eq (1) on a level road at throttle alpha in `gear` (sims.dynamics, speed in km/h)."""
+    return dynamics.acceleration_m_s2(vehicle, np.asarray(speed_kmh, float) / KMH_PER_MPS,
+                                      throttle, gear)
 
 
 def first_sign_change(f, lo: float, hi: float, step: float = SCAN_STEP_KMH,

@@ -7,6 +7,7 @@ schedule's shifts on one NEDC (rig: 9 up, 9 down, first up-shift about 30 km/h).
 
 from __future__ import annotations
 
+import dataclasses as dc
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -41,6 +42,10 @@ SHIFT_TOL = 1  # 9 +- 1 shifts
 FIRST_UPSHIFT_KMH_RANGE = (25.0, 35.0)
 RANGE_DT_S = 0.05  # range runs: within 0.1 % of dt = 0.01 s (measured) and 5x faster
 TRACE_DT_S = 0.01  # single-cycle runs for shift counts and figures
+# Targets the calibration could not meet with plausible parameters, with the reason
+# (docs/calibration.md); the paper test accepts exactly these as failing.
+KNOWN_UNREACHABLE: dict[str, str] = {}
+BLENDED_BRAKE_SHARE = 0.6  # sensitivity: the braking schedule on a car that regenerates more
 
 
 @dataclass
@@ -141,18 +146,31 @@ def run_paper(vehicle: Vehicle | str | Path | None = None, schedules: dict | Non
             "paper": 100.0 * (PAPER_RANGE_KM[c]["economic"] / PAPER_RANGE_KM[c]["dynamic"] - 1.0)}
         for c in CYCLES}
     if braking:
-        regen = regen_schedule(vehicle)
-        res["regen_schedule"] = {}
-        for c in CYCLES:
-            say(f"{c.upper()} range, economic + braking schedule")
-            without = res[f"{c}_range_km"]["economic"]["ours"]
-            with_ = depletion_range_km(vehicle, load_cycle(c), schedules["economic"], braking=regen)
-            res["regen_schedule"][c] = {"without_km": without, "with_km": with_,
-                                        "gain_pct": 100.0 * (with_ / without - 1.0)}
-        res["regen_schedule"]["regen_brake_share"] = vehicle.regen.brake_share
+        say("braking schedule")
+        res["regen_schedule"] = braking_schedule_effect(vehicle, schedules["economic"],
+                                                        res["nedc_range_km"]["economic"]["ours"],
+                                                        res["udds_range_km"]["economic"]["ours"])
+        blended = dc.replace(vehicle, regen=dc.replace(vehicle.regen,
+                                                       brake_share=BLENDED_BRAKE_SHARE))
+        res["regen_schedule_blended_car"] = braking_schedule_effect(
+            blended, economic_schedule(blended))
     res["checks"] = check_targets(res)
     res["all_targets_met"] = all(res["checks"].values())
     return PaperRun(res, traces, schedules, vehicle)
+
+
+def braking_schedule_effect(vehicle: Vehicle, economic: ShiftSchedule,
+                            nedc_km: float | None = None, udds_km: float | None = None) -> dict:
+    """Economic-schedule range without and with the braking schedule, per cycle."""
+    regen = regen_schedule(vehicle)
+    out: dict = {"regen_brake_share": vehicle.regen.brake_share}
+    for c, known in (("nedc", nedc_km), ("udds", udds_km)):
+        cycle = load_cycle(c)
+        without = known if known is not None else depletion_range_km(vehicle, cycle, economic)
+        with_ = depletion_range_km(vehicle, cycle, economic, braking=regen)
+        out[c] = {"without_km": without, "with_km": with_,
+                  "gain_pct": 100.0 * (with_ / without - 1.0)}
+    return out
 
 
 def check_targets(res: dict) -> dict[str, bool]:

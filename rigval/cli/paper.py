@@ -26,11 +26,15 @@ def format_result(res: dict) -> str:
     lines.append(f"NEDC economic shifts: {res['nedc_economic_upshifts']} up, "
                  f"{res['nedc_economic_downshifts']} down (rig: 9, 9); first up-shift at "
                  + (f"{v1:.1f} km/h" if v1 is not None else "none") + " (rig: about 30)")
-    if "regen_schedule" in res:
-        for c, r in res["regen_schedule"].items():
-            if not isinstance(r, dict):
-                continue
-            lines.append(f"braking schedule, {c.upper()} economic range: {r['without_km']:.2f} -> "
+    for key, label in (("regen_schedule", "braking schedule"),
+                       ("regen_schedule_blended_car", "braking schedule, regen share")):
+        block = res.get(key)
+        if not block:
+            continue
+        tag = f"{label} {block['regen_brake_share']:.2f}" if key.endswith("car") else label
+        for c in ("nedc", "udds"):
+            r = block[c]
+            lines.append(f"{tag}, {c.upper()} economic range: {r['without_km']:.2f} -> "
                          f"{r['with_km']:.2f} km ({r['gain_pct']:+.2f} %)")
     failed = [k for k, ok in res["checks"].items() if not ok]
     lines.append("all targets met" if not failed else "targets missed: " + "; ".join(failed))

@@ -6,9 +6,9 @@ import pytest
 
 from sims.accel import accel_time_s
 from sims.shift_schedule import general_schedule
-from sims.vehicle import load_vehicle
+from tests.sims.reference_car import reference_car
 
-VEH = load_vehicle()
+VEH = reference_car()  # fixed MODEL-NOTES values: the shipped file is calibrated
 
 
 def test_constant_torque_phase_matches_closed_form():

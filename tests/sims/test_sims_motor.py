@@ -7,9 +7,9 @@ import pytest
 
 from rigval.errors import RigvalError
 from sims import motor as m
-from sims.vehicle import load_vehicle
+from tests.sims.reference_car import reference_car
 
-MOTOR = load_vehicle().motor
+MOTOR = reference_car().motor  # fixed MODEL-NOTES values: the shipped file is calibrated
 C = m.parametric_coefficients(MOTOR.efficiency)
 
 

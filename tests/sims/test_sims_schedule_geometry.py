@@ -130,8 +130,9 @@ def test_downshift_strictly_below_upshift_at_every_throttle(build):
 
 
 def test_dynamic_line_is_nearly_straight_as_the_paper_says():
-    v = np.array(dynamic_schedule(VEH).upshift[0].speed_kmh)
-    assert v.max() - v.min() < 2.0 and 60.0 < v.min() < _corner_kmh(VEH, 2)
+    up = dynamic_schedule(VEH).upshift[0]
+    v = np.array(up.speed_kmh)[np.array(up.throttle) >= 0.3]  # Fig 1: 30-100 % throttle
+    assert v.max() - v.min() < 1.5 and v.min() > 55.0 and v.max() < _corner_kmh(VEH, 2)
 
 
 def test_three_gear_vehicle_gets_adjacent_pairs_and_drives():

@@ -5,9 +5,9 @@ import pytest
 
 from rigval.errors import RigvalError
 from sims import shift_schedule as ss
-from sims.vehicle import load_vehicle
+from tests.sims.reference_car import reference_car
 
-VEH = load_vehicle()
+VEH = reference_car()  # fixed MODEL-NOTES values: the shipped file is calibrated
 
 
 def test_line_ends_and_interpolation():

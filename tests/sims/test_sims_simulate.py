@@ -11,9 +11,9 @@ from rigval.signals import SIM_RESULT_COLUMNS
 from sims import dynamics, motor
 from sims.cycles import Cycle, load_cycle
 from sims.simulate import simulate
-from sims.vehicle import load_vehicle
+from tests.sims.reference_car import reference_car
 
-VEH = load_vehicle()
+VEH = reference_car()  # fixed MODEL-NOTES values: the shipped file is calibrated
 
 
 def _steady(kmh: float, seconds: float = 40.0) -> Cycle:

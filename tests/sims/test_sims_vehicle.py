@@ -30,9 +30,9 @@ def _variant(tmp_path, old, new):
     [
         ("mass_kg = 1780.0", "", r"missing key vehicle\.mass_kg"),
         ("mass_kg = 1780.0", "mass_kg = -5", r"vehicle\.mass_kg = -5 out of range"),
-        ("drag_coefficient = 0.31", 'drag_coefficient = "x"', r"road_load\.drag_coefficient must be a number"),
+        ("drag_coefficient = ", 'drag_coefficient = "x" #', r"road_load\.drag_coefficient must be a number"),
         ('model = "parametric"', 'model = "magic"', r"motor\.efficiency\.model"),
-        ("rotating_mass_factors = [1.08, 1.05]", "rotating_mass_factors = [1.2]", r"must have 2 values"),
+        ("rotating_mass_factors = [", "rotating_mass_factors = [1.2] # [", r"must have 2 values"),
         ("[regen]", "[regen_x]", r"missing key regen"),
         ("cells_series = 104", "cells_series = 1.5", r"battery\.cells_series must be an integer"),
     ],
