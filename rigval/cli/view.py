@@ -1,10 +1,15 @@
-"""`rigval view`: open a recording or report.rrd in the Rerun viewer, or say how to."""
+"""`rigval view`: open a recording or report.rrd in the Rerun viewer, or say how to.
+
+A recording (.mcap) is first decoded into FILE.view.rrd beside it (or in the temp dir when
+that folder is read-only): its canonical signals, one plot each, plus the session metadata.
+"""
 
 NAME = "view"
 HELP = "open FILE.mcap or report.rrd in the Rerun viewer (or print how to)"
 ORDER = 42
 
-VIEWABLE_SUFFIXES = (".rrd", ".mcap", ".rbl")
+RRD_SUFFIXES = (".rrd", ".rbl")
+RECORDING_SUFFIX = ".mcap"
 
 
 def add_arguments(parser) -> None:
@@ -27,6 +32,25 @@ def has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
+def viewable_rrd(path):
+    """The .rrd to open for `path`: itself, or a recording decoded into FILE.view.rrd."""
+    import os
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    if path.suffix.lower() in RRD_SUFFIXES:
+        return path
+    from analysis.reports.recording_rrd import write_recording_rrd
+
+    folder = path.parent if os.access(path.parent, os.W_OK) else Path(tempfile.gettempdir())
+    target = folder / f"{path.stem}.view.rrd"
+    sys.stderr.write(f"decoding {path} into {target} ...\n")
+    rrd, names = write_recording_rrd(path, target)
+    sys.stderr.write(f"{len(names)} signals: {', '.join(names)}\n")
+    return rrd
+
+
 def run(args) -> int:
     import subprocess
     from pathlib import Path
@@ -36,26 +60,27 @@ def run(args) -> int:
     path = Path(args.file)
     if not path.is_file():
         raise RigvalError(f"file not found: {path}")
-    if path.suffix.lower() not in VIEWABLE_SUFFIXES:
+    if path.suffix.lower() not in (*RRD_SUFFIXES, RECORDING_SUFFIX):
         raise RigvalError(
             f"{path}: cannot view {path.suffix or 'a file without suffix'} "
-            f"(expected {', '.join(VIEWABLE_SUFFIXES)})"
+            f"(expected .mcap, .rrd or .rbl)"
         )
+    rrd = viewable_rrd(path)
     exe = rerun_executable()
     if not has_display():
         print(
-            f"no display here (DISPLAY/WAYLAND_DISPLAY unset): open it with `rerun {path}` on a "
-            f"machine with a display, or serve it to a browser with `{exe} --serve-web {path}`"
+            f"no display here (DISPLAY/WAYLAND_DISPLAY unset): open it with `rerun {rrd}` on a "
+            f"machine with a display, or serve it to a browser with `{exe} --serve-web {rrd}`"
         )
         return 0
     try:
         subprocess.Popen(
-            [exe, str(path)],
+            [exe, str(rrd)],
             start_new_session=True,
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
         )
     except OSError as exc:
         raise RigvalError(f"cannot start the Rerun viewer {exe}: {exc}") from None
-    print(f"opened {path} in the Rerun viewer")
+    print(f"opened {rrd} in the Rerun viewer")
     return 0
