@@ -20,8 +20,9 @@ def add_arguments(parser) -> None:
 
 def _say(step: int, text: str) -> None:
     import sys
+    import time
 
-    sys.stderr.write(f"[{step}/{STEPS}] {text}\n")
+    sys.stderr.write(f"[{step}/{STEPS}] {time.strftime('%H:%M:%S')} {text}\n")
     sys.stderr.flush()
 
 
@@ -38,13 +39,13 @@ def run(args) -> int:
     if not args.speed > 0:
         raise RigvalError(f"--speed must be > 0, got {args.speed}")
     out = Path(args.out)
+    started = time.monotonic()
+    config = replace(RigConfig(), seed=args.seed)
+    run_ = build_run(args.cycle, args.schedule, None, config, time.time_ns())
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise RigvalError(f"cannot create {out}: {exc.strerror}") from None
-    started = time.monotonic()
-    config = replace(RigConfig(), seed=args.seed)
-    run_ = build_run(args.cycle, args.schedule, None, config, time.time_ns())
     cycle, schedule = run_.plant.cycle.name, run_.plant.schedule.name
     recording = out / f"rig-{cycle}-{schedule}.mcap"
     _say(1, f"virtual rig -> logger on python-can's in-process 'virtual' bus: {cycle}, "

@@ -1,0 +1,49 @@
+"""`rigval demo`: the whole pipeline end to end on a short cycle (the full NEDC is the
+default), outputs present and named; bad input is one line, exit 2."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from acquisition.recording_reader import read_metadata, read_raw
+from rigval.cli.main import main
+from sims.cycles import load_cycle
+
+
+@pytest.mark.slow
+def test_demo_runs_the_pipeline(tmp_path, capsys):
+    nedc = load_cycle("nedc")
+    cycle = tmp_path / "ece.csv"  # the first urban cycle of the NEDC, 195 s
+    keep = nedc.time_s <= 195
+    pd.DataFrame({"time_s": nedc.time_s[keep], "speed_kmh": nedc.speed_kmh[keep]}).to_csv(
+        cycle, index=False)
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out), "--cycle", str(cycle), "--speed", "50"]) == 0
+    printed = capsys.readouterr().out
+    recording = out / "rig-ece-economic.mcap"
+    for name in ("report.html", "report.rrd", "report.json", "junit.xml", "sim.parquet"):
+        assert (out / name).is_file(), name
+        assert str(out / name) in printed
+    assert str(recording) in printed and "verdict:" in printed and "open:" in printed
+    session = read_metadata(recording)["session"]
+    assert session["rig"] == "virtual" and session["schedule"] == "economic"
+    frames = read_raw(recording)
+    assert len(frames) == int(session["rig_frames_sent"]) - int(session["rig_lost_frames"])
+    report = json.loads((out / "report.json").read_text())
+    assert report["verdict"] in ("PASS", "FAIL")
+    assert np.isfinite(report["signals"]["vehicle_speed_kmh"]["rmse"])
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--cycle", "nocycle"], "unknown cycle"),
+    (["--schedule", "noschedule"], "unknown schedule"),
+    (["--speed", "0"], "--speed"),
+])
+def test_demo_bad_input(tmp_path, capsys, argv, message):
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out), *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and "\n" not in err.strip()
+    assert not out.exists()
