@@ -15,7 +15,7 @@ from pathlib import Path
 import can
 import numpy as np
 
-from acquisition.can_messages import messages_from_frames
+from acquisition.interchange.messages import to_messages
 from acquisition.raw_frames import FLAG_ERROR, FLAG_FD, RawFrames
 from acquisition.recording_reader import read_raw
 from rigval.errors import RigvalError
@@ -74,7 +74,8 @@ def send_frames(bus: can.BusABC, frames: RawFrames, *, speed: float = 1.0,
     """Send `frames` (time-sorted) on `bus`, spaced as their timestamps / speed.
 
     With `loop`, start over after the last frame (one median frame gap later) until `stop`
-    is set. Each Message keeps its frame's timestamp (epoch seconds).
+    is set. Each Message keeps its frame's timestamp (epoch seconds); FD frames carry their
+    data length as `dlc` (python-can's convention, checked by e.g. udp_multicast).
     """
     if not (speed > 0 and np.isfinite(speed)):
         raise RigvalError(f"--speed must be > 0, got {speed}")
@@ -93,7 +94,7 @@ def send_frames(bus: can.BusABC, frames: RawFrames, *, speed: float = 1.0,
         base = start + stats.passes * period_s
         for lo in range(0, n, BLOCK_FRAMES):
             hi = min(lo + BLOCK_FRAMES, n)
-            messages = messages_from_frames(_slice(frames, lo, hi))
+            messages = to_messages(_slice(frames, lo, hi))
             due = base + rel_s[lo:hi]
             i = 0
             while i < hi - lo:

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from acquisition.raw_frames import RawFrames
+from acquisition.raw_frames import FD_DLC_TO_LEN, RawFrames
 from acquisition.recording_reader import read_raw
 from acquisition.replay import load_for_replay, send_frames
 from acquisition.virtual_rig.live import log_virtual
@@ -40,8 +40,12 @@ def test_replay_to_log_round_trip_keeps_every_frame(replayed):
     assert stats.sent == received == len(original) == len(logged)
     assert int(np.count_nonzero(original.is_error)) > 0 or len(original) > 3000
     # the logger stamps frames at reception: compare everything but the timestamps
+    # python-can carries an FD frame's data length as its dlc, and the logger stores msg.dlc
+    # as is: compare the DLC code of FD frames through their length
+    dlc = np.where(logged.is_fd, np.searchsorted(FD_DLC_TO_LEN, logged.length), logged.dlc)
     restamped = RawFrames(original.timestamp_ns, logged.arbitration_id, logged.flags,
-                          logged.dlc, logged.length, logged.data, logged.bus, logged.bus_names)
+                          dlc.astype(np.uint8), logged.length, logged.data, logged.bus,
+                          logged.bus_names)
     assert_frames_equal(restamped, original)
 
 
