@@ -1,0 +1,43 @@
+"""`rigval rig` and `rigval log` as separate processes over udp_multicast, inside a private
+network namespace (nothing leaves the machine): every frame the rig sends is logged."""
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from acquisition.recording_reader import read_metadata, read_raw
+
+RIGVAL = str(Path(sys.executable).with_name("rigval"))
+GROUP = "239.74.163.2"  # IPv4: python-can's IPv6 default delivers nothing on a private lo
+
+
+def _namespace_works() -> bool:
+    if not shutil.which("unshare"):
+        return False
+    probe = subprocess.run(["unshare", "--net", "--map-root-user", "true"],
+                           capture_output=True, check=False)
+    return probe.returncode == 0
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not _namespace_works(), reason="needs unprivileged network namespaces")
+def test_rig_to_logger_over_udp_multicast(tmp_path):
+    out = tmp_path / "udp.mcap"
+    script = (
+        "ip link set lo up; ip route add 224.0.0.0/4 dev lo; "
+        f"{RIGVAL} log --interface udp_multicast --channel {GROUP} --fd --dbc rig "
+        f"--meta cycle=nedc --meta rig=virtual --out {out} --duration 14 --quiet & "
+        "sleep 5; "
+        f"{RIGVAL} rig --interface udp_multicast --channel {GROUP} --cycle nedc "
+        "--schedule general --duration 12 --speed 3 --error-rate 2 --quiet; wait")
+    run = subprocess.run(["unshare", "--net", "--map-root-user", "bash", "-c", script],
+                         capture_output=True, text=True, timeout=120, check=False)
+    assert run.returncode == 0, run.stderr
+    sent = int(run.stderr.split("rigval rig: ")[1].split(" frames sent")[0])
+    frames = read_raw(out)
+    assert len(frames) == sent > 5000
+    assert int(frames.is_error.sum()) > 0 and int(frames.is_fd.sum()) > 0
+    assert read_metadata(out)["session"]["rig"] == "virtual"
