@@ -9,6 +9,7 @@ ratio of the best batch wall times of alternating runs, `end_to_end_*_s` include
 the cluster.
 """
 
+import logging
 import shutil
 import sys
 import tempfile
@@ -88,6 +89,8 @@ def _timed_batch(paths, analyze, out: Path, workers: int) -> tuple[float, float]
 
 
 def run() -> dict:
+    # a worker slow to exit on a busy machine is killed on close: expected, not worth a warning
+    logging.getLogger("distributed.nanny").setLevel(logging.ERROR)
     tmp = Path(tempfile.mkdtemp(prefix="rigval-bench-batch-"))
     try:
         paths, analyze, what, repeats = _inputs(tmp)
