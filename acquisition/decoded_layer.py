@@ -59,25 +59,37 @@ def message_schema(package: str, message: DbcMessage) -> DecodedSchema:
     return DecodedSchema(f"{pkg}.{name}", data, fields)
 
 
+def _layout(fields: tuple[int, ...]) -> np.dtype:
+    """Packed record of (tag, float64) pairs for the given field indices."""
+    spec = []
+    for i in fields:
+        spec.append((f"t{i}", "u1", (len(_tag(i + 1)),)))
+        spec.append((f"v{i}", "<f8"))
+    return np.dtype(spec)
+
+
 def encode_pages(schema: DecodedSchema, decoded: DecodedMessage):
     """Yield (row indices, payload rows (n, L) uint8) per group of frames sharing a layout."""
     n = decoded.timestamp_ns.size
-    presence = np.stack([decoded.present[s] for s in schema.fields], axis=1)  # (n, k)
-    if presence.all():
-        groups = [(np.arange(n), np.ones(len(schema.fields), bool))]
-    else:
-        keys, inverse = np.unique(presence, axis=0, return_inverse=True)
-        groups = [(np.flatnonzero(inverse.ravel() == g), keys[g]) for g in range(len(keys))]
-    for rows, mask in groups:
-        fields = [i for i in range(len(schema.fields)) if mask[i]]
-        tags = [_tag(i + 1) for i in fields]
-        width = sum(len(t) + 8 for t in tags)
-        out = np.empty((rows.size, width), np.uint8)
-        pos = 0
-        for i, tag in zip(fields, tags, strict=True):
-            out[:, pos:pos + len(tag)] = np.frombuffer(tag, np.uint8)
-            pos += len(tag)
-            values = decoded.signals[schema.fields[i]][rows].astype("<f8")
-            out[:, pos:pos + 8] = values.view(np.uint8).reshape(-1, 8)
-            pos += 8
-        yield rows, out
+    k = len(schema.fields)
+    partial = [j for j, name in enumerate(schema.fields) if not decoded.present[name].all()]
+    if not partial:
+        groups = [(np.arange(n), tuple(range(k)))]
+    else:  # multiplexed: one group per combination of present signals
+        code = np.zeros(n, np.int64)
+        for bit, j in enumerate(partial):
+            code |= decoded.present[schema.fields[j]].astype(np.int64) << bit
+        keys, inverse = np.unique(code, return_inverse=True)
+        groups = []
+        for g, key in enumerate(keys.tolist()):
+            absent = {j for bit, j in enumerate(partial) if not (key >> bit) & 1}
+            groups.append((np.flatnonzero(inverse == g),
+                           tuple(j for j in range(k) if j not in absent)))
+    for rows, fields in groups:
+        dtype = _layout(fields)
+        out = np.empty(rows.size, dtype)
+        for i in fields:
+            out[f"t{i}"] = np.frombuffer(_tag(i + 1), np.uint8)
+            values = decoded.signals[schema.fields[i]]
+            out[f"v{i}"] = values if rows.size == n else values[rows]
+        yield rows, out.view(np.uint8).reshape(rows.size, dtype.itemsize)

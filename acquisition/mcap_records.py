@@ -36,6 +36,7 @@ from mcap.records import (
 )
 
 MAGIC = b"\x89MCAP0\r\n"
+ZSTD_LEVEL = 1  # 1.7x faster than level 3 for 4 % larger chunks (measured on rig traffic)
 _MSG_HEADER = 1 + 8 + 2 + 4 + 8 + 8  # opcode, record length, channel, sequence, log, publish
 
 
@@ -91,7 +92,7 @@ class McapRecordWriter:
             raise ValueError(f"unsupported chunk compression {compression!r}")
         self._stream = stream
         self._compression = compression
-        self._zstd = zstandard.ZstdCompressor(level=3) if compression == "zstd" else None
+        self._zstd = zstandard.ZstdCompressor(level=ZSTD_LEVEL) if compression == "zstd" else None
         self._chunk_bytes = chunk_bytes
         self._fsync = fsync
         self._offset = 0

@@ -98,9 +98,13 @@ def encode_block(frames: RawFrames, first_sequence: int) -> bytes:
     width = frames.data.shape[1] if frames.data.ndim == 2 else 0
     if n and width and int(length.min()) == width:
         payload = np.ascontiguousarray(frames.data[:, :width]).tobytes()
-    elif n and width:
-        keep = np.arange(width)[None, :] < length[:, None]
-        payload = frames.data[keep].tobytes()
+    elif n and width:  # gather each frame's first length[i] bytes: cost ~ payload bytes
+        lengths = length.astype(np.int64)
+        total = int(lengths.sum())
+        row_start = np.repeat(np.arange(n, dtype=np.int64) * width - (np.cumsum(lengths) - lengths),
+                              lengths)
+        flat = np.ascontiguousarray(frames.data).reshape(-1)
+        payload = flat[row_start + np.arange(total, dtype=np.int64)].tobytes()
     else:
         payload = b""
     block = RawCanBlock(
@@ -123,8 +127,9 @@ def encode_block(frames: RawFrames, first_sequence: int) -> bytes:
 class DecodedBlock:
     """Columns of one RawCanBlock, data still packed (lengths say where each frame ends)."""
 
-    __slots__ = ("bus", "first_sequence", "timestamp_ns", "arbitration_id", "flags", "dlc",
-                 "length", "packed_data", "device_timestamp_ns")
+    __slots__ = ("bus", "first_sequence", "first_timestamp_ns", "timestamp_delta_ns",
+                 "arbitration_id", "flags", "dlc", "length", "packed_data",
+                 "device_timestamp_ns")
 
     def __init__(self, payload: bytes, where: str = "recording"):
         block = RawCanBlock()
@@ -136,6 +141,8 @@ class DecodedBlock:
         self.bus = block.bus
         self.first_sequence = block.first_sequence
         deltas = np.frombuffer(block.timestamp_delta_ns, "<i8")
+        self.timestamp_delta_ns = deltas
+        self.first_timestamp_ns = block.first_timestamp_ns
         self.arbitration_id = np.frombuffer(block.arbitration_id, "<u4")
         self.flags = np.frombuffer(block.flags, np.uint8)
         self.dlc = np.frombuffer(block.dlc, np.uint8)
@@ -147,7 +154,12 @@ class DecodedBlock:
                  self.length.size}
         if sizes != {n} or int(self.length.sum(dtype=np.int64)) != self.packed_data.size:
             raise RigvalError(f"{where}: raw block with inconsistent column sizes")
-        self.timestamp_ns = np.cumsum(deltas) + (block.first_timestamp_ns - (deltas[0] if n else 0))
+
+    @property
+    def timestamp_ns(self) -> np.ndarray:
+        """Absolute frame times (the first delta of a block is 0 by definition)."""
+        d = self.timestamp_delta_ns
+        return np.cumsum(d) + (self.first_timestamp_ns - (int(d[0]) if d.size else 0))
 
 
 def unpack_data(lengths: np.ndarray, packed: np.ndarray, width: int) -> np.ndarray:

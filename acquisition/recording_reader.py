@@ -28,7 +28,6 @@ from acquisition.recording_format import (
     BUS_STATS_PREFIX,
     RAW_SCHEMA_NAME,
     DecodedBlock,
-    unpack_data,
 )
 from rigval.errors import RigvalError
 
@@ -209,40 +208,63 @@ def _bus_order(index: RecordingIndex, names: set[str]) -> list[str]:
 
 
 def frames_from_blocks(blocks: list[DecodedBlock], bus_names: list[str]) -> RawFrames:
-    """Concatenate decoded raw blocks into one RawFrames sorted by time (stable)."""
-    sizes = [b.length.size for b in blocks]
-    n = int(sum(sizes))
-    width = max((int(b.length.max()) for b in blocks if b.length.size), default=0)
-    ts = np.empty(n, np.int64)
-    ids = np.empty(n, np.uint32)
-    flags = np.empty(n, np.uint8)
-    dlc = np.empty(n, np.uint8)
-    length = np.empty(n, np.uint8)
-    bus = np.empty(n, np.uint16)
-    data = np.zeros((n, width), np.uint8)
-    any_dev = any(b.device_timestamp_ns is not None for b in blocks)
-    dev = np.full(n, -1, np.int64) if any_dev else None
+    """Concatenate decoded raw blocks into one RawFrames sorted by time (stable).
+
+    Columns are concatenated, then payload bytes are scattered straight into their sorted
+    row, one length class at a time, so the cost follows the payload bytes, not N x width.
+    """
+    cat = np.concatenate
+    empty = not blocks
+    sizes = np.array([b.length.size for b in blocks], np.int64)
+    if empty:
+        ts = np.zeros(0, np.int64)
+    else:  # one cumsum over all blocks, then each block shifted to its first timestamp
+        deltas = cat([b.timestamp_delta_ns for b in blocks])
+        ts = np.cumsum(deltas)
+        first_rows = np.cumsum(sizes) - sizes
+        keep = sizes > 0
+        offsets = np.zeros(len(blocks), np.int64)
+        offsets[keep] = (np.array([b.first_timestamp_ns for b in blocks], np.int64)[keep]
+                         - ts[first_rows[keep]] + deltas[first_rows[keep]])
+        ts += np.repeat(offsets, sizes)
+    n = ts.size
+    ids = np.zeros(0, np.uint32) if empty else cat([b.arbitration_id for b in blocks])
+    flags = np.zeros(0, np.uint8) if empty else cat([b.flags for b in blocks])
+    dlc = np.zeros(0, np.uint8) if empty else cat([b.dlc for b in blocks])
+    length = np.zeros(0, np.uint8) if empty else cat([b.length for b in blocks])
+    packed = np.zeros(0, np.uint8) if empty else cat([b.packed_data for b in blocks])
     lookup = {name: i for i, name in enumerate(bus_names)}
-    pos = 0
-    for b, k in zip(blocks, sizes, strict=True):
-        s = slice(pos, pos + k)
-        ts[s] = b.timestamp_ns
-        ids[s] = b.arbitration_id
-        flags[s] = b.flags
-        dlc[s] = b.dlc
-        length[s] = b.length
-        bus[s] = lookup[b.bus]
-        data[s] = unpack_data(b.length, b.packed_data, width)
-        if dev is not None and b.device_timestamp_ns is not None:
-            dev[s] = b.device_timestamp_ns
-        pos += k
-    frames = RawFrames(ts, ids, flags, dlc, length, data, bus, list(bus_names), dev)
+    bus = np.repeat(np.array([lookup[b.bus] for b in blocks], np.uint16),
+                    sizes) if blocks else np.zeros(0, np.uint16)
+    dev = None
+    if any(b.device_timestamp_ns is not None for b in blocks):
+        dev = cat([b.device_timestamp_ns if b.device_timestamp_ns is not None
+                   else np.full(b.length.size, -1, np.int64) for b in blocks])
     if n > 1 and not bool((ts[1:] >= ts[:-1]).all()):
         order = np.argsort(ts, kind="stable")
-        frames = RawFrames(ts[order], ids[order], flags[order], dlc[order], length[order],
-                           data[order], bus[order], list(bus_names),
-                           None if dev is None else dev[order])
-    return frames
+        dest = np.empty(n, np.int64)
+        dest[order] = np.arange(n)
+        ts, ids, flags, dlc, bus = ts[order], ids[order], flags[order], dlc[order], bus[order]
+        if dev is not None:
+            dev = dev[order]
+    else:
+        order = dest = None
+    starts = np.cumsum(length, dtype=np.int64) - length
+    counts = np.bincount(length, minlength=1)
+    width = int(np.flatnonzero(counts)[-1]) if n else 0
+    data = np.zeros((n, width), np.uint8)
+    words = data.view(np.uint64) if width % 8 == 0 and width else None
+    for size in (np.flatnonzero(counts[1:]) + 1).tolist():
+        rows = np.flatnonzero(length == size)
+        src = np.lib.stride_tricks.sliding_window_view(packed, size)[starts[rows]]
+        target = rows if dest is None else dest[rows]
+        if words is not None and size % 8 == 0:  # whole 8-byte words: one element per word
+            words[target, :size // 8] = src.view(np.uint64)
+        else:
+            data[target, :size] = src
+    if order is not None:
+        length = length[order]
+    return RawFrames(ts, ids, flags, dlc, length, data, bus, list(bus_names), dev)
 
 
 def read_metadata(path: str | Path) -> dict[str, dict[str, str]]:

@@ -38,6 +38,7 @@ from rigval.errors import RigvalError
 
 LIBRARY = f"rigval/{rigval.__version__}"
 RAW_GROUP = "raw"
+DECODE_BATCH_FRAMES = 50_000  # decode earlier than the chunk close if this many are pending
 DECODED_GROUP = "decoded"
 
 
@@ -49,6 +50,8 @@ class _Bus:
         self.frames = 0
         self.decoder: FrameDecoder | None = None
         self.decoded: dict[str, tuple[int, DecodedSchema]] = {}  # message -> channel, schema
+        self.pending: list[RawFrames] = []  # blocks not yet decoded (decoded in batches)
+        self.pending_frames = 0
 
 
 class RecordingWriter:
@@ -213,17 +216,13 @@ class RecordingWriter:
         ts = frames.timestamp_ns
         first = int(ts[0])
 
-        def write():
-            self._w.add_message(RAW_GROUP, state.raw_channel, first, payload, sequence=seq)
-            if state.decoder is not None:
-                for name, dec in state.decoder.decode(frames).items():
-                    channel, schema = state.decoded[name]
-                    for rows, payload_rows in encode_pages(schema, dec):
-                        self._w.add_messages(DECODED_GROUP, channel,
-                                             dec.timestamp_ns[rows].astype(np.uint64),
-                                             payload_rows)
-
-        self._guard(write)
+        self._guard(lambda: self._w.add_message(RAW_GROUP, state.raw_channel, first, payload,
+                                                sequence=seq))
+        if state.decoder is not None:
+            state.pending.append(frames)
+            state.pending_frames += n
+            if state.pending_frames >= DECODE_BATCH_FRAMES:
+                self._decode_pending(state)
         state.next_sequence = seq + n
         state.frames += n
         self.frames_written += n
@@ -237,7 +236,28 @@ class RecordingWriter:
         if time.monotonic() - self._w.last_close_monotonic >= self.chunk_seconds:
             self.close_chunk()
 
+    def _decode_pending(self, state: _Bus) -> None:
+        """Decode the bus's pending blocks in one batch into the decoded layer (numpy calls
+        cost per call, so batching 0.5 s of frames keeps the decoded layer cheap)."""
+        if not state.pending:
+            return
+        frames = state.pending[0] if len(state.pending) == 1 else _concat(state.pending)
+        state.pending, state.pending_frames = [], 0
+
+        def write():
+            for name, dec in state.decoder.decode(frames).items():
+                channel, schema = state.decoded[name]
+                for rows, payload_rows in encode_pages(schema, dec):
+                    self._w.add_messages(DECODED_GROUP, channel,
+                                         dec.timestamp_ns[rows].astype(np.uint64),
+                                         payload_rows)
+
+        self._guard(write)
+
     def close_chunk(self) -> None:
+        """Decode what is pending and write every open chunk to the file."""
+        for state in self._buses.values():
+            self._decode_pending(state)
         self._guard(self._w.close_chunks)
 
     def write_bus_stats(self, bus: str, stats: Mapping[str, object]) -> None:
@@ -251,6 +271,8 @@ class RecordingWriter:
         self._closed = True
         try:
             if not self._broken:
+                for state in self._buses.values():
+                    self._decode_pending(state)
                 self._guard(self._w.finish)
         finally:
             with contextlib.suppress(OSError):
@@ -261,6 +283,16 @@ class RecordingWriter:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _concat(blocks: list[RawFrames]) -> RawFrames:
+    width = max(b.data.shape[1] for b in blocks)
+    data = np.concatenate([b.data if b.data.shape[1] == width else
+                           np.pad(b.data, ((0, 0), (0, width - b.data.shape[1])))
+                           for b in blocks])
+    cat = lambda k: np.concatenate([getattr(b, k) for b in blocks])  # noqa: E731
+    return RawFrames(cat("timestamp_ns"), cat("arbitration_id"), cat("flags"), cat("dlc"),
+                     cat("length"), data, cat("bus"), list(blocks[0].bus_names))
 
 
 def _select(frames: RawFrames, rows, bus: str) -> RawFrames:

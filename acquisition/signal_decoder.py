@@ -49,6 +49,41 @@ def _extract_raw(data: np.ndarray, start: int, length: int, big_endian: bool) ->
     return acc
 
 
+class _Words:
+    """64-bit little/big-endian words of the payload rows at a byte offset, built once."""
+
+    def __init__(self, data: np.ndarray):
+        self.data = data
+        self._cache: dict[tuple[int, str], np.ndarray] = {}
+
+    def get(self, byte: int, order: str) -> np.ndarray:
+        key = (byte, order)
+        word = self._cache.get(key)
+        if word is None:
+            rows = np.ascontiguousarray(self.data[:, byte:byte + 8])
+            word = rows.view(order + "u8").ravel().astype(np.uint64)
+            self._cache[key] = word
+        return word
+
+
+def _extract(words: _Words, start: int, length: int, big_endian: bool) -> np.ndarray:
+    """Raw bits via one 64-bit word when the signal fits in one (the common case)."""
+    width = words.data.shape[1]
+    mask = np.uint64((1 << length) - 1) if length < 64 else np.uint64(0xFFFFFFFFFFFFFFFF)
+    if big_endian:
+        msb = (start // 8) * 8 + (7 - start % 8)
+        byte = min(msb // 8, max(width - 8, 0))
+        end_bit = msb + length - 8 * byte  # bits from the word's MSB to the signal's LSB
+        if width >= 8 and msb >= 8 * byte and end_bit <= 64:
+            return (words.get(byte, ">") >> np.uint64(64 - end_bit)) & mask
+    else:
+        byte = min(start // 8, max(width - 8, 0))
+        shift = start - 8 * byte
+        if width >= 8 and shift >= 0 and shift + length <= 64:
+            return (words.get(byte, "<") >> np.uint64(shift)) & mask
+    return _extract_raw(words.data, start, length, big_endian)
+
+
 def _extract_slow(data, lo_byte, hi_byte, big_endian, shift, length) -> np.ndarray:
     chunk = data[:, lo_byte:hi_byte + 1]
     order = "big" if big_endian else "little"
@@ -110,13 +145,15 @@ class FrameDecoder:
         values: dict[str, np.ndarray] = {}
         present: dict[str, np.ndarray] = {}
         raw_by_name: dict[str, np.ndarray] = {}
+        words = _Words(data)
         for sig in message.signals:
-            raw = _extract_raw(data, sig.start, sig.length, sig.byte_order == "big_endian")
+            raw = _extract(words, sig.start, sig.length, sig.byte_order == "big_endian")
             raw_by_name[sig.name] = raw
             values[sig.name] = _physical(raw, sig)
         for sig in message.signals:
             present[sig.name] = self._presence(message, sig, raw_by_name, present)
-            values[sig.name] = np.where(present[sig.name], values[sig.name], np.nan)
+            if sig.multiplexer_ids:
+                values[sig.name] = np.where(present[sig.name], values[sig.name], np.nan)
         return DecodedMessage(message.name, timestamp_ns, values, present)
 
     def _presence(self, message, sig, raw_by_name, present) -> np.ndarray:

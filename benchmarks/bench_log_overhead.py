@@ -1,0 +1,127 @@
+"""log_overhead: frames/s of the rigval logger vs a bare `bus.recv()` loop vs python-can's
+own logger writing BLF, all draining the same kind of bus side by side.
+
+Each run pre-fills a python-can `virtual` bus with N rig frames (rig.dbc traffic, so the
+logger also writes the decoded layer), then times how fast the consumer takes all N:
+- bare: `bus.recv()` N times;
+- rigval: `LoggingSession` (receive thread, writer loop, MCAP raw + decoded layer) until
+  all N are received, written and the file is closed;
+- can_logger_blf: `can.Notifier` + `can.BLFWriter` (what `python -m can.logger -f x.blf`
+  runs) until all N are received and the writer stopped.
+Goals: rigval >= 0.9 x bare, and >= can_logger_blf (rigval with the decoded layer, the
+default; `--no-decode` reported beside it). Median of 3 interleaved rounds.
+"""
+
+import statistics
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import can
+from _rig_recording import rig_traffic
+
+from acquisition.bus_receiver import BusReceiver
+from acquisition.can_messages import messages_from_frames
+from acquisition.dbc import rig_dbc_path
+from acquisition.logger import LoggingSession, SessionOptions
+from acquisition.rig_profile import BusConfig
+
+N_FRAMES = 300_000
+ROUNDS = 3
+
+
+def _prefilled(channel: str, messages) -> can.BusABC:
+    rx = can.Bus(interface="virtual", channel=channel)
+    with can.Bus(interface="virtual", channel=channel, preserve_timestamps=True) as tx:
+        for msg in messages:
+            tx.send(msg)
+    return rx
+
+
+def _bare(messages) -> float:
+    bus = _prefilled("bench-bare", messages)
+    recv, n = bus.recv, len(messages)
+    start = time.perf_counter()
+    for _ in range(n):
+        recv(1.0)
+    elapsed = time.perf_counter() - start
+    bus.shutdown()
+    return n / elapsed
+
+
+def _rigval(messages, out: Path, decode: bool = True) -> float:
+    bus = _prefilled("bench-rigval", messages)
+    config = BusConfig(name="can0", interface="virtual", channel="bench-rigval",
+                       bitrate=1_000_000, dbc=[rig_dbc_path()])
+    receiver = BusReceiver(config, bus=bus)
+    session = LoggingSession([config], SessionOptions(out=out, decode=decode),
+                             receivers=[receiver], status=False)
+    n = len(messages)
+
+    def stop_when_all_received():
+        while receiver.received < n:
+            time.sleep(0.002)
+        session.stop()
+
+    watcher = threading.Thread(target=stop_when_all_received, daemon=True)
+    start = time.perf_counter()
+    watcher.start()
+    written = session.run()
+    elapsed = time.perf_counter() - start
+    assert written == n, (written, n)
+    return n / elapsed
+
+
+def _blf(messages, out: Path) -> float:
+    bus = _prefilled("bench-blf", messages)
+    writer = can.BLFWriter(str(out))
+    done = threading.Event()
+    n = len(messages)
+
+    class _Count(can.Listener):
+        seen = 0
+
+        def on_message_received(self, msg):
+            self.seen += 1
+            if self.seen == n:
+                done.set()
+
+    start = time.perf_counter()
+    notifier = can.Notifier(bus, [writer, _Count()], timeout=0.1)
+    done.wait(120)
+    notifier.stop()  # also stops (closes) the BLF writer
+    elapsed = time.perf_counter() - start
+    bus.shutdown()
+    return n / elapsed
+
+
+def run() -> dict:
+    frames = rig_traffic(N_FRAMES / (8600 * 4) + 1, buses=4)
+    messages = messages_from_frames(frames)[:N_FRAMES]
+    for m in messages:
+        m.channel = None
+    rates: dict[str, list[float]] = {"bare": [], "rigval": [], "rigval_no_decode": [],
+                                     "can_logger_blf": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(ROUNDS):
+            rates["bare"].append(_bare(messages))
+            rates["rigval"].append(_rigval(messages, Path(tmp) / f"r{k}.mcap"))
+            rates["rigval_no_decode"].append(
+                _rigval(messages, Path(tmp) / f"n{k}.mcap", decode=False))
+            rates["can_logger_blf"].append(_blf(messages, Path(tmp) / f"b{k}.blf"))
+    med = {k: statistics.median(v) for k, v in rates.items()}
+    vs_bare = med["rigval"] / med["bare"]
+    vs_blf = med["rigval"] / med["can_logger_blf"]
+    return {
+        "frames": len(messages),
+        "bare_recv_frames_per_s": round(med["bare"]),
+        "rigval_frames_per_s": round(med["rigval"]),
+        "rigval_no_decode_frames_per_s": round(med["rigval_no_decode"]),
+        "can_logger_blf_frames_per_s": round(med["can_logger_blf"]),
+        "ratio_vs_bare_recv": round(vs_bare, 3),
+        "ratio_vs_can_logger_blf": round(vs_blf, 3),
+        "ratio_vs_bare_recv_no_decode": round(med["rigval_no_decode"] / med["bare"], 3),
+        "goal": "ratio_vs_bare_recv >= 0.9 and ratio_vs_can_logger_blf >= 1.0",
+        "meets_goal": vs_bare >= 0.9 and vs_blf >= 1.0,
+    }
