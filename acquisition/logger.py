@@ -21,7 +21,7 @@ import rigval
 from acquisition.bus_load import bus_seconds
 from acquisition.bus_receiver import BusReceiver
 from acquisition.can_messages import frames_from_messages
-from acquisition.raw_frames import FLAG_ERROR
+from acquisition.raw_frames import FLAG_ERROR, RawFrames
 from acquisition.rig_profile import BusConfig
 from acquisition.rotation import RotatingRecording, make_namer
 from rigval.errors import RigvalError
@@ -59,13 +59,16 @@ class LoggingSession:
 
     def __init__(self, buses: list[BusConfig], options: SessionOptions,
                  log: Callable[[str], None] | None = None,
-                 receivers: list[BusReceiver] | None = None, status: bool = True):
+                 receivers: list[BusReceiver] | None = None, status: bool = True,
+                 block_sinks: list[Callable[[RawFrames], object]] | None = None):
         if not buses:
             raise RigvalError("no bus to log")
         self.buses = buses
         self.options = options
         self._log = log or (lambda text: sys.stderr.write(f"\n{text}\n"))
         self._status = status
+        # called with every block after it is written (e.g. a live view's non-blocking push)
+        self._block_sinks = list(block_sinks or [])
         self._status_period = 0.5 if sys.stderr.isatty() else 10.0
         self._stop = threading.Event()
         self.error: str | None = None
@@ -160,6 +163,8 @@ class LoggingSession:
             # sequence of the first frame: frames taken so far plus frames lost so far
             first_sequence = c.frames + lost
             self.recording.write(receiver.name, frames, first_sequence)
+            for sink in self._block_sinks:
+                sink(frames)
             n = len(frames)
             errors = int(np.count_nonzero(frames.flags & FLAG_ERROR))
             config = receiver.config

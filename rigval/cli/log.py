@@ -34,6 +34,10 @@ def add_arguments(parser) -> None:
                         "(default 0.5)")
     parser.add_argument("--fsync", action="store_true", help="fsync after every chunk")
     parser.add_argument("--quiet", action="store_true", help="no live status line")
+    parser.add_argument("--rerun", nargs="?", const="", metavar="FILE.rrd",
+                        help="live view of the decoded canonical signals: spawn a Rerun "
+                        "viewer, or with FILE.rrd save the live stream there (the MCAP file "
+                        "stays the lossless record; the view drops blocks when behind)")
 
 
 def parse_meta(items: list[str]) -> dict[str, str]:
@@ -54,6 +58,27 @@ def _positive(value, flag: str):
     if value is not None and value <= 0:
         raise RigvalError(f"{flag} must be > 0, got {value}")
     return value
+
+
+def _live_view(target: str, buses):
+    """A rigval.live_view.RerunLiveSink for the buses that have a DBC."""
+    from acquisition.dbc import load_dbc_text
+    from rigval.errors import RigvalError
+    from rigval.live_view import RerunLiveSink
+
+    dbs = {}
+    for bus in buses:
+        texts = bus.dbc_texts()
+        if texts:
+            db = load_dbc_text(texts[0][1], texts[0][0])
+            for _, text in texts[1:]:
+                db.add_dbc_string(text)
+            dbs[bus.name] = db
+    if not dbs:
+        raise RigvalError("--rerun needs a DBC for at least one bus (--dbc or dbc = in the profile)")
+    if target:
+        return RerunLiveSink(dbs, rrd_path=target)
+    return RerunLiveSink(dbs, spawn=True)
 
 
 def run(args) -> int:
@@ -84,7 +109,14 @@ def run(args) -> int:
         else None,
         rotate_s=_positive(args.rotate_s, "--rotate-s"), decode=not args.no_decode,
         metadata=meta, chunk_seconds=_positive(args.chunk_s, "--chunk-s"), fsync=args.fsync)
-    session = LoggingSession(buses, options, status=not args.quiet)
+    live = _live_view(args.rerun, buses) if args.rerun is not None else None
+    try:
+        session = LoggingSession(buses, options, status=not args.quiet,
+                                 block_sinks=[live.push] if live else None)
+    except Exception:
+        if live:
+            live.close()
+        raise
 
     def on_signal(signum, frame):
         session.stop()
@@ -95,6 +127,8 @@ def run(args) -> int:
     finally:
         for signum, handler in previous.items():
             signal.signal(signum, handler)
+        if live:
+            live.close()
     lost = sum(r.lost for r in session.receivers)
     names = ", ".join(str(p) for p in session.files)
     sys.stderr.write(f"rigval log: {frames} frames, {lost} lost, written to {names}\n")

@@ -272,3 +272,29 @@ def test_cli_log_info_recover_end_to_end(tmp_path, capsys):
     assert code == 0 and "closed cleanly" in text
     code, text, _ = _main(capsys, "recover", str(files[0]), "-o", str(tmp_path / "fixed.mcap"))
     assert code == 0 and "recovered 0 frames" in text
+
+
+def test_block_sinks_see_every_written_block(tmp_path):
+    """A live view hooks in as a block sink on the writer loop (never the receive thread)."""
+    seen: list[int] = []
+    config = BusConfig(name="rig", interface="virtual", channel="sink-test")
+    session = LoggingSession([config], SessionOptions(out=tmp_path / "s.mcap", duration_s=1.0),
+                             status=False, block_sinks=[lambda frames: seen.append(len(frames))])
+    sender = _sender_thread("sink-test", 1000, 2000)
+    sender.start()
+    written = session.run()
+    sender.join(5)
+    assert written == sum(seen) == len(read_raw(tmp_path / "s.mcap")) > 0
+
+
+def test_cli_rerun_live_view_to_a_file(tmp_path, capsys):
+    rrd = tmp_path / "live.rrd"
+    code, _, err = _main(capsys, "log", "--interface", "virtual", "--channel", "live-cli",
+                         "--dbc", "rig", "--out", str(tmp_path / "l.mcap"), "--duration",
+                         "0.3", "--quiet", "--rerun", str(rrd))
+    assert code == 0, err
+    assert rrd.stat().st_size > 0
+    _assert_one_line_error(
+        _main(capsys, "log", "--interface", "virtual", "--channel", "live-cli",
+              "--out", str(tmp_path / "m.mcap"), "--duration", "0.3", "--rerun", str(rrd)),
+        "--rerun needs a DBC")
