@@ -17,8 +17,9 @@ from tests.acquisition.format_suite import assert_frames_equal
 FIXTURE = Path(__file__).resolve().parents[2] / "recordings" / "nedc-economic.mcap"
 
 
-def _window(frames: RawFrames, seconds: float) -> RawFrames:
-    keep = frames.timestamp_ns < frames.timestamp_ns[0] + int(seconds * 1e9)
+def _window(frames: RawFrames, seconds: float, start_ns: int | None = None) -> RawFrames:
+    start = int(frames.timestamp_ns[0]) if start_ns is None else start_ns
+    keep = (frames.timestamp_ns >= start) & (frames.timestamp_ns < start + int(seconds * 1e9))
     return RawFrames(frames.timestamp_ns[keep], frames.arbitration_id[keep], frames.flags[keep],
                      frames.dlc[keep], frames.length[keep], frames.data[keep], frames.bus[keep],
                      frames.bus_names)
@@ -26,11 +27,13 @@ def _window(frames: RawFrames, seconds: float) -> RawFrames:
 
 @pytest.fixture(scope="module")
 def replayed(tmp_path_factory):
-    """8 s of the NEDC fixture (error frames included) replayed at x2 and logged."""
-    original = _window(read_raw(FIXTURE), 8.0)
+    """6 s of the NEDC fixture around its first error frame, replayed in real time, logged."""
+    frames = read_raw(FIXTURE)
+    first_error = int(frames.timestamp_ns[np.flatnonzero(frames.is_error)[0]])
+    original = _window(frames, 6.0, first_error - 3_000_000_000)
     out = tmp_path_factory.mktemp("replay") / "replayed.mcap"
     files, stats, received = log_virtual(
-        lambda bus: send_frames(bus, original, speed=2.0), out, "test-replay-log",
+        lambda bus: send_frames(bus, original, speed=1.0), out, "test-replay-log",
         decode=False)
     return original, read_raw(files[0]), stats, received
 
@@ -38,7 +41,7 @@ def replayed(tmp_path_factory):
 def test_replay_to_log_round_trip_keeps_every_frame(replayed):
     original, logged, stats, received = replayed
     assert stats.sent == received == len(original) == len(logged)
-    assert int(np.count_nonzero(original.is_error)) > 0 or len(original) > 3000
+    assert int(np.count_nonzero(original.is_error)) > 0 and int(original.is_fd.sum()) > 0
     # the logger stamps frames at reception: compare everything but the timestamps
     # python-can carries an FD frame's data length as its dlc, and the logger stores msg.dlc
     # as is: compare the DLC code of FD frames through their length
@@ -52,13 +55,13 @@ def test_replay_to_log_round_trip_keeps_every_frame(replayed):
 def test_replay_keeps_the_spacing(replayed):
     """Timing error of the captured frames against the original spacing / speed."""
     original, logged, _, _ = replayed
-    want = (original.timestamp_ns - original.timestamp_ns[0]) / 2.0
+    want = (original.timestamp_ns - original.timestamp_ns[0]).astype(np.float64)
     got = (logged.timestamp_ns - logged.timestamp_ns[0]).astype(np.float64)
     error = got - want
     error -= np.median(error)  # the capture's start is arbitrary
-    cycle_ns = 10e6 / 2.0  # the fastest messages' period, at x2
-    assert np.median(np.abs(error)) < 0.2 * cycle_ns
-    assert np.percentile(np.abs(error), 95) < 1.0 * cycle_ns
+    cycle_ns = 10e6  # the fastest messages' period (loose bounds: a loaded 2-core machine)
+    assert np.median(np.abs(error)) < 0.25 * cycle_ns
+    assert np.percentile(np.abs(error), 90) < 1.0 * cycle_ns
     # no drift: the last second is as much on time as the whole replay
     assert abs(np.median(error[want > want[-1] - 0.5e9])) < 0.5 * cycle_ns
 

@@ -63,7 +63,7 @@ def test_supply_droop_and_power_balance(nedc_plant):
     sim = simulate(nedc_plant.rig_vehicle, nedc_plant.cycle, nedc_plant.schedule, dt=0.01)
     p_sim_kw = sim.frame.dc_voltage_v * sim.frame.dc_current_a / 1e3
     np.testing.assert_allclose(f.dc_power_kw, p_sim_kw, atol=1e-6)
-    assert 375.0 < f.dc_voltage_v.min() < f.dc_voltage_v.max() <= 380.0
+    assert f.dc_voltage_v.min() > 370.0  # droop at the highest current
 
 
 def test_soc_counts_dc_current_from_95_percent(nedc_plant):

@@ -29,8 +29,8 @@ def test_rig_to_logger_over_udp_multicast(tmp_path):
     script = (
         "ip link set lo up; ip route add 224.0.0.0/4 dev lo; "
         f"{RIGVAL} log --interface udp_multicast --channel {GROUP} --fd --dbc rig "
-        f"--meta cycle=nedc --meta rig=virtual --out {out} --duration 14 --quiet & "
-        "sleep 5; "
+        f"--meta cycle=nedc --meta rig=virtual --out {out} --duration 25 --quiet & "
+        f"until [ -s {out} ]; do sleep 0.2; done; sleep 1; "  # the logger's socket is open
         f"{RIGVAL} rig --interface udp_multicast --channel {GROUP} --cycle nedc "
         "--schedule general --duration 12 --speed 3 --error-rate 2 --quiet; wait")
     run = subprocess.run(["unshare", "--net", "--map-root-user", "bash", "-c", script],
