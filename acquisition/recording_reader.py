@@ -7,6 +7,7 @@ unread when a raw read does not need them.
 """
 
 import struct
+import threading
 import zlib
 from dataclasses import dataclass, field
 from io import BytesIO
@@ -32,6 +33,7 @@ from acquisition.recording_format import (
 from rigval.errors import RigvalError
 
 _RECORD_LIMIT = 1 << 32  # guard against garbage lengths in a torn tail
+_LOCAL = threading.local()  # a zstd decompressor per thread (instances are not thread-safe)
 
 
 @dataclass
@@ -129,11 +131,17 @@ def _register(index: RecordingIndex, opcode: int, body: bytes) -> None:
         index.attachments.append(Attachment.read(stream))
 
 
+def _new_decompressor():
+    _LOCAL.zstd = zstandard.ZstdDecompressor()
+    return _LOCAL.zstd
+
+
 def _chunk_records(f, ref: _ChunkRef, path: Path) -> bytes | None:
     f.seek(ref.offset)
     chunk = Chunk.read(ReadDataStream(BytesIO(f.read(ref.length))))
     if chunk.compression == "zstd":
-        data = zstandard.ZstdDecompressor().decompress(chunk.data,
+        dctx = getattr(_LOCAL, "zstd", None) or _new_decompressor()
+        data = dctx.decompress(chunk.data,
                                                       max_output_size=chunk.uncompressed_size)
     elif chunk.compression == "lz4":
         data = lz4.frame.decompress(chunk.data)
@@ -253,15 +261,20 @@ def frames_from_blocks(blocks: list[DecodedBlock], bus_names: list[str]) -> RawF
     counts = np.bincount(length, minlength=1)
     width = int(np.flatnonzero(counts)[-1]) if n else 0
     data = np.zeros((n, width), np.uint8)
-    words = data.view(np.uint64) if width % 8 == 0 and width else None
+    words_per_row = width // 8 if width % 8 == 0 else 0
+    flat_words = data.reshape(-1).view("<u8") if words_per_row else None
+    unaligned = (np.ndarray(shape=(packed.size - 7,), dtype="<u8", buffer=packed, strides=(1,))
+                 if packed.size >= 8 else None)  # a uint64 starting at every byte
     for size in (np.flatnonzero(counts[1:]) + 1).tolist():
         rows = np.flatnonzero(length == size)
-        src = np.lib.stride_tricks.sliding_window_view(packed, size)[starts[rows]]
         target = rows if dest is None else dest[rows]
-        if words is not None and size % 8 == 0:  # whole 8-byte words: one element per word
-            words[target, :size // 8] = src.view(np.uint64)
+        src_start = starts[rows]
+        if flat_words is not None and unaligned is not None and size % 8 == 0:
+            base = target * words_per_row
+            for k in range(size // 8):  # whole 8-byte words: 1-D gathers and scatters
+                flat_words[base + k] = unaligned[src_start + 8 * k]
         else:
-            data[target, :size] = src
+            data[target, :size] = np.lib.stride_tricks.sliding_window_view(packed, size)[src_start]
     if order is not None:
         length = length[order]
     return RawFrames(ts, ids, flags, dlc, length, data, bus, list(bus_names), dev)
