@@ -75,7 +75,7 @@ class BusReceiver:
         self.queue: deque = deque()
         self.host_times: deque | None = None  # set when the interface clock is not epoch
         self.max_queue = max_queue
-        self.received = 0
+        self._taken = 0  # frames handed to the writer by drain()
         self.lost = 0
         self.reconnects = 0
         self.connected = True
@@ -119,12 +119,10 @@ class BusReceiver:
             self._receive_host_stamped(first)
             return
         append(first)
-        self.received += 1
-        while not stop.is_set():
+        while not stop.is_set():  # the hot path: one recv, one length check, one append
             msg = recv(0.1)
             if msg is None:
                 continue
-            self.received += 1
             if len(queue) < cap:
                 append(msg)
             else:
@@ -136,7 +134,6 @@ class BusReceiver:
         msg = first
         while True:
             if msg is not None:
-                self.received += 1
                 if len(queue) < self.max_queue:
                     times.append(now())
                     queue.append(msg)
@@ -164,12 +161,18 @@ class BusReceiver:
             self._log(f"bus {self.name}: reconnected after {attempt} attempt(s)")
             return
 
+    @property
+    def received(self) -> int:
+        """Frames received from the bus so far (queued, handed over or lost)."""
+        return self._taken + len(self.queue) + self.lost
+
     def drain(self) -> tuple[list[can.Message], list[int] | None, int]:
         """Take every queued frame: (messages, host times or None, frames lost so far)."""
         queue = self.queue
         n = len(queue)
         pop = queue.popleft
         msgs = [pop() for _ in range(n)]
+        self._taken += n
         times = None
         if self.host_times is not None:
             tpop = self.host_times.popleft
