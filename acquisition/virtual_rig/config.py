@@ -17,7 +17,7 @@ DEFAULT_NOISE = {
     "dc_voltage_v": 0.08,
     "dc_current_a": 0.25,
     "halfshaft_torque_nm": 3.0,
-    "output_shaft_speed_rpm": 0.3,
+    "output_shaft_speed_rpm": 0.1,
     "supply_voltage_v": 0.05,
     "supply_current_a": 0.2,
     "motor_temp_c": 0.2,
@@ -41,8 +41,8 @@ class RigConfig:
     soc0_pct: float = 95.0
     # VCU driver: PI without acceleration feed-forward (paper sec 6: a different control
     # strategy, higher torque peaks at high torque / low speed than the calibrated PID)
-    driver_kp_per_s: float = 3.0
-    driver_ki_per_s2: float = 2.0
+    driver_kp_per_s: float = 4.0
+    driver_ki_per_s2: float = 2.5
     driver_feedforward: bool = False
     # DCT: measured handover and inhibit times (assumption: typical dry DCT values)
     shift_duration_s: float = 0.6

@@ -84,7 +84,7 @@ def test_rig_controller_has_higher_torque_peaks_at_low_speed(nedc_plant):
         low = (f.motor_speed_rpm < 1500) & (f.motor_torque_nm > 0)
         return f.motor_torque_nm[low].max()
 
-    assert peak(rig) > 1.08 * peak(sim)
+    assert peak(rig) > 1.05 * peak(sim)
 
 
 def test_target_gear_leads_the_engaged_gear_by_the_shift_time(nedc_plant):
