@@ -73,6 +73,8 @@ PARAMETERS = (
               "motor + inverter peak efficiency of an 80 kW PMSM"),
     Parameter("motor_parasitic_ratio", "motor.efficiency", "parasitic_ratio", 0.1, 1.0,
               "McDonald k0 (share of speed-independent loss)"),
+    Parameter("motor_speed_loss_exponent", "motor.efficiency", "speed_loss_exponent", 1.2, 3.0,
+              "k of the speed loss C2 w^k: iron loss (Steinmetz) 1.2-2, windage 3 (McDonald)"),
     Parameter("general_upshift_kmh", "transmission", "general_upshift_kmh", 25.0, 60.0,
               "the paper's unspecified pre-optimisation speed-only schedule"),
 )
@@ -92,6 +94,7 @@ def current_values(vehicle: Vehicle) -> dict[str, float]:
         "aux_power_w": vehicle.battery.aux_power_w, "regen_brake_share": vehicle.regen.brake_share,
         "motor_best_speed_rpm": e.best_speed_rpm, "motor_best_torque_nm": e.best_torque_nm,
         "motor_best_efficiency": e.best_efficiency, "motor_parasitic_ratio": e.parasitic_ratio,
+        "motor_speed_loss_exponent": e.speed_loss_exponent,
         "general_upshift_kmh": GENERAL_UPSHIFT_KMH if v_gen is None else v_gen,
     }
 
@@ -108,7 +111,8 @@ def with_values(vehicle: Vehicle, values: dict[str, float]) -> Vehicle:
     eff = dc.replace(vehicle.motor.efficiency, best_speed_rpm=values["motor_best_speed_rpm"],
                      best_torque_nm=values["motor_best_torque_nm"],
                      best_efficiency=values["motor_best_efficiency"],
-                     parasitic_ratio=values["motor_parasitic_ratio"])
+                     parasitic_ratio=values["motor_parasitic_ratio"],
+                     speed_loss_exponent=values["motor_speed_loss_exponent"])
     return dc.replace(vehicle, road_load=rl, transmission=tr,
                       motor=dc.replace(vehicle.motor, efficiency=eff),
                       battery=dc.replace(vehicle.battery, aux_power_w=values["aux_power_w"]),
@@ -123,11 +127,15 @@ MAP_MIN_ETA, MAP_ETA_SCALE = 0.85, 0.01
 
 
 def map_plausibility(vehicle: Vehicle) -> float:
-    """One-sided residual: 0 while eta(MAP_CHECK_POINT) >= MAP_MIN_ETA, else the shortfall / 1 %."""
-    from sims.motor import efficiency
+    """One-sided residual: 0 while eta(MAP_CHECK_POINT) >= MAP_MIN_ETA and the no-load loss
+    C0 + C1 w + C2 w^k stays >= 0 up to the maximum speed; else the shortfall (1 %, 10 W)."""
+    from sims.motor import RPM_TO_RAD_S, efficiency, parametric_coefficients
 
     eta = float(efficiency(*MAP_CHECK_POINT, vehicle.motor))
-    return max(0.0, MAP_MIN_ETA - eta) / MAP_ETA_SCALE
+    c = parametric_coefficients(vehicle.motor.efficiency)
+    w = np.linspace(0.0, vehicle.motor.max_speed_rpm * RPM_TO_RAD_S, 400)
+    no_load = c[0] + c[1] * w + c[2] * w ** c[4]
+    return max(0.0, MAP_MIN_ETA - eta) / MAP_ETA_SCALE + max(0.0, -float(no_load.min())) / 10.0
 
 
 def residual_vector(result: dict, vehicle: Vehicle | None = None) -> np.ndarray:
@@ -142,7 +150,23 @@ def residual_vector(result: dict, vehicle: Vehicle | None = None) -> np.ndarray:
     r.append(((v1 if v1 is not None else 0.0) - 0.5 * (lo + hi)) / (0.5 * (hi - lo)))
     r.append((result["nedc_economic_upshifts"] - PAPER_UPSHIFTS) / SHIFT_TOL)
     r.append(map_plausibility(vehicle) if vehicle is not None else 0.0)
+    r += order_residuals(result)
     return np.array(r)
+
+
+ORDER_MARGIN = {"accel_s": 0.1, "nedc_range_km": 0.5, "udds_range_km": 0.5}  # s, km
+
+
+def order_residuals(result: dict) -> list[float]:
+    """Hinges for the orderings (0-100: dynamic < economic < general; range: economic >
+    general > dynamic): 0 once the gap exceeds half the margin, growing 1 per margin short."""
+    out = []
+    for key, (lo, mid, hi) in (("accel_s", ("dynamic", "economic", "general")),
+                               ("nedc_range_km", ("dynamic", "general", "economic")),
+                               ("udds_range_km", ("dynamic", "general", "economic"))):
+        x, m = {k: v["ours"] for k, v in result[key].items()}, ORDER_MARGIN[key]
+        out += [max(0.0, (x[a] - x[b]) / m + 0.5) for a, b in ((lo, mid), (mid, hi))]
+    return out
 
 
 def barrier(r: np.ndarray) -> np.ndarray:
@@ -204,7 +228,8 @@ def calibrate(vehicle: Vehicle | None = None, max_nfev: int = 200, log=print,
 def _residual_names() -> list[str]:
     return ([f"{k}.{n}" for k in ("accel_s", "nedc_range_km", "udds_range_km") for n in SCHEDULES]
             + [f"gain_pp.{c}" for c in CYCLES]
-            + ["first_upshift_kmh", "nedc_upshifts", "motor_map_eta_9000rpm_30nm"])
+            + ["first_upshift_kmh", "nedc_upshifts", "motor_map_eta_9000rpm_30nm"]
+            + [f"order.{k}.{i}" for k in ORDER_MARGIN for i in (1, 2)])
 
 
 def _fmt(x: float) -> str:
@@ -256,7 +281,7 @@ def _calibration_table(fit: dict) -> str:
              f"evaluations = {fit['evaluations']}",
              f"model_runs = {fit.get('model_runs', fit['evaluations'])}",
              "reproduce = \"python -m sims.calibration --restart --write\"",
-             "residual_scale = \"rel_err / 0.05, gain error / 2 pp, (first up-shift - 30) / 5 km/h, (up-shifts - 9) / 1, max(0, 0.85 - eta(9000 rpm, 30 Nm)) / 0.01\"",
+             "residual_scale = \"rel_err / 0.05, gain error / 2 pp, (first up-shift - 30) / 5 km/h, (up-shifts - 9) / 1, max(0, 0.85 - eta(9000 rpm, 30 Nm)) / 0.01, ordering hinges\"",
              "", "[calibration.parameters]"]
     lines += [f"{k} = {_fmt(x)}" for k, x in fit["values"].items()]
     lines += ["", "[calibration.start]"]

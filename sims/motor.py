@@ -46,20 +46,28 @@ def max_torque_scalar(speed_rpm, peak_torque_nm, peak_power_w, max_speed_rpm):
 
 
 def parametric_coefficients(eff: MotorEfficiency) -> np.ndarray:
-    """McDonald (AIAA 2014-0536) loss coefficients C0..C3 from the best-efficiency point."""
+    """Loss coefficients C0..C3 and the speed-loss exponent k from the best-efficiency point.
+
+    P_loss = C0 + C1 w + C2 w^k + C3 T^2. k = 3 is McDonald (AIAA 2014-0536); for any k > 1
+    the same conditions hold: eta(w^, T^) = eta^, d eta/dT = d eta/dw = 0 there, C0 = k0 L/6
+    (L = w^ T^ (1 - eta^)/eta^), which give C3 = L / (2 T^2), C2 = (L/2 + C0) / ((k-1) w^k),
+    C1 = (L - k C2 w^k) / w^ (for k = 3 exactly McDonald's formulas).
+    """
     w = eff.best_speed_rpm * RPM_TO_RAD_S
-    t, e, k0 = eff.best_torque_nm, eff.best_efficiency, eff.parasitic_ratio
-    c0 = k0 * w * t / 6.0 * (1.0 - e) / e
-    c1 = -3.0 * c0 / (2.0 * w) + t * (1.0 - e) / (4.0 * e)
-    c2 = c0 / (2.0 * w**3) + t * (1.0 - e) / (4.0 * e * w**2)
-    c3 = w * (1.0 - e) / (2.0 * t * e)
-    return np.array([c0, c1, c2, c3])
+    t, e, k0, k = eff.best_torque_nm, eff.best_efficiency, eff.parasitic_ratio, \
+        eff.speed_loss_exponent
+    loss = w * t * (1.0 - e) / e
+    c0 = k0 * loss / 6.0
+    c3 = loss / (2.0 * t * t)
+    c2 = (0.5 * loss + c0) / ((k - 1.0) * w**k)
+    c1 = (loss - k * c2 * w**k) / w
+    return np.array([c0, c1, c2, c3, k])
 
 
 @njit(cache=True)
 def parametric_loss_w(omega_rad_s, torque_nm, c):
-    """P_loss = C0 + C1 w + C2 w^3 + C3 T^2 (arrays or scalars; w >= 0)."""
-    return c[0] + c[1] * omega_rad_s + c[2] * omega_rad_s**3 + c[3] * torque_nm * torque_nm
+    """P_loss = C0 + C1 w + C2 w^k + C3 T^2 with c = (C0, C1, C2, C3, k) (arrays or scalars)."""
+    return c[0] + c[1] * omega_rad_s + c[2] * omega_rad_s**c[4] + c[3] * torque_nm * torque_nm
 
 
 def parametric_efficiency(speed_rpm, torque_nm, c: np.ndarray) -> np.ndarray:

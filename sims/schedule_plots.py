@@ -75,7 +75,7 @@ def plot_schedule(schedule: ShiftSchedule, path, title: str | None = None,
         ax.plot(up.speed_kmh, np.array(up.throttle) * 100, "-", color=col, label=f"{k + 1}→{k + 2} up")
         ax.plot(dn.speed_kmh, np.array(dn.throttle) * 100, "-.", color=col,
                 label=f"{k + 1}←{k + 2} down")
-    ax.set(xlabel="vehicle speed (km/h)", ylabel="throttle (%)", ylim=(0, 105),
+    ax.set(xlabel="vehicle speed (km/h)", ylabel="throttle in the engaged gear (%)", ylim=(0, 105),
            title=title or f"{schedule.name} shift schedule")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)

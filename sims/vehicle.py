@@ -39,6 +39,7 @@ class MotorEfficiency:
     best_torque_nm: float
     best_efficiency: float
     parasitic_ratio: float
+    speed_loss_exponent: float = 3.0  # k of C2 w^k: 3 = McDonald (windage-like), lower = iron-loss-like
 
 
 @dataclass(frozen=True)
@@ -246,6 +247,8 @@ def _motor(s: _Section) -> Motor:
         best_torque_nm=e.pos("best_torque_nm"),
         best_efficiency=e.num("best_efficiency", 0.0, 1.0, lo_open=True),
         parasitic_ratio=e.num("parasitic_ratio", 0.0, 1.0),
+        speed_loss_exponent=(e.num("speed_loss_exponent", 1.0, 3.0, lo_open=True)
+                             if "speed_loss_exponent" in e.data else 3.0),
     )
     motor = Motor(
         peak_power_kw=s.pos("peak_power_kw"),

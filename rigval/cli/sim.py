@@ -10,6 +10,8 @@ def add_arguments(parser) -> None:
                         help="drive cycle (default nedc); a CSV needs time_s and speed_kmh or speed_mps")
     parser.add_argument("--schedule", default="general", metavar="general|FILE",
                         help="shift schedule: a built-in name or a .toml/.csv schedule file")
+    parser.add_argument("--braking-schedule", metavar="regen|FILE",
+                        help="schedule deciding the gear while braking (default: --schedule)")
     parser.add_argument("--vehicle", metavar="FILE.toml", help="vehicle file (default: shipped C70GB)")
     parser.add_argument("--dt", type=float, default=0.01, metavar="S", help="time step (default 0.01 s)")
     parser.add_argument("--output-dt", type=float, metavar="S",
@@ -36,7 +38,8 @@ def run(args) -> int:
     if sys.stderr.isatty():
         print(f"rigval sim: simulating {args.cycle} ...", file=sys.stderr, flush=True)
     result = simulate(args.vehicle, args.cycle, args.schedule, dt=args.dt,
-                      output_dt=args.output_dt, soc0_pct=args.soc0, grade_pct=args.grade)
+                      output_dt=args.output_dt, soc0_pct=args.soc0, grade_pct=args.grade,
+                      braking_schedule=args.braking_schedule)
     if out is not None:
         write_frame(result.frame, out)
     if args.json:

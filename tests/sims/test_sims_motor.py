@@ -27,7 +27,7 @@ def test_generating_envelope_is_mirrored():
 
 
 def test_parametric_coefficients_match_model_notes():
-    np.testing.assert_allclose(C, [138.9, 0.4421, 4.645e-6, 0.1157], rtol=2e-3)
+    np.testing.assert_allclose(C, [138.9, 0.4421, 4.645e-6, 0.1157, 3.0], rtol=2e-3)
 
 
 def test_parametric_efficiency_points():
