@@ -17,9 +17,8 @@ from tests.acquisition.format_suite import assert_frames_equal
 FIXTURE = Path(__file__).resolve().parents[2] / "recordings" / "nedc-economic.mcap"
 
 
-def _window(frames: RawFrames, seconds: float, start_ns: int | None = None) -> RawFrames:
-    start = int(frames.timestamp_ns[0]) if start_ns is None else start_ns
-    keep = (frames.timestamp_ns >= start) & (frames.timestamp_ns < start + int(seconds * 1e9))
+def _window(frames: RawFrames, seconds: float) -> RawFrames:
+    keep = frames.timestamp_ns < frames.timestamp_ns[0] + int(seconds * 1e9)
     return RawFrames(frames.timestamp_ns[keep], frames.arbitration_id[keep], frames.flags[keep],
                      frames.dlc[keep], frames.length[keep], frames.data[keep], frames.bus[keep],
                      frames.bus_names)
@@ -27,10 +26,8 @@ def _window(frames: RawFrames, seconds: float, start_ns: int | None = None) -> R
 
 @pytest.fixture(scope="module")
 def replayed(tmp_path_factory):
-    """6 s of the NEDC fixture around its first error frame, replayed in real time, logged."""
-    frames = read_raw(FIXTURE)
-    first_error = int(frames.timestamp_ns[np.flatnonzero(frames.is_error)[0]])
-    original = _window(frames, 6.0, first_error - 3_000_000_000)
+    """6 s of the NEDC fixture replayed in real time and logged."""
+    original = _window(read_raw(FIXTURE), 6.0)
     out = tmp_path_factory.mktemp("replay") / "replayed.mcap"
     files, stats, received = log_virtual(
         lambda bus: send_frames(bus, original, speed=1.0), out, "test-replay-log",
@@ -38,11 +35,17 @@ def replayed(tmp_path_factory):
     return original, read_raw(files[0]), stats, received
 
 
-def test_replay_to_log_round_trip_keeps_every_frame(replayed):
-    original, logged, stats, received = replayed
+def test_replay_to_log_round_trip_keeps_every_frame(tmp_path):
+    """One minute of the NEDC fixture (error and FD frames included) at x20: every frame
+    arrives, in order, unchanged."""
+    original = _window(read_raw(FIXTURE), 60.0)
+    files, stats, received = log_virtual(
+        lambda bus: send_frames(bus, original, speed=20.0), tmp_path / "replayed.mcap",
+        "test-replay-round-trip", decode=False)
+    logged = read_raw(files[0])
     assert stats.sent == received == len(original) == len(logged)
     assert int(np.count_nonzero(original.is_error)) > 0 and int(original.is_fd.sum()) > 0
-    # the logger stamps frames at reception: compare everything but the timestamps
+    # the logger stamps frames at reception: compare everything but the timestamps.
     # python-can carries an FD frame's data length as its dlc, and the logger stores msg.dlc
     # as is: compare the DLC code of FD frames through their length
     dlc = np.where(logged.is_fd, np.searchsorted(FD_DLC_TO_LEN, logged.length), logged.dlc)
