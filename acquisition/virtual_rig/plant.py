@@ -36,7 +36,6 @@ class Plant:
     schedule: ShiftSchedule
     vehicle: Vehicle
     rig_vehicle: Vehicle
-    shift_duration_s: float
 
 
 def rig_vehicle(vehicle: Vehicle, config: RigConfig) -> Vehicle:
@@ -77,13 +76,13 @@ def run_plant(cycle: Cycle | str, schedule: ShiftSchedule | str = "general",
         "motor_torque_nm": f["motor_torque_nm"].to_numpy(),
         "battery_temp_c": f["battery_temp_c"].to_numpy(),
     })
-    _add_transmission(out, rig, f)
+    _add_transmission(out, rig)
     _add_electrics(out, config, rig, f, dt)
     _add_temperatures(out, dt)
-    return Plant(out, cycle, schedule, vehicle, rig, config.shift_duration_s)
+    return Plant(out, cycle, schedule, vehicle, rig)
 
 
-def _add_transmission(out: pd.DataFrame, rig: Vehicle, f: pd.DataFrame) -> None:
+def _add_transmission(out: pd.DataFrame, rig: Vehicle) -> None:
     """Target gear, shift phases, clutch states, half-shaft torque and output-shaft speed."""
     tr = rig.transmission
     gear = out["gear"].to_numpy()

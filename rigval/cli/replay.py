@@ -41,6 +41,7 @@ def run(args) -> int:
     finally:
         bus.shutdown()
     sys.stderr.write(f"rigval replay: {stats.sent} frames sent ({stats.passes} pass(es)), "
-                     f"{stats.skipped} refused by the interface, at most "
-                     f"{stats.max_late_s * 1e3:.1f} ms late\n")
+                     f"{stats.skipped} refused by the interface"
+                     + (f" (first: {stats.errors[0]})" if stats.errors else "")
+                     + f", at most {stats.max_late_s * 1e3:.1f} ms late\n")
     return 0
