@@ -195,3 +195,30 @@ def test_rig_cli_bad_input_is_one_line_exit_2(tmp_path, capsys, argv, message):
     err = capsys.readouterr().err.strip()
     assert message in err and "\n" not in err and err.startswith("rigval rig: error:")
     assert not list(tmp_path.iterdir())
+
+
+def test_rig_cli_live_on_virtual_bus_keeps_rig_time(capsys):
+    """`rigval rig --interface virtual --speed 20`: every frame arrives, stamped with rig
+    time (epoch, now) and spaced as the rig's own traffic, however fast it was sent."""
+    import time
+
+    import can
+
+    rx = can.Bus(interface="virtual", channel="test-rig-live")
+    before_ns = time.time_ns()
+    try:
+        assert main(["rig", "--interface", "virtual", "--channel", "test-rig-live",
+                     "--schedule", "general", "--duration", "3", "--speed", "20",
+                     "--seed", "4", "--quiet"]) == 0
+        got = []
+        while (msg := rx.recv(0)) is not None:
+            got.append(msg.timestamp)
+    finally:
+        rx.shutdown()
+    want = build_run("nedc", "general", None, RigConfig(seed=4), START_NS, duration_s=3.0)
+    ts = want.traffic.frames.timestamp_ns
+    assert len(got) == len(ts)
+    got_ns = np.array(got) * 1e9
+    assert abs(got_ns[0] - before_ns) < 60e9  # epoch-based rig time that starts now
+    np.testing.assert_allclose(np.diff(got_ns), np.diff(ts), atol=1e3)
+    assert "frames sent on virtual" in capsys.readouterr().err
