@@ -17,11 +17,19 @@ from rigval.errors import RigvalError
 BLOCK = 65536  # Messages built at a time
 
 
+class _ASCWriter(can.ASCWriter):
+    """python-can 4.6's ASCWriter writes the header's milliseconds unpadded ("00.2" for
+    2 ms, read back as 200 ms); CANoe and python-can's reader expect three digits."""
+
+    def _format_header_datetime(self, dt) -> str:
+        return dt.strftime(self.FORMAT_DATE.format(f"{dt.microsecond // 1000:03d}"))
+
+
 def _writer(path: Path, key: str):
     if key == "blf":
         return can.BLFWriter(str(path))
     if key == "asc":
-        return can.ASCWriter(str(path))
+        return _ASCWriter(str(path))
     if key == "log":
         return can.CanutilsLogWriter(str(path))
     if key == "csv":

@@ -2,6 +2,7 @@
 decoded layer), read with python-can's readers (candump `-L` .log, .asc, .blf, .trc, .csv,
 .mf4). Written to a temporary file and renamed, so a failure leaves nothing behind."""
 
+import math
 import os
 from datetime import UTC, datetime
 from pathlib import Path
@@ -14,9 +15,10 @@ from acquisition.dbc import load_dbc_text, read_dbc_text, rig_dbc_path
 from acquisition.interchange.formats import FORMATS, format_of
 from acquisition.interchange.messages import from_messages, quiet_python_can
 from acquisition.raw_frames import FLAG_ERROR, FLAG_EXTENDED, FLAG_REMOTE, RawFrames
-from acquisition.recording_writer import write_recording
+from acquisition.recording_writer import RecordingWriter, _select
 from rigval.errors import RigvalError
 
+BLOCK_FRAMES = 8192  # frames per raw block
 EPOCH_2001_S = 978_307_200  # timestamps below this are relative (seconds since the start)
 
 
@@ -94,8 +96,17 @@ def import_file(source: str | Path, out: str | Path, dbcs: list[str | Path] | No
             "rigval_version": rigval.__version__}
     part = out.with_name(out.name + ".part")
     try:
-        write_recording(part, frames, dbcs={name: texts for name in frames.bus_names},
-                        metadata=meta, decode=decode)
+        with RecordingWriter(part, chunk_seconds=math.inf) as writer:
+            writer.add_session_metadata(meta)
+            for name in frames.bus_names:
+                writer.add_bus(name, dbcs=texts, decode=decode,
+                               config={"interface": f"import ({format_of(source)})",
+                                       "channel": source.name})
+            for index, name in enumerate(frames.bus_names):
+                rows = np.flatnonzero(frames.bus == index)
+                for lo in range(0, rows.size, BLOCK_FRAMES):
+                    writer.write_bus_frames(name, _select(frames, rows[lo:lo + BLOCK_FRAMES],
+                                                          name))
         os.replace(part, out)
     except BaseException:
         part.unlink(missing_ok=True)

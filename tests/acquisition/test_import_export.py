@@ -98,15 +98,30 @@ def test_export_then_import_gives_the_same_recording(tmp_path, fixture_slice, ke
     np.testing.assert_array_equal(got["MotorTorque"], want["MotorTorque"])
 
 
+def test_asc_start_with_few_milliseconds(tmp_path):
+    """python-can's ASCWriter writes "00.2" for 2 ms (read back as 200 ms): worked around."""
+    frames = random_frames(100, seed=5, fd=False, error=False, remote=False)
+    frames.timestamp_ns += 1_765_000_001_002_000_000 - int(frames.timestamp_ns[0])
+    path = tmp_path / "ms.asc"
+    write_frames(path, frames, "asc")
+    got = read_can_file(path)
+    assert np.abs(got.timestamp_ns - frames.timestamp_ns).max() < 1_000_000
+
+
 def test_import_relative_timestamps_use_start_time(tmp_path):
+    """A candump log with times from 0 s is put on --start-time (default: file time)."""
+    import os
     from datetime import UTC, datetime
 
-    frames = random_frames(50, seed=2, fd=False, error=False, remote=False)
-    asc = tmp_path / "x.trc"
-    write_frames(asc, frames, "trc")
+    log = tmp_path / "rel.log"
+    log.write_text("(0.000000) can0 101#0011223344556677\n(0.010000) can0 102#01\n")
     start = datetime(2026, 3, 1, 12, 0, tzinfo=UTC)
-    got = read_can_file(asc, start_time=start)
-    assert got.timestamp_ns[0] > 1.7e18  # epoch-based in any case
+    got = read_can_file(log, start_time=start)
+    start_ns = int(start.timestamp()) * 1_000_000_000
+    np.testing.assert_array_equal(got.timestamp_ns, [start_ns, start_ns + 10_000_000])
+    os.utime(log, (1_767_261_600, 1_767_261_600))
+    got = read_can_file(log)
+    assert int(got.timestamp_ns[-1]) == 1_767_261_600 * 1_000_000_000
 
 
 def test_signals_long_and_wide(tmp_path, fixture_slice):
