@@ -188,3 +188,24 @@ def test_cli_export_and_import(tmp_path, fixture_slice, capsys):
     assert main(["export", str(tmp_path / "a.mcap"), "--signals", "--raster", "0.5",
                  "-o", str(tmp_path / "a.parquet")]) == 0
     assert "signals ->" in capsys.readouterr().err
+
+
+def test_mf4_decodes_with_asammdf_bus_logging(tmp_path, fixture_slice):
+    """The MF4 export is ASAM bus logging: asammdf's extract_bus_logging decodes it with
+    rig.dbc to the same values as rigval's decoder."""
+    from asammdf import MDF
+
+    from acquisition.dbc import rig_dbc_path
+
+    path, _ = fixture_slice
+    mf4, _ = export_raw(path, tmp_path / "x.mf4")
+    mdf = MDF(str(mf4))
+    try:
+        decoded = mdf.extract_bus_logging({"CAN": [(str(rig_dbc_path()), 0)]})
+        torque = decoded.get("MotorTorque").samples
+        volts = decoded.get("DcVoltage").samples
+    finally:
+        mdf.close()
+    want = decode_recording(path)
+    np.testing.assert_allclose(torque, want["MCU_Status"]["MotorTorque"], atol=1e-9)
+    np.testing.assert_allclose(volts, want["MCU_Power"]["DcVoltage"], atol=1e-9)
