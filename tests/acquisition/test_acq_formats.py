@@ -56,3 +56,20 @@ def _frames_of(msgs: list[can.Message]) -> RawFrames:
     order = np.argsort(ts, kind="stable")
     return RawFrames(ts[order], cat("arbitration_id")[order], cat("flags")[order],
                      cat("dlc")[order], cat("length")[order], data[order], bus[order], names)
+
+
+def test_python_can_finds_the_mcap_plugin_by_suffix(tmp_path):
+    """Entry points `can.io.message_writer/reader` '.mcap' -> what can.logger/can.player use."""
+    from importlib.metadata import entry_points
+
+    writers = {e.name: e.value for e in entry_points(group="can.io.message_writer")}
+    readers = {e.name: e.value for e in entry_points(group="can.io.message_reader")}
+    assert writers[".mcap"] == "acquisition.python_can_io:McapCanWriter"
+    assert readers[".mcap"] == "acquisition.python_can_io:McapCanReader"
+    path = tmp_path / "run.mcap"
+    with can.Logger(str(path)) as logger:
+        assert isinstance(logger, McapCanWriter)
+        logger.on_message_received(can.Message(timestamp=1.7e9, arbitration_id=0x101,
+                                               data=b"\x01\x02", is_extended_id=False))
+    back = list(can.LogReader(str(path)))
+    assert len(back) == 1 and back[0].arbitration_id == 0x101 and back[0].data == b"\x01\x02"
