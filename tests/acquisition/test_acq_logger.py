@@ -298,3 +298,37 @@ def test_cli_rerun_live_view_to_a_file(tmp_path, capsys):
         _main(capsys, "log", "--interface", "virtual", "--channel", "live-cli",
               "--out", str(tmp_path / "m.mcap"), "--duration", "0.3", "--rerun", str(rrd)),
         "--rerun needs a DBC")
+
+
+class _DeviceClockBus(can.BusABC):
+    """Frames stamped by an interface clock that is not epoch time (seconds since power-up)."""
+
+    def __init__(self, count: int):
+        super().__init__(channel="device-clock")
+        self.sent = 0
+        self.count = count
+
+    def _recv_internal(self, timeout):
+        if self.sent >= self.count:
+            time.sleep(0.01)
+            return None, False
+        self.sent += 1
+        return can.Message(arbitration_id=7, data=bytes([self.sent % 256]),
+                           timestamp=100.0 + self.sent * 1e-3), False
+
+    def send(self, msg, timeout=None):
+        raise NotImplementedError
+
+
+def test_non_epoch_interface_clock_goes_to_device_timestamp(tmp_path):
+    config = BusConfig(name="dev", interface="virtual", channel="unused")
+    receiver = BusReceiver(config, bus=_DeviceClockBus(500))
+    before = time.time_ns()
+    session = LoggingSession([config], SessionOptions(out=tmp_path / "d.mcap", duration_s=0.6),
+                             receivers=[receiver], status=False)
+    session.run()
+    frames = read_raw(tmp_path / "d.mcap")
+    assert len(frames) == 500
+    assert int(frames.timestamp_ns.min()) >= before  # one epoch time base in the file
+    expected = np.round((100.0 + np.arange(1, 501) * 1e-3) * 1e9).astype(np.int64)
+    np.testing.assert_array_equal(frames.device_timestamp_ns, expected)
