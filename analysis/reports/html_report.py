@@ -104,9 +104,11 @@ scores with the rig as the measurement and the simulation as the comparison.</p>
 <h2>Drive quality (SAE J2951)</h2>{_table(tables.j2951_table(report), "j2951")}
 <h2>Speed-tolerance violations (40 CFR 600.109)</h2>{_table(tables.violations_table(report), "violations")}
 <h2>Shifts</h2>{_table(tables.shifts_table(report), "shifts")}
-<h2>Session</h2>{_table(tables.metadata_table(report), "metadata")}
 {warn_html}
 <h2>Plots</h2>
 {figures}
+<h2>Session</h2>
+<details><summary>{len(tables.metadata_table(report)[1])} metadata fields</summary>
+{_table(tables.metadata_table(report), "metadata")}</details>
 </body></html>
 """

@@ -17,7 +17,7 @@ def _rgb(key: str) -> tuple[float, float, float]:
 
 def _png(fig) -> bytes:
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=_DPI, bbox_inches="tight")
+    fig.savefig(buf, format="png", dpi=_DPI)  # constrained layout already fits the labels
     return buf.getvalue()
 
 
