@@ -50,24 +50,30 @@ def time_series_png(
             **kwargs,
         )
     if panel.signal == "gear":
+        from matplotlib.ticker import MaxNLocator
+
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))
         for src in SOURCES:
             events = shift_events(shifts, src, aligned)
             for kind, marker in (("up", "^"), ("down", "v")):
                 sel = events[events["kind"] == kind]
                 if not sel.empty:
+                    # rig filled, simulation hollow and larger: both show when they coincide
+                    hollow = src == "sim"
                     ax.scatter(
                         sel["time_s"],
                         sel["gear"],
                         marker=marker,
-                        color=_rgb(src),
-                        s=28,
+                        facecolors="none" if hollow else _rgb(src),
+                        edgecolors=_rgb(src),
+                        s=70 if hollow else 24,
                         zorder=3,
                         label=f"{LABELS[src]} {kind}-shift",
                     )
     ax.set_title(panel.title, loc="left", fontsize=10)
     ax.set_xlabel("time from test start (s)")
     ax.grid(alpha=0.3)
-    ax.legend(loc="upper right", fontsize=8, ncols=3)
+    fig.legend(loc="outside upper right", fontsize=8, ncols=6, frameon=False)
     ax.set_xlim(t[0], t[-1])
     return _png(fig)
 
