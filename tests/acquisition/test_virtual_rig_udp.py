@@ -29,10 +29,12 @@ def test_rig_to_logger_over_udp_multicast(tmp_path):
     script = (
         "ip link set lo up; ip route add 224.0.0.0/4 dev lo; "
         f"{RIGVAL} log --interface udp_multicast --channel {GROUP} --fd --dbc rig "
-        f"--meta cycle=nedc --meta rig=virtual --out {out} --duration 25 --quiet & "
+        f"--meta cycle=nedc --meta rig=virtual --out {out} --duration 90 --quiet & "
+        "logger=$!; "
         f"until [ -s {out} ]; do sleep 0.2; done; sleep 1; "  # the logger's socket is open
         f"{RIGVAL} rig --interface udp_multicast --channel {GROUP} --cycle nedc "
-        "--schedule general --duration 12 --speed 3 --error-rate 2 --quiet; wait")
+        "--schedule general --duration 12 --speed 3 --error-rate 2 --quiet; "
+        "sleep 1; kill -TERM $logger; wait $logger")  # SIGTERM: the logger drains and closes
     run = subprocess.run(["unshare", "--net", "--map-root-user", "bash", "-c", script],
                          capture_output=True, text=True, timeout=120, check=False)
     assert run.returncode == 0, run.stderr
