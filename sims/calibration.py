@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import least_squares
+from scipy.optimize import least_squares, minimize_scalar
 
 from rigval.errors import RigvalError
 from sims.paper import (
@@ -207,17 +207,31 @@ def calibrate(vehicle: Vehicle | None = None, max_nfev: int = 200, log=print,
 
     fit = least_squares(fun, z0, bounds=(0.0, 1.0), method="trf", diff_step=0.03,
                         x_scale=1.0, max_nfev=max_nfev)
-    values = _to_values(fit.x)
+    # Stage 2: the general schedule's speed only moves the general results and does so in
+    # steps (shift events), which forward differences miss: a bounded 1-D search on it.
+    z = fit.x.copy()
+    k = NAMES.index("general_upshift_kmh")
+
+    def cost_general(zk: float) -> float:
+        z[k] = zk
+        res = fun(z)
+        return float(res @ res)
+
+    best = minimize_scalar(cost_general, bounds=(0.0, 1.0), method="bounded",
+                           options={"xatol": 1e-3, "maxiter": 30})
+    z[k] = best.x
+    values = _to_values(z)
     result = evaluate(vehicle, values)
     return {
         "method": "scipy.optimize.least_squares(method='trf', diff_step=0.03, bounds=[0,1] "
-                  "scaled per parameter)",
+                  "scaled per parameter), then minimize_scalar(method='bounded') on "
+                  "general_upshift_kmh",
         "status": fit.message, "evaluations": int(fit.nfev), "model_runs": calls[0],
         "seconds": time.time() - t0,
         "start": start, "values": values,
         "bounds": {p.name: [p.lo, p.hi] for p in PARAMETERS},
-        "at_bound": [p.name for p, z in zip(PARAMETERS, fit.x, strict=True)
-                     if z < 1e-3 or z > 1 - 1e-3],
+        "at_bound": [p.name for p, zi in zip(PARAMETERS, z, strict=True)
+                     if zi < 1e-3 or zi > 1 - 1e-3],
         "scaled_residuals": dict(zip(_residual_names(),
                                      residual_vector(result, with_values(vehicle, values)).tolist(),
                                      strict=True)),

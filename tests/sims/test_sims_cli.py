@@ -49,7 +49,7 @@ def test_sim_user_cycle_and_schedule_file(tmp_path, capsys):
 def test_accel_json(capsys):
     assert main(["accel", "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
-    assert result["t_0_100_s"] == pytest.approx(13.78, abs=0.15)
+    assert result["t_0_100_s"] == pytest.approx(13.78, rel=0.05)  # paper; issue 3 target 5 %
 
 
 @pytest.mark.parametrize(
