@@ -99,7 +99,7 @@ class BusReceiver:
         while not self._stop.is_set():
             try:
                 self._receive_loop()
-            except (can.CanError, OSError, ValueError) as exc:
+            except Exception as exc:  # noqa: BLE001 - any driver failure: reopen, keep the session
                 self.connected = False
                 self.last_error = " ".join(str(exc).split()) or type(exc).__name__
                 self._log(f"bus {self.name}: {self.last_error}; reconnecting")
