@@ -299,7 +299,7 @@ def _calibration_table(fit: dict) -> str:
              "", "[calibration.parameters]"]
     lines += [f"{k} = {_fmt(x)}" for k, x in fit["values"].items()]
     lines += ["", "[calibration.start]"]
-    lines += [f"{k} = {_fmt(x)}" for k, x in fit["start"].items()]
+    lines += [f"{k} = {float(x)!r}" for k, x in fit["start"].items()]  # exact: --restart
     lines += ["", "[calibration.bounds]"]
     lines += [f"{k} = [{_fmt(a)}, {_fmt(b)}]" for k, (a, b) in fit["bounds"].items()]
     lines += ["", "[calibration.residuals]"]

@@ -162,6 +162,8 @@ def run_paper(vehicle: Vehicle | str | Path | None = None, schedules: dict | Non
             blended, economic_schedule(blended))
     res["checks"] = check_targets(res)
     res["all_targets_met"] = all(res["checks"].values())
+    res["unreachable"] = {k: KNOWN_UNREACHABLE[k] for k, ok in res["checks"].items()
+                          if not ok and k in KNOWN_UNREACHABLE}
     return PaperRun(res, traces, schedules, vehicle)
 
 

@@ -38,6 +38,8 @@ def format_result(res: dict) -> str:
                          f"{r['with_km']:.2f} km ({r['gain_pct']:+.2f} %)")
     failed = [k for k, ok in res["checks"].items() if not ok]
     lines.append("all targets met" if not failed else "targets missed: " + "; ".join(failed))
+    for k, why in res.get("unreachable", {}).items():
+        lines.append(f"  {k}: unreachable with plausible parameters: {why} (docs/calibration.md)")
     return "\n".join(lines)
 
 

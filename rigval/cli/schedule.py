@@ -21,7 +21,7 @@ def build(kind: str, vehicle):
     """The schedule of `kind` for a loaded vehicle (and, for economic, the unadjusted one)."""
     from sims.dynamic_schedule import dynamic_schedule
     from sims.economic_schedule import economic_schedule
-    from sims.paper import paper_schedules
+    from sims.shift_schedule import general_schedule
 
     if kind == "dynamic":
         return dynamic_schedule(vehicle), None
@@ -31,7 +31,7 @@ def build(kind: str, vehicle):
         from sims.regen_schedule import regen_schedule
 
         return regen_schedule(vehicle), None
-    return paper_schedules(vehicle)["general"], None
+    return general_schedule(vehicle), None
 
 
 def run(args) -> int:
