@@ -89,6 +89,16 @@ _POOL.Add(_raw_file_descriptor())
 RawCanBlock = message_factory.GetMessageClass(_POOL.FindMessageTypeByName(RAW_SCHEMA_NAME))
 
 
+_INT32_MAX = np.iinfo(np.int32).max
+
+
+def _pack_deltas(deltas: np.ndarray) -> bytes:
+    """int32 LE when every delta fits (4 B/frame less to decompress), else int64 LE."""
+    if deltas.size == 0 or (int(deltas.max()) <= _INT32_MAX and int(deltas.min()) >= -_INT32_MAX):
+        return deltas.astype("<i4").tobytes()
+    return deltas.astype("<i8").tobytes()
+
+
 def encode_block(frames: RawFrames, first_sequence: int) -> bytes:
     """Serialise the frames of one bus (all rows) as a RawCanBlock."""
     n = len(frames)
@@ -112,7 +122,7 @@ def encode_block(frames: RawFrames, first_sequence: int) -> bytes:
         first_sequence=first_sequence,
         frame_count=n,
         first_timestamp_ns=int(ts[0]) if n else 0,
-        timestamp_delta_ns=deltas.astype("<i8").tobytes(),
+        timestamp_delta_ns=_pack_deltas(deltas),
         arbitration_id=frames.arbitration_id.astype("<u4").tobytes(),
         flags=frames.flags.astype(np.uint8).tobytes(),
         dlc=frames.dlc.astype(np.uint8).tobytes(),
@@ -140,7 +150,9 @@ class DecodedBlock:
         n = block.frame_count
         self.bus = block.bus
         self.first_sequence = block.first_sequence
-        deltas = np.frombuffer(block.timestamp_delta_ns, "<i8")
+        packed_deltas = block.timestamp_delta_ns
+        width = 4 if len(packed_deltas) == 4 * n else 8  # the byte length says which
+        deltas = np.frombuffer(packed_deltas, "<i4" if width == 4 else "<i8")
         self.timestamp_delta_ns = deltas
         self.first_timestamp_ns = block.first_timestamp_ns
         self.arbitration_id = np.frombuffer(block.arbitration_id, "<u4")
@@ -159,7 +171,7 @@ class DecodedBlock:
     def timestamp_ns(self) -> np.ndarray:
         """Absolute frame times (the first delta of a block is 0 by definition)."""
         d = self.timestamp_delta_ns
-        return np.cumsum(d) + (self.first_timestamp_ns - (int(d[0]) if d.size else 0))
+        return np.cumsum(d, dtype=np.int64) + (self.first_timestamp_ns - (int(d[0]) if d.size else 0))
 
 
 def unpack_data(lengths: np.ndarray, packed: np.ndarray, width: int) -> np.ndarray:

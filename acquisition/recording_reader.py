@@ -227,7 +227,7 @@ def frames_from_blocks(blocks: list[DecodedBlock], bus_names: list[str]) -> RawF
     if empty:
         ts = np.zeros(0, np.int64)
     else:  # one cumsum over all blocks, then each block shifted to its first timestamp
-        deltas = cat([b.timestamp_delta_ns for b in blocks])
+        deltas = cat([b.timestamp_delta_ns.astype(np.int64, copy=False) for b in blocks])
         ts = np.cumsum(deltas)
         first_rows = np.cumsum(sizes) - sizes
         keep = sizes > 0

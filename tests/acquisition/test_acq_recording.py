@@ -273,3 +273,14 @@ def _rows(frames, lo, hi):
     from acquisition.recording_writer import _select
 
     return _select(frames, slice(lo, hi), frames.bus_names[0])
+
+
+def test_long_gaps_in_a_block_keep_exact_timestamps(tmp_path):
+    """Deltas beyond int32 (> 2.1 s, an idle bus) switch the block to int64 deltas."""
+    frames = random_frames(1000, seed=5, buses=("can0",))
+    frames.timestamp_ns[500:] += 5_000_000_000
+    path = tmp_path / "gaps.mcap"
+    from acquisition.recording_writer import write_recording
+
+    write_recording(path, frames, block_frames=400)
+    assert_frames_equal(read_raw(path), frames)
