@@ -173,16 +173,3 @@ class DecodedBlock:
         d = self.timestamp_delta_ns
         return np.cumsum(d, dtype=np.int64) + (self.first_timestamp_ns - (int(d[0]) if d.size else 0))
 
-
-def unpack_data(lengths: np.ndarray, packed: np.ndarray, width: int) -> np.ndarray:
-    """Scatter concatenated payloads into a zero-padded (N, width) uint8 array."""
-    n = lengths.size
-    out = np.zeros((n, width), np.uint8)
-    if n == 0 or width == 0:
-        return out
-    if int(lengths.min()) == width:
-        out[:] = packed.reshape(n, width)
-        return out
-    keep = np.arange(width)[None, :] < lengths[:, None]
-    out[keep] = packed
-    return out
