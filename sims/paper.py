@@ -47,9 +47,9 @@ TRACE_DT_S = 0.01  # single-cycle runs for shift counts and figures
 KNOWN_UNREACHABLE: dict[str, str] = {
     "nedc economic gain within 2 pp": (
         "with any motor map whose light-load efficiency at top speed stays plausible "
-        "(eta(9000 rpm, 30 Nm) >= ~0.84) our UDDS gain is >= 1.5x the NEDC gain (the paper: "
+        "(eta(9000 rpm, 30 Nm) >= ~0.84) our UDDS gain is 1.4-1.6x the NEDC gain (the paper: "
         "0.74x), so +6.2 % NEDC and +4.6 % UDDS cannot both be within 2 pp; we get "
-        "+3.4 % / +5.1 %. Only maps losing ~40 % at 9000 rpm / 30 Nm reach both"),
+        "+3.4 % / +5.0 %. Only maps losing ~40 % at 9000 rpm / 30 Nm reach both"),
 }
 BLENDED_BRAKE_SHARE = 0.6  # sensitivity: the braking schedule on a car that regenerates more
 
