@@ -6,7 +6,8 @@ synthetic analysis results, tests' fake_result) so the figure measures the batch
 plus real report writing.
 Each cluster is started and warmed (imports done) before the clock starts; `speedup` is the
 ratio of the best batch wall times of alternating runs, `end_to_end_*_s` include starting
-the cluster.
+the cluster. `machine_2proc_speedup` (2 pure-Python processes vs 1, measured before and after)
+shows how much parallelism the shared machine offered meanwhile: the ceiling for `speedup`.
 """
 
 import logging
@@ -59,6 +60,23 @@ def _warm(dask_worker=None) -> None:
     import analysis.reports.rrd_report  # noqa: F401
 
 
+def machine_speedup(n: int = 8_000_000) -> float:
+    """What 2 processes gain over 1 on pure-Python work right now: the parallelism the shared
+    machine actually offers, the ceiling for `speedup`."""
+    import subprocess
+
+    cmd = [sys.executable, "-c", f"s = 0\nfor i in range({n}): s += i * i"]
+    t0 = time.perf_counter()
+    for _ in range(2):
+        subprocess.run(cmd, check=True)
+    serial = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    procs = [subprocess.Popen(cmd) for _ in range(2)]
+    for p in procs:
+        p.wait()
+    return serial / (time.perf_counter() - t0)
+
+
 def _timed_batch(paths, analyze, out: Path, workers: int) -> tuple[float, float]:
     """(batch wall time on a warm cluster, end-to-end time including cluster start)."""
     from distributed import Client, LocalCluster
@@ -94,6 +112,7 @@ def run() -> dict:
     tmp = Path(tempfile.mkdtemp(prefix="rigval-bench-batch-"))
     try:
         paths, analyze, what, repeats = _inputs(tmp)
+        ceiling = [machine_speedup()]
         # alternate 1, 2, 1, 2 workers and keep each best: the machine is shared and noisy
         runs = {1: [], 2: []}
         for i in range(repeats):
@@ -101,6 +120,7 @@ def run() -> dict:
                 runs[workers].append(
                     _timed_batch(paths, analyze, tmp / f"out{workers}-{i}", workers)
                 )
+        ceiling.append(machine_speedup())
         one, one_e2e = min(runs[1])
         two, two_e2e = min(runs[2])
     finally:
@@ -112,6 +132,7 @@ def run() -> dict:
         "one_worker_s": round(one, 2),
         "two_workers_s": round(two, 2),
         "speedup": round(speedup, 2),
+        "machine_2proc_speedup": round(sum(ceiling) / len(ceiling), 2),
         "end_to_end_one_worker_s": round(one_e2e, 2),
         "end_to_end_two_workers_s": round(two_e2e, 2),
         "goal": f"speedup >= {GOAL_SPEEDUP}",
