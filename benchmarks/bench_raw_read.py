@@ -1,7 +1,7 @@
 """raw_read: raw frames loaded into numpy arrays per second (goal >= 5 million).
 
 A logger-style recording (4 buses x ~8,600 frames/s x 30 s, with the decoded layer, which
-the raw read skips) read with `acquisition.read_raw`; best of 3.
+the raw read skips) read with `acquisition.read_raw`; best of 5.
 """
 
 import tempfile
@@ -21,7 +21,7 @@ def run() -> dict:
         path = Path(tmp) / "rig.mcap"
         write_like_logger(path, frames, decode=True)
         best = float("inf")
-        for _ in range(3):
+        for _ in range(5):
             start = time.perf_counter()
             back = read_raw(path)
             best = min(best, time.perf_counter() - start)
