@@ -8,6 +8,7 @@ decodes them vectorised per message ID (analysis.decode), thins each signal to a
 from the first frame, like report.rrd.
 """
 
+import os
 import queue
 import threading
 import time
@@ -18,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from acquisition.raw_frames import RawFrames
+from rigval.errors import RigvalError
 
 APPLICATION_ID = "rigval_live"
 TIMELINE = "time"
@@ -56,6 +58,12 @@ class RerunLiveSink:
 
         if not (spawn or rrd_path or connect):
             raise ValueError("RerunLiveSink needs a target: spawn=True, rrd_path or connect")
+        if spawn and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+            # a viewer that cannot start would leave the gRPC sink buffering forever
+            raise RigvalError(
+                "no display (DISPLAY/WAYLAND_DISPLAY unset) to start the Rerun viewer: tee to a "
+                "file (FILE.rrd) or stream to a viewer elsewhere (rerun+http://HOST:9876/proxy)"
+            )
         self._dbcs = dict(dbc) if isinstance(dbc, Mapping) else {None: dbc}
         self._names: dict[tuple[str, str], str] = {}
         for db in self._dbcs.values():

@@ -10,6 +10,7 @@ from acquisition.dbc import load_dbc, rig_dbc_path
 from acquisition.raw_frames import RawFrames
 from acquisition.synthetic_traffic import rig_frames
 from analysis.decode import canonical_series, decode_frames
+from rigval.errors import RigvalError
 from rigval.live_view import RerunLiveSink
 
 
@@ -86,6 +87,10 @@ def test_full_queue_drops_instead_of_blocking(db, tmp_path):
     assert sink.pushed_blocks == results.count(True)
 
 
-def test_needs_a_target(db):
+def test_needs_a_target(db, monkeypatch):
     with pytest.raises(ValueError, match="needs a target"):
         RerunLiveSink(db)
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    with pytest.raises(RigvalError, match="no display"):
+        RerunLiveSink(db, spawn=True)
