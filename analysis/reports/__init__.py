@@ -5,12 +5,11 @@ exit code it returns is 1 when a criterion FAILs. Layout and criteria format: do
 """
 
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+from analysis.pipeline import json_safe
 
 from .criteria import FAIL, Criterion, CriterionResult, evaluate, load_criteria, verdict
 from .derived import with_derived
@@ -38,21 +37,6 @@ class ReportOutcome:
     @property
     def failed(self) -> list[str]:
         return [r.criterion.name for r in self.results if r.status == FAIL]
-
-
-def json_safe(value: Any) -> Any:
-    """NaN/inf -> None, numpy -> Python, recursively: valid JSON for json.dump."""
-    if isinstance(value, dict):
-        return {str(k): json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [json_safe(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return json_safe(value.tolist())
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 def write_reports(

@@ -1,4 +1,4 @@
-"""`rigval analyze`: one recording against the simulation -> report.json + aligned.parquet."""
+"""`rigval analyze`: one recording against the simulation -> reports (json/md/html/rrd/JUnit)."""
 
 NAME = "analyze"
 HELP = "analyse a recording against the simulation: SOC/range, alignment, metrics, shifts"
@@ -18,6 +18,12 @@ def add_arguments(parser) -> None:
     parser.add_argument(
         "--out", metavar="DIR", help="output directory (default: FILE without .mcap)"
     )
+    parser.add_argument(
+        "--criteria",
+        metavar="FILE.toml",
+        help="acceptance criteria (default: analysis/reports/default_criteria.toml)",
+    )
+    parser.add_argument("--junit", metavar="FILE.xml", help="also write the verdicts as JUnit XML")
     parser.add_argument("--json", action="store_true", help="print report.json to stdout")
 
 
@@ -27,16 +33,20 @@ def run(args) -> int:
     from pathlib import Path
 
     from analysis.pipeline import analyze_recording, json_safe, write_outputs
+    from analysis.reports import load_criteria, write_reports
 
     sim = None if args.sim == "none" else args.sim
+    criteria = load_criteria(args.criteria)  # a bad criteria file fails before the long work
     sys.stderr.write(f"analysing {args.file} (sim: {args.sim}) ...\n")
     result = analyze_recording(args.file, sim=sim, vehicle=args.vehicle)
     out = Path(args.out) if args.out else Path(args.file).with_suffix("")
     paths = write_outputs(result, out)
+    outcome = write_reports(result, out, criteria, junit_path=args.junit)
+    paths += [p for p in outcome.paths.values() if p not in paths]
     for warning in result.warnings:
         sys.stderr.write(f"warning: {warning}\n")
     if args.json:
-        print(json.dumps(json_safe(result.report), indent=2))
+        print(json.dumps(json_safe(outcome.report), indent=2))
     else:
         r = result.report
 
@@ -55,6 +65,10 @@ def run(args) -> int:
             iso = m.get("iso18571") or {}
             rating = f"ISO 18571 {iso['overall']:.3f} {iso['grade']}" if iso else "ISO n/a"
             print(f"  {name:20s} RMSE {m['rmse']:.4g}  r {m['pearson_r']:.4f}  {rating}")
+        print(
+            f"verdict: {outcome.verdict}"
+            + (f" ({', '.join(outcome.failed)})" if outcome.failed else "")
+        )
         for p in paths:
             print(f"wrote {p}")
-    return 0
+    return outcome.exit_code
