@@ -61,7 +61,7 @@ def _rigval(messages, out: Path, decode: bool = True) -> float:
 
     def stop_when_all_received():
         while receiver.received < n:
-            time.sleep(0.002)
+            time.sleep(0.02)  # coarse: a busy watcher would steal the GIL from the logger
         session.stop()
 
     watcher = threading.Thread(target=stop_when_all_received, daemon=True)
