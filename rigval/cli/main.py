@@ -7,6 +7,7 @@ so that `rigval --help` stays fast and a missing optional dependency breaks only
 
 import argparse
 import importlib
+import os
 import pkgutil
 import sys
 from types import ModuleType
@@ -54,13 +55,19 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(args._run(args) or 0)
+        code = int(args._run(args) or 0)
+        sys.stdout.flush()  # a closed pipe shows here, inside the handler below
+        return code
     except RigvalError as exc:
         sys.stderr.write(f"rigval {args.command}: error: {exc}\n")
         return 2
     except KeyboardInterrupt:
         sys.stderr.write(f"rigval {args.command}: interrupted\n")
         return 130
+    except BrokenPipeError:  # `rigval info FILE | head`: the reader left, which is no error
+        sys.stderr.close()
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":

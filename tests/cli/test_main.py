@@ -33,3 +33,16 @@ def test_unknown_subcommand_is_one_line_exit_2():
     assert proc.returncode == 2
     assert len(proc.stderr.strip().splitlines()) == 1
     assert "Traceback" not in proc.stderr
+
+
+def test_closed_stdout_pipe_is_no_traceback():
+    """`rigval ... | head`: the reader is gone before rigval writes; no traceback, exit 0."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "rigval.cli.main", "schedule", "--kind", "general", "--json"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    proc.stdout.close()
+    stderr = proc.stderr.read().decode()
+    assert proc.wait() == 0
+    assert "Traceback" not in stderr and "BrokenPipe" not in stderr
