@@ -1,6 +1,7 @@
 """The replay fixtures in recordings/: what they hold, that they decode to the expected
 signals, that analysis runs on them, and that regenerating one gives the same bytes."""
 
+import hashlib
 import importlib.util
 from pathlib import Path
 
@@ -66,8 +67,10 @@ def test_fixture_decodes_to_expected_signals(name):
 def test_regenerated_fixture_is_byte_identical(tmp_path):
     """If this fails after a deliberate model change: python recordings/make_fixtures.py."""
     path = _make_fixtures_module().make("nedc-dynamic", tmp_path)
-    assert path.read_bytes() == (RECORDINGS / "nedc-dynamic.mcap").read_bytes(), (
-        "fixture out of date: regenerate with python recordings/make_fixtures.py")
+    # Compare digests: pytest's diff of two multi-MB bytes objects takes many minutes.
+    fresh = hashlib.sha256(path.read_bytes()).hexdigest()
+    stored = hashlib.sha256((RECORDINGS / "nedc-dynamic.mcap").read_bytes()).hexdigest()
+    assert fresh == stored, "fixture out of date: regenerate with python recordings/make_fixtures.py"
 
 
 @pytest.mark.slow
