@@ -1,4 +1,4 @@
-"""Per-bus receive thread: `bus.recv()` into a bounded queue, nothing else on that path.
+"""Per-bus receive thread: `bus.recv()` into a bounded list, nothing else on that path.
 
 The writer drains the queue in blocks, so reception never waits on disk. Frames arriving
 while the queue is full are counted as lost. A bus that fails (unplugged adapter, driver
@@ -10,7 +10,6 @@ import os
 import socket
 import threading
 import time
-from collections import deque
 from collections.abc import Callable
 
 import can
@@ -21,6 +20,7 @@ from rigval.errors import RigvalError
 EPOCH_WINDOW_S = 86400.0  # a timestamp within a day of the host clock is taken as epoch time
 BACKOFF_S = (0.2, 0.5, 1.0, 2.0, 5.0)
 RECEIVE_BUFFER_BYTES = 4 << 20  # capped by net.core.rmem_max
+_BURST = 256  # frames received between two checks of the stop flag and the queue bound
 
 
 def open_bus(config: BusConfig) -> can.BusABC:
@@ -66,14 +66,15 @@ def _shutdown(bus: can.BusABC) -> None:
 
 
 class BusReceiver:
-    """Receives one bus on a daemon thread into `queue` (bounded by `max_queue`)."""
+    """Receives one bus on a daemon thread into `queue` (bounded by `max_queue`, checked
+    every `_BURST` frames, so it may overshoot by that many)."""
 
     def __init__(self, config: BusConfig, max_queue: int = 1_000_000,
                  log: Callable[[str], None] | None = None, bus: can.BusABC | None = None):
         self.config = config
         self.name = config.name
-        self.queue: deque = deque()
-        self.host_times: deque | None = None  # set when the interface clock is not epoch
+        self.queue: list[can.Message] = []  # appended by the receive thread, cut by drain()
+        self.host_times: list[int] | None = None  # set when the interface clock is not epoch
         self.max_queue = max_queue
         self._taken = 0  # frames handed to the writer by drain()
         self.lost = 0
@@ -114,19 +115,22 @@ class BusReceiver:
         if first is None:
             return
         if self.host_times is None and abs(first.timestamp - time.time()) > EPOCH_WINDOW_S:
-            self.host_times = deque()
+            self.host_times = []
         if self.host_times is not None:
             self._receive_host_stamped(first)
             return
         append(first)
-        while not stop.is_set():  # the hot path: one recv, one length check, one append
-            msg = recv(0.1)
-            if msg is None:
+        while not stop.is_set():
+            if len(queue) >= cap:  # full: count what arrives until the writer drains
+                msg = recv(0.1)
+                if msg is not None:
+                    self.lost += 1
                 continue
-            if len(queue) < cap:
+            for _ in range(_BURST):  # the hot path: one recv, one append (atomic in the GIL)
+                msg = recv(0.1)
+                if msg is None:
+                    break
                 append(msg)
-            else:
-                self.lost += 1
 
     def _receive_host_stamped(self, first: can.Message) -> None:
         bus, queue, times, stop = self._bus, self.queue, self.host_times, self._stop
@@ -135,7 +139,7 @@ class BusReceiver:
         while True:
             if msg is not None:
                 if len(queue) < self.max_queue:
-                    times.append(now())
+                    times.append(now())  # before the frame: drain() never sees a frame without
                     queue.append(msg)
                 else:
                     self.lost += 1
@@ -167,14 +171,17 @@ class BusReceiver:
         return self._taken + len(self.queue) + self.lost
 
     def drain(self) -> tuple[list[can.Message], list[int] | None, int]:
-        """Take every queued frame: (messages, host times or None, frames lost so far)."""
+        """Take every queued frame: (messages, host times or None, frames lost so far).
+
+        A slice and a `del` of the list, each atomic under the GIL while the receive thread
+        appends: no lock, no per-frame pop."""
         queue = self.queue
         n = len(queue)
-        pop = queue.popleft
-        msgs = [pop() for _ in range(n)]
+        msgs = queue[:n]
+        del queue[:n]
         self._taken += n
         times = None
         if self.host_times is not None:
-            tpop = self.host_times.popleft
-            times = [tpop() for _ in range(n)]
+            times = self.host_times[:n]
+            del self.host_times[:n]
         return msgs, times, self.lost
