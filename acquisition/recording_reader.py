@@ -9,6 +9,8 @@ unread when a raw read does not need them.
 import struct
 import threading
 import zlib
+from collections import deque
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from io import BytesIO
 from pathlib import Path
@@ -29,10 +31,12 @@ from acquisition.recording_format import (
     BUS_STATS_PREFIX,
     RAW_SCHEMA_NAME,
     DecodedBlock,
+    RawCanBlock,
 )
 from rigval.errors import RigvalError
 
 _RECORD_LIMIT = 1 << 32  # guard against garbage lengths in a torn tail
+_LOOKAHEAD = 6  # chunks decompressed ahead of the consumer (bounds the memory held)
 _LOCAL = threading.local()  # a zstd decompressor per thread (instances are not thread-safe)
 
 
@@ -137,12 +141,20 @@ def _new_decompressor():
 
 
 def _chunk_records(f, ref: _ChunkRef, path: Path) -> bytes | None:
+    """The records of one chunk, decompressed and CRC-checked (None: damaged chunk)."""
+    return _unpack_chunk(_read_chunk(f, ref), path)
+
+
+def _read_chunk(f, ref: _ChunkRef) -> Chunk:
     f.seek(ref.offset)
-    chunk = Chunk.read(ReadDataStream(BytesIO(f.read(ref.length))))
+    return Chunk.read(ReadDataStream(BytesIO(f.read(ref.length))))
+
+
+def _unpack_chunk(chunk: Chunk, path: Path) -> bytes | None:
+    """Decompress and CRC-check a chunk (zstd, lz4 and crc32 release the GIL)."""
     if chunk.compression == "zstd":
         dctx = getattr(_LOCAL, "zstd", None) or _new_decompressor()
-        data = dctx.decompress(chunk.data,
-                                                      max_output_size=chunk.uncompressed_size)
+        data = dctx.decompress(chunk.data, max_output_size=chunk.uncompressed_size)
     elif chunk.compression == "lz4":
         data = lz4.frame.decompress(chunk.data)
     elif chunk.compression == "":
@@ -154,14 +166,29 @@ def _chunk_records(f, ref: _ChunkRef, path: Path) -> bytes | None:
     return data
 
 
+def _chunks_data(f, refs: list[_ChunkRef], path: Path):
+    """Records of each chunk in order; two threads decompress up to _LOOKAHEAD ahead."""
+    if len(refs) < 2:
+        for ref in refs:
+            yield _chunk_records(f, ref, path)
+        return
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        pending: deque = deque()
+        for ref in refs:
+            pending.append(pool.submit(_unpack_chunk, _read_chunk(f, ref), path))
+            if len(pending) >= _LOOKAHEAD:
+                yield pending.popleft().result()
+        while pending:
+            yield pending.popleft().result()
+
+
 def iter_chunk_messages(index: RecordingIndex, channel_ids: set[int]):
     """Yield (channel id, log_time, payload memoryview) of the wanted channels, file order."""
     unknown_layout = bool(index.chunks) and not any(c.channels for c in index.chunks)
+    refs = [ref for ref in index.chunks
+            if unknown_layout or not ref.channels or ref.channels.keys() & channel_ids]
     with open(index.path, "rb") as f:
-        for ref in index.chunks:
-            if ref.channels and not (ref.channels.keys() & channel_ids) and not unknown_layout:
-                continue
-            data = _chunk_records(f, ref, index.path)
+        for data in _chunks_data(f, refs, index.path):
             if data is None:
                 continue
             view = memoryview(data)
@@ -202,12 +229,59 @@ def read_blocks(path: str | Path, bus: str | list[str] | None = None,
 
 
 def read_raw(path: str | Path, bus: str | list[str] | None = None) -> RawFrames:
-    """All raw frames (of `bus`, if given) in time order, bus names in declaration order."""
+    """All raw frames (of `bus`, if given) in time order, bus names in declaration order.
+
+    Blocks are parsed straight into per-column byte lists (no numpy work per block), each
+    column is joined once and viewed with `np.frombuffer`."""
     index = scan(path)
     channels = _raw_channel_ids(index, bus)
     bus_names = _bus_order(index, set(channels.values()))
-    blocks = read_blocks(path, bus, index)
-    return frames_from_blocks(blocks, bus_names)
+    lookup = {name: i for i, name in enumerate(bus_names)}
+    where = str(index.path)
+    blocks = []
+    for _, _, payload in iter_chunk_messages(index, set(channels)):
+        block = RawCanBlock()
+        try:
+            block.ParseFromString(payload)
+        except Exception:
+            raise RigvalError(f"{where}: corrupt raw block") from None
+        n = block.frame_count
+        deltas = block.timestamp_delta_ns
+        if ((len(deltas) != 4 * n and len(deltas) != 8 * n) or len(block.arbitration_id) != 4 * n
+                or len(block.flags) != n or len(block.dlc) != n or len(block.length) != n
+                or (block.device_timestamp_ns and len(block.device_timestamp_ns) != 8 * n)):
+            raise RigvalError(f"{where}: raw block with inconsistent column sizes")
+        blocks.append(block)
+    counts = np.array([b.frame_count for b in blocks], np.int64)
+    length = _joined(blocks, "length", np.uint8)
+    packed = _joined(blocks, "data", np.uint8)
+    total = np.concatenate([[0], np.cumsum(length, dtype=np.int64)])
+    edges = np.concatenate([[0], np.cumsum(counts)])
+    if not np.array_equal(np.diff(total[edges]), [len(b.data) for b in blocks]):
+        raise RigvalError(f"{where}: raw block with inconsistent column sizes")
+    if all(len(b.timestamp_delta_ns) == 4 * b.frame_count for b in blocks):
+        deltas = _joined(blocks, "timestamp_delta_ns", "<i4")
+    else:  # some block needed int64 deltas: widen the others
+        deltas = np.concatenate([np.frombuffer(b.timestamp_delta_ns, "<i4" if len(
+            b.timestamp_delta_ns) == 4 * b.frame_count else "<i8").astype(np.int64)
+            for b in blocks] or [np.zeros(0, np.int64)])
+    dev = None
+    if any(b.device_timestamp_ns for b in blocks):
+        none = b"\xff" * 8
+        dev = np.frombuffer(b"".join(b.device_timestamp_ns or none * b.frame_count
+                                     for b in blocks), "<i8")
+    columns = _Columns(
+        counts=counts,
+        first_ts=np.array([b.first_timestamp_ns for b in blocks], np.int64),
+        bus=np.array([lookup[b.bus] for b in blocks], np.uint16),
+        deltas=deltas, ids=_joined(blocks, "arbitration_id", "<u4"),
+        flags=_joined(blocks, "flags", np.uint8), dlc=_joined(blocks, "dlc", np.uint8),
+        length=length, packed=packed, dev=dev)
+    return _assemble(columns, bus_names)
+
+
+def _joined(blocks: list, name: str, dtype) -> np.ndarray:
+    return np.frombuffer(b"".join([getattr(b, name) for b in blocks]), dtype)
 
 
 def _bus_order(index: RecordingIndex, names: set[str]) -> list[str]:
@@ -215,39 +289,66 @@ def _bus_order(index: RecordingIndex, names: set[str]) -> list[str]:
     return list(dict.fromkeys(ordered))
 
 
-def frames_from_blocks(blocks: list[DecodedBlock], bus_names: list[str]) -> RawFrames:
-    """Concatenate decoded raw blocks into one RawFrames sorted by time (stable).
+@dataclass
+class _Columns:
+    """Columns of many raw blocks, concatenated in file order."""
 
-    Columns are concatenated, then payload bytes are scattered straight into their sorted
-    row, one length class at a time, so the cost follows the payload bytes, not N x width.
-    """
-    cat = np.concatenate
-    empty = not blocks
-    sizes = np.array([b.length.size for b in blocks], np.int64)
-    if empty:
-        ts = np.zeros(0, np.int64)
-    else:  # one cumsum over all blocks, then each block shifted to its first timestamp
-        deltas = cat([b.timestamp_delta_ns.astype(np.int64, copy=False) for b in blocks])
-        ts = np.cumsum(deltas)
-        first_rows = np.cumsum(sizes) - sizes
-        keep = sizes > 0
-        offsets = np.zeros(len(blocks), np.int64)
-        offsets[keep] = (np.array([b.first_timestamp_ns for b in blocks], np.int64)[keep]
-                         - ts[first_rows[keep]] + deltas[first_rows[keep]])
-        ts += np.repeat(offsets, sizes)
-    n = ts.size
-    ids = np.zeros(0, np.uint32) if empty else cat([b.arbitration_id for b in blocks])
-    flags = np.zeros(0, np.uint8) if empty else cat([b.flags for b in blocks])
-    dlc = np.zeros(0, np.uint8) if empty else cat([b.dlc for b in blocks])
-    length = np.zeros(0, np.uint8) if empty else cat([b.length for b in blocks])
-    packed = np.zeros(0, np.uint8) if empty else cat([b.packed_data for b in blocks])
+    counts: np.ndarray  # frames per block
+    first_ts: np.ndarray
+    bus: np.ndarray  # bus index per block
+    deltas: np.ndarray  # per frame, int32 or int64
+    ids: np.ndarray
+    flags: np.ndarray
+    dlc: np.ndarray
+    length: np.ndarray
+    packed: np.ndarray
+    dev: np.ndarray | None
+
+
+def frames_from_blocks(blocks: list[DecodedBlock], bus_names: list[str]) -> RawFrames:
+    """Concatenate decoded raw blocks into one RawFrames sorted by time (stable)."""
     lookup = {name: i for i, name in enumerate(bus_names)}
-    bus = np.repeat(np.array([lookup[b.bus] for b in blocks], np.uint16),
-                    sizes) if blocks else np.zeros(0, np.uint16)
+
+    def cat(arrays, dtype):
+        return np.concatenate(arrays) if arrays else np.zeros(0, dtype)
+
     dev = None
     if any(b.device_timestamp_ns is not None for b in blocks):
         dev = cat([b.device_timestamp_ns if b.device_timestamp_ns is not None
-                   else np.full(b.length.size, -1, np.int64) for b in blocks])
+                   else np.full(b.length.size, -1, np.int64) for b in blocks], np.int64)
+    columns = _Columns(
+        counts=np.array([b.length.size for b in blocks], np.int64),
+        first_ts=np.array([b.first_timestamp_ns for b in blocks], np.int64),
+        bus=np.array([lookup[b.bus] for b in blocks], np.uint16),
+        deltas=cat([b.timestamp_delta_ns.astype(np.int64, copy=False) for b in blocks],
+                   np.int64),
+        ids=cat([b.arbitration_id for b in blocks], np.uint32),
+        flags=cat([b.flags for b in blocks], np.uint8),
+        dlc=cat([b.dlc for b in blocks], np.uint8),
+        length=cat([b.length for b in blocks], np.uint8),
+        packed=cat([b.packed_data for b in blocks], np.uint8), dev=dev)
+    return _assemble(columns, bus_names)
+
+
+def _assemble(c: _Columns, bus_names: list[str]) -> RawFrames:
+    """RawFrames sorted by time from concatenated block columns.
+
+    Payload bytes are scattered straight into their sorted row, one length class at a time,
+    so the cost follows the payload bytes, not N x width.
+    """
+    sizes = c.counts
+    ts = np.cumsum(c.deltas, dtype=np.int64)
+    if sizes.size:  # one cumsum over all blocks, then each block shifted to its first time
+        first_rows = np.cumsum(sizes) - sizes
+        keep = sizes > 0
+        offsets = np.zeros(sizes.size, np.int64)
+        rows = first_rows[keep]
+        offsets[keep] = c.first_ts[keep] - ts[rows] + c.deltas[rows]
+        ts += np.repeat(offsets, sizes)
+    n = ts.size
+    ids, flags, dlc, length, packed, dev = c.ids, c.flags, c.dlc, c.length, c.packed, c.dev
+    bus = np.repeat(c.bus, sizes)
+    order = None
     if n > 1 and not bool((ts[1:] >= ts[:-1]).all()):
         order = np.argsort(ts, kind="stable")
         dest = np.empty(n, np.int64)
@@ -256,7 +357,7 @@ def frames_from_blocks(blocks: list[DecodedBlock], bus_names: list[str]) -> RawF
         if dev is not None:
             dev = dev[order]
     else:
-        order = dest = None
+        dest = None
     starts = np.cumsum(length, dtype=np.int64) - length
     counts = np.bincount(length, minlength=1)
     width = int(np.flatnonzero(counts)[-1]) if n else 0
