@@ -333,7 +333,7 @@ def frames_from_blocks(blocks: list[DecodedBlock], bus_names: list[str]) -> RawF
 def _assemble(c: _Columns, bus_names: list[str]) -> RawFrames:
     """RawFrames sorted by time from concatenated block columns.
 
-    Payload bytes are scattered straight into their sorted row, one length class at a time,
+    Payload bytes are gathered straight into their sorted row, one length class at a time,
     so the cost follows the payload bytes, not N x width.
     """
     sizes = c.counts
@@ -348,17 +348,16 @@ def _assemble(c: _Columns, bus_names: list[str]) -> RawFrames:
     n = ts.size
     ids, flags, dlc, length, packed, dev = c.ids, c.flags, c.dlc, c.length, c.packed, c.dev
     bus = np.repeat(c.bus, sizes)
-    order = None
+    starts = np.cumsum(length, dtype=np.int64) - length  # of each frame's bytes in `packed`
     if n > 1 and not bool((ts[1:] >= ts[:-1]).all()):
         order = np.argsort(ts, kind="stable")
-        dest = np.empty(n, np.int64)
-        dest[order] = np.arange(n)
         ts, ids, flags, dlc, bus = ts[order], ids[order], flags[order], dlc[order], bus[order]
+        length, starts = length[order], starts[order]
         if dev is not None:
             dev = dev[order]
-    else:
-        dest = None
-    starts = np.cumsum(length, dtype=np.int64) - length
+    else:  # already in time order: own writable copies, not views of the joined bytes
+        ids, flags, dlc, length = ids.copy(), flags.copy(), dlc.copy(), length.copy()
+        dev = None if dev is None else dev.copy()
     counts = np.bincount(length, minlength=1)
     width = int(np.flatnonzero(counts)[-1]) if n else 0
     data = np.zeros((n, width), np.uint8)
@@ -368,16 +367,13 @@ def _assemble(c: _Columns, bus_names: list[str]) -> RawFrames:
                  if packed.size >= 8 else None)  # a uint64 starting at every byte
     for size in (np.flatnonzero(counts[1:]) + 1).tolist():
         rows = np.flatnonzero(length == size)
-        target = rows if dest is None else dest[rows]
         src_start = starts[rows]
         if flat_words is not None and unaligned is not None and size % 8 == 0:
-            base = target * words_per_row
+            base = rows * words_per_row
             for k in range(size // 8):  # whole 8-byte words: 1-D gathers and scatters
                 flat_words[base + k] = unaligned[src_start + 8 * k]
         else:
-            data[target, :size] = np.lib.stride_tricks.sliding_window_view(packed, size)[src_start]
-    if order is not None:
-        length = length[order]
+            data[rows, :size] = np.lib.stride_tricks.sliding_window_view(packed, size)[src_start]
     return RawFrames(ts, ids, flags, dlc, length, data, bus, list(bus_names), dev)
 
 
