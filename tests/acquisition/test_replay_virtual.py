@@ -64,7 +64,9 @@ def test_replay_keeps_the_spacing(replayed):
     error -= np.median(error)  # the capture's start is arbitrary
     cycle_ns = 10e6  # the fastest messages' period (loose bounds: a loaded 2-core machine)
     assert np.median(np.abs(error)) < 0.25 * cycle_ns
-    assert np.percentile(np.abs(error), 90) < 1.0 * cycle_ns
+    # the tail depends on what else the 2 cores run (xdist runs a heavy test beside this one:
+    # 12 ms p90 seen then; under 10 ms alone); it bounds gross mis-spacing, not scheduler jitter
+    assert np.percentile(np.abs(error), 90) < 3.0 * cycle_ns
     # no drift: the last second is as much on time as the whole replay
     assert abs(np.median(error[want > want[-1] - 0.5e9])) < 0.5 * cycle_ns
 
