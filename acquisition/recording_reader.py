@@ -6,6 +6,7 @@ ignored. Raw blocks live in their own chunks; chunks of the decoded layer are sk
 unread when a raw read does not need them.
 """
 
+import functools
 import struct
 import threading
 import zlib
@@ -394,9 +395,16 @@ def read_bus_config(path: str | Path) -> dict[str, dict[str, str]]:
             if name.startswith(BUS_METADATA_PREFIX)}
 
 
-def read_bus_dbcs(path: str | Path) -> dict[str, Database]:
-    """Bus name -> the cantools Database of the DBC file(s) attached for that bus."""
-    index = scan(path)
+@functools.lru_cache(maxsize=16)
+def _parsed_dbc(text: str, where: str) -> Database:
+    """DBC text -> Database, parsed once per distinct text (a batch shares one rig.dbc and
+    parsing costs ~0.1 s). Readers never mutate the Database."""
+    return load_dbc_text(text, where)
+
+
+def bus_dbcs(index) -> dict[str, Database]:
+    """Bus name -> the cantools Database of the DBC file(s) attached for that bus, from a
+    scanned recording (`scan(path)`); a bus with one DBC shares a cached parse."""
     attachments = {a.name: bytes(a.data).decode("utf-8") for a in index.attachments}
     out: dict[str, Database] = {}
     for m in index.metadata:
@@ -406,12 +414,21 @@ def read_bus_dbcs(path: str | Path) -> dict[str, Database]:
         missing = [n for n in names if n not in attachments]
         if missing:
             raise RigvalError(f"{index.path}: DBC attachment {missing[0]!r} is missing")
-        if names:
+        if not names:
+            continue
+        if len(names) == 1:
+            db = _parsed_dbc(attachments[names[0]], f"{index.path}:{names[0]}")
+        else:  # several DBCs on one bus: merged into a fresh Database, not cached
             db = load_dbc_text(attachments[names[0]], f"{index.path}:{names[0]}")
             for extra in names[1:]:
                 db.add_dbc_string(attachments[extra])
-            out[m.name.removeprefix(BUS_METADATA_PREFIX)] = db
+        out[m.name.removeprefix(BUS_METADATA_PREFIX)] = db
     return out
+
+
+def read_bus_dbcs(path: str | Path) -> dict[str, Database]:
+    """Bus name -> the cantools Database of the DBC file(s) attached for that bus."""
+    return bus_dbcs(scan(path))
 
 
 def read_bus_stats(path: str | Path) -> dict[str, dict[str, object]]:

@@ -8,7 +8,6 @@ selects another page or whose payload is too short to hold it (cantools' allow_t
 Value tables stay integer codes; `value_tables()` gives the labels.
 """
 
-import functools
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -320,41 +319,11 @@ def decode_blocks(
     )
 
 
-@functools.lru_cache(maxsize=16)
-def _parsed_dbc(text: str, where: str) -> Database:
-    """DBC text -> Database, parsed once per distinct text (a batch shares one rig.dbc;
-    parsing costs ~0.1 s). Decoding never mutates the Database."""
-    from acquisition.dbc import load_dbc_text
-
-    return load_dbc_text(text, where)
-
-
 def recording_dbcs(index) -> dict[str, Database]:
-    """Bus name -> Database of the DBC(s) attached for it, from a scanned recording (the
-    same records `acquisition.recording_reader.read_bus_dbcs` reads, parsed with a cache)."""
-    from acquisition.recording_format import BUS_METADATA_PREFIX
+    """Bus name -> Database of the DBC(s) attached for it, from a scanned recording."""
+    from acquisition.recording_reader import bus_dbcs
 
-    attachments = {a.name: bytes(a.data).decode("utf-8") for a in index.attachments}
-    out: dict[str, Database] = {}
-    for m in index.metadata:
-        if not m.name.startswith(BUS_METADATA_PREFIX):
-            continue
-        names = [n for n in m.metadata.get("dbc", "").split(",") if n]
-        missing = [n for n in names if n not in attachments]
-        if missing:
-            raise RigvalError(f"{index.path}: DBC attachment {missing[0]!r} is missing")
-        if not names:
-            continue
-        if len(names) == 1:
-            db = _parsed_dbc(attachments[names[0]], f"{index.path}:{names[0]}")
-        else:  # several DBCs on one bus: merged into a fresh Database, not cached
-            from acquisition.dbc import load_dbc_text
-
-            db = load_dbc_text(attachments[names[0]], f"{index.path}:{names[0]}")
-            for extra in names[1:]:
-                db.add_dbc_string(attachments[extra])
-        out[m.name.removeprefix(BUS_METADATA_PREFIX)] = db
-    return out
+    return bus_dbcs(index)
 
 
 def decode_recording(

@@ -15,9 +15,9 @@ import numpy as np
 
 from acquisition.dbc import rig_dbc_path
 from acquisition.raw_frames import FD_DLC_TO_LEN, FLAG_EXTENDED, FLAG_FD, RawFrames
-from acquisition.recording_reader import read_bus_dbcs, read_raw
+from acquisition.recording_reader import _parsed_dbc, read_bus_dbcs, read_raw
 from acquisition.recording_writer import write_recording
-from analysis.decode import _parsed_dbc, decode_frames, decode_recording, load_dbc
+from analysis.decode import decode_frames, decode_recording, load_dbc
 
 DURATION_S = 3600.0  # one hour of rig traffic at 430 frames/s: 1.55M frames
 GOAL_FRAMES_PER_S = 5e6
