@@ -9,7 +9,9 @@ logger also writes the decoded layer), then times how fast the consumer takes al
 - can_logger_blf: `can.Notifier` + `can.BLFWriter` (what `python -m can.logger -f x.blf`
   runs) until all N are received and the writer stopped.
 Goals: rigval >= 0.9 x bare, and >= can_logger_blf (rigval with the decoded layer, the
-default; `--no-decode` reported beside it). Median of 3 interleaved rounds.
+default; `--no-decode` reported beside it). `rigval_rerun` is the default logger with the
+live Rerun view teeing to an .rrd (`rigval log --rerun FILE.rrd`); `ratio_rerun_vs_plain`
+says how much it slows reception. Median of 3 interleaved rounds.
 """
 
 import statistics
@@ -23,7 +25,7 @@ from _rig_recording import rig_traffic
 
 from acquisition.bus_receiver import BusReceiver
 from acquisition.can_messages import messages_from_frames
-from acquisition.dbc import rig_dbc_path
+from acquisition.dbc import load_dbc, rig_dbc_path
 from acquisition.logger import LoggingSession, SessionOptions
 from acquisition.rig_profile import BusConfig
 
@@ -50,13 +52,19 @@ def _bare(messages) -> float:
     return n / elapsed
 
 
-def _rigval(messages, out: Path, decode: bool = True) -> float:
+def _rigval(messages, out: Path, decode: bool = True, live_rrd: Path | None = None) -> float:
     bus = _prefilled("bench-rigval", messages)
     config = BusConfig(name="can0", interface="virtual", channel="bench-rigval",
                        bitrate=1_000_000, dbc=[rig_dbc_path()])
     receiver = BusReceiver(config, bus=bus)
+    live = None
+    if live_rrd is not None:  # what `rigval log --rerun FILE.rrd` adds
+        from rigval.live_view import RerunLiveSink
+
+        live = RerunLiveSink({"can0": load_dbc(rig_dbc_path())}, rrd_path=live_rrd)
     session = LoggingSession([config], SessionOptions(out=out, decode=decode),
-                             receivers=[receiver], status=False)
+                             receivers=[receiver], status=False,
+                             block_sinks=[live.push] if live else None)
     n = len(messages)
 
     def stop_when_all_received():
@@ -69,6 +77,8 @@ def _rigval(messages, out: Path, decode: bool = True) -> float:
     watcher.start()
     written = session.run()
     elapsed = time.perf_counter() - start
+    if live is not None:
+        live.close()
     assert written == n, (written, n)
     return n / elapsed
 
@@ -102,13 +112,15 @@ def run() -> dict:
     for m in messages:
         m.channel = None
     rates: dict[str, list[float]] = {"bare": [], "rigval": [], "rigval_no_decode": [],
-                                     "can_logger_blf": []}
+                                     "rigval_rerun": [], "can_logger_blf": []}
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(ROUNDS):
             rates["bare"].append(_bare(messages))
             rates["rigval"].append(_rigval(messages, Path(tmp) / f"r{k}.mcap"))
             rates["rigval_no_decode"].append(
                 _rigval(messages, Path(tmp) / f"n{k}.mcap", decode=False))
+            rates["rigval_rerun"].append(
+                _rigval(messages, Path(tmp) / f"v{k}.mcap", live_rrd=Path(tmp) / f"v{k}.rrd"))
             rates["can_logger_blf"].append(_blf(messages, Path(tmp) / f"b{k}.blf"))
     med = {k: statistics.median(v) for k, v in rates.items()}
     vs_bare = med["rigval"] / med["bare"]
@@ -122,6 +134,9 @@ def run() -> dict:
         "ratio_vs_bare_recv": round(vs_bare, 3),
         "ratio_vs_can_logger_blf": round(vs_blf, 3),
         "ratio_vs_bare_recv_no_decode": round(med["rigval_no_decode"] / med["bare"], 3),
+        # `rigval log --rerun FILE.rrd` (issue 7: the live view must not slow reception)
+        "rigval_rerun_frames_per_s": round(med["rigval_rerun"]),
+        "ratio_rerun_vs_plain": round(med["rigval_rerun"] / med["rigval"], 3),
         "goal": "ratio_vs_bare_recv >= 0.9 and ratio_vs_can_logger_blf >= 1.0",
         "meets_goal": vs_bare >= 0.9 and vs_blf >= 1.0,
     }
