@@ -19,7 +19,7 @@ from rigval.errors import RigvalError
 
 EPOCH_WINDOW_S = 86400.0  # a timestamp within a day of the host clock is taken as epoch time
 BACKOFF_S = (0.2, 0.5, 1.0, 2.0, 5.0)
-RECEIVE_BUFFER_BYTES = 4 << 20  # capped by net.core.rmem_max
+RECEIVE_BUFFER_BYTES = 32 << 20  # ~0.5 s of 50k frames/s of UDP; capped by rmem_max without CAP_NET_ADMIN
 _BURST = 256  # frames received between two checks of the stop flag and the queue bound
 
 
@@ -43,6 +43,9 @@ def open_bus(config: BusConfig) -> can.BusABC:
                           f"cannot open: {text}") from None
 
 
+SO_RCVBUFFORCE = getattr(socket, "SO_RCVBUFFORCE", 33)  # Linux <asm-generic/socket.h>
+
+
 def enlarge_receive_buffer(bus: can.BusABC, size_bytes: int = RECEIVE_BUFFER_BYTES) -> None:
     """Ask the kernel for a larger receive buffer on socket-based buses (socketcan,
     udp_multicast), so a short stall of this process does not drop frames in the kernel."""
@@ -54,7 +57,10 @@ def enlarge_receive_buffer(bus: can.BusABC, size_bytes: int = RECEIVE_BUFFER_BYT
         return
     try:
         with socket.socket(fileno=os.dup(fd)) as sock:
-            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, size_bytes)
+            try:  # past net.core.rmem_max where the process may (CAP_NET_ADMIN, e.g. root)
+                sock.setsockopt(socket.SOL_SOCKET, SO_RCVBUFFORCE, size_bytes)
+            except OSError:
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, size_bytes)
     except OSError:
         pass  # not a socket, or not allowed: keep the default buffer
 
