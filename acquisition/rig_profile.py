@@ -5,13 +5,13 @@ acceptance filters, extra interface options) and default session metadata; see
 `acquisition/profiles/example-rig.toml`.
 """
 
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from acquisition.dbc import load_dbc_text, read_dbc_text, rig_dbc_path
 from acquisition.recording_format import check_bus_name
 from rigval.errors import RigvalError
+from rigval.toml_file import read_toml
 
 BUILTIN_DBC = "rig"  # `dbc = "rig"` names the shipped acquisition/dbc/rig.dbc
 
@@ -116,12 +116,7 @@ _BUS_KEYS = {"name", "interface", "channel", "bitrate", "fd", "data_bitrate", "d
 def load_profile(path: str | Path) -> RigProfile:
     """Parse a TOML rig profile; RigvalError names the file and key of any mistake."""
     path = Path(path)
-    if not path.is_file():
-        raise RigvalError(f"rig profile not found: {path}")
-    try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise RigvalError(f"{path}: invalid TOML: {exc}") from None
+    doc = read_toml(path, "rig profile")
     buses_raw = doc.get("bus")
     if not isinstance(buses_raw, list) or not buses_raw:
         raise RigvalError(f"{path}: needs at least one [[bus]] table")

@@ -16,7 +16,6 @@ from __future__ import annotations
 import csv
 import importlib
 import math
-import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,6 +25,7 @@ import tomli_w
 from numba import njit
 
 from rigval.errors import RigvalError
+from rigval.toml_file import read_toml
 
 DOWNSHIFT_OFFSET_AN = 0.40  # paper eq (2): offset coefficient A_n (typical 0.40-0.45)
 CSV_COLUMNS = ("from_gear", "line", "speed_kmh", "throttle")
@@ -266,17 +266,14 @@ def _read_csv(path: Path) -> ShiftSchedule:
 def load_schedule(path: str | Path) -> ShiftSchedule:
     """Read a schedule file (.toml or .csv), validated; RigvalError names file and key/line."""
     path = Path(path)
-    try:
-        if path.suffix.lower() == ".csv":
+    if path.suffix.lower() == ".csv":
+        try:
             return _read_csv(path)
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise RigvalError(f"schedule file not found: {path}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise RigvalError(f"cannot read schedule {path}: {exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise RigvalError(f"{path}: not valid TOML: {exc}") from None
-    return from_dict(doc, str(path))
+        except FileNotFoundError:
+            raise RigvalError(f"schedule file not found: {path}") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise RigvalError(f"cannot read schedule file {path}: {exc}") from None
+    return from_dict(read_toml(path, "schedule file"), str(path))
 
 
 # ---- named schedules -------------------------------------------------------------------------

@@ -7,11 +7,11 @@ or bad key raises RigvalError naming the file and the dotted key.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 from rigval.errors import RigvalError
+from rigval.toml_file import read_toml
 
 VEHICLES_DIR = Path(__file__).resolve().parent / "vehicles"
 DEFAULT_VEHICLE = VEHICLES_DIR / "c70gb.toml"
@@ -320,14 +320,7 @@ def _battery(s: _Section) -> Battery:
 def load_vehicle(path: str | Path | None = None) -> Vehicle:
     """Load a vehicle TOML file (None = the shipped C70GB) into a validated `Vehicle`."""
     file = DEFAULT_VEHICLE if path is None else Path(path)
-    try:
-        data = tomllib.loads(file.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise RigvalError(f"vehicle file not found: {file}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise RigvalError(f"cannot read vehicle file {file}: {exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise RigvalError(f"{file}: not valid TOML: {exc}") from None
+    data = read_toml(file, "vehicle file")
     root = _Section(data, "", file)
     names = ("vehicle", "road_load", "tyre", "motor", "transmission", "regen", "battery", "driver")
     sec = {k: root.sub(k) for k in names}

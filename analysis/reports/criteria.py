@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from rigval.errors import RigvalError
+from rigval.toml_file import read_toml
 
 PASS, FAIL, SKIP = "PASS", "FAIL", "SKIP"
 
@@ -78,17 +79,8 @@ def load_criteria(path: str | Path | None = None) -> list[Criterion]:
     """
     if path is None:
         text = resources.files(__package__).joinpath(DEFAULT_CRITERIA_FILE).read_text("utf-8")
-        where = f"<rigval>/{DEFAULT_CRITERIA_FILE}"
-    else:
-        p = Path(path)
-        if not p.is_file():
-            raise RigvalError(f"criteria file not found: {p}")
-        text, where = p.read_text("utf-8"), str(p)
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise RigvalError(f"{where}: not valid TOML: {exc}") from None
-    return parse_criteria(doc, where)
+        return parse_criteria(tomllib.loads(text), f"<rigval>/{DEFAULT_CRITERIA_FILE}")
+    return parse_criteria(read_toml(path, "criteria file"), str(path))
 
 
 def parse_criteria(doc: dict[str, Any], where: str = "<criteria>") -> list[Criterion]:

@@ -1,0 +1,20 @@
+"""Reading a user's TOML file (vehicle, schedule, criteria, rig profile) with one-line errors."""
+
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from rigval.errors import RigvalError
+
+
+def read_toml(path: str | Path, what: str) -> dict[str, Any]:
+    """Parse the TOML file at `path`; RigvalError names `what` and the file on any failure."""
+    path = Path(path)
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise RigvalError(f"{what} not found: {path}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise RigvalError(f"cannot read {what} {path}: {exc}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise RigvalError(f"{path}: not valid TOML: {exc}") from None
