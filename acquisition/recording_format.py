@@ -134,6 +134,16 @@ def encode_block(frames: RawFrames, first_sequence: int) -> bytes:
     return block.SerializeToString()
 
 
+def parse_raw_block(payload: bytes, where: str = "recording") -> RawCanBlock:
+    """Parse one raw-layer message payload; a corrupt one is a one-line RigvalError."""
+    block = RawCanBlock()
+    try:
+        block.ParseFromString(payload)
+    except Exception:
+        raise RigvalError(f"{where}: corrupt raw block") from None
+    return block
+
+
 class DecodedBlock:
     """Columns of one RawCanBlock, data still packed (lengths say where each frame ends)."""
 
@@ -142,11 +152,7 @@ class DecodedBlock:
                  "device_timestamp_ns")
 
     def __init__(self, payload: bytes, where: str = "recording"):
-        block = RawCanBlock()
-        try:
-            block.ParseFromString(payload)
-        except Exception:
-            raise RigvalError(f"{where}: corrupt raw block") from None
+        block = parse_raw_block(payload, where)
         n = block.frame_count
         self.bus = block.bus
         self.first_sequence = block.first_sequence

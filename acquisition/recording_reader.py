@@ -32,7 +32,7 @@ from acquisition.recording_format import (
     BUS_STATS_PREFIX,
     RAW_SCHEMA_NAME,
     DecodedBlock,
-    RawCanBlock,
+    parse_raw_block,
 )
 from rigval.errors import RigvalError
 
@@ -241,11 +241,7 @@ def read_raw(path: str | Path, bus: str | list[str] | None = None) -> RawFrames:
     where = str(index.path)
     blocks = []
     for _, _, payload in iter_chunk_messages(index, set(channels)):
-        block = RawCanBlock()
-        try:
-            block.ParseFromString(payload)
-        except Exception:
-            raise RigvalError(f"{where}: corrupt raw block") from None
+        block = parse_raw_block(payload, where)
         n = block.frame_count
         deltas = block.timestamp_delta_ns
         if ((len(deltas) != 4 * n and len(deltas) != 8 * n) or len(block.arbitration_id) != 4 * n
