@@ -1,4 +1,4 @@
-"""Per-bus receive thread: `bus.recv()` into a bounded list, nothing else on that path.
+"""Per-bus receive thread: the bus's receive call into a bounded list, nothing else on that path.
 
 The writer drains the queue in blocks, so reception never waits on disk. Frames arriving
 while the queue is full are counted as lost. A bus that fails (unplugged adapter, driver
@@ -65,6 +65,20 @@ def enlarge_receive_buffer(bus: can.BusABC, size_bytes: int = RECEIVE_BUFFER_BYT
         pass  # not a socket, or not allowed: keep the default buffer
 
 
+def receive_primitive(bus: can.BusABC) -> Callable[[float], tuple[can.Message | None, bool]]:
+    """The bus's own receive call, `timeout -> (message or None, already filtered)`.
+
+    python-can's `BusABC.recv()` wraps each interface's `_recv_internal()` (the documented
+    extension point every interface implements) in a timeout loop, a filter check and a log
+    call: 1.4 of the 4.3 us a frame costs on the virtual bus. The logger calls
+    `_recv_internal()` directly and applies `BusABC._matches_filters` itself, as `recv()`
+    does; an interface that overrides `recv()` keeps its own.
+    """
+    if type(bus).recv is can.BusABC.recv:
+        return bus._recv_internal
+    return lambda timeout: (bus.recv(timeout), True)
+
+
 def _shutdown(bus: can.BusABC) -> None:
     """Close a bus; a failing driver must not stop the session's shutdown."""
     with contextlib.suppress(Exception):
@@ -114,36 +128,41 @@ class BusReceiver:
 
     def _receive_loop(self) -> None:
         bus, queue, stop = self._bus, self.queue, self._stop
-        recv, append, cap = bus.recv, queue.append, self.max_queue
+        recv, matches = receive_primitive(bus), bus._matches_filters
+        append, cap = queue.append, self.max_queue
         first = None
         while first is None and not stop.is_set():
-            first = recv(0.1)
+            first, filtered = recv(0.1)
+            if first is not None and not (filtered or matches(first)):
+                first = None
         if first is None:
             return
         if self.host_times is None and abs(first.timestamp - time.time()) > EPOCH_WINDOW_S:
             self.host_times = []
         if self.host_times is not None:
-            self._receive_host_stamped(first)
+            self._receive_host_stamped(first, recv, matches)
             return
         append(first)
         while not stop.is_set():
             if len(queue) >= cap:  # full: count what arrives until the writer drains
-                msg = recv(0.1)
-                if msg is not None:
+                msg, filtered = recv(0.1)
+                if msg is not None and (filtered or matches(msg)):
                     self.lost += 1
                 continue
-            for _ in range(_BURST):  # the hot path: one recv, one append (atomic in the GIL)
-                msg = recv(0.1)
+            unfiltered = bus._filters is None  # re-read per burst: set_filters() may change it
+            for _ in range(_BURST):  # the hot path: one receive, one append (atomic in the GIL)
+                msg, filtered = recv(0.1)
                 if msg is None:
                     break
-                append(msg)
+                if filtered or unfiltered or matches(msg):
+                    append(msg)
 
-    def _receive_host_stamped(self, first: can.Message) -> None:
-        bus, queue, times, stop = self._bus, self.queue, self.host_times, self._stop
+    def _receive_host_stamped(self, first: can.Message, recv, matches) -> None:
+        queue, times, stop = self.queue, self.host_times, self._stop
         now = time.time_ns
-        msg = first
+        msg, filtered = first, True
         while True:
-            if msg is not None:
+            if msg is not None and (filtered or matches(msg)):
                 if len(queue) < self.max_queue:
                     times.append(now())  # before the frame: drain() never sees a frame without
                     queue.append(msg)
@@ -151,7 +170,7 @@ class BusReceiver:
                     self.lost += 1
             if stop.is_set():
                 return
-            msg = bus.recv(0.1)
+            msg, filtered = recv(0.1)
 
     def _reconnect(self) -> None:
         _shutdown(self._bus)

@@ -332,3 +332,58 @@ def test_non_epoch_interface_clock_goes_to_device_timestamp(tmp_path):
     assert int(frames.timestamp_ns.min()) >= before  # one epoch time base in the file
     expected = np.round((100.0 + np.arange(1, 501) * 1e-3) * 1e9).astype(np.int64)
     np.testing.assert_array_equal(frames.device_timestamp_ns, expected)
+
+
+def _log_virtual(tmp_path: Path, name: str, messages: list[can.Message], **bus_kwargs) -> object:
+    """Log `messages` sent on a fresh virtual channel through a receiver of `bus_kwargs`."""
+    config = BusConfig(name="f", interface="virtual", channel=name)
+    rx = can.Bus(interface="virtual", channel=name, **bus_kwargs)
+    receiver = BusReceiver(config, bus=rx)
+    with can.Bus(interface="virtual", channel=name) as tx:
+        for msg in messages:
+            tx.send(msg)
+    session = LoggingSession([config], SessionOptions(out=tmp_path / f"{name}.mcap",
+                                                      duration_s=0.5),
+                             receivers=[receiver], status=False)
+    session.run()
+    return read_raw(tmp_path / f"{name}.mcap")
+
+
+def test_acceptance_filters_drop_other_ids_and_keep_order(tmp_path):
+    """The receive thread calls the interface's `_recv_internal`; the bus's software filters
+    must still apply exactly as `bus.recv()` applies them."""
+    ids = [0x100, 0x101, 0x200, 0x1FF, 0x100, 0x18DAF100]
+    msgs = [can.Message(arbitration_id=i, data=[k], is_extended_id=i > 0x7FF)
+            for k, i in enumerate(ids)]
+    frames = _log_virtual(tmp_path, "filter-test", msgs,
+                          can_filters=[{"can_id": 0x100, "can_mask": 0x7FE, "extended": False}])
+    assert frames.arbitration_id.tolist() == [0x100, 0x101, 0x100]
+    assert frames.data[:, 0].tolist() == [0, 1, 4]
+
+
+class _RecvOverridingBus(can.BusABC):
+    """An interface that implements `recv()` itself (not `_recv_internal`)."""
+
+    def __init__(self, count: int):
+        super().__init__(channel="own-recv")
+        self.left = count
+
+    def recv(self, timeout=None):
+        if self.left == 0:
+            time.sleep(0.01)
+            return None
+        self.left -= 1
+        return can.Message(arbitration_id=0x42, data=[self.left], timestamp=time.time())
+
+    def send(self, msg, timeout=None):
+        raise NotImplementedError
+
+
+def test_an_interface_with_its_own_recv_is_received_through_it(tmp_path):
+    config = BusConfig(name="own", interface="virtual", channel="unused")
+    session = LoggingSession([config], SessionOptions(out=tmp_path / "o.mcap", duration_s=0.4),
+                             receivers=[BusReceiver(config, bus=_RecvOverridingBus(200))],
+                             status=False)
+    session.run()
+    frames = read_raw(tmp_path / "o.mcap")
+    assert frames.data[:, 0].tolist() == list(range(199, -1, -1))
