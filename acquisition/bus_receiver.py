@@ -21,6 +21,7 @@ EPOCH_WINDOW_S = 86400.0  # a timestamp within a day of the host clock is taken 
 BACKOFF_S = (0.2, 0.5, 1.0, 2.0, 5.0)
 RECEIVE_BUFFER_BYTES = 32 << 20  # ~0.5 s of 50k frames/s of UDP; capped by rmem_max without CAP_NET_ADMIN
 _BURST = 256  # frames received between two checks of the stop flag and the queue bound
+RECV_TIMEOUT_S = 0.02  # an idle bus: how soon the thread sees stop() (the session waits for it)
 
 
 def open_bus(config: BusConfig) -> can.BusABC:
@@ -132,7 +133,7 @@ class BusReceiver:
         append, cap = queue.append, self.max_queue
         first = None
         while first is None and not stop.is_set():
-            first, filtered = recv(0.1)
+            first, filtered = recv(RECV_TIMEOUT_S)
             if first is not None and not (filtered or matches(first)):
                 first = None
         if first is None:
@@ -145,13 +146,13 @@ class BusReceiver:
         append(first)
         while not stop.is_set():
             if len(queue) >= cap:  # full: count what arrives until the writer drains
-                msg, filtered = recv(0.1)
+                msg, filtered = recv(RECV_TIMEOUT_S)
                 if msg is not None and (filtered or matches(msg)):
                     self.lost += 1
                 continue
             unfiltered = bus._filters is None  # re-read per burst: set_filters() may change it
             for _ in range(_BURST):  # the hot path: one receive, one append (atomic in the GIL)
-                msg, filtered = recv(0.1)
+                msg, filtered = recv(RECV_TIMEOUT_S)
                 if msg is None:
                     break
                 if filtered or unfiltered or matches(msg):
@@ -170,7 +171,7 @@ class BusReceiver:
                     self.lost += 1
             if stop.is_set():
                 return
-            msg, filtered = recv(0.1)
+            msg, filtered = recv(RECV_TIMEOUT_S)
 
     def _reconnect(self) -> None:
         _shutdown(self._bus)

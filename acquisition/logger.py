@@ -1,9 +1,10 @@
 """A logging session: receive threads per bus, one writer loop, rotation, live status.
 
 The writer loop wakes every `block_period_s`, drains each bus's queue into one raw block
-(plus the decoded layer), closes chunks on the time bound and rolls files over. It stops on
-the duration, on `stop()` (SIGINT/SIGTERM from the CLI) or on a write error, and always
-closes what it wrote.
+and hands it to the recording (by default a `RecordingProcess`, which writes the raw and
+decoded layers in a child process, off this process's GIL), rolls files over and prints the
+status line. It stops on the duration, on `stop()` (SIGINT/SIGTERM from the CLI) or on a
+write error, and always closes what it wrote.
 """
 
 import socket
@@ -22,6 +23,7 @@ from acquisition.bus_load import bus_seconds
 from acquisition.bus_receiver import BusReceiver
 from acquisition.can_messages import frames_from_messages
 from acquisition.raw_frames import FLAG_ERROR, RawFrames
+from acquisition.recording_process import RecordingProcess
 from acquisition.rig_profile import BusConfig
 from acquisition.rotation import RotatingRecording, make_namer
 from rigval.errors import RigvalError
@@ -39,6 +41,7 @@ class SessionOptions:
     block_period_s: float = 0.1
     max_queue: int = 2_000_000
     fsync: bool = False
+    recording_process: bool = True  # write in a child process (False: in this process)
 
 
 @dataclass
@@ -74,20 +77,24 @@ class LoggingSession:
         self.error: str | None = None
         dbcs = {b.name: b.dbc_texts() for b in buses}  # checked before any bus opens
         rotating = bool(options.rotate_bytes or options.rotate_s)
-        namer = make_namer(Path(options.out), rotating)
+        start = datetime.now(UTC)
+        namer = make_namer(Path(options.out), rotating, start)  # checks the output path
         self.receivers = receivers or self._open_receivers(buses)
         self.counters = {b.name: _BusCounters() for b in buses}
-        start = datetime.now(UTC)
         meta = {"host": socket.gethostname(), "rigval_version": rigval.__version__,
                 "start_time": start.isoformat(timespec="microseconds"),
                 "buses": ",".join(b.name for b in buses)}
         meta.update(options.metadata)
-        try:
-            self.recording = RotatingRecording(
-                namer, [{"name": b.name, "dbcs": dbcs[b.name], "config": b.metadata(),
-                         "decode": options.decode} for b in buses],
-                meta, rotate_bytes=options.rotate_bytes, rotate_s=options.rotate_s,
-                chunk_seconds=options.chunk_seconds, fsync=options.fsync)
+        specs = [{"name": b.name, "dbcs": dbcs[b.name], "config": b.metadata(),
+                  "decode": options.decode} for b in buses]
+        bounds = {"rotate_bytes": options.rotate_bytes, "rotate_s": options.rotate_s,
+                  "chunk_seconds": options.chunk_seconds, "fsync": options.fsync}
+        try:  # before any receive thread starts: the recording process may be forked
+            if options.recording_process:
+                self.recording = RecordingProcess(Path(options.out), rotating, start, specs,
+                                                  meta, **bounds)
+            else:
+                self.recording = RotatingRecording(namer, specs, meta, **bounds)
         except Exception:
             for r in self.receivers:
                 r.stop(0.2)
@@ -213,7 +220,7 @@ class LoggingSession:
             parts.append(f"{r.name} {c.window_frames / window_s:8.0f} f/s lost {r.lost}{state}")
             c.window_frames = 0
         path = self.recording.files[-1]
-        size = self.recording.writer.bytes_written if self.recording.writer else 0
+        size = self.recording.bytes_written
         parts.append(f"{size / 1e6:7.1f} MB {path.name}")
         line = " | ".join(parts)
         if sys.stderr.isatty():

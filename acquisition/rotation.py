@@ -37,6 +37,14 @@ def make_namer(out: Path, rotating: bool, start: datetime | None = None) -> Call
     return lambda k: out
 
 
+def rollover_due(rotate_bytes: int | None, rotate_s: float | None, bytes_written: int,
+                 opened_monotonic: float) -> bool:
+    """True when the current file reached the size or the duration bound (either unset)."""
+    if rotate_bytes and bytes_written >= rotate_bytes:
+        return True
+    return bool(rotate_s and time.monotonic() - opened_monotonic >= rotate_s)
+
+
 class RotatingRecording:
     """The current RecordingWriter of a session, rolled over by size and/or duration."""
 
@@ -85,11 +93,12 @@ class RotatingRecording:
         """Close chunks on the time bound."""
         self.writer.maybe_close_chunk()
 
+    @property
+    def bytes_written(self) -> int:
+        return self.writer.bytes_written if self.writer else 0
+
     def should_rollover(self) -> bool:
-        w = self.writer
-        if self.rotate_bytes and w.bytes_written >= self.rotate_bytes:
-            return True
-        return bool(self.rotate_s and time.monotonic() - self._opened >= self.rotate_s)
+        return rollover_due(self.rotate_bytes, self.rotate_s, self.bytes_written, self._opened)
 
     def do_rollover(self, stats: Mapping[str, Mapping[str, object]]) -> None:
         """Close the current file (with its bus statistics) and open the next one."""

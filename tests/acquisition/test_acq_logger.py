@@ -42,25 +42,49 @@ def _wait_for_frames(path: Path, minimum: int, timeout_s: float = 30.0) -> None:
     raise AssertionError(f"logger wrote fewer than {minimum} frames in {timeout_s} s")
 
 
-def _start_child(tmp_path: Path, channel: str, rate: int, *extra: str):
+def _start_child(tmp_path: Path, channel: str, rate: int, *extra: str, shell_prefix: str = ""):
+    """The logger child in a session of its own (so a test can signal its process group)."""
     out = tmp_path / "run.mcap"
-    proc = subprocess.Popen([sys.executable, str(CHILD), channel, str(rate), "--out", str(out),
-                             "--quiet", *extra], env=ENV, stderr=subprocess.PIPE, text=True)
+    args = [sys.executable, str(CHILD), channel, str(rate), "--out", str(out), "--quiet", *extra]
+    if shell_prefix:
+        args = ["bash", "-c", f'{shell_prefix}; exec "$@"', "child", *args]
+    proc = subprocess.Popen(args, env=ENV, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
     return proc, out
 
 
+def _wait_complete(path: Path, timeout_s: float = 20.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if scan(path).complete:
+            return True
+        time.sleep(0.1)
+    return False
+
+
 @pytest.mark.slow
-def test_sigkill_loses_at_most_the_last_second(tmp_path):
-    proc, out = _start_child(tmp_path, "kill-test", 2000)
+@pytest.mark.parametrize("victims", ["logger", "process group"])
+def test_sigkill_loses_at_most_the_last_second(tmp_path, victims):
+    """SIGKILL of the logging process: its recording process finishes the file with every
+    block it had. SIGKILL of both (the process group): the file is truncated, and chunks
+    closed every 0.5 s bound what is lost."""
+    proc, out = _start_child(tmp_path, f"kill-{victims[0]}", 2000)
     try:
         _wait_for_frames(out, 3000)
         time.sleep(1.0)
         killed_at_ns = time.time_ns()
-        proc.send_signal(signal.SIGKILL)
+        if victims == "logger":
+            proc.send_signal(signal.SIGKILL)
+        else:
+            os.killpg(proc.pid, signal.SIGKILL)
         proc.wait(10)
     finally:
         proc.kill()
-    assert not scan(out).complete
+    if victims == "logger":
+        assert _wait_complete(out), "the recording process did not finish the file"
+    else:
+        time.sleep(0.5)
+        assert not scan(out).complete
     frames = read_raw(out)
     seq = sequence(frames)
     assert np.array_equal(np.diff(seq), np.ones(len(seq) - 1, np.int64))
@@ -71,10 +95,15 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path):
 @pytest.mark.slow
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_sigint_and_sigterm_close_the_file_cleanly(tmp_path, signum):
+    """SIGINT as a terminal's Ctrl-C sends it (to the whole process group, the recording
+    process included), SIGTERM as `kill PID` does (the logging process only)."""
     proc, out = _start_child(tmp_path, f"stop-{signum}", 2000, "--meta", "cycle=UDDS")
     try:
         _wait_for_frames(out, 1000)
-        proc.send_signal(signum)
+        if signum == signal.SIGINT:
+            os.killpg(proc.pid, signum)
+        else:
+            proc.send_signal(signum)
         _, err = proc.communicate(timeout=20)
     finally:
         proc.kill()
@@ -105,10 +134,12 @@ def _sender_thread(channel: str, count: int, rate: int) -> threading.Thread:
     return thread
 
 
+@pytest.mark.parametrize("writer", ["recording process", "in process"])
 @pytest.mark.parametrize("rotation", [{"rotate_s": 0.4}, {"rotate_bytes": 20_000}])
-def test_rotation_loses_and_duplicates_nothing(tmp_path, rotation):
-    session = _virtual_session(tmp_path, f"rot-{len(rotation)}-{list(rotation)[0]}",
-                               duration_s=2.5, **rotation)
+def test_rotation_loses_and_duplicates_nothing(tmp_path, rotation, writer):
+    session = _virtual_session(tmp_path, f"rot-{list(rotation)[0]}-{writer}",
+                               duration_s=2.5, recording_process=writer != "in process",
+                               **rotation)
     sender = _sender_thread(session.buses[0].channel, 4000, 2500)
     sender.start()
     session.run()
@@ -387,3 +418,21 @@ def test_an_interface_with_its_own_recv_is_received_through_it(tmp_path):
     session.run()
     frames = read_raw(tmp_path / "o.mcap")
     assert frames.data[:, 0].tolist() == list(range(199, -1, -1))
+
+
+@pytest.mark.slow
+def test_a_write_error_mid_session_stops_with_one_line_and_keeps_the_file(tmp_path):
+    """The file system refuses more bytes part-way (RLIMIT_FSIZE: EFBIG, as a full disk
+    gives ENOSPC) in the recording process: one line, exit 2, and what it wrote reads back."""
+    proc, out = _start_child(tmp_path, "fsize-test", 5000, "--chunk-s", "0.2",
+                             shell_prefix="ulimit -f 64")  # 64 blocks of 512 bytes
+    try:
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    _assert_one_line_error(subprocess.CompletedProcess([], proc.returncode, "", err),
+                           "File too large")
+    frames = read_raw(out)
+    assert len(frames) > 1000
+    seq = sequence(frames)
+    assert np.array_equal(seq, np.arange(seq.size))
