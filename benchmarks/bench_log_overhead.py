@@ -29,15 +29,18 @@ from acquisition.dbc import load_dbc, rig_dbc_path
 from acquisition.logger import LoggingSession, SessionOptions
 from acquisition.rig_profile import BusConfig
 
-N_FRAMES = 300_000
+N_FRAMES = 1_000_000  # ~4 s per run: the rate, with a session's start and stop weighed in
 ROUNDS = 3
 
 
 def _prefilled(channel: str, messages) -> can.BusABC:
+    """A virtual bus holding `messages` in its receive queue: what `send()` from another
+    virtual bus puts there, minus the per-frame deepcopy (18 us/frame, which made the
+    prefill the bulk of the benchmark's time); every consumer here only reads them."""
     rx = can.Bus(interface="virtual", channel=channel)
-    with can.Bus(interface="virtual", channel=channel, preserve_timestamps=True) as tx:
-        for msg in messages:
-            tx.send(msg)
+    put = rx.queue.put_nowait
+    for msg in messages:
+        put(msg)
     return rx
 
 
@@ -109,8 +112,8 @@ def _blf(messages, out: Path) -> float:
 def run() -> dict:
     frames = rig_traffic(N_FRAMES / (8600 * 4) + 1, buses=4)
     messages = messages_from_frames(frames)[:N_FRAMES]
-    for m in messages:
-        m.channel = None
+    for m in messages:  # as the virtual bus delivers them
+        m.channel, m.is_rx = "bench", True
     rates: dict[str, list[float]] = {"bare": [], "rigval": [], "rigval_no_decode": [],
                                      "rigval_rerun": [], "can_logger_blf": []}
     with tempfile.TemporaryDirectory() as tmp:
