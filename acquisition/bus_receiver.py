@@ -27,9 +27,7 @@ RECV_TIMEOUT_S = 0.02  # an idle bus: how soon the thread sees stop() (the sessi
 def open_bus(config: BusConfig) -> can.BusABC:
     """Open the python-can bus of `config`; RigvalError (one line) for a bad interface."""
     try:
-        bus = can.Bus(**config.bus_kwargs())
-        enlarge_receive_buffer(bus)
-        return bus
+        return can.Bus(**config.bus_kwargs())
     except (can.exceptions.CanInterfaceNotImplementedError, NotImplementedError) as exc:
         known = ", ".join(sorted(can.interfaces.VALID_INTERFACES))
         detail = str(exc).splitlines()[0] if str(exc) else ""
@@ -47,23 +45,28 @@ def open_bus(config: BusConfig) -> can.BusABC:
 SO_RCVBUFFORCE = getattr(socket, "SO_RCVBUFFORCE", 33)  # Linux <asm-generic/socket.h>
 
 
-def enlarge_receive_buffer(bus: can.BusABC, size_bytes: int = RECEIVE_BUFFER_BYTES) -> None:
+def enlarge_receive_buffer(bus: can.BusABC, size_bytes: int = RECEIVE_BUFFER_BYTES
+                           ) -> int | None:
     """Ask the kernel for a larger receive buffer on socket-based buses (socketcan,
-    udp_multicast), so a short stall of this process does not drop frames in the kernel."""
+    udp_multicast), so a short stall of this process does not drop frames in the kernel.
+
+    Returns the bytes granted (Linux reports twice what it books for data; this is that
+    half), or None for a bus without a socket."""
     try:
         fd = bus.fileno()
     except (NotImplementedError, AttributeError, OSError):
-        return
+        return None
     if not isinstance(fd, int) or fd < 0:
-        return
+        return None
     try:
         with socket.socket(fileno=os.dup(fd)) as sock:
             try:  # past net.core.rmem_max where the process may (CAP_NET_ADMIN, e.g. root)
                 sock.setsockopt(socket.SOL_SOCKET, SO_RCVBUFFORCE, size_bytes)
             except OSError:
                 sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, size_bytes)
+            return sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF) // 2
     except OSError:
-        pass  # not a socket, or not allowed: keep the default buffer
+        return None  # not a socket, or not allowed: keep the default buffer
 
 
 def receive_primitive(bus: can.BusABC) -> Callable[[float], tuple[can.Message | None, bool]]:
@@ -103,12 +106,26 @@ class BusReceiver:
         self.connected = True
         self.last_error = ""
         self._log = log or (lambda text: None)
-        self._bus = bus if bus is not None else open_bus(config)
+        self._warned_buffer = False
+        self._bus = bus if bus is not None else self._open()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name=f"rx-{self.name}", daemon=True)
 
     def start(self) -> None:
         self._thread.start()
+
+    def _open(self) -> can.BusABC:
+        """Open the bus with the large receive buffer; say so once if the kernel caps it."""
+        bus = open_bus(self.config)
+        granted = enlarge_receive_buffer(bus)
+        if granted is not None and granted < RECEIVE_BUFFER_BYTES and not self._warned_buffer:
+            self._warned_buffer = True
+            self._log(f"bus {self.name}: the kernel capped the receive buffer at "
+                      f"{granted / 2**20:.1f} MiB (net.core.rmem_max), not "
+                      f"{RECEIVE_BUFFER_BYTES >> 20} MiB; at high frame rates a stall of this "
+                      f"process may drop frames: `sysctl -w net.core.rmem_max="
+                      f"{RECEIVE_BUFFER_BYTES}` or log as root")
+        return bus
 
     def stop(self, timeout: float = 2.0) -> None:
         self._stop.set()
@@ -182,7 +199,7 @@ class BusReceiver:
                 return
             attempt += 1
             try:
-                self._bus = open_bus(self.config)
+                self._bus = self._open()
             except RigvalError as exc:
                 self.last_error = str(exc)
                 continue

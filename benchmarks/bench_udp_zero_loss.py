@@ -1,12 +1,18 @@
 """udp_zero_loss: frames lost at 50,000 frames/s for 60 s from a sender process to the
 `rigval log` process over python-can's udp_multicast, inside a private network namespace
-(`unshare --net --map-root-user`; nothing leaves the machine). Goal: 0 lost.
+(`unshare --net`; nothing leaves the machine). Goal: 0 lost.
+
+As root the namespace is made without a user namespace (`--map-root-user` only otherwise), so
+the logger keeps CAP_NET_ADMIN and gets the 32 MiB socket receive buffer it asks for, as it
+would logging as root on a rig PC; capped by net.core.rmem_max (4 MiB by default) a stall
+of ~0.1 s loses frames. `receive_buffer_mib` says which one the run had.
 
 Each frame carries a sequence number; lost = sent - distinct sequence numbers recorded.
 RIGVAL_UDP_BENCH_S overrides the 60 s (for a quick look).
 """
 
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -15,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from acquisition.bus_receiver import RECEIVE_BUFFER_BYTES
 from acquisition.recording_reader import read_raw
 
 RATE_HZ = 50_000
@@ -37,7 +44,8 @@ def run() -> dict:
             f"--bus-name udp --out {out} --duration {seconds + 8} --quiet & L=$!; "
             f"{py} -m acquisition.traffic_sender --interface udp_multicast --channel {GROUP} "
             f"--count {count} --rate {RATE_HZ} --start-delay 4; wait $L")
-        proc = subprocess.run(["unshare", "--net", "--map-root-user", "bash", "-c", script],
+        namespace = ["unshare", "--net"] + ([] if os.geteuid() == 0 else ["--map-root-user"])
+        proc = subprocess.run([*namespace, "bash", "-c", script],
                               capture_output=True, text=True, cwd=ROOT,
                               env={**os.environ, "PYTHONPATH": str(ROOT)},
                               timeout=seconds + 120)
@@ -50,12 +58,15 @@ def run() -> dict:
         seq = frames.data[:, :4].copy().view("<u4").ravel()
         distinct = np.unique(seq).size
         lost = count - distinct
+        capped = re.search(r"capped the receive buffer at ([0-9.]+) MiB", proc.stderr)
         return {
             "sent": count,
             "lost": int(lost),
             "duplicated": int(seq.size - distinct),
             "seconds": round(send_seconds, 2),
             "achieved_rate_hz": round(count / send_seconds),
+            "receive_buffer_mib": float(capped.group(1)) if capped else
+            RECEIVE_BUFFER_BYTES / 2**20,
             "goal": f"0 lost at {RATE_HZ} frames/s for {seconds:g} s",
             "meets_goal": lost == 0 and send_seconds <= seconds * 1.05,
         }

@@ -436,3 +436,22 @@ def test_a_write_error_mid_session_stops_with_one_line_and_keeps_the_file(tmp_pa
     assert len(frames) > 1000
     seq = sequence(frames)
     assert np.array_equal(seq, np.arange(seq.size))
+
+
+def test_receive_buffer_is_enlarged_on_socket_buses_and_skipped_elsewhere():
+    import socket
+
+    from acquisition.bus_receiver import enlarge_receive_buffer
+
+    class _SocketBus:
+        def __init__(self, sock):
+            self.sock = sock
+
+        def fileno(self):
+            return self.sock.fileno()
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        assert enlarge_receive_buffer(_SocketBus(sock), 96 * 1024) == 96 * 1024
+        assert sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF) == 2 * 96 * 1024
+    with can.Bus(interface="virtual", channel="no-socket") as bus:
+        assert enlarge_receive_buffer(bus) is None
