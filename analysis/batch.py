@@ -12,6 +12,7 @@ import sys
 import time
 import traceback
 import uuid
+from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -79,6 +80,17 @@ def session_names(paths: Sequence[Path]) -> list[str]:
         used.add(name)
         names.append(name)
     return names
+
+
+def longest_first(paths: Sequence[Path], names: Sequence[str]) -> list[tuple[Path, str]]:
+    """(path, name) pairs, largest file first: the order to start the analyses in.
+
+    Analysis time grows with a recording's length, and so does its size; starting the longest
+    first leaves the short ones to fill the workers at the end (longest-processing-time-first
+    scheduling) instead of one long analysis running on alone after the others finished.
+    """
+    pairs = list(zip(paths, names, strict=True))
+    return sorted(pairs, key=lambda pn: -pn[0].stat().st_size)
 
 
 def _default_analyze(path: Path) -> Any:
@@ -162,23 +174,52 @@ def error_outcome(name: str, path: Path, message: str, elapsed_s: float = 0.0) -
 
 def _client(workers: int, scheduler: str | None):
     """(client, cluster or None): the user's scheduler, or a local process cluster on 127.0.0.1."""
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     if scheduler:
         try:
             return Client(scheduler, timeout="10s"), None
         except OSError as exc:
             raise RigvalError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
+    cluster = local_cluster(workers)
+    return Client(cluster), cluster
+
+
+# The batch's local cluster departs from Dask's defaults where they cost the analyses time
+# (each measured on the fixtures): the sampling profiler walks the running analysis' stack every
+# 10 ms for a dashboard we do not start, and every process wakes 50 times a second to time its
+# event loop (~3 % per analysis together; the scheduler's share comes out of the workers' cores);
+# MALLOC_TRIM_THRESHOLD_ (None: not set) turns off glibc's adaptive mmap threshold, so every large
+# numpy array is fresh zeroed pages from the kernel (~4x the page faults, ~0.15 s more system time
+# per analysis). Memory is still returned to the system when a worker closes.
+QUIET_CLUSTER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+}
+
+
+def local_cluster(workers: int):
+    """The batch's Dask cluster on this machine: `workers` one-thread processes on 127.0.0.1."""
+    import dask
+    from distributed import LocalCluster
+
     if workers < 1:
         raise RigvalError(f"--workers must be >= 1, got {workers}")
-    cluster = LocalCluster(
-        n_workers=workers,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address=None,
-    )
-    return Client(cluster), cluster
+    with dask.config.set(QUIET_CLUSTER_CONFIG):
+        return LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+        )
+
+
+def _threads(client) -> int:
+    """Worker threads in the cluster now (at least 1: a cluster still scaling up gets one task)."""
+    return max(1, sum(client.nthreads().values()))
 
 
 def _close_quietly(cluster) -> None:
@@ -223,34 +264,46 @@ def run_batch(
     outcomes: dict[str, SessionOutcome] = {}
     batch_id = uuid.uuid4().hex[:8]  # task keys unique on a shared scheduler
     try:
-        futures = {
-            client.submit(
-                process_recording,
-                p,
-                n,
-                out.resolve(),
-                crit,
-                analyze,
-                pure=False,
-                key=f"rigval-{n}-{batch_id}",
-            ): (p, n)
-            for p, n in zip(recordings, names, strict=True)
-        }
-        bar = tqdm(
-            as_completed(futures),
-            total=len(futures),
+        # Each worker thread is handed the next recording when it finishes one, longest first:
+        # Dask would otherwise place every task at once, queueing some behind a busy worker
+        # while another one idles at the end of the batch (work stealing moves them late).
+        todo = deque(longest_first(recordings, names))
+        running = as_completed()
+        futures: dict[Any, tuple[Path, str]] = {}
+
+        def start_next() -> None:
+            for _ in range(min(_threads(client) - running.count(), len(todo))):
+                p, n = todo.popleft()
+                future = client.submit(
+                    process_recording,
+                    p,
+                    n,
+                    out.resolve(),
+                    crit,
+                    analyze,
+                    pure=False,
+                    key=f"rigval-{n}-{batch_id}",
+                )
+                futures[future] = (p, n)
+                running.add(future)
+
+        start_next()
+        with tqdm(
+            total=len(recordings),
             desc="rigval batch",
             unit="rec",
             file=sys.stderr,
             disable=not progress,
-        )
-        for future in bar:
-            p, n = futures[future]
-            try:
-                outcomes[n] = future.result()
-            except Exception as exc:  # the worker died (e.g. out of memory): keep going
-                outcomes[n] = error_outcome(n, p, f"{type(exc).__name__}: {exc}")
-            bar.set_postfix_str(f"{n}: {outcomes[n].row['status']}")
+        ) as bar:
+            for future in running:
+                p, n = futures.pop(future)
+                try:
+                    outcomes[n] = future.result()
+                except Exception as exc:  # the worker died (e.g. out of memory): keep going
+                    outcomes[n] = error_outcome(n, p, f"{type(exc).__name__}: {exc}")
+                start_next()
+                bar.update(1)
+                bar.set_postfix_str(f"{n}: {outcomes[n].row['status']}")
     finally:
         client.close()
         if cluster is not None:

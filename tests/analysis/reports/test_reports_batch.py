@@ -5,7 +5,7 @@ import xml.etree.ElementTree as ET
 import pandas as pd
 import pytest
 
-from analysis.batch import expand_paths, run_batch, session_names
+from analysis.batch import expand_paths, local_cluster, longest_first, run_batch, session_names
 from analysis.reports.criteria import parse_criteria
 from rigval.errors import RigvalError
 
@@ -39,6 +39,22 @@ def test_expand_and_name(tmp_path):
         expand_paths([tmp_path / "empty"])
 
 
+def test_longest_first(tmp_path):
+    sizes = {"short": 10, "long": 300, "mid": 120, "mid_too": 120}
+    paths = []
+    for name, size in sizes.items():
+        paths.append(tmp_path / f"{name}.mcap")
+        paths[-1].write_bytes(b"x" * size)
+    order = longest_first(paths, list(sizes))
+    assert [n for _, n in order] == ["long", "mid", "mid_too", "short"]  # ties keep input order
+    assert [p.stat().st_size for p, _ in order] == [300, 120, 120, 10]
+
+
+def test_local_cluster_needs_a_worker():
+    with pytest.raises(RigvalError, match="--workers must be >= 1, got 0"):
+        local_cluster(0)
+
+
 @pytest.mark.slow
 def test_batch_on_local_cluster(tmp_path):
     inputs = write_inputs(
@@ -59,6 +75,9 @@ def test_batch_on_local_cluster(tmp_path):
         analyze=fake_analyze,
         progress=False,
     )
+    # started one at a time on the one worker, largest file first; summary keeps input order
+    started = (tmp_path / "in" / "analysed.log").read_text().split()
+    assert started == ["bad_rmsse.mcap", "good.mcap", "broken.mcap"]
     status = {s.row["session"]: s.row["status"] for s in outcome.sessions}
     assert status == {"good": "PASS", "bad_rmsse": "FAIL", "broken": "ERROR"}
     assert outcome.exit_code == 1
