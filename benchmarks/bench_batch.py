@@ -4,9 +4,10 @@ Inputs: the fixture recordings in recordings/*.mcap (each twice, so tasks split 
 analysed by analysis.pipeline when both exist; otherwise generated inputs (NEDC-length
 synthetic analysis results, tests' fake_result) so the figure measures the batch machinery
 plus real report writing.
-Each cluster is started and warmed (imports done) before the clock starts; `speedup` is the
-ratio of the best batch wall times of alternating runs, `end_to_end_*_s` include starting
-the cluster. `machine_2proc_speedup` (2 pure-Python processes vs 1, measured before and after)
+Each cluster (analysis.batch.local_cluster, the one `rigval batch` starts) is started and
+warmed (imports done) before the clock starts; `speedup` is the ratio of the best batch wall
+times of alternating runs, `end_to_end_*_s` (and `end_to_end_speedup`) include starting the
+cluster. `machine_2proc_speedup` (2 pure-Python processes vs 1, measured before and after)
 shows how much parallelism the shared machine offered meanwhile: the ceiling for `speedup`.
 """
 
@@ -79,21 +80,12 @@ def machine_speedup(n: int = 8_000_000) -> float:
 
 def _timed_batch(paths, analyze, out: Path, workers: int) -> tuple[float, float]:
     """(batch wall time on a warm cluster, end-to-end time including cluster start)."""
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
-    from analysis.batch import run_batch
+    from analysis.batch import local_cluster, run_batch
 
     t0 = time.perf_counter()
-    with (
-        LocalCluster(
-            n_workers=workers,
-            threads_per_worker=1,
-            processes=True,
-            host="127.0.0.1",
-            dashboard_address=None,
-        ) as cluster,
-        Client(cluster) as client,
-    ):
+    with local_cluster(workers) as cluster, Client(cluster) as client:
         client.run(_warm)
         t1 = time.perf_counter()
         outcome = run_batch(
@@ -135,6 +127,7 @@ def run() -> dict:
         "machine_2proc_speedup": round(sum(ceiling) / len(ceiling), 2),
         "end_to_end_one_worker_s": round(one_e2e, 2),
         "end_to_end_two_workers_s": round(two_e2e, 2),
+        "end_to_end_speedup": round(one_e2e / two_e2e, 2),
         "goal": f"speedup >= {GOAL_SPEEDUP}",
         "meets_goal": speedup >= GOAL_SPEEDUP,
     }
