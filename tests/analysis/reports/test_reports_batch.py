@@ -75,9 +75,10 @@ def test_batch_on_local_cluster(tmp_path):
         analyze=fake_analyze,
         progress=False,
     )
-    # started one at a time on the one worker, largest file first; summary keeps input order
-    started = (tmp_path / "in" / "analysed.log").read_text().split()
-    assert started == ["bad_rmsse.mcap", "good.mcap", "broken.mcap"]
+    # handed to the one worker one at a time (it never holds a second), largest file first;
+    # the summary keeps the input order
+    started = [line.split() for line in (tmp_path / "in" / "analysed.log").read_text().splitlines()]
+    assert started == [["bad_rmsse.mcap", "1"], ["good.mcap", "1"], ["broken.mcap", "1"]]
     status = {s.row["session"]: s.row["status"] for s in outcome.sessions}
     assert status == {"good": "PASS", "bad_rmsse": "FAIL", "broken": "ERROR"}
     assert outcome.exit_code == 1
