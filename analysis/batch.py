@@ -4,6 +4,8 @@ Each task analyses one recording and writes its reports inside the worker, retur
 small summary row, so nothing large crosses the network. A recording that fails to analyse
 becomes an ERROR row; it never stops the batch. With a remote `--scheduler`, OUT must be a
 path every worker can write (a shared file system).
+Recordings are handed out largest file first, one per worker thread at a time, so the
+scheduler only ever sees the ones in flight (an adaptive cluster needs a minimum size).
 """
 
 import logging
