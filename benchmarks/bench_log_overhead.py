@@ -3,9 +3,9 @@ own logger writing BLF, all draining the same kind of bus side by side.
 
 Each run pre-fills a python-can `virtual` bus with N rig frames (rig.dbc traffic, so the
 logger also writes the decoded layer), then times how fast the consumer takes all N:
-- bare: `bus.recv()` N times;
-- rigval: `LoggingSession` (receive thread, writer loop, MCAP raw + decoded layer) until
-  all N are received, written and the file is closed;
+- bare: `bus.recv()` N times (and `bus._recv_internal()`, the call the logger makes);
+- rigval: `LoggingSession` (receive thread, writer loop, recording process writing the MCAP
+  raw + decoded layer) until all N are received, written and the file is closed;
 - can_logger_blf: `can.Notifier` + `can.BLFWriter` (what `python -m can.logger -f x.blf`
   runs) until all N are received and the writer stopped.
 Goals: rigval >= 0.9 x bare, and >= can_logger_blf (rigval with the decoded layer, the
@@ -44,9 +44,11 @@ def _prefilled(channel: str, messages) -> can.BusABC:
     return rx
 
 
-def _bare(messages) -> float:
+def _bare(messages, primitive: bool = False) -> float:
+    """`bus.recv()` N times (or, with `primitive`, the `_recv_internal` call the logger's
+    receive thread makes, for the logger's cost over the same call)."""
     bus = _prefilled("bench-bare", messages)
-    recv, n = bus.recv, len(messages)
+    recv, n = (bus._recv_internal if primitive else bus.recv), len(messages)
     start = time.perf_counter()
     for _ in range(n):
         recv(1.0)
@@ -114,11 +116,13 @@ def run() -> dict:
     messages = messages_from_frames(frames)[:N_FRAMES]
     for m in messages:  # as the virtual bus delivers them
         m.channel, m.is_rx = "bench", True
-    rates: dict[str, list[float]] = {"bare": [], "rigval": [], "rigval_no_decode": [],
+    rates: dict[str, list[float]] = {"bare": [], "bare_primitive": [], "rigval": [],
+                                     "rigval_no_decode": [],
                                      "rigval_rerun": [], "can_logger_blf": []}
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(ROUNDS):
             rates["bare"].append(_bare(messages))
+            rates["bare_primitive"].append(_bare(messages, primitive=True))
             rates["rigval"].append(_rigval(messages, Path(tmp) / f"r{k}.mcap"))
             rates["rigval_no_decode"].append(
                 _rigval(messages, Path(tmp) / f"n{k}.mcap", decode=False))
@@ -137,6 +141,10 @@ def run() -> dict:
         "ratio_vs_bare_recv": round(vs_bare, 3),
         "ratio_vs_can_logger_blf": round(vs_blf, 3),
         "ratio_vs_bare_recv_no_decode": round(med["rigval_no_decode"] / med["bare"], 3),
+        # the logger receives through `_recv_internal` (bus_receiver.receive_primitive):
+        # what logging costs over that same call
+        "bare_recv_internal_frames_per_s": round(med["bare_primitive"]),
+        "ratio_vs_bare_recv_internal": round(med["rigval"] / med["bare_primitive"], 3),
         # `rigval log --rerun FILE.rrd` (issue 7: the live view must not slow reception)
         "rigval_rerun_frames_per_s": round(med["rigval_rerun"]),
         "ratio_rerun_vs_plain": round(med["rigval_rerun"] / med["rigval"], 3),
