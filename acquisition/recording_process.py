@@ -93,6 +93,7 @@ class RecordingProcess:
                     self._closed = True
         except (EOFError, OSError):
             if not self._closed and self._error is None:
+                self._process.join(1.0)
                 self._error = (f"the recording process stopped (exit code "
                                f"{self._process.exitcode}); what it wrote stays readable")
 

@@ -455,3 +455,24 @@ def test_receive_buffer_is_enlarged_on_socket_buses_and_skipped_elsewhere():
         assert sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF) == 2 * 96 * 1024
     with can.Bus(interface="virtual", channel="no-socket") as bus:
         assert enlarge_receive_buffer(bus) is None
+
+
+def test_a_recording_process_that_dies_stops_the_session_with_one_line(tmp_path):
+    """The child killed (say, by the OOM killer): the session stops with a RigvalError
+    naming it, and the torn file keeps what was written."""
+    from rigval.errors import RigvalError
+
+    session = _virtual_session(tmp_path, "child-dies", duration_s=10.0)
+    sender = _sender_thread("child-dies", 20_000, 2000)
+    sender.start()
+
+    def kill_child():
+        time.sleep(1.5)
+        session.recording._process.kill()
+
+    threading.Thread(target=kill_child, daemon=True).start()
+    with pytest.raises(RigvalError, match=r"recording process stopped \(exit code -9\)"):
+        session.run()
+    frames = read_raw(session.files[0])
+    assert len(frames) > 0
+    assert np.array_equal(sequence(frames), np.arange(len(frames)))
