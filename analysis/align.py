@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 from scipy.signal import correlate
 
+from analysis.lagged_sums import lagged_centred_sums
 from rigval.signals import BY_NAME
 
 RASTER_DT_S = 0.1  # common raster, 10 Hz (the J2951 rate)
@@ -75,23 +76,12 @@ def _normalized_xcorr(ref: np.ndarray, window: np.ndarray) -> np.ndarray:
 
 
 def _pearson_all_lags(yr: np.ndarray, ys: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Pearson r of rig[k + lag] vs sim[k] over each lag's overlap, for every lag; and the
-    lags and overlap lengths. Sums by FFT correlation and cumulative sums (O(n log n))."""
+    """Pearson r of rig[k + lag] vs sim[k] over each lag's overlap, for every lag (-inf where
+    undefined); and the lags and overlap lengths."""
     lags = np.arange(-(ys.size - 1), yr.size)
-    r_lo = np.maximum(lags, 0)
-    s_lo = np.maximum(-lags, 0)
-    m = np.minimum(yr.size - r_lo, ys.size - s_lo)
-    cr = np.concatenate(([0.0], np.cumsum(yr)))
-    cr2 = np.concatenate(([0.0], np.cumsum(yr * yr)))
-    cs = np.concatenate(([0.0], np.cumsum(ys)))
-    cs2 = np.concatenate(([0.0], np.cumsum(ys * ys)))
-    sx, sxx = cr[r_lo + m] - cr[r_lo], cr2[r_lo + m] - cr2[r_lo]
-    sy, syy = cs[s_lo + m] - cs[s_lo], cs2[s_lo + m] - cs2[s_lo]
-    sxy = correlate(yr, ys, mode="full", method="fft")
-    cov = sxy - sx * sy / m
-    var = np.maximum(sxx - sx * sx / m, 0.0) * np.maximum(syy - sy * sy / m, 0.0)
+    cov, var_r, var_s, m = lagged_centred_sums(yr, ys, lags)
     with np.errstate(invalid="ignore", divide="ignore"):
-        r = cov / np.sqrt(var)
+        r = cov / np.sqrt(var_r * var_s)
     return np.where(np.isfinite(r), r, -np.inf), lags, m
 
 

@@ -12,7 +12,8 @@ from dataclasses import asdict, dataclass
 
 import numba
 import numpy as np
-from scipy.signal import correlate
+
+from analysis.lagged_sums import lagged_centred_sums
 
 # ISO/TS 18571 parameters (Table 1 of the standard).
 CORRIDOR_INNER_A0 = 0.05  # inner corridor half width, fraction of max|T|
@@ -94,26 +95,13 @@ def _pearson_by_lag(ref: np.ndarray, cmp_: np.ndarray, max_lag: int) -> np.ndarr
     """Pearson r of ref[i] vs cmp_[i + lag], lags -max_lag..max_lag: every lag from FFT
     sums in O(n log n), then the lags near the best recomputed exactly (two-pass), so the
     choice of shift equals the direct computation's."""
-    n = ref.shape[0]
     lags = np.arange(-max_lag, max_lag + 1)
-    m = n - np.abs(lags)
-    r0 = np.maximum(-lags, 0)
-    c0 = np.maximum(lags, 0)
-    # centre first: the sums then carry no large common offset
-    a = ref - ref.mean()
-    b = cmp_ - cmp_.mean()
-    ca = np.concatenate(([0.0], np.cumsum(a)))
-    ca2 = np.concatenate(([0.0], np.cumsum(a * a)))
-    cb = np.concatenate(([0.0], np.cumsum(b)))
-    cb2 = np.concatenate(([0.0], np.cumsum(b * b)))
-    sa, saa = ca[r0 + m] - ca[r0], ca2[r0 + m] - ca2[r0]
-    sb, sbb = cb[c0 + m] - cb[c0], cb2[c0 + m] - cb2[c0]
-    full = correlate(b, a, mode="full", method="fft")  # index n-1+lag: sum a[i] b[i+lag]
-    sab = full[n - 1 + lags]
-    var = np.maximum(saa - sa * sa / m, 0.0) * np.maximum(sbb - sb * sb / m, 0.0)
+    cov, var_c, var_r, _ = lagged_centred_sums(cmp_, ref, lags)  # cmp_[i + lag] vs ref[i]
+    var = var_r * var_c
     with np.errstate(invalid="ignore", divide="ignore"):
-        rho = (sab - sa * sb / m) / np.sqrt(var)
-    rho = np.where(var > 1e-300 * (1 + saa.max() * sbb.max()), rho, np.nan)
+        rho = cov / np.sqrt(var)
+    scale = 1 + np.sum((ref - ref.mean()) ** 2) * np.sum((cmp_ - cmp_.mean()) ** 2)
+    rho = np.where(var > 1e-300 * scale, rho, np.nan)
     if np.all(np.isnan(rho)):
         return _pearson_at_lags(ref, cmp_, lags)  # flat overlaps: let the exact pass decide
     near = np.flatnonzero(rho >= np.nanmax(rho) - PEARSON_RECHECK)
