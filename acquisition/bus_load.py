@@ -8,7 +8,7 @@ stuff count, ~8 control bits) runs at the data bit rate, the rest at the nominal
 
 import numpy as np
 
-from acquisition.raw_frames import FLAG_BRS, FLAG_EXTENDED, FLAG_FD, FLAG_REMOTE
+from rigval.acquisition.raw_frames import FLAG_BRS, FLAG_EXTENDED, FLAG_FD, FLAG_REMOTE
 
 
 def bus_seconds(flags: np.ndarray, length: np.ndarray, bitrate: int,

@@ -14,8 +14,8 @@ from collections.abc import Callable
 
 import can
 
-from acquisition.rig_profile import BusConfig
-from rigval.errors import RigvalError
+from rigval.acquisition.rig_profile import BusConfig
+from rigval.base.errors import RigvalError
 
 EPOCH_WINDOW_S = 86400.0  # a timestamp within a day of the host clock is taken as epoch time
 BACKOFF_S = (0.2, 0.5, 1.0, 2.0, 5.0)

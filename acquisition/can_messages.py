@@ -10,7 +10,7 @@ from collections.abc import Sequence
 import can
 import numpy as np
 
-from acquisition.raw_frames import (
+from rigval.acquisition.raw_frames import (
     FLAG_BRS,
     FLAG_ERROR,
     FLAG_ESI,

@@ -13,7 +13,7 @@ import numpy as np
 from cantools.database.can import Message as DbcMessage
 from google.protobuf import descriptor_pb2
 
-from acquisition.signal_decoder import DecodedMessage
+from rigval.acquisition.signal_decoder import DecodedMessage
 
 
 def _sanitize(name: str) -> str:

@@ -19,14 +19,14 @@ from pathlib import Path
 import numpy as np
 
 import rigval
-from acquisition.bus_load import bus_seconds
-from acquisition.bus_receiver import BusReceiver
-from acquisition.can_messages import frames_from_messages
-from acquisition.raw_frames import FLAG_ERROR, RawFrames
-from acquisition.recording_process import RecordingProcess
-from acquisition.rig_profile import BusConfig
-from acquisition.rotation import RotatingRecording, make_namer
-from rigval.errors import RigvalError
+from rigval.acquisition.bus_load import bus_seconds
+from rigval.acquisition.bus_receiver import BusReceiver
+from rigval.acquisition.can_messages import frames_from_messages
+from rigval.acquisition.raw_frames import FLAG_ERROR, RawFrames
+from rigval.acquisition.recording_process import RecordingProcess
+from rigval.acquisition.rig_profile import BusConfig
+from rigval.acquisition.rotation import RotatingRecording, make_namer
+from rigval.base.errors import RigvalError
 
 
 @dataclass

@@ -14,10 +14,10 @@ from typing import Any
 import can
 from can.io.generic import MessageReader, SizedMessageWriter
 
-from acquisition.can_messages import messages_from_frames
-from acquisition.dbc import read_dbc_text
-from acquisition.recording_reader import read_raw
-from acquisition.recording_writer import RecordingWriter
+from rigval.acquisition.can_messages import messages_from_frames
+from rigval.acquisition.dbc import read_dbc_text
+from rigval.acquisition.recording_reader import read_raw
+from rigval.acquisition.recording_writer import RecordingWriter
 
 BLOCK_SECONDS = 0.1  # buffered messages are written at least this often while traffic flows
 
@@ -97,7 +97,7 @@ class McapCanReader(MessageReader):
 
 
 def _slice(frames, lo: int, hi: int):
-    from acquisition.raw_frames import RawFrames
+    from rigval.acquisition.raw_frames import RawFrames
 
     dev = frames.device_timestamp_ns
     return RawFrames(frames.timestamp_ns[lo:hi], frames.arbitration_id[lo:hi],

@@ -10,8 +10,8 @@ import re
 import numpy as np
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 
-from acquisition.raw_frames import RawFrames
-from rigval.errors import RigvalError
+from rigval.acquisition.raw_frames import RawFrames
+from rigval.base.errors import RigvalError
 
 FORMAT_VERSION = "1"
 PROFILE = "rigval-can"

@@ -5,9 +5,9 @@ from pathlib import Path
 
 import numpy as np
 
-from acquisition.raw_frames import FLAG_ERROR, FLAG_EXTENDED
-from acquisition.recording_format import BUS_METADATA_PREFIX, BUS_STATS_PREFIX
-from acquisition.recording_reader import frames_from_blocks, read_blocks, scan
+from rigval.acquisition.raw_frames import FLAG_ERROR, FLAG_EXTENDED
+from rigval.acquisition.recording_format import BUS_METADATA_PREFIX, BUS_STATS_PREFIX
+from rigval.acquisition.recording_reader import frames_from_blocks, read_blocks, scan
 
 GAP_MIN_S = 0.5  # a pause longer than this (and 10x the bus's median interval) is a gap
 

@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from acquisition.raw_frames import RawFrames
-from acquisition.rotation import RotatingRecording, make_namer, rollover_due
-from rigval.errors import RigvalError
+from rigval.acquisition.raw_frames import RawFrames
+from rigval.acquisition.rotation import RotatingRecording, make_namer, rollover_due
+from rigval.base.errors import RigvalError
 
 START_TIMEOUT_S = 60.0  # a fresh interpreter (spawn) imports numpy, cantools and mcap
 CLOSE_TIMEOUT_S = 120.0  # the backlog of a saturated multi-bus session still has to be written

@@ -24,17 +24,17 @@ from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.records import Attachment, Channel, Chunk, Metadata, Schema
 
-from acquisition.dbc import load_dbc_text
-from acquisition.mcap_records import MAGIC
-from acquisition.raw_frames import FLAG_ERROR, RawFrames
-from acquisition.recording_format import (
+from rigval.acquisition.dbc import load_dbc_text
+from rigval.acquisition.mcap_records import MAGIC
+from rigval.acquisition.raw_frames import FLAG_ERROR, RawFrames
+from rigval.acquisition.recording_format import (
     BUS_METADATA_PREFIX,
     BUS_STATS_PREFIX,
     RAW_SCHEMA_NAME,
     DecodedBlock,
     parse_raw_block,
 )
-from rigval.errors import RigvalError
+from rigval.base.errors import RigvalError
 
 _RECORD_LIMIT = 1 << 32  # guard against garbage lengths in a torn tail
 _LOOKAHEAD = 6  # chunks decompressed ahead of the consumer (bounds the memory held)

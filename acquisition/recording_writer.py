@@ -14,12 +14,12 @@ import can
 import numpy as np
 
 import rigval
-from acquisition.can_messages import frames_from_messages
-from acquisition.dbc import canonical_names, load_dbc_text
-from acquisition.decoded_layer import DecodedSchema, encode_pages, message_schema
-from acquisition.mcap_records import McapRecordWriter
-from acquisition.raw_frames import RawFrames
-from acquisition.recording_format import (
+from rigval.acquisition.can_messages import frames_from_messages
+from rigval.acquisition.dbc import canonical_names, load_dbc_text
+from rigval.acquisition.decoded_layer import DecodedSchema, encode_pages, message_schema
+from rigval.acquisition.mcap_records import McapRecordWriter
+from rigval.acquisition.raw_frames import RawFrames
+from rigval.acquisition.recording_format import (
     BUS_METADATA_PREFIX,
     BUS_STATS_PREFIX,
     DBC_MEDIA_TYPE,
@@ -33,8 +33,8 @@ from acquisition.recording_format import (
     raw_schema_data,
     raw_topic,
 )
-from acquisition.signal_decoder import FrameDecoder
-from rigval.errors import RigvalError
+from rigval.acquisition.signal_decoder import FrameDecoder
+from rigval.base.errors import RigvalError
 
 LIBRARY = f"rigval/{rigval.__version__}"
 RAW_GROUP = "raw"

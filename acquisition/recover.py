@@ -12,11 +12,11 @@ from pathlib import Path
 import numpy as np
 from mcap.opcode import Opcode
 
-from acquisition.mcap_records import McapRecordWriter
-from acquisition.recording_format import BUS_STATS_PREFIX, PROFILE
-from acquisition.recording_reader import _chunk_records, raw_layer_stats, scan
-from acquisition.recording_writer import LIBRARY
-from rigval.errors import RigvalError
+from rigval.acquisition.mcap_records import McapRecordWriter
+from rigval.acquisition.recording_format import BUS_STATS_PREFIX, PROFILE
+from rigval.acquisition.recording_reader import _chunk_records, raw_layer_stats, scan
+from rigval.acquisition.recording_writer import LIBRARY
+from rigval.base.errors import RigvalError
 
 
 @dataclass

@@ -15,10 +15,10 @@ from pathlib import Path
 import can
 import numpy as np
 
-from acquisition.interchange.messages import to_messages
-from acquisition.raw_frames import FLAG_ERROR, FLAG_FD, RawFrames
-from acquisition.recording_reader import read_raw
-from rigval.errors import RigvalError
+from rigval.acquisition.interchange.messages import to_messages
+from rigval.acquisition.raw_frames import FLAG_ERROR, FLAG_FD, RawFrames
+from rigval.acquisition.recording_reader import read_raw
+from rigval.base.errors import RigvalError
 
 BLOCK_FRAMES = 2048  # Messages built per step
 STATUS_PERIOD_S = 1.0

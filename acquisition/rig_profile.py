@@ -8,10 +8,10 @@ acceptance filters, extra interface options) and default session metadata; see
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from acquisition.dbc import load_dbc_text, read_dbc_text, rig_dbc_path
-from acquisition.recording_format import check_bus_name
-from rigval.errors import RigvalError
-from rigval.toml_file import read_toml
+from rigval.acquisition.dbc import load_dbc_text, read_dbc_text, rig_dbc_path
+from rigval.acquisition.recording_format import check_bus_name
+from rigval.base.errors import RigvalError
+from rigval.base.toml_file import read_toml
 
 BUILTIN_DBC = "rig"  # `dbc = "rig"` names the shipped acquisition/dbc/rig.dbc
 

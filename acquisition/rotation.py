@@ -11,9 +11,9 @@ from collections.abc import Callable, Mapping, Sequence
 from datetime import UTC, datetime
 from pathlib import Path
 
-from acquisition.raw_frames import RawFrames
-from acquisition.recording_writer import RecordingWriter
-from rigval.errors import RigvalError
+from rigval.acquisition.raw_frames import RawFrames
+from rigval.acquisition.recording_writer import RecordingWriter
+from rigval.base.errors import RigvalError
 
 
 def make_namer(out: Path, rotating: bool, start: datetime | None = None) -> Callable[[int], Path]:

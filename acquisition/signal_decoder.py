@@ -11,7 +11,7 @@ import numpy as np
 from cantools.database.can import Database
 from cantools.database.can import Message as DbcMessage
 
-from acquisition.raw_frames import FLAG_ERROR, FLAG_EXTENDED, FLAG_REMOTE, RawFrames
+from rigval.acquisition.raw_frames import FLAG_ERROR, FLAG_EXTENDED, FLAG_REMOTE, RawFrames
 
 
 @dataclass

@@ -8,7 +8,7 @@ no frame is lost or duplicated.
 import numpy as np
 from cantools.database.can import Database
 
-from acquisition.raw_frames import FD_DLC_TO_LEN, FLAG_BRS, FLAG_EXTENDED, FLAG_FD, RawFrames
+from rigval.acquisition.raw_frames import FD_DLC_TO_LEN, FLAG_BRS, FLAG_EXTENDED, FLAG_FD, RawFrames
 
 
 def _dlc_of(length: int) -> int:

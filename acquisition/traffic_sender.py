@@ -1,4 +1,4 @@
-"""Send paced test traffic on any python-can bus: `python -m acquisition.traffic_sender`.
+"""Send paced test traffic on any python-can bus: `python -m rigval.acquisition.traffic_sender`.
 
 Each frame carries its sequence number in bytes 0-3 (little-endian uint32), so a recording
 can be checked for lost or duplicated frames. Used by the tests and the udp_zero_loss

@@ -12,8 +12,8 @@ import numpy as np
 import pandas as pd
 from scipy.signal import correlate
 
-from analysis.lagged_sums import lagged_centred_sums
-from rigval.signals import BY_NAME
+from rigval.analysis.lagged_sums import lagged_centred_sums
+from rigval.base.signals import BY_NAME
 
 RASTER_DT_S = 0.1  # common raster, 10 Hz (the J2951 rate)
 MAX_GAP_S = 0.5  # a longer silence of a signal is a gap (NaN), not interpolated

@@ -20,8 +20,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from analysis.reports.criteria import FAIL, Criterion, CriterionResult, load_criteria
-from rigval.errors import RigvalError
+from rigval.analysis.reports.criteria import FAIL, Criterion, CriterionResult, load_criteria
+from rigval.base.errors import RigvalError
 
 ERROR = "ERROR"
 RECORDING_SUFFIX = ".mcap"
@@ -96,7 +96,7 @@ def longest_first(paths: Sequence[Path], names: Sequence[str]) -> list[tuple[Pat
 
 
 def _default_analyze(path: Path) -> Any:
-    from analysis.pipeline import analyze_recording
+    from rigval.analysis.pipeline import analyze_recording
 
     return analyze_recording(path, sim="auto")
 
@@ -144,7 +144,7 @@ def process_recording(
 
     Any exception becomes an ERROR outcome carrying its message.
     """
-    from analysis.reports import write_reports
+    from rigval.analysis.reports import write_reports
 
     start = time.perf_counter()
     session_dir = Path(out_dir) / name
@@ -249,13 +249,13 @@ def run_batch(
 ) -> BatchOutcome:
     """Analyse every recording on Dask, write OUT/<session>/report.* and the summary files.
 
-    `analyze(path) -> AnalysisResult` replaces analysis.pipeline.analyze_recording (it must be
+    `analyze(path) -> AnalysisResult` replaces rigval.analysis.pipeline.analyze_recording (it must be
     importable by the workers: a module-level function).
     """
     from distributed import as_completed
     from tqdm import tqdm
 
-    from analysis.batch_summary import write_summary
+    from rigval.analysis.batch_summary import write_summary
 
     recordings = expand_paths(paths)
     names = session_names(recordings)

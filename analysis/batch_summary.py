@@ -6,11 +6,11 @@ from typing import TYPE_CHECKING
 
 import pandas as pd
 
-from analysis.reports.junit_report import SessionResults, write_junit
-from analysis.reports.tables import fmt
+from rigval.analysis.reports.junit_report import SessionResults, write_junit
+from rigval.analysis.reports.tables import fmt
 
 if TYPE_CHECKING:
-    from analysis.batch import SessionOutcome
+    from rigval.analysis.batch import SessionOutcome
 
 # Leading columns of the summary, in order; per-signal grade columns follow, then the rest.
 LEAD_COLUMNS = (

@@ -16,8 +16,8 @@ import numpy as np
 import pandas as pd
 from cantools.database.can import Database
 
-from acquisition.raw_frames import FLAG_ERROR, FLAG_EXTENDED, FLAG_REMOTE, RawFrames
-from rigval.errors import RigvalError
+from rigval.acquisition.raw_frames import FLAG_ERROR, FLAG_EXTENDED, FLAG_REMOTE, RawFrames
+from rigval.base.errors import RigvalError
 
 CANONICAL_ATTRIBUTE = "CanonicalName"  # DBC signal attribute naming the rigval signal
 _U64 = np.uint64
@@ -292,7 +292,7 @@ def decode_frames(
 def decode_blocks(
     blocks: list, db: Database, *, t0_ns: int | None = None
 ) -> dict[str, pd.DataFrame]:
-    """Decode raw blocks of one bus (`acquisition.recording_reader.read_blocks`) straight
+    """Decode raw blocks of one bus (`rigval.acquisition.recording_reader.read_blocks`) straight
     from their packed payloads, without building the padded (N, 64) byte matrix."""
     blocks = [b for b in blocks if b.length.size]
     if not blocks:
@@ -321,7 +321,7 @@ def decode_blocks(
 
 def recording_dbcs(index) -> dict[str, Database]:
     """Bus name -> Database of the DBC(s) attached for it, from a scanned recording."""
-    from acquisition.recording_reader import bus_dbcs
+    from rigval.acquisition.recording_reader import bus_dbcs
 
     return bus_dbcs(index)
 
@@ -331,7 +331,7 @@ def decode_recording(
 ) -> dict[str, pd.DataFrame]:
     """Decode a rigval recording (a truncated one too) with the DBC embedded for each bus
     (or `db`). Keys are message names; with several decoded buses, "bus/message"."""
-    from acquisition import recording_reader as reader
+    from rigval.acquisition import recording_reader as reader
 
     index = index or reader.scan(path)
     if db is not None:

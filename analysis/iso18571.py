@@ -13,7 +13,7 @@ from dataclasses import asdict, dataclass
 import numba
 import numpy as np
 
-from analysis.lagged_sums import lagged_centred_sums
+from rigval.analysis.lagged_sums import lagged_centred_sums
 
 # ISO/TS 18571 parameters (Table 1 of the standard).
 CORRIDOR_INNER_A0 = 0.05  # inner corridor half width, fraction of max|T|

@@ -1,12 +1,12 @@
 """Correlation metrics between a reference trace (the rig) and a comparison (the simulation).
 
 Plain error statistics plus the ISO/TS 18571 objective rating (re-exported from
-`analysis.iso18571`). Inputs are equal-length arrays on one raster; non-finite pairs are dropped.
+`rigval.analysis.iso18571`). Inputs are equal-length arrays on one raster; non-finite pairs are dropped.
 """
 
 import numpy as np
 
-from analysis.iso18571 import ISO18571Result, grade, iso18571
+from rigval.analysis.iso18571 import ISO18571Result, grade, iso18571
 
 __all__ = ["ISO18571Result", "error_metrics", "grade", "iso18571"]
 

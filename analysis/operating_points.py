@@ -37,9 +37,9 @@ def default_edges(vehicle=None) -> tuple[np.ndarray, np.ndarray]:
 
 def model_efficiency(vehicle):
     """The simulator's motor efficiency model `f(speed_rpm, torque_nm)` for a vehicle, or
-    None when sims.motor is not available."""
+    None when rigval.sims.motor is not available."""
     try:
-        from sims import motor as sim_motor
+        from rigval.sims import motor as sim_motor
     except ImportError:
         return None
     table = sim_motor.efficiency_map(vehicle.motor)
@@ -105,7 +105,7 @@ def operating_points(aligned, vehicle=None, efficiency_fn=None) -> OperatingPoin
             eta = np.full_like(n, np.nan)
             ok = np.isfinite(n) & np.isfinite(q)
             eta[ok] = efficiency_fn(np.abs(n[ok]), q[ok])
-            source = "sims.motor"
+            source = "rigval.sims.motor"
         elif f"{side}.motor_efficiency" in aligned:
             eta = aligned[f"{side}.motor_efficiency"].to_numpy(dtype=float)
             source = "recorded motor_efficiency"

@@ -14,11 +14,11 @@ import numpy as np
 import pandas as pd
 
 import rigval
-from analysis import align, drive_quality, shift_events, soc
-from analysis import range as range_
-from analysis.metrics import error_metrics, iso18571
-from analysis.operating_points import OperatingPoints, model_efficiency, operating_points
-from rigval.errors import RigvalError
+from rigval.analysis import align, drive_quality, shift_events, soc
+from rigval.analysis import range as range_
+from rigval.analysis.metrics import error_metrics, iso18571
+from rigval.analysis.operating_points import OperatingPoints, model_efficiency, operating_points
+from rigval.base.errors import RigvalError
 
 SCHEMA_VERSION = 1
 # Signal pairs rated rig vs sim (issue 6).
@@ -386,7 +386,7 @@ def analyze_frames(
             "torque_edges_nm": ops.torque_edges_nm.tolist(),
             "rig": ops.summary.get("rig"),
             "sim": ops.summary.get("sim"),
-            "efficiency_source": "sims.motor" if eff_fn is not None else None,
+            "efficiency_source": "rigval.sims.motor" if eff_fn is not None else None,
         }
     report["warnings"] = warnings
     return AnalysisResult(report, aligned, shifts, ops, warnings)
@@ -395,7 +395,7 @@ def analyze_frames(
 def _load_vehicle(vehicle, metadata: dict, warnings: list[str]):
     """The vehicle model: the given file, else the shipped one (None without sims)."""
     try:
-        from sims.vehicle import load_vehicle
+        from rigval.sims.vehicle import load_vehicle
     except ImportError:
         warnings.append("simulator not installed: vehicle defaults from the paper")
         return None
@@ -419,7 +419,7 @@ def _simulate(metadata: dict, vehicle, warnings: list[str]) -> pd.DataFrame | No
     schedule = metadata.get("schedule") or "general"
     if not metadata.get("schedule"):
         warnings.append("recording metadata names no schedule: simulating with 'general'")
-    from sims.simulate import simulate
+    from rigval.sims.simulate import simulate
 
     soc0 = float(metadata.get("soc0_pct", soc.SOC_INITIAL_PCT))
     return simulate(vehicle, cycle, schedule, dt=0.01, output_dt=0.1, soc0_pct=soc0).frame
@@ -446,8 +446,8 @@ def _read_sim(sim: SimSource, metadata: dict, vehicle, warnings: list[str]):
 
 def read_rig_signals(path: str | Path, warnings: list[str]) -> tuple[Series, dict, dict]:
     """Decode a recording into canonical rig series, its session metadata, and file facts."""
-    from acquisition import recording_reader as reader
-    from analysis.decode import canonical_series, decode_recording, recording_dbcs
+    from rigval.acquisition import recording_reader as reader
+    from rigval.analysis.decode import canonical_series, decode_recording, recording_dbcs
 
     p = Path(path)
     if not p.is_file():

@@ -1,7 +1,7 @@
 """Driving range from a test: the paper's SOC extrapolation (Table 3) and an energy-based
 range in the spirit of SAE J1634 (usable DC energy / DC energy per km)."""
 
-from analysis.soc import SOC_WINDOW_PCT
+from rigval.analysis.soc import SOC_WINDOW_PCT
 
 
 def extrapolated_range_km(

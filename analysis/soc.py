@@ -22,7 +22,7 @@ class BatteryRating:
 
 
 def battery_rating(vehicle=None) -> BatteryRating:
-    """Rating from a `sims.vehicle.Vehicle` when given (capacity, SOC window), else Table 1.
+    """Rating from a `rigval.sims.vehicle.Vehicle` when given (capacity, SOC window), else Table 1.
 
     The vehicle file gives no nominal energy, so the energy stays the paper's 24.55 kWh
     unless the battery object carries `energy_kwh`.

@@ -5,9 +5,9 @@ from pathlib import Path
 
 import numpy as np
 
-from acquisition.dbc import load_dbc, rig_dbc_path
-from acquisition.recording_writer import RecordingWriter, _select
-from acquisition.synthetic_traffic import rig_frames
+from rigval.acquisition.dbc import load_dbc, rig_dbc_path
+from rigval.acquisition.recording_writer import RecordingWriter, _select
+from rigval.acquisition.synthetic_traffic import rig_frames
 
 # rig.dbc sends 430 frames/s per bus; x20 gives ~8,600 frames/s, a saturated 1 Mbit/s bus
 SPEEDUP = 20.0

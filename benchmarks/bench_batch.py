@@ -1,10 +1,10 @@
 """Batch validation: 2 Dask workers vs 1 on the same recordings (goal: speedup >= 1.8).
 
 Inputs: the fixture recordings in recordings/*.mcap (each twice, so tasks split evenly)
-analysed by analysis.pipeline when both exist; otherwise generated inputs (NEDC-length
+analysed by rigval.analysis.pipeline when both exist; otherwise generated inputs (NEDC-length
 synthetic analysis results, tests' fake_result) so the figure measures the batch machinery
 plus real report writing.
-Each cluster (analysis.batch.local_cluster, the one `rigval batch` starts) is started and
+Each cluster (rigval.analysis.batch.local_cluster, the one `rigval batch` starts) is started and
 warmed (imports done) before the clock starts; `speedup` is the ratio of the best batch wall
 times of alternating runs, `end_to_end_*_s` (and `end_to_end_speedup`) include starting the
 cluster. `machine_2proc_speedup` (2 pure-Python processes vs 1, measured before and after)
@@ -29,7 +29,7 @@ def _inputs(tmp: Path):
     """(paths, analyze function or None for the real pipeline, description, repeats)."""
     recordings = sorted((ROOT / "recordings").glob("*.mcap"))
     try:
-        from analysis.pipeline import analyze_recording  # noqa: F401
+        from rigval.analysis.pipeline import analyze_recording  # noqa: F401
 
         have_pipeline = True
     except ImportError:
@@ -57,8 +57,8 @@ def _warm(dask_worker=None) -> None:
     import matplotlib.figure  # noqa: F401
     import rerun  # noqa: F401
 
-    import analysis.reports.html_report  # noqa: F401
-    import analysis.reports.rrd_report  # noqa: F401
+    import rigval.analysis.reports.html_report  # noqa: F401
+    import rigval.analysis.reports.rrd_report  # noqa: F401
 
 
 def machine_speedup(n: int = 8_000_000) -> float:
@@ -82,7 +82,7 @@ def _timed_batch(paths, analyze, out: Path, workers: int) -> tuple[float, float]
     """(batch wall time on a warm cluster, end-to-end time including cluster start)."""
     from distributed import Client
 
-    from analysis.batch import local_cluster, run_batch
+    from rigval.analysis.batch import local_cluster, run_batch
 
     t0 = time.perf_counter()
     with local_cluster(workers) as cluster, Client(cluster) as client:

@@ -1,7 +1,7 @@
 """Decode a rig recording: file -> decoded DataFrames per message, rigval vs asammdf.
 
-rigval: `analysis.decode.decode_recording` on an MCAP recording (raw blocks read with
-`acquisition.recording_reader.read_blocks`, decoded from their packed payloads; the
+rigval: `rigval.analysis.decode.decode_recording` on an MCAP recording (raw blocks read with
+`rigval.acquisition.recording_reader.read_blocks`, decoded from their packed payloads; the
 `read_raw` + `decode_frames` path is reported beside it). asammdf: `MDF(file).extract_bus_logging` on an MF4
 holding the same frames (bus logging, CAN_DataFrame). Both from files written beforehand
 (not timed). Goal (issue 6): >= 5M frames/s end to end and >= 4x asammdf.
@@ -13,11 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
-from acquisition.dbc import rig_dbc_path
-from acquisition.raw_frames import FD_DLC_TO_LEN, FLAG_EXTENDED, FLAG_FD, RawFrames
-from acquisition.recording_reader import _parsed_dbc, read_bus_dbcs, read_raw
-from acquisition.recording_writer import write_recording
-from analysis.decode import decode_frames, decode_recording, load_dbc
+from rigval.acquisition.dbc import rig_dbc_path
+from rigval.acquisition.raw_frames import FD_DLC_TO_LEN, FLAG_EXTENDED, FLAG_FD, RawFrames
+from rigval.acquisition.recording_reader import _parsed_dbc, read_bus_dbcs, read_raw
+from rigval.acquisition.recording_writer import write_recording
+from rigval.analysis.decode import decode_frames, decode_recording, load_dbc
 
 DURATION_S = 3600.0  # one hour of rig traffic at 430 frames/s: 1.55M frames
 GOAL_FRAMES_PER_S = 5e6

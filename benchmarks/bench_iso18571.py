@@ -10,7 +10,7 @@ import tracemalloc
 
 import numpy as np
 
-from analysis.metrics import iso18571
+from rigval.analysis.metrics import iso18571
 
 N_SAMPLES = 11_800  # 1180 s NEDC at 10 Hz
 GOAL_SECONDS = 1.0

@@ -23,11 +23,11 @@ from pathlib import Path
 import can
 from _rig_recording import rig_traffic
 
-from acquisition.bus_receiver import BusReceiver
-from acquisition.can_messages import messages_from_frames
-from acquisition.dbc import load_dbc, rig_dbc_path
-from acquisition.logger import LoggingSession, SessionOptions
-from acquisition.rig_profile import BusConfig
+from rigval.acquisition.bus_receiver import BusReceiver
+from rigval.acquisition.can_messages import messages_from_frames
+from rigval.acquisition.dbc import load_dbc, rig_dbc_path
+from rigval.acquisition.logger import LoggingSession, SessionOptions
+from rigval.acquisition.rig_profile import BusConfig
 
 N_FRAMES = 1_000_000  # ~4 s per run: the rate, with a session's start and stop weighed in
 ROUNDS = 3
@@ -64,7 +64,7 @@ def _rigval(messages, out: Path, decode: bool = True, live_rrd: Path | None = No
     receiver = BusReceiver(config, bus=bus)
     live = None
     if live_rrd is not None:  # what `rigval log --rerun FILE.rrd` adds
-        from rigval.live_view import RerunLiveSink
+        from rigval.acquisition.live_view import RerunLiveSink
 
         live = RerunLiveSink({"can0": load_dbc(rig_dbc_path())}, rrd_path=live_rrd)
     session = LoggingSession([config], SessionOptions(out=out, decode=decode),

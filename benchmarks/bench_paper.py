@@ -1,6 +1,6 @@
 """`rigval paper` end to end: every experiment of the reproduction (goal: well under 60 s).
 
-Times `sims.paper.run_paper` (schedules, three 0-100 km/h runs, six depletion ranges, two
+Times `rigval.sims.paper.run_paper` (schedules, three 0-100 km/h runs, six depletion ranges, two
 traces, the braking-schedule runs) after one warm-up run that compiles the numba loop.
 """
 
@@ -11,7 +11,7 @@ REPEATS = 3
 
 
 def run() -> dict:
-    from sims.paper import run_paper
+    from rigval.sims.paper import run_paper
 
     run_paper()  # warm-up: numba compile / cache load
     times = []

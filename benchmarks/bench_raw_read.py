@@ -1,7 +1,7 @@
 """raw_read: raw frames loaded into numpy arrays per second (goal >= 5 million).
 
 A logger-style recording (4 buses x ~8,600 frames/s x 30 s, with the decoded layer, which
-the raw read skips) read with `acquisition.read_raw`; best of 5.
+the raw read skips) read with `rigval.acquisition.read_raw`; best of 5.
 """
 
 import tempfile
@@ -10,7 +10,7 @@ from pathlib import Path
 
 from _rig_recording import rig_traffic, write_like_logger
 
-from acquisition.recording_reader import read_raw
+from rigval.acquisition.recording_reader import read_raw
 
 GOAL_FRAMES_PER_S = 5e6
 

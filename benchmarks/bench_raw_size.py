@@ -11,7 +11,7 @@ from pathlib import Path
 import can
 from _rig_recording import rig_traffic, write_like_logger
 
-from acquisition.can_messages import messages_from_frames
+from rigval.acquisition.can_messages import messages_from_frames
 
 GOAL_BYTES_PER_FRAME = 16.0
 

@@ -8,10 +8,10 @@ REPEATS = 7
 
 
 def run() -> dict:
-    from sims.cycles import load_cycle
-    from sims.shift_schedule import resolve_schedule
-    from sims.simulate import simulate
-    from sims.vehicle import load_vehicle
+    from rigval.sims.cycles import load_cycle
+    from rigval.sims.shift_schedule import resolve_schedule
+    from rigval.sims.simulate import simulate
+    from rigval.sims.vehicle import load_vehicle
 
     vehicle = load_vehicle()
     cycle = load_cycle("nedc")

@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from acquisition.bus_receiver import RECEIVE_BUFFER_BYTES
-from acquisition.recording_reader import read_raw
+from rigval.acquisition.bus_receiver import RECEIVE_BUFFER_BYTES
+from rigval.acquisition.recording_reader import read_raw
 
 RATE_HZ = 50_000
 GROUP = "239.74.163.2"  # IPv4: python-can's IPv6 default delivers nothing on a netns loopback
@@ -42,7 +42,7 @@ def run() -> dict:
             "set -e; ip link set lo up; ip route add 224.0.0.0/4 dev lo; "
             f"{py} -m rigval.cli.main log --interface udp_multicast --channel {GROUP} "
             f"--bus-name udp --out {out} --duration {seconds + 8} --quiet & L=$!; "
-            f"{py} -m acquisition.traffic_sender --interface udp_multicast --channel {GROUP} "
+            f"{py} -m rigval.acquisition.traffic_sender --interface udp_multicast --channel {GROUP} "
             f"--count {count} --rate {RATE_HZ} --start-delay 4; wait $L")
         namespace = ["unshare", "--net"] + ([] if os.geteuid() == 0 else ["--map-root-user"])
         proc = subprocess.run([*namespace, "bash", "-c", script],

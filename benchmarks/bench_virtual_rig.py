@@ -15,8 +15,8 @@ LIVE_SECONDS = 60.0  # rig seconds sent over the virtual bus for the live figure
 
 
 def run() -> dict:
-    from acquisition.virtual_rig import RigConfig, build_run, record_direct
-    from acquisition.virtual_rig.live import log_rig_run
+    from rigval.acquisition.virtual_rig import RigConfig, build_run, record_direct
+    from rigval.acquisition.virtual_rig.live import log_rig_run
 
     build_run("nedc", "economic", duration_s=1.0)  # numba compile / cache load, not timed
     t0 = time.perf_counter()

@@ -22,7 +22,7 @@ FIXTURES = {
 
 def make(name: str, out_dir: Path) -> Path:
     """Write fixture `name` into out_dir; returns its path."""
-    from acquisition.virtual_rig import RigConfig, build_run, record_direct
+    from rigval.acquisition.virtual_rig import RigConfig, build_run, record_direct
 
     cycle, schedule, seed = FIXTURES[name]
     run = build_run(cycle, schedule, None, RigConfig(seed=seed))

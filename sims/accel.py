@@ -7,11 +7,11 @@ from pathlib import Path
 
 import numpy as np
 
-from rigval.errors import RigvalError
-from sims.shift_schedule import ShiftSchedule, resolve_schedule
-from sims.simulate import KMH_PER_MPS, loop_arrays, pack_params
-from sims.step_loop import SUMMARY_NAMES, run_loop
-from sims.vehicle import Vehicle, load_vehicle
+from rigval.base.errors import RigvalError
+from rigval.sims.shift_schedule import ShiftSchedule, resolve_schedule
+from rigval.sims.simulate import KMH_PER_MPS, loop_arrays, pack_params
+from rigval.sims.step_loop import SUMMARY_NAMES, run_loop
+from rigval.sims.vehicle import Vehicle, load_vehicle
 
 MAX_TEST_S = 120.0  # give up if the car has not reached the end speed by then
 

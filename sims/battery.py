@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from sims.vehicle import Battery, BatteryThermal
+from rigval.sims.vehicle import Battery, BatteryThermal
 
 FORCED_CONVECTION_REF_W_M2_K = 30.0  # MODEL-NOTES: h = 30 * (v_air / 5 m/s)^0.8
 FORCED_CONVECTION_REF_AIR_M_S = 5.0

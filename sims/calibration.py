@@ -4,7 +4,7 @@ Bounded, deterministic `scipy.optimize.least_squares` (trust-region reflective, 
 differences with a coarse step, because shift events make the model piecewise smooth) over
 physically plausible ranges. Residuals: the nine paper numbers as relative error / 5 %, and
 the economic-over-dynamic gains as error / 2 percentage points. Run it with
-`python -m sims.calibration [--write]`; see docs/calibration.md. Not run by the tests.
+`python -m rigval.sims.calibration [--write]`; see docs/calibration.md. Not run by the tests.
 """
 
 from __future__ import annotations
@@ -22,8 +22,8 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import least_squares, minimize_scalar
 
-from rigval.errors import RigvalError
-from sims.paper import (
+from rigval.base.errors import RigvalError
+from rigval.sims.paper import (
     CYCLES,
     FIRST_UPSHIFT_KMH_RANGE,
     GAIN_TOL_PP,
@@ -34,7 +34,7 @@ from sims.paper import (
     paper_schedules,
     run_paper,
 )
-from sims.vehicle import DEFAULT_VEHICLE, Vehicle, load_vehicle
+from rigval.sims.vehicle import DEFAULT_VEHICLE, Vehicle, load_vehicle
 
 
 @dataclass(frozen=True)
@@ -83,7 +83,7 @@ NAMES = tuple(p.name for p in PARAMETERS)
 
 def current_values(vehicle: Vehicle) -> dict[str, float]:
     """The parameter values of a loaded vehicle (general speed: calibrated or the default)."""
-    from sims.shift_schedule import GENERAL_UPSHIFT_KMH
+    from rigval.sims.shift_schedule import GENERAL_UPSHIFT_KMH
 
     rl, tr, e = vehicle.road_load, vehicle.transmission, vehicle.motor.efficiency
     v_gen = tr.general_upshift_kmh
@@ -129,7 +129,7 @@ MAP_MIN_ETA, MAP_ETA_SCALE = 0.85, 0.01
 def map_plausibility(vehicle: Vehicle) -> float:
     """One-sided residual: 0 while eta(MAP_CHECK_POINT) >= MAP_MIN_ETA and the no-load loss
     C0 + C1 w + C2 w^k stays >= 0 up to the maximum speed; else the shortfall (1 %, 10 W)."""
-    from sims.motor import RPM_TO_RAD_S, efficiency, parametric_coefficients
+    from rigval.sims.motor import RPM_TO_RAD_S, efficiency, parametric_coefficients
 
     eta = float(efficiency(*MAP_CHECK_POINT, vehicle.motor))
     c = parametric_coefficients(vehicle.motor.efficiency)
@@ -294,7 +294,7 @@ def _calibration_table(fit: dict) -> str:
              f"status = {json.dumps(str(fit['status']))}",
              f"evaluations = {fit['evaluations']}",
              f"model_runs = {fit.get('model_runs', fit['evaluations'])}",
-             "reproduce = \"python -m sims.calibration --restart --write\"",
+             "reproduce = \"python -m rigval.sims.calibration --restart --write\"",
              "residual_scale = \"rel_err / 0.05, gain error / 2 pp, (first up-shift - 30) / 5 km/h, (up-shifts - 9) / 1, max(0, 0.85 - eta(9000 rpm, 30 Nm)) / 0.01, ordering hinges\"",
              "", "[calibration.parameters]"]
     lines += [f"{k} = {_fmt(x)}" for k, x in fit["values"].items()]
@@ -308,7 +308,7 @@ def _calibration_table(fit: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m sims.calibration", description=__doc__)
+    ap = argparse.ArgumentParser(prog="python -m rigval.sims.calibration", description=__doc__)
     ap.add_argument("--vehicle", help="vehicle TOML (default: the shipped C70GB)")
     ap.add_argument("--max-evals", type=int, default=200)
     ap.add_argument("--out", default="calibration-fit.json", help="fit report (JSON)")

@@ -13,10 +13,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from rigval.errors import RigvalError
-from sims import dynamics
-from sims.motor import RPM_TO_RAD_S, max_torque_nm
-from sims.shift_schedule import (
+from rigval.base.errors import RigvalError
+from rigval.sims import dynamics
+from rigval.sims.motor import RPM_TO_RAD_S, max_torque_nm
+from rigval.sims.shift_schedule import (
     DOWNSHIFT_OFFSET_AN,
     ShiftSchedule,
     downshift_speed_kmh,
@@ -24,7 +24,7 @@ from sims.shift_schedule import (
     register_schedule,
     validate,
 )
-from sims.vehicle import Vehicle
+from rigval.sims.vehicle import Vehicle
 
 KMH_PER_MPS = dynamics.KMH_PER_MPS
 DEFAULT_THROTTLES = tuple(np.round(np.arange(0.1, 1.0001, 0.1), 6))  # paper: 10-100 %
@@ -44,7 +44,7 @@ class Crossing:
 
 
 def motor_speed_rpm(vehicle: Vehicle, gear: int, speed_kmh) -> np.ndarray:
-    """Motor speed in `gear` (1-based) at vehicle speed(s) in km/h (sims.dynamics, in km/h)."""
+    """Motor speed in `gear` (1-based) at vehicle speed(s) in km/h (rigval.sims.dynamics, in km/h)."""
     return dynamics.motor_speed_rpm(vehicle, np.asarray(speed_kmh, float) / KMH_PER_MPS, gear)
 
 
@@ -55,14 +55,14 @@ def gear_max_speed_kmh(vehicle: Vehicle, gear: int) -> float:
 
 
 def wheel_force_n(vehicle: Vehicle, gear: int, speed_kmh, throttle) -> np.ndarray:
-    """Tractive force at throttle alpha: alpha T_max(n) through the driveline (sims.dynamics)."""
+    """Tractive force at throttle alpha: alpha T_max(n) through the driveline (rigval.sims.dynamics)."""
     t = np.asarray(throttle, float) * max_torque_nm(motor_speed_rpm(vehicle, gear, speed_kmh),
                                                      vehicle.motor)
     return dynamics.tractive_force_n(vehicle, t, gear)
 
 
 def acceleration_m_s2(vehicle: Vehicle, gear: int, speed_kmh, throttle) -> np.ndarray:
-    """Eq (1) on a level road at throttle alpha in `gear` (sims.dynamics, speed in km/h)."""
+    """Eq (1) on a level road at throttle alpha in `gear` (rigval.sims.dynamics, speed in km/h)."""
     return dynamics.acceleration_m_s2(vehicle, np.asarray(speed_kmh, float) / KMH_PER_MPS,
                                       throttle, gear)
 

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from sims.motor import RPM_TO_RAD_S, max_torque_nm
-from sims.vehicle import Vehicle
+from rigval.sims.motor import RPM_TO_RAD_S, max_torque_nm
+from rigval.sims.vehicle import Vehicle
 
 KMH_PER_MPS = 3.6
 

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from rigval.errors import RigvalError
-from sims.dynamic_schedule import (
+from rigval.base.errors import RigvalError
+from rigval.sims.dynamic_schedule import (
     SCAN_STEP_KMH,
     Crossing,
     first_sign_change,
@@ -22,14 +22,14 @@ from sims.dynamic_schedule import (
     motor_speed_rpm,
     schedule_from_points,
 )
-from sims.motor import efficiency, efficiency_map, max_torque_nm, min_torque_nm
-from sims.shift_schedule import (
+from rigval.sims.motor import efficiency, efficiency_map, max_torque_nm, min_torque_nm
+from rigval.sims.shift_schedule import (
     DOWNSHIFT_OFFSET_AN,
     ShiftSchedule,
     downshift_speed_kmh,
     register_schedule,
 )
-from sims.vehicle import Vehicle
+from rigval.sims.vehicle import Vehicle
 
 DEFAULT_TORQUE_STEPS = 37  # T0 sweep: this many torques (2.5 % steps of the overlap limit) ...
 DEFAULT_MIN_TORQUE_FRACTION = 0.10  # ... from 10 % of it (as the dynamic sweep's 10 % throttle)

@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
-from rigval.errors import RigvalError
-from sims.vehicle import Motor, MotorEfficiency
+from rigval.base.errors import RigvalError
+from rigval.sims.vehicle import Motor, MotorEfficiency
 
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 TABLE_COLUMNS = ("speed_rpm", "torque_nm", "efficiency")

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from rigval.errors import RigvalError
+from rigval.base.errors import RigvalError
 
 UNITS = {
     "distance_km": "km", "target_distance_km": "km", "dc_energy_kwh": "kWh",

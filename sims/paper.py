@@ -15,15 +15,15 @@ from pathlib import Path
 
 import numpy as np
 
-from rigval.errors import RigvalError
-from sims.accel import accel_time_s
-from sims.cycles import Cycle, load_cycle
-from sims.dynamic_schedule import dynamic_schedule
-from sims.economic_schedule import economic_schedule
-from sims.regen_schedule import regen_schedule
-from sims.shift_schedule import ShiftSchedule, general_schedule
-from sims.simulate import SimResult, simulate
-from sims.vehicle import Vehicle, load_vehicle
+from rigval.base.errors import RigvalError
+from rigval.sims.accel import accel_time_s
+from rigval.sims.cycles import Cycle, load_cycle
+from rigval.sims.dynamic_schedule import dynamic_schedule
+from rigval.sims.economic_schedule import economic_schedule
+from rigval.sims.regen_schedule import regen_schedule
+from rigval.sims.shift_schedule import ShiftSchedule, general_schedule
+from rigval.sims.simulate import SimResult, simulate
+from rigval.sims.vehicle import Vehicle, load_vehicle
 
 SCHEDULES = ("dynamic", "economic", "general")
 CYCLES = ("nedc", "udds")
@@ -206,7 +206,7 @@ def check_targets(res: dict) -> dict[str, bool]:
 
 def write_figures(run: PaperRun, out_dir: Path) -> list[Path]:
     """Figs 1-6 (schedules) and one speed/gear/operating-point figure per cycle into out_dir."""
-    from sims.schedule_plots import paper_figures
+    from rigval.sims.schedule_plots import paper_figures
 
     vehicle = run.vehicle
     raw = economic_schedule(vehicle, adjusted=False)

@@ -8,9 +8,9 @@ uses it while braking when `simulate(..., braking_schedule="regen")`.
 
 from __future__ import annotations
 
-from sims.economic_schedule import economic_schedule
-from sims.shift_schedule import ShiftSchedule, register_schedule
-from sims.vehicle import Vehicle
+from rigval.sims.economic_schedule import economic_schedule
+from rigval.sims.shift_schedule import ShiftSchedule, register_schedule
+from rigval.sims.vehicle import Vehicle
 
 
 def regen_schedule(vehicle: Vehicle, adjusted: bool = True) -> ShiftSchedule:

@@ -13,20 +13,20 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from sims.dynamic_schedule import (  # noqa: E402
+from rigval.sims.dynamic_schedule import (  # noqa: E402
     acceleration_m_s2,
     dynamic_crossings,
     gear_max_speed_kmh,
     motor_speed_rpm,
 )
-from sims.economic_schedule import (  # noqa: E402
+from rigval.sims.economic_schedule import (  # noqa: E402
     economic_crossing,
     gear_efficiency,
     pair_torque_limit_nm,
 )
-from sims.motor import efficiency, efficiency_map, max_torque_nm  # noqa: E402
-from sims.shift_schedule import ShiftSchedule  # noqa: E402
-from sims.vehicle import Vehicle  # noqa: E402
+from rigval.sims.motor import efficiency, efficiency_map, max_torque_nm  # noqa: E402
+from rigval.sims.shift_schedule import ShiftSchedule  # noqa: E402
+from rigval.sims.vehicle import Vehicle  # noqa: E402
 
 DPI = 110
 GEAR_STYLES = ("-", "-.", "--", ":")

@@ -24,8 +24,8 @@ import numpy as np
 import tomli_w
 from numba import njit
 
-from rigval.errors import RigvalError
-from rigval.toml_file import read_toml
+from rigval.base.errors import RigvalError
+from rigval.base.toml_file import read_toml
 
 DOWNSHIFT_OFFSET_AN = 0.40  # paper eq (2): offset coefficient A_n (typical 0.40-0.45)
 CSV_COLUMNS = ("from_gear", "line", "speed_kmh", "throttle")
@@ -288,12 +288,13 @@ def register_schedule(name: str, builder: ScheduleBuilder) -> None:
 
 
 def _builder(name: str) -> ScheduleBuilder | None:
-    """The registered builder; a name N not yet registered may live in `sims.N_schedule`."""
+    """The registered builder; a name N not yet registered may live in `rigval.sims.N_schedule`."""
     if name not in BUILDERS and name.isidentifier():
+        module = f"{__package__}.{name}_schedule"
         try:
-            importlib.import_module(f"sims.{name}_schedule")  # registers itself on import
+            importlib.import_module(module)  # registers itself on import
         except ModuleNotFoundError as exc:
-            if exc.name != f"sims.{name}_schedule":
+            if exc.name != module:
                 raise
     return BUILDERS.get(name)
 

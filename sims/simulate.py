@@ -1,8 +1,8 @@
 """`simulate(vehicle, cycle, schedule)`: one forward-facing fixed-step run -> SimResult.
 
-The per-step work is the numba loop in `sims.step_loop`; this module prepares its arrays
+The per-step work is the numba loop in `rigval.sims.step_loop`; this module prepares its arrays
 from the vehicle, cycle and schedule, and turns its output into the canonical DataFrame
-(`rigval.signals.SIM_RESULT_COLUMNS`) and a summary dict.
+(`rigval.base.signals.SIM_RESULT_COLUMNS`) and a summary dict.
 """
 
 from __future__ import annotations
@@ -14,14 +14,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from rigval.errors import RigvalError
-from rigval.signals import SIM_RESULT_COLUMNS
-from sims import motor as motor_model
-from sims.battery import FORCED_CONVECTION_REF_AIR_M_S, FORCED_CONVECTION_REF_W_M2_K
-from sims.cycles import Cycle, load_cycle
-from sims.shift_schedule import ShiftSchedule, resolve_schedule
-from sims.step_loop import PARAM_NAMES, SUMMARY_NAMES, run_loop
-from sims.vehicle import Vehicle, load_vehicle
+from rigval.base.errors import RigvalError
+from rigval.base.signals import SIM_RESULT_COLUMNS
+from rigval.sims import motor as motor_model
+from rigval.sims.battery import FORCED_CONVECTION_REF_AIR_M_S, FORCED_CONVECTION_REF_W_M2_K
+from rigval.sims.cycles import Cycle, load_cycle
+from rigval.sims.shift_schedule import ShiftSchedule, resolve_schedule
+from rigval.sims.step_loop import PARAM_NAMES, SUMMARY_NAMES, run_loop
+from rigval.sims.vehicle import Vehicle, load_vehicle
 
 KMH_PER_MPS = 3.6
 

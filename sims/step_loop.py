@@ -1,7 +1,7 @@
 """The compiled forward-facing step loop: driver -> TCU -> motor -> driveline -> car -> battery.
 
 One explicit-Euler step per dt. Scalar parameters travel in one float array indexed by the
-P_* constants (built by `sims.simulate.pack_params`); tables travel as arrays. Row k of the
+P_* constants (built by `rigval.sims.simulate.pack_params`); tables travel as arrays. Row k of the
 output holds the state at t_k and the commands applied over [t_k, t_k + dt).
 """
 
@@ -10,9 +10,9 @@ import math
 import numpy as np
 from numba import njit
 
-from sims.battery import cell_temp_step_c, current_from_power_scalar, soc_step_pct
-from sims.motor import bilinear_scalar, max_torque_scalar, parametric_loss_w
-from sims.shift_schedule import decide_scalar
+from rigval.sims.battery import cell_temp_step_c, current_from_power_scalar, soc_step_pct
+from rigval.sims.motor import bilinear_scalar, max_torque_scalar, parametric_loss_w
+from rigval.sims.shift_schedule import decide_scalar
 
 PARAM_NAMES = (
     "dt_s", "mass_kg", "gravity_m_s2", "rolling_resistance", "drag_area_half_rho",
@@ -31,7 +31,7 @@ P = {name: k for k, name in enumerate(PARAM_NAMES)}
  P_ILIM, P_NS, P_NP, P_QAH, P_SOCMIN, P_SOCMAX, P_ETAC, P_AUX, P_SOC0, P_CM, P_CCP, P_CA,
  P_TAMB, P_T0, P_TTH, P_HFREE, P_HFORCED, P_FULL, P_STOP, P_V0, P_BRAKE_SCHED) = range(len(PARAM_NAMES))
 
-OUT_COLUMNS = 15  # rigval.signals.SIM_RESULT_COLUMNS, in that order
+OUT_COLUMNS = 15  # rigval.base.signals.SIM_RESULT_COLUMNS, in that order
 SUMMARY_NAMES = (
     "steps", "distance_m", "dc_energy_j", "dc_discharge_j", "dc_charge_j", "regen_wheel_j",
     "friction_brake_j", "sq_err_sum", "max_abs_err_mps", "upshifts", "downshifts", "soc_end",

@@ -10,8 +10,8 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from rigval.errors import RigvalError
-from rigval.toml_file import read_toml
+from rigval.base.errors import RigvalError
+from rigval.base.toml_file import read_toml
 
 VEHICLES_DIR = Path(__file__).resolve().parent / "vehicles"
 DEFAULT_VEHICLE = VEHICLES_DIR / "c70gb.toml"

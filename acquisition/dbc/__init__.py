@@ -10,7 +10,7 @@ from pathlib import Path
 import cantools
 from cantools.database.can import Database
 
-from rigval.errors import RigvalError
+from rigval.base.errors import RigvalError
 
 CANONICAL_ATTRIBUTE = "CanonicalName"
 

@@ -7,12 +7,12 @@ from pathlib import Path
 import can
 import numpy as np
 
-from acquisition.interchange.formats import FORMATS, format_of, losses
-from acquisition.interchange.messages import quiet_python_can, to_messages
-from acquisition.interchange.mf4_frames import write_mf4
-from acquisition.raw_frames import FLAG_ERROR, FLAG_FD, FLAG_REMOTE, RawFrames
-from acquisition.recording_reader import read_raw
-from rigval.errors import RigvalError
+from rigval.acquisition.interchange.formats import FORMATS, format_of, losses
+from rigval.acquisition.interchange.messages import quiet_python_can, to_messages
+from rigval.acquisition.interchange.mf4_frames import write_mf4
+from rigval.acquisition.raw_frames import FLAG_ERROR, FLAG_FD, FLAG_REMOTE, RawFrames
+from rigval.acquisition.recording_reader import read_raw
+from rigval.base.errors import RigvalError
 
 BLOCK = 65536  # Messages built at a time
 

@@ -2,7 +2,7 @@
 
 Long (tidy) without a raster: one row per sample (timestamp_ns, time_s, signal, value), as
 decoded. With `raster_s`: one row per raster time and one column per signal, resampled the
-asammdf way (analysis.align): integer/enum signals hold, floats interpolate, gaps stay NaN.
+asammdf way (rigval.analysis.align): integer/enum signals hold, floats interpolate, gaps stay NaN.
 Signals are named `Message.Signal`, or by their canonical rigval name (`names="canonical"`,
 signals without one keep `Message.Signal`).
 """
@@ -13,10 +13,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from acquisition.recording_reader import read_bus_dbcs
-from analysis.align import resample_signal
-from analysis.decode import canonical_names, decode_recording
-from rigval.errors import RigvalError
+from rigval.acquisition.recording_reader import read_bus_dbcs
+from rigval.analysis.align import resample_signal
+from rigval.analysis.decode import canonical_names, decode_recording
+from rigval.base.errors import RigvalError
 
 SUFFIXES = (".parquet", ".csv")
 

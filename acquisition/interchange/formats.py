@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from acquisition.raw_frames import FLAG_ERROR, FLAG_FD, FLAG_REMOTE, RawFrames
-from rigval.errors import RigvalError
+from rigval.acquisition.raw_frames import FLAG_ERROR, FLAG_FD, FLAG_REMOTE, RawFrames
+from rigval.base.errors import RigvalError
 
 
 @dataclass(frozen=True)

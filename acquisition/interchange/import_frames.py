@@ -11,12 +11,12 @@ import can
 import numpy as np
 
 import rigval
-from acquisition.dbc import load_dbc_text, read_dbc_text, rig_dbc_path
-from acquisition.interchange.formats import FORMATS, format_of
-from acquisition.interchange.messages import from_messages, quiet_python_can
-from acquisition.raw_frames import FLAG_ERROR, FLAG_EXTENDED, FLAG_REMOTE, RawFrames
-from acquisition.recording_writer import RecordingWriter, _select
-from rigval.errors import RigvalError
+from rigval.acquisition.dbc import load_dbc_text, read_dbc_text, rig_dbc_path
+from rigval.acquisition.interchange.formats import FORMATS, format_of
+from rigval.acquisition.interchange.messages import from_messages, quiet_python_can
+from rigval.acquisition.raw_frames import FLAG_ERROR, FLAG_EXTENDED, FLAG_REMOTE, RawFrames
+from rigval.acquisition.recording_writer import RecordingWriter, _select
+from rigval.base.errors import RigvalError
 
 BLOCK_FRAMES = 8192  # frames per raw block
 EPOCH_2001_S = 978_307_200  # timestamps below this are relative (seconds since the start)

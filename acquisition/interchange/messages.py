@@ -9,8 +9,8 @@ import warnings
 import can
 import numpy as np
 
-from acquisition.can_messages import frames_from_messages, messages_from_frames
-from acquisition.raw_frames import FD_DLC_TO_LEN, FLAG_FD, FLAG_REMOTE, RawFrames
+from rigval.acquisition.can_messages import frames_from_messages, messages_from_frames
+from rigval.acquisition.raw_frames import FD_DLC_TO_LEN, FLAG_FD, FLAG_REMOTE, RawFrames
 
 
 def to_messages(frames: RawFrames) -> list[can.Message]:

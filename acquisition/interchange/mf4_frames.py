@@ -14,7 +14,7 @@ from asammdf import MDF, Signal
 from asammdf.blocks.v4_blocks import SourceInformation
 from asammdf.blocks.v4_constants import BUS_TYPE_CAN, SOURCE_BUS
 
-from acquisition.raw_frames import (
+from rigval.acquisition.raw_frames import (
     FLAG_BRS,
     FLAG_ERROR,
     FLAG_ESI,

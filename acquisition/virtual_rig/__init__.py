@@ -2,11 +2,11 @@
 traffic per rig.dbc - recorded directly to MCAP or sent on any python-can bus.
 
 See docs/virtual-rig.md. Entry points: `build_run` (plant + traffic), `record_direct`
-(fixtures, deterministic), `acquisition.replay.send_frames` (live, paced by --speed).
+(fixtures, deterministic), `rigval.acquisition.replay.send_frames` (live, paced by --speed).
 """
 
-from acquisition.virtual_rig.config import RigConfig
-from acquisition.virtual_rig.session import (
+from rigval.acquisition.virtual_rig.config import RigConfig
+from rigval.acquisition.virtual_rig.session import (
            BUS_NAME,
            FIXTURE_START_NS,
            RigRun,

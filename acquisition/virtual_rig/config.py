@@ -7,7 +7,7 @@ timing, sensor noise, one logger clock with an offset and a drift, and an imperf
 
 from dataclasses import asdict, dataclass, field
 
-from rigval.errors import RigvalError
+from rigval.base.errors import RigvalError
 
 # 1-sigma sensor noise per canonical signal, in the signal's unit (assumption: typical
 # resolver, shunt, LEM and torque-flange noise on a powertrain rig).

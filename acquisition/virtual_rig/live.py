@@ -9,12 +9,12 @@ from pathlib import Path
 
 import can
 
-from acquisition.bus_receiver import BusReceiver
-from acquisition.dbc import rig_dbc_path
-from acquisition.logger import LoggingSession, SessionOptions
-from acquisition.replay import SendStats, send_frames
-from acquisition.rig_profile import BusConfig
-from acquisition.virtual_rig.session import BUS_NAME, RigRun, session_metadata
+from rigval.acquisition.bus_receiver import BusReceiver
+from rigval.acquisition.dbc import rig_dbc_path
+from rigval.acquisition.logger import LoggingSession, SessionOptions
+from rigval.acquisition.replay import SendStats, send_frames
+from rigval.acquisition.rig_profile import BusConfig
+from rigval.acquisition.virtual_rig.session import BUS_NAME, RigRun, session_metadata
 
 DRAIN_TIMEOUT_S = 10.0
 
@@ -47,7 +47,7 @@ def log_virtual(send: Callable[[can.BusABC], SendStats], out: Path, channel: str
     session.stop()
     worker.join()
     if session.error:
-        from rigval.errors import RigvalError
+        from rigval.base.errors import RigvalError
 
         raise RigvalError(f"logger: {session.error}")
     return session.files, stats, receiver.received

@@ -2,7 +2,7 @@
 rig's own electrics (380 V supply, no battery), sensors-free "true" values on a 10 ms grid.
 
 Returns true physical values on the simulator's timeline; noise, quantisation, the logger
-clock and the bus come later (`acquisition.virtual_rig.traffic`).
+clock and the bus come later (`rigval.acquisition.virtual_rig.traffic`).
 """
 
 from dataclasses import dataclass, replace
@@ -11,11 +11,11 @@ import numpy as np
 import pandas as pd
 from scipy.signal import lfilter
 
-from acquisition.virtual_rig.config import RigConfig
-from sims.cycles import Cycle, load_cycle
-from sims.shift_schedule import ShiftSchedule, resolve_schedule
-from sims.simulate import simulate
-from sims.vehicle import Vehicle, load_vehicle
+from rigval.acquisition.virtual_rig.config import RigConfig
+from rigval.sims.cycles import Cycle, load_cycle
+from rigval.sims.shift_schedule import ShiftSchedule, resolve_schedule
+from rigval.sims.simulate import simulate
+from rigval.sims.vehicle import Vehicle, load_vehicle
 
 RPM_PER_RAD_S = 60.0 / (2.0 * np.pi)
 NO_FEEDFORWARD_PREVIEW_S = 1e6  # the sim's feed-forward slope over 1e6 s is ~0: PI only

@@ -14,12 +14,12 @@ from pathlib import Path
 import numpy as np
 
 import rigval
-from acquisition.dbc import load_dbc_text, read_dbc_text, rig_dbc_path
-from acquisition.recording_writer import RecordingWriter, _select
-from acquisition.virtual_rig.config import RigConfig
-from acquisition.virtual_rig.plant import Plant, run_plant
-from acquisition.virtual_rig.traffic import Traffic, generate_traffic
-from rigval.errors import RigvalError
+from rigval.acquisition.dbc import load_dbc_text, read_dbc_text, rig_dbc_path
+from rigval.acquisition.recording_writer import RecordingWriter, _select
+from rigval.acquisition.virtual_rig.config import RigConfig
+from rigval.acquisition.virtual_rig.plant import Plant, run_plant
+from rigval.acquisition.virtual_rig.traffic import Traffic, generate_traffic
+from rigval.base.errors import RigvalError
 
 BUS_NAME = "rig"
 # The rig bus: CAN FD (PSU_Status is a 64-byte FD frame), 500 kbit/s arbitration, 2 Mbit/s data.

@@ -11,7 +11,7 @@ import numpy as np
 from cantools.database.can import Database
 from cantools.database.can import Message as DbcMessage
 
-from acquisition.raw_frames import (
+from rigval.acquisition.raw_frames import (
     FD_DLC_TO_LEN,
     FLAG_BRS,
     FLAG_ERROR,
@@ -19,9 +19,9 @@ from acquisition.raw_frames import (
     FLAG_FD,
     RawFrames,
 )
-from acquisition.virtual_rig.config import RigConfig
-from acquisition.virtual_rig.encode import encode_columns
-from acquisition.virtual_rig.plant import RPM_PER_RAD_S, Plant
+from rigval.acquisition.virtual_rig.config import RigConfig
+from rigval.acquisition.virtual_rig.encode import encode_columns
+from rigval.acquisition.virtual_rig.plant import RPM_PER_RAD_S, Plant
 
 # DBC signal -> the plant column it measures; the other signals are computed below.
 SOURCES = {

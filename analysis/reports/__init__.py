@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from analysis.pipeline import json_safe
+from rigval.analysis.pipeline import json_safe
 
 from .criteria import FAIL, Criterion, CriterionResult, evaluate, load_criteria, verdict
 from .derived import with_derived

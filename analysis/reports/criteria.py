@@ -11,8 +11,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from rigval.errors import RigvalError
-from rigval.toml_file import read_toml
+from rigval.base.errors import RigvalError
+from rigval.base.toml_file import read_toml
 
 PASS, FAIL, SKIP = "PASS", "FAIL", "SKIP"
 

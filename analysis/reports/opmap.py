@@ -1,7 +1,7 @@
 """Motor operating points and the efficiency map under them, for the rrd and HTML views.
 
 The map comes from the analysis' OperatingPoints when it carries an efficiency grid, else
-from the simulator's motor model (sims.motor, the shipped vehicle unless `vehicle` is given)
+from the simulator's motor model (rigval.sims.motor, the shipped vehicle unless `vehicle` is given)
 masked to its torque envelope, else from the binned mean of a recorded motor_efficiency.
 """
 
@@ -70,7 +70,7 @@ def efficiency_map(
     fine_torque = np.linspace(torque_edges[0], torque_edges[-1], MODEL_CELLS[1] + 1)
     model = _model_efficiency(fine_speed, fine_torque, vehicle)
     if model is not None:
-        return EfficiencyMap(fine_speed, fine_torque, model, "sims.motor")
+        return EfficiencyMap(fine_speed, fine_torque, model, "rigval.sims.motor")
     return EfficiencyMap(
         speed_edges, torque_edges, *_binned_efficiency(aligned, speed_edges, torque_edges)
     )
@@ -81,8 +81,8 @@ def _model_efficiency(
 ) -> np.ndarray | None:
     """The simulator's efficiency at the cell centres, NaN outside the motor's torque envelope."""
     try:
-        from sims import motor as sim_motor
-        from sims.vehicle import load_vehicle
+        from rigval.sims import motor as sim_motor
+        from rigval.sims.vehicle import load_vehicle
 
         motor = (vehicle if vehicle is not None else load_vehicle()).motor
         n = (speed_edges[:-1] + speed_edges[1:]) / 2

@@ -1,7 +1,7 @@
 """A recording's decoded canonical signals as an .rrd, for `rigval view FILE.mcap`.
 
 Rerun's own MCAP importer shows rigval's raw layer only as opaque protobuf blocks, so the
-recording is decoded with its embedded DBC (analysis.pipeline.read_rig_signals) and each
+recording is decoded with its embedded DBC (rigval.analysis.pipeline.read_rig_signals) and each
 canonical signal is logged column-wise on the `time` timeline, seconds from the first sample.
 """
 
@@ -12,7 +12,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from rigval.signals import SIGNALS
+from rigval.base.signals import SIGNALS
 
 APPLICATION_ID = "rigval_recording"
 TIMELINE = "time"
@@ -22,7 +22,7 @@ ENTITY_PREFIX = "signals"
 def write_recording_rrd(recording: str | Path, rrd_path: str | Path) -> tuple[Path, list[str]]:
     """Decode `recording` and write its canonical signals to `rrd_path`; return the path and
     the signal names written (RigvalError for a file that is not a rigval recording)."""
-    from analysis.pipeline import read_rig_signals
+    from rigval.analysis.pipeline import read_rig_signals
 
     warnings: list[str] = []
     series, session, info = read_rig_signals(recording, warnings)

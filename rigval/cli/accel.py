@@ -16,8 +16,8 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from sims.accel import accel_time_s
-    from sims.output import format_summary, summary_json
+    from rigval.sims.accel import accel_time_s
+    from rigval.sims.output import format_summary, summary_json
 
     result = accel_time_s(args.vehicle, args.schedule, end_kmh=args.end_kmh, dt=args.dt)
     print(summary_json(result) if args.json else format_summary(result))

@@ -32,8 +32,8 @@ def run(args) -> int:
     import sys
     from pathlib import Path
 
-    from analysis.pipeline import analyze_recording, json_safe, write_outputs
-    from analysis.reports import load_criteria, write_reports
+    from rigval.analysis.pipeline import analyze_recording, json_safe, write_outputs
+    from rigval.analysis.reports import load_criteria, write_reports
 
     sim = None if args.sim == "none" else args.sim
     criteria = load_criteria(args.criteria)  # a bad criteria file fails before the long work

@@ -46,7 +46,7 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     import sys
 
-    from analysis.batch import run_batch
+    from rigval.analysis.batch import run_batch
 
     outcome = run_batch(
         args.paths,

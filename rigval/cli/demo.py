@@ -32,9 +32,9 @@ def run(args) -> int:
     from dataclasses import replace
     from pathlib import Path
 
-    from acquisition.virtual_rig import RigConfig, build_run
-    from acquisition.virtual_rig.live import log_rig_run
-    from rigval.errors import RigvalError
+    from rigval.acquisition.virtual_rig import RigConfig, build_run
+    from rigval.acquisition.virtual_rig.live import log_rig_run
+    from rigval.base.errors import RigvalError
 
     if not args.speed > 0:
         raise RigvalError(f"--speed must be > 0, got {args.speed}")
@@ -71,7 +71,7 @@ def run(args) -> int:
 
 def _analyse(recording, out, run_, lines: list[str]) -> list[tuple]:
     """Simulation, analysis and reports, as far as those parts are installed."""
-    from sims.simulate import simulate
+    from rigval.sims.simulate import simulate
 
     plant = run_.plant
     _say(2, f"simulator: {plant.cycle.name}, {plant.schedule.name} schedule, "
@@ -82,7 +82,7 @@ def _analyse(recording, out, run_, lines: list[str]) -> list[tuple]:
     sim.frame.to_parquet(sim_path, index=False)
     outputs = [("simulation", sim_path, "pandas.read_parquet(...)")]
     try:
-        from analysis.pipeline import analyze_recording, write_outputs
+        from rigval.analysis.pipeline import analyze_recording, write_outputs
     except ImportError:
         lines.append("analysis not installed: stopping after the simulation")
         return outputs
@@ -91,7 +91,7 @@ def _analyse(recording, out, run_, lines: list[str]) -> list[tuple]:
     written = write_outputs(result, out)
     lines.extend(_findings(result.report, sim.summary))
     try:
-        from analysis.reports import write_reports
+        from rigval.analysis.reports import write_reports
     except ImportError:
         lines.append("reports not installed: report.json only")
         return outputs + [("report", p, "any text editor") for p in written]

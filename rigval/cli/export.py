@@ -25,10 +25,10 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     import sys
 
-    from rigval.errors import RigvalError
+    from rigval.base.errors import RigvalError
 
     if args.signals:
-        from acquisition.interchange.export_signals import export_signals
+        from rigval.acquisition.interchange.export_signals import export_signals
 
         out, df = export_signals(args.recording, args.out, args.raster, args.names, args.bus)
         shape = (f"{len(df)} rows x {df.shape[1] - 1} signals" if args.raster
@@ -37,7 +37,7 @@ def run(args) -> int:
         return 0
     if args.raster is not None:
         raise RigvalError("--raster applies to --signals only")
-    from acquisition.interchange.export_frames import export_raw
+    from rigval.acquisition.interchange.export_frames import export_raw
 
     out, lost = export_raw(args.recording, args.out, args.to, args.bus)
     sys.stderr.write(f"rigval export: raw frames -> {out}\n")

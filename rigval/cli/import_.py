@@ -24,9 +24,9 @@ def run(args) -> int:
     import sys
     from datetime import datetime
 
-    from acquisition.interchange.import_frames import import_file
-    from acquisition.recording_format import check_bus_name
-    from rigval.errors import RigvalError
+    from rigval.acquisition.interchange.import_frames import import_file
+    from rigval.acquisition.recording_format import check_bus_name
+    from rigval.base.errors import RigvalError
 
     start = None
     if args.start_time:

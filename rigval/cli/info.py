@@ -13,7 +13,7 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     import json
 
-    from acquisition.recording_info import format_summary, summarize
+    from rigval.acquisition.recording_info import format_summary, summarize
 
     summary = summarize(args.file)
     print(json.dumps(summary, indent=2) if args.json else format_summary(summary))

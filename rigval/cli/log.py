@@ -41,7 +41,7 @@ def add_arguments(parser) -> None:
 
 
 def parse_meta(items: list[str]) -> dict[str, str]:
-    from rigval.errors import RigvalError
+    from rigval.base.errors import RigvalError
 
     out = {}
     for item in items:
@@ -53,7 +53,7 @@ def parse_meta(items: list[str]) -> dict[str, str]:
 
 
 def _positive(value, flag: str):
-    from rigval.errors import RigvalError
+    from rigval.base.errors import RigvalError
 
     if value is not None and value <= 0:
         raise RigvalError(f"{flag} must be > 0, got {value}")
@@ -61,10 +61,10 @@ def _positive(value, flag: str):
 
 
 def _live_view(target: str, buses):
-    """A rigval.live_view.RerunLiveSink for the buses that have a DBC."""
-    from acquisition.dbc import load_dbc_text
-    from rigval.errors import RigvalError
-    from rigval.live_view import RerunLiveSink
+    """A rigval.acquisition.live_view.RerunLiveSink for the buses that have a DBC."""
+    from rigval.acquisition.dbc import load_dbc_text
+    from rigval.base.errors import RigvalError
+    from rigval.acquisition.live_view import RerunLiveSink
 
     dbs = {}
     for bus in buses:
@@ -86,9 +86,9 @@ def run(args) -> int:
     import sys
     from pathlib import Path
 
-    from acquisition.logger import LoggingSession, SessionOptions
-    from acquisition.rig_profile import buses_from_flags, load_profile
-    from rigval.errors import RigvalError
+    from rigval.acquisition.logger import LoggingSession, SessionOptions
+    from rigval.acquisition.rig_profile import buses_from_flags, load_profile
+    from rigval.base.errors import RigvalError
 
     meta = {}
     if args.config:

@@ -14,7 +14,7 @@ from types import ModuleType
 
 import rigval
 import rigval.cli
-from rigval.errors import RigvalError
+from rigval.base.errors import RigvalError
 
 
 def _subcommand_modules() -> list[ModuleType]:

@@ -48,7 +48,7 @@ def run(args) -> int:
     import sys
     from pathlib import Path
 
-    from sims.paper import run_paper, write_figures
+    from rigval.sims.paper import run_paper, write_figures
 
     def progress(msg: str) -> None:
         if sys.stderr.isatty():

@@ -12,7 +12,7 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from acquisition.recover import recover
+    from rigval.acquisition.recover import recover
 
     result = recover(args.input, args.output)
     state = ("was complete" if result.was_complete

@@ -24,11 +24,11 @@ def run(args) -> int:
     import sys
     import threading
 
-    from acquisition.replay import load_for_replay, needs_fd, open_send_bus, send_frames
+    from rigval.acquisition.replay import load_for_replay, needs_fd, open_send_bus, send_frames
 
     frames = load_for_replay(args.recording, args.bus, not args.no_error_frames)
     if not args.speed > 0:
-        from rigval.errors import RigvalError
+        from rigval.base.errors import RigvalError
 
         raise RigvalError(f"--speed must be > 0, got {args.speed}")
     bus = open_send_bus(args.interface, args.channel, fd=needs_fd(frames))

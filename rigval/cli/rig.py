@@ -40,7 +40,7 @@ def rig_config(args):
     """RigConfig from the command line (only the options given change the defaults)."""
     from dataclasses import replace
 
-    from acquisition.virtual_rig import RigConfig
+    from rigval.acquisition.virtual_rig import RigConfig
 
     changes = {"seed": args.seed}
     for flag, key in (("error_rate", "error_frames_per_s"), ("loss_rate", "lost_frame_probability"),
@@ -60,8 +60,8 @@ def run(args) -> int:
     import time
     from pathlib import Path
 
-    from acquisition.replay import needs_fd, open_send_bus, send_frames
-    from acquisition.virtual_rig import FIXTURE_START_NS, build_run, record_direct
+    from rigval.acquisition.replay import needs_fd, open_send_bus, send_frames
+    from rigval.acquisition.virtual_rig import FIXTURE_START_NS, build_run, record_direct
 
     config = rig_config(args)
     start_ns = FIXTURE_START_NS if args.out else time.time_ns()

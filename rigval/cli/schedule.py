@@ -19,16 +19,16 @@ def add_arguments(parser) -> None:
 
 def build(kind: str, vehicle):
     """The schedule of `kind` for a loaded vehicle (and, for economic, the unadjusted one)."""
-    from sims.dynamic_schedule import dynamic_schedule
-    from sims.economic_schedule import economic_schedule
-    from sims.shift_schedule import general_schedule
+    from rigval.sims.dynamic_schedule import dynamic_schedule
+    from rigval.sims.economic_schedule import economic_schedule
+    from rigval.sims.shift_schedule import general_schedule
 
     if kind == "dynamic":
         return dynamic_schedule(vehicle), None
     if kind == "economic":
         return economic_schedule(vehicle), economic_schedule(vehicle, adjusted=False)
     if kind == "regen":
-        from sims.regen_schedule import regen_schedule
+        from rigval.sims.regen_schedule import regen_schedule
 
         return regen_schedule(vehicle), None
     return general_schedule(vehicle), None
@@ -38,9 +38,9 @@ def run(args) -> int:
     import json
     from pathlib import Path
 
-    from rigval.errors import RigvalError
-    from sims.shift_schedule import save_schedule, to_dict
-    from sims.vehicle import load_vehicle
+    from rigval.base.errors import RigvalError
+    from rigval.sims.shift_schedule import save_schedule, to_dict
+    from rigval.sims.vehicle import load_vehicle
 
     out = Path(args.out) if args.out else None
     if out is not None and out.suffix.lower() not in (".toml", ".csv"):
@@ -53,7 +53,7 @@ def run(args) -> int:
     if out is not None:
         save_schedule(schedule, out)
     if plot is not None:
-        from sims.schedule_plots import plot_schedule
+        from rigval.sims.schedule_plots import plot_schedule
 
         plot_schedule(schedule, plot, before=raw)
     if args.json:

@@ -28,9 +28,9 @@ def run(args) -> int:
     import sys
     from pathlib import Path
 
-    from rigval.errors import RigvalError
-    from sims.output import format_summary, summary_json, write_frame
-    from sims.simulate import simulate
+    from rigval.base.errors import RigvalError
+    from rigval.sims.output import format_summary, summary_json, write_frame
+    from rigval.sims.simulate import simulate
 
     out = Path(args.out) if args.out else None
     if out is not None and out.suffix.lower() not in (".parquet", ".csv"):

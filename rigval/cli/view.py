@@ -41,7 +41,7 @@ def viewable_rrd(path):
 
     if path.suffix.lower() in RRD_SUFFIXES:
         return path
-    from analysis.reports.recording_rrd import write_recording_rrd
+    from rigval.analysis.reports.recording_rrd import write_recording_rrd
 
     folder = path.parent if os.access(path.parent, os.W_OK) else Path(tempfile.gettempdir())
     target = folder / f"{path.stem}.view.rrd"
@@ -55,7 +55,7 @@ def run(args) -> int:
     import subprocess
     from pathlib import Path
 
-    from rigval.errors import RigvalError
+    from rigval.base.errors import RigvalError
 
     path = Path(args.file)
     if not path.is_file():

@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from rigval.errors import RigvalError
-from sims.cycles.nedc import nedc_breakpoints
+from rigval.base.errors import RigvalError
+from rigval.sims.cycles.nedc import nedc_breakpoints
 
 HERE = Path(__file__).resolve().parent
 KMH_PER_MPS = 3.6

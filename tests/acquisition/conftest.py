@@ -2,9 +2,9 @@
 
 import pytest
 
-from acquisition.dbc import load_dbc, rig_dbc_path
-from acquisition.recording_writer import RecordingWriter
-from acquisition.synthetic_traffic import rig_frames
+from rigval.acquisition.dbc import load_dbc, rig_dbc_path
+from rigval.acquisition.recording_writer import RecordingWriter
+from rigval.acquisition.synthetic_traffic import rig_frames
 
 
 @pytest.fixture(scope="session")
@@ -35,7 +35,7 @@ def write_in_blocks(writer, frames, block_s: float, close_chunks: bool = True) -
     """Write frames bus by bus in time blocks, closing chunks per block like the logger."""
     import numpy as np
 
-    from acquisition.recording_writer import _select
+    from rigval.acquisition.recording_writer import _select
 
     ts = frames.timestamp_ns
     edges = np.arange(int(ts[0]), int(ts[-1]) + int(block_s * 1e9), int(block_s * 1e9))

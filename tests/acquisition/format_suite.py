@@ -9,7 +9,7 @@ supports. (Formats added later - BLF, ASC, log, CSV, MF4 - subclass it the same 
 import numpy as np
 import pytest
 
-from acquisition.raw_frames import (
+from rigval.acquisition.raw_frames import (
     FD_DLC_TO_LEN,
     FLAG_BRS,
     FLAG_ERROR,
@@ -120,7 +120,7 @@ class FormatRoundTrip:
             assert bool(np.any(frames.flags & bit)) == wanted[name], name
 
     def test_missing_file_is_a_one_line_error(self, tmp_path):
-        from rigval.errors import RigvalError
+        from rigval.base.errors import RigvalError
 
         with pytest.raises((RigvalError, FileNotFoundError)) as info:
             self.read(tmp_path / f"missing{self.suffix}")

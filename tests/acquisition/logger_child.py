@@ -10,7 +10,7 @@ import time
 
 import can
 
-from acquisition.traffic_sender import send
+from rigval.acquisition.traffic_sender import send
 from rigval.cli.main import main
 
 

@@ -2,9 +2,9 @@
 
 import pytest
 
-from acquisition.dbc import canonical_names, load_dbc, load_dbc_text, rig_dbc_path
-from rigval.errors import RigvalError
-from rigval.signals import BY_NAME
+from rigval.acquisition.dbc import canonical_names, load_dbc, load_dbc_text, rig_dbc_path
+from rigval.base.errors import RigvalError
+from rigval.base.signals import BY_NAME
 
 REQUIRED_CANONICAL = {
     "motor_speed_rpm", "motor_torque_nm", "dc_voltage_v", "dc_current_a", "motor_temp_c",

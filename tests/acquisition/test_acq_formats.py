@@ -3,11 +3,11 @@
 import can
 import numpy as np
 
-from acquisition.can_messages import frames_from_messages, messages_from_frames
-from acquisition.python_can_io import McapCanReader, McapCanWriter
-from acquisition.raw_frames import RawFrames
-from acquisition.recording_reader import read_raw
-from acquisition.recording_writer import write_recording
+from rigval.acquisition.can_messages import frames_from_messages, messages_from_frames
+from rigval.acquisition.python_can_io import McapCanReader, McapCanWriter
+from rigval.acquisition.raw_frames import RawFrames
+from rigval.acquisition.recording_reader import read_raw
+from rigval.acquisition.recording_writer import write_recording
 from tests.acquisition.format_suite import FormatRoundTrip
 
 
@@ -64,8 +64,8 @@ def test_python_can_finds_the_mcap_plugin_by_suffix(tmp_path):
 
     writers = {e.name: e.value for e in entry_points(group="can.io.message_writer")}
     readers = {e.name: e.value for e in entry_points(group="can.io.message_reader")}
-    assert writers[".mcap"] == "acquisition.python_can_io:McapCanWriter"
-    assert readers[".mcap"] == "acquisition.python_can_io:McapCanReader"
+    assert writers[".mcap"] == "rigval.acquisition.python_can_io:McapCanWriter"
+    assert readers[".mcap"] == "rigval.acquisition.python_can_io:McapCanReader"
     path = tmp_path / "run.mcap"
     with can.Logger(str(path)) as logger:
         assert isinstance(logger, McapCanWriter)

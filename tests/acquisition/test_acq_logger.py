@@ -13,11 +13,11 @@ import can
 import numpy as np
 import pytest
 
-from acquisition.bus_receiver import BusReceiver
-from acquisition.logger import LoggingSession, SessionOptions
-from acquisition.recording_reader import read_bus_stats, read_metadata, read_raw, scan
-from acquisition.rig_profile import BusConfig
-from acquisition.traffic_sender import send
+from rigval.acquisition.bus_receiver import BusReceiver
+from rigval.acquisition.logger import LoggingSession, SessionOptions
+from rigval.acquisition.recording_reader import read_bus_stats, read_metadata, read_raw, scan
+from rigval.acquisition.rig_profile import BusConfig
+from rigval.acquisition.traffic_sender import send
 
 ROOT = Path(__file__).resolve().parents[2]
 CHILD = Path(__file__).with_name("logger_child.py")
@@ -217,7 +217,7 @@ def test_udp_multicast_between_two_processes(tmp_path):
         "set -e; ip link set lo up; ip route add 224.0.0.0/4 dev lo; "
         f"{py} -m rigval.cli.main log --interface udp_multicast --channel 239.74.163.2 "
         f"--bus-name udp --out {out} --duration 6 --quiet & L=$!; "
-        f"{py} -m acquisition.traffic_sender --interface udp_multicast "
+        f"{py} -m rigval.acquisition.traffic_sender --interface udp_multicast "
         "--channel 239.74.163.2 --count 10000 --rate 5000 --start-delay 2; wait $L")
     proc = subprocess.run(["unshare", "--net", "--map-root-user", "bash", "-c", script],
                           capture_output=True, text=True, env=ENV, cwd=ROOT, timeout=60)
@@ -441,7 +441,7 @@ def test_a_write_error_mid_session_stops_with_one_line_and_keeps_the_file(tmp_pa
 def test_receive_buffer_is_enlarged_on_socket_buses_and_skipped_elsewhere():
     import socket
 
-    from acquisition.bus_receiver import enlarge_receive_buffer
+    from rigval.acquisition.bus_receiver import enlarge_receive_buffer
 
     class _SocketBus:
         def __init__(self, sock):
@@ -460,7 +460,7 @@ def test_receive_buffer_is_enlarged_on_socket_buses_and_skipped_elsewhere():
 def test_a_recording_process_that_dies_stops_the_session_with_one_line(tmp_path):
     """The child killed (say, by the OOM killer): the session stops with a RigvalError
     naming it, and the torn file keeps what was written."""
-    from rigval.errors import RigvalError
+    from rigval.base.errors import RigvalError
 
     session = _virtual_session(tmp_path, "child-dies", duration_s=10.0)
     sender = _sender_thread("child-dies", 20_000, 2000)

@@ -12,9 +12,9 @@ import pytest
 from mcap.reader import NonSeekingReader, make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
-from acquisition.raw_frames import FLAG_EXTENDED
-from acquisition.recording_format import raw_topic
-from acquisition.recording_reader import (
+from rigval.acquisition.raw_frames import FLAG_EXTENDED
+from rigval.acquisition.recording_format import raw_topic
+from rigval.acquisition.recording_reader import (
     read_attachments,
     read_blocks,
     read_bus_dbcs,
@@ -23,10 +23,10 @@ from acquisition.recording_reader import (
     read_raw,
     scan,
 )
-from acquisition.recording_writer import RecordingWriter
-from acquisition.recover import recover
-from acquisition.signal_decoder import FrameDecoder
-from rigval.errors import RigvalError
+from rigval.acquisition.recording_writer import RecordingWriter
+from rigval.acquisition.recover import recover
+from rigval.acquisition.signal_decoder import FrameDecoder
+from rigval.base.errors import RigvalError
 from tests.acquisition.conftest import write_in_blocks
 from tests.acquisition.format_suite import assert_frames_equal, random_frames
 
@@ -270,7 +270,7 @@ def test_time_bounded_chunks(tmp_path, rig_traffic):
 
 
 def _rows(frames, lo, hi):
-    from acquisition.recording_writer import _select
+    from rigval.acquisition.recording_writer import _select
 
     return _select(frames, slice(lo, hi), frames.bus_names[0])
 
@@ -280,7 +280,7 @@ def test_long_gaps_in_a_block_keep_exact_timestamps(tmp_path):
     frames = random_frames(1000, seed=5, buses=("can0",))
     frames.timestamp_ns[500:] += 5_000_000_000
     path = tmp_path / "gaps.mcap"
-    from acquisition.recording_writer import write_recording
+    from rigval.acquisition.recording_writer import write_recording
 
     write_recording(path, frames, block_frames=400)
     assert_frames_equal(read_raw(path), frames)

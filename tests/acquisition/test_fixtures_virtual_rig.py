@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from acquisition.raw_frames import FLAG_ERROR
-from acquisition.recording_reader import read_bus_dbcs, read_metadata, read_raw
-from analysis.decode import canonical_series, decode_recording
+from rigval.acquisition.raw_frames import FLAG_ERROR
+from rigval.acquisition.recording_reader import read_bus_dbcs, read_metadata, read_raw
+from rigval.analysis.decode import canonical_series, decode_recording
 
 RECORDINGS = Path(__file__).resolve().parents[2] / "recordings"
 FIXTURES = {"nedc-economic": ("nedc", "economic"), "udds-economic": ("udds", "economic"),
@@ -75,7 +75,7 @@ def test_regenerated_fixture_is_byte_identical(tmp_path):
 
 @pytest.mark.slow
 def test_analysis_runs_on_a_fixture():
-    from analysis.pipeline import analyze_recording
+    from rigval.analysis.pipeline import analyze_recording
 
     result = analyze_recording(RECORDINGS / "nedc-economic.mcap")
     report = result.report

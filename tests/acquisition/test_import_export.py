@@ -1,5 +1,5 @@
 """Import/export: the shared format suite for BLF, ASC, log, CSV, TRC and MF4 (capability
-flags from acquisition.interchange.formats), import into recordings, signal export, and
+flags from rigval.acquisition.interchange.formats), import into recordings, signal export, and
 bad input."""
 
 from pathlib import Path
@@ -8,16 +8,16 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from acquisition.interchange.export_frames import export_raw, write_frames
-from acquisition.interchange.export_signals import export_signals
-from acquisition.interchange.formats import FORMATS
-from acquisition.interchange.import_frames import import_file, read_can_file
-from acquisition.raw_frames import RawFrames
-from acquisition.recording_reader import read_attachments, read_bus_config, read_raw
-from acquisition.recording_writer import write_recording
-from analysis.decode import decode_recording
+from rigval.acquisition.interchange.export_frames import export_raw, write_frames
+from rigval.acquisition.interchange.export_signals import export_signals
+from rigval.acquisition.interchange.formats import FORMATS
+from rigval.acquisition.interchange.import_frames import import_file, read_can_file
+from rigval.acquisition.raw_frames import RawFrames
+from rigval.acquisition.recording_reader import read_attachments, read_bus_config, read_raw
+from rigval.acquisition.recording_writer import write_recording
+from rigval.analysis.decode import decode_recording
 from rigval.cli.main import main
-from rigval.errors import RigvalError
+from rigval.base.errors import RigvalError
 from tests.acquisition.format_suite import FormatRoundTrip, assert_frames_equal, random_frames
 
 FIXTURE = Path(__file__).resolve().parents[2] / "recordings" / "nedc-economic.mcap"
@@ -195,7 +195,7 @@ def test_mf4_decodes_with_asammdf_bus_logging(tmp_path, fixture_slice):
     rig.dbc to the same values as rigval's decoder."""
     from asammdf import MDF
 
-    from acquisition.dbc import rig_dbc_path
+    from rigval.acquisition.dbc import rig_dbc_path
 
     path, _ = fixture_slice
     mf4, _ = export_raw(path, tmp_path / "x.mf4")

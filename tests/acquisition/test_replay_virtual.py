@@ -7,10 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from acquisition.raw_frames import FD_DLC_TO_LEN, RawFrames
-from acquisition.recording_reader import read_raw
-from acquisition.replay import load_for_replay, send_frames
-from acquisition.virtual_rig.live import log_virtual
+from rigval.acquisition.raw_frames import FD_DLC_TO_LEN, RawFrames
+from rigval.acquisition.recording_reader import read_raw
+from rigval.acquisition.replay import load_for_replay, send_frames
+from rigval.acquisition.virtual_rig.live import log_virtual
 from rigval.cli.main import main
 from tests.acquisition.format_suite import assert_frames_equal
 

@@ -6,17 +6,17 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from acquisition.dbc import load_dbc, rig_dbc_path
-from acquisition.raw_frames import FLAG_ERROR
-from acquisition.recording_reader import read_metadata, read_raw
-from acquisition.virtual_rig import RigConfig, build_run, record_direct
-from acquisition.virtual_rig.encode import encode_columns
-from acquisition.virtual_rig.plant import run_plant
-from analysis.decode import decode_frames
+from rigval.acquisition.dbc import load_dbc, rig_dbc_path
+from rigval.acquisition.raw_frames import FLAG_ERROR
+from rigval.acquisition.recording_reader import read_metadata, read_raw
+from rigval.acquisition.virtual_rig import RigConfig, build_run, record_direct
+from rigval.acquisition.virtual_rig.encode import encode_columns
+from rigval.acquisition.virtual_rig.plant import run_plant
+from rigval.analysis.decode import decode_frames
 from rigval.cli.main import main
-from rigval.errors import RigvalError
-from sims.simulate import simulate
-from sims.vehicle import load_vehicle
+from rigval.base.errors import RigvalError
+from rigval.sims.simulate import simulate
+from rigval.sims.vehicle import load_vehicle
 
 START_NS = 1_767_261_600_000_000_000
 

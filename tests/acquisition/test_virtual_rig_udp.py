@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from acquisition.recording_reader import read_metadata, read_raw
+from rigval.acquisition.recording_reader import read_metadata, read_raw
 
 RIGVAL = str(Path(sys.executable).with_name("rigval"))
 GROUP = "239.74.163.2"  # IPv4: python-can's IPv6 default delivers nothing on a private lo

@@ -6,9 +6,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from acquisition.dbc import load_dbc, rig_dbc_path
-from acquisition.raw_frames import FLAG_EXTENDED, FLAG_FD, RawFrames
-from acquisition.recording_writer import write_recording
+from rigval.acquisition.dbc import load_dbc, rig_dbc_path
+from rigval.acquisition.raw_frames import FLAG_EXTENDED, FLAG_FD, RawFrames
+from rigval.acquisition.recording_writer import write_recording
 
 EPOCH_NS = 1_760_000_000_000_000_000
 # message -> {DBC signal: canonical column} (what the rig sends)

@@ -4,7 +4,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis.align import (
+from rigval.analysis.align import (
     estimate_alignment,
     estimate_offset_s,
     find_gaps,

@@ -8,8 +8,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from acquisition.raw_frames import FD_DLC_TO_LEN, FLAG_EXTENDED, FLAG_FD, FLAG_REMOTE, RawFrames
-from analysis.decode import (
+from rigval.acquisition.raw_frames import FD_DLC_TO_LEN, FLAG_EXTENDED, FLAG_FD, FLAG_REMOTE, RawFrames
+from rigval.analysis.decode import (
     canonical_names,
     canonical_series,
     decode_frames,
@@ -18,7 +18,7 @@ from analysis.decode import (
     to_long,
     value_tables,
 )
-from rigval.errors import RigvalError
+from rigval.base.errors import RigvalError
 
 DATA = Path(__file__).parent / "data"
 RIG_DBC = Path(__file__).resolve().parents[2] / "acquisition" / "dbc" / "rig.dbc"
@@ -161,7 +161,7 @@ def test_bad_dbc_is_a_rigval_error(tmp_path):
 
 
 def _write(path, frames, dbc_file, chunk_bytes: int = 4 << 20):
-    from acquisition.recording_writer import RecordingWriter
+    from rigval.acquisition.recording_writer import RecordingWriter
 
     with RecordingWriter(path, chunk_bytes=chunk_bytes) as writer:
         writer.add_bus("can0", dbcs=[(dbc_file.name, dbc_file.read_text())], decode=False)

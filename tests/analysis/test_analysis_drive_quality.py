@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from analysis.drive_quality import TOLERANCE_KMH, j2951, speed_tolerance_violations
+from rigval.analysis.drive_quality import TOLERANCE_KMH, j2951, speed_tolerance_violations
 
 ROAD = {"f0_n": 150.0, "f1_n_per_mps": 2.0, "f2_n_per_mps2": 0.45, "etw_kg": 1780.0}
 

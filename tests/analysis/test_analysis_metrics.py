@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from analysis import iso18571 as iso
-from analysis.metrics import error_metrics, grade, iso18571
+from rigval.analysis import iso18571 as iso
+from rigval.analysis.metrics import error_metrics, grade, iso18571
 
 
 def _trace(n: int = 600, dt: float = 0.1, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:

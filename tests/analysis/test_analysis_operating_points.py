@@ -4,7 +4,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis.operating_points import default_edges, distribution, operating_points
+from rigval.analysis.operating_points import default_edges, distribution, operating_points
 
 
 def test_time_and_energy_weights_hand_case():
@@ -41,5 +41,5 @@ def test_operating_points_rig_and_sim_with_model():
     op = operating_points(aligned, efficiency_fn=lambda n, q: np.full_like(n, 0.93))
     assert set(op.time_s) == {"rig", "sim"}
     assert op.summary["rig"]["mean_efficiency_time"] == pytest.approx(0.93)
-    assert op.summary["sim"]["efficiency_source"] == "sims.motor"
+    assert op.summary["sim"]["efficiency_source"] == "rigval.sims.motor"
     assert operating_points(pd.DataFrame({"time_s": t})) is None

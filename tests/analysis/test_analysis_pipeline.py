@@ -7,23 +7,23 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis.pipeline import analyze_frames, analyze_recording, write_outputs
+from rigval.analysis.pipeline import analyze_frames, analyze_recording, write_outputs
 from rigval.cli.main import main
-from rigval.errors import RigvalError
+from rigval.base.errors import RigvalError
 
 from .synthetic_recording import write_synthetic_recording
 
 
 @cache
 def _nedc_sim() -> pd.DataFrame:
-    from sims.simulate import simulate
+    from rigval.sims.simulate import simulate
 
     return simulate(None, "NEDC", "general", dt=0.01, output_dt=0.1).frame
 
 
 @pytest.mark.slow
 def test_identical_frames_rate_perfectly():
-    from sims.vehicle import load_vehicle
+    from rigval.sims.vehicle import load_vehicle
 
     sim = _nedc_sim()
     r = analyze_frames(sim.copy(), sim, metadata={"cycle": "NEDC"}, vehicle=load_vehicle())
@@ -155,7 +155,7 @@ def test_table3_nedc_through_the_pipeline():
 
 @pytest.mark.slow
 def test_virtual_rig_recording_recovers_the_rig_clock(tmp_path):
-    from acquisition.virtual_rig import build_run, record_direct
+    from rigval.acquisition.virtual_rig import build_run, record_direct
 
     run = build_run("NEDC", "general", duration_s=400)
     path = record_direct(tmp_path / "vr.mcap", run, decode=False)

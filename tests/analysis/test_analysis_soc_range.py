@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from analysis.range import energy_range_km, extrapolated_range_km, usable_energy_kwh
-from analysis.soc import (
+from rigval.analysis.range import energy_range_km, extrapolated_range_km, usable_energy_kwh
+from rigval.analysis.soc import (
     battery_rating,
     cumulative_integral,
     dc_energy_kwh,

@@ -7,9 +7,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from acquisition.recording_reader import read_metadata, read_raw
+from rigval.acquisition.recording_reader import read_metadata, read_raw
 from rigval.cli.main import main
-from sims.cycles import load_cycle
+from rigval.sims.cycles import load_cycle
 
 
 @pytest.mark.slow

@@ -6,7 +6,7 @@ the simulator against hand calculations with round numbers use this fixed car in
 
 import dataclasses as dc
 
-from sims.vehicle import Vehicle, load_vehicle
+from rigval.sims.vehicle import Vehicle, load_vehicle
 
 
 def reference_car() -> Vehicle:

@@ -4,8 +4,8 @@ import math
 
 import pytest
 
-from sims.accel import accel_time_s
-from sims.shift_schedule import general_schedule
+from rigval.sims.accel import accel_time_s
+from rigval.sims.shift_schedule import general_schedule
 from tests.sims.reference_car import reference_car
 
 VEH = reference_car()  # fixed MODEL-NOTES values: the shipped file is calibrated

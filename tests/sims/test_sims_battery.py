@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from sims import battery as b
-from sims.vehicle import load_vehicle
+from rigval.sims import battery as b
+from rigval.sims.vehicle import load_vehicle
 
 BAT = load_vehicle().battery
 

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from rigval.errors import RigvalError
-from sims.cycles import load_cycle
+from rigval.base.errors import RigvalError
+from rigval.sims.cycles import load_cycle
 
 
 def test_nedc_duration_max_speed_distance():

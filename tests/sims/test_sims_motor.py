@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from rigval.errors import RigvalError
-from sims import motor as m
+from rigval.base.errors import RigvalError
+from rigval.sims import motor as m
 from tests.sims.reference_car import reference_car
 
 MOTOR = reference_car().motor  # fixed MODEL-NOTES values: the shipped file is calibrated

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sims.cycles import load_cycle
-from sims.paper import KNOWN_UNREACHABLE, PAPER_ACCEL_S, PAPER_RANGE_KM, repeat_cycle
+from rigval.sims.cycles import load_cycle
+from rigval.sims.paper import KNOWN_UNREACHABLE, PAPER_ACCEL_S, PAPER_RANGE_KM, repeat_cycle
 
 RIGVAL = Path(sys.executable).with_name("rigval")
 

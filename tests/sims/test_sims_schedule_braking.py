@@ -4,11 +4,11 @@ import dataclasses as dc
 
 import pytest
 
-from sims import shift_schedule as ss
-from sims.economic_schedule import economic_crossings, gear_efficiency
-from sims.regen_schedule import regen_schedule
-from sims.simulate import simulate
-from sims.vehicle import load_vehicle
+from rigval.sims import shift_schedule as ss
+from rigval.sims.economic_schedule import economic_crossings, gear_efficiency
+from rigval.sims.regen_schedule import regen_schedule
+from rigval.sims.simulate import simulate
+from rigval.sims.vehicle import load_vehicle
 
 VEH = load_vehicle()
 REGEN_CAR = dc.replace(VEH, regen=dc.replace(VEH.regen, brake_share=0.6))

@@ -6,17 +6,17 @@ import numpy as np
 import pytest
 
 from rigval.cli.main import main
-from rigval.errors import RigvalError
-from sims import shift_schedule as ss
-from sims.dynamic_schedule import dynamic_schedule
-from sims.economic_schedule import economic_schedule
-from sims.schedule_plots import (
+from rigval.base.errors import RigvalError
+from rigval.sims import shift_schedule as ss
+from rigval.sims.dynamic_schedule import dynamic_schedule
+from rigval.sims.economic_schedule import economic_schedule
+from rigval.sims.schedule_plots import (
     plot_acceleration_curves,
     plot_efficiency_along_torque,
     plot_efficiency_map,
     plot_schedule,
 )
-from sims.vehicle import load_vehicle
+from rigval.sims.vehicle import load_vehicle
 
 VEH = load_vehicle()
 ECO = economic_schedule(VEH)

@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from rigval.errors import RigvalError
-from sims import shift_schedule as ss
-from sims.dynamic_schedule import (
+from rigval.base.errors import RigvalError
+from rigval.sims import shift_schedule as ss
+from rigval.sims.dynamic_schedule import (
     acceleration_m_s2,
     check_speed_range,
     dynamic_crossings,
@@ -16,16 +16,16 @@ from sims.dynamic_schedule import (
     gear_max_speed_kmh,
     wheel_force_n,
 )
-from sims.economic_schedule import (
+from rigval.sims.economic_schedule import (
     economic_crossing,
     economic_crossings,
     economic_schedule,
     gear_efficiency,
     gear_throttle,
 )
-from sims.motor import MotorMap, save_motor_map
-from sims.simulate import simulate
-from sims.vehicle import load_vehicle
+from rigval.sims.motor import MotorMap, save_motor_map
+from rigval.sims.simulate import simulate
+from rigval.sims.vehicle import load_vehicle
 
 VEH = load_vehicle()
 

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from rigval.errors import RigvalError
-from sims import shift_schedule as ss
+from rigval.base.errors import RigvalError
+from rigval.sims import shift_schedule as ss
 from tests.sims.reference_car import reference_car
 
 VEH = reference_car()  # fixed MODEL-NOTES values: the shipped file is calibrated

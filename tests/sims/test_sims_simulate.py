@@ -6,11 +6,11 @@ import math
 import numpy as np
 import pytest
 
-from rigval.errors import RigvalError
-from rigval.signals import SIM_RESULT_COLUMNS
-from sims import dynamics, motor
-from sims.cycles import Cycle, load_cycle
-from sims.simulate import simulate
+from rigval.base.errors import RigvalError
+from rigval.base.signals import SIM_RESULT_COLUMNS
+from rigval.sims import dynamics, motor
+from rigval.sims.cycles import Cycle, load_cycle
+from rigval.sims.simulate import simulate
 from tests.sims.reference_car import reference_car
 
 VEH = reference_car()  # fixed MODEL-NOTES values: the shipped file is calibrated

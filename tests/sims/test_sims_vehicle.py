@@ -2,8 +2,8 @@
 
 import pytest
 
-from rigval.errors import RigvalError
-from sims.vehicle import DEFAULT_VEHICLE, load_vehicle
+from rigval.base.errors import RigvalError
+from rigval.sims.vehicle import DEFAULT_VEHICLE, load_vehicle
 
 
 def test_shipped_vehicle_has_table1_values():

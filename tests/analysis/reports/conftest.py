@@ -2,7 +2,7 @@
 
 import pytest
 
-from analysis.reports import write_reports
+from rigval.analysis.reports import write_reports
 
 from .fake_result import make_result
 

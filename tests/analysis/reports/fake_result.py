@@ -1,4 +1,4 @@
-"""A realistic stand-in for analysis.pipeline.AnalysisResult: the fields the reports read."""
+"""A realistic stand-in for rigval.analysis.pipeline.AnalysisResult: the fields the reports read."""
 
 from dataclasses import dataclass, field
 from types import SimpleNamespace

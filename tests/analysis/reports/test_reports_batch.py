@@ -5,9 +5,9 @@ import xml.etree.ElementTree as ET
 import pandas as pd
 import pytest
 
-from analysis.batch import expand_paths, local_cluster, longest_first, run_batch, session_names
-from analysis.reports.criteria import parse_criteria
-from rigval.errors import RigvalError
+from rigval.analysis.batch import expand_paths, local_cluster, longest_first, run_batch, session_names
+from rigval.analysis.reports.criteria import parse_criteria
+from rigval.base.errors import RigvalError
 
 from .fake_batch import fake_analyze, write_inputs
 

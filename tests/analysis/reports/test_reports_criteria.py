@@ -2,7 +2,7 @@
 
 import pytest
 
-from analysis.reports.criteria import (
+from rigval.analysis.reports.criteria import (
     FAIL,
     PASS,
     SKIP,
@@ -13,7 +13,7 @@ from analysis.reports.criteria import (
     parse_criteria,
     verdict,
 )
-from rigval.errors import RigvalError
+from rigval.base.errors import RigvalError
 
 REPORT = {
     "j2951": {"rmsse_kmh": 1.3, "iwr_pct": -2.5},

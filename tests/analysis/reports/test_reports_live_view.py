@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
-from acquisition.dbc import load_dbc, rig_dbc_path
-from acquisition.raw_frames import RawFrames
-from acquisition.synthetic_traffic import rig_frames
-from analysis.decode import canonical_series, decode_frames
-from rigval.errors import RigvalError
-from rigval.live_view import RerunLiveSink
+from rigval.acquisition.dbc import load_dbc, rig_dbc_path
+from rigval.acquisition.raw_frames import RawFrames
+from rigval.acquisition.synthetic_traffic import rig_frames
+from rigval.analysis.decode import canonical_series, decode_frames
+from rigval.base.errors import RigvalError
+from rigval.acquisition.live_view import RerunLiveSink
 
 
 def _blocks(frames: RawFrames, period_ns: int) -> list[RawFrames]:

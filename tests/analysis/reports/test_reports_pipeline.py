@@ -1,5 +1,5 @@
 """write_reports on a real AnalysisResult: the simulator's NEDC as the simulation, a perturbed
-copy of it as the rig, through analysis.pipeline.analyze_frames."""
+copy of it as the rig, through rigval.analysis.pipeline.analyze_frames."""
 
 import json
 
@@ -7,18 +7,18 @@ import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
-pipeline = pytest.importorskip("analysis.pipeline")
-simulate = pytest.importorskip("sims.simulate")
+pipeline = pytest.importorskip("rigval.analysis.pipeline")
+simulate = pytest.importorskip("rigval.sims.simulate")
 
 
 @pytest.mark.slow
 def test_reports_from_the_real_pipeline(tmp_path):
-    from analysis.reports import write_reports
+    from rigval.analysis.reports import write_reports
 
     sim = simulate.simulate(None, "NEDC", "general", output_dt=0.1).frame
     rig = sim.copy()
     rig["vehicle_speed_kmh"] += np.random.default_rng(0).normal(0, 0.3, len(rig))
-    from sims.vehicle import load_vehicle
+    from rigval.sims.vehicle import load_vehicle
 
     result = pipeline.analyze_frames(
         rig, sim, metadata={"cycle": "NEDC", "schedule": "general"}, vehicle=load_vehicle()

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
-from analysis.reports.panels import PANELS
+from rigval.analysis.reports.panels import PANELS
 
 
 def _read(path):

@@ -5,10 +5,10 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-from analysis.reports import write_reports
-from analysis.reports.criteria import parse_criteria
-from analysis.reports.derived import extrapolated_range_km, sim_range_km
-from analysis.reports.junit_report import SessionResults, write_junit
+from rigval.analysis.reports import write_reports
+from rigval.analysis.reports.criteria import parse_criteria
+from rigval.analysis.reports.derived import extrapolated_range_km, sim_range_km
+from rigval.analysis.reports.junit_report import SessionResults, write_junit
 
 from .fake_result import make_result
 

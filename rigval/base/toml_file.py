@@ -4,7 +4,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from rigval.errors import RigvalError
+from rigval.base.errors import RigvalError
 
 
 def read_toml(path: str | Path, what: str) -> dict[str, Any]:

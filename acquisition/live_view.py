@@ -3,7 +3,7 @@
 `RerunLiveSink.push(frames)` only puts the block on a bounded queue and never waits: when the
 viewer falls behind, blocks are DROPPED (counted in `dropped_blocks`), never reception slowed;
 the MCAP recording stays the lossless record. A background thread coalesces queued blocks,
-decodes them vectorised per message ID (analysis.decode), thins each signal to at most
+decodes them vectorised per message ID (rigval.analysis.decode), thins each signal to at most
 `max_rate_hz` and logs it column-wise (`send_columns`) on the `time` timeline, in seconds
 from the first frame, like report.rrd.
 """
@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from acquisition.raw_frames import RawFrames
-from rigval.errors import RigvalError
+from rigval.acquisition.raw_frames import RawFrames
+from rigval.base.errors import RigvalError
 
 APPLICATION_ID = "rigval_live"
 TIMELINE = "time"
@@ -54,7 +54,7 @@ class RerunLiveSink:
     ) -> None:
         import rerun as rr
 
-        from analysis.decode import canonical_names
+        from rigval.analysis.decode import canonical_names
 
         if not (spawn or rrd_path or connect):
             raise ValueError("RerunLiveSink needs a target: spawn=True, rrd_path or connect")
@@ -166,7 +166,7 @@ class RerunLiveSink:
                 self.errors.append(f"{type(exc).__name__}: {exc}")
 
     def _log_blocks(self, blocks: list[RawFrames]) -> None:
-        from analysis.decode import decode_frames
+        from rigval.analysis.decode import decode_frames
 
         if not blocks:
             return
