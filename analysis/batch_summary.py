@@ -1,11 +1,15 @@
-"""The batch's summary across sessions: summary.csv, a self-contained summary.html, JUnit XML."""
+"""The batch's summary across sessions: summary.csv, a self-contained summary.html, JUnit XML.
 
-import html
+Cells come from recordings (cycle, schedule, signal names, error messages) and are escaped
+(`rigval.analysis.reports.escape`) like report.html.
+"""
+
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import pandas as pd
 
+from rigval.analysis.reports.escape import html_href, html_text
 from rigval.analysis.reports.junit_report import SessionResults, write_junit
 from rigval.analysis.reports.tables import fmt
 
@@ -54,25 +58,23 @@ def render_summary_html(frame: pd.DataFrame) -> str:
     """The summary table as one page; each session links to its report.html."""
     counts = frame["status"].value_counts().to_dict()
     overall = "PASS" if set(counts) <= {"PASS"} else "FAIL"
-    head = "".join(f"<th>{html.escape(str(c))}</th>" for c in frame.columns)
+    head = "".join(f"<th>{html_text(c)}</th>" for c in frame.columns)
     rows = []
     for _, r in frame.iterrows():
         cells = []
         for col in frame.columns:
             value = r[col]
-            text = html.escape(fmt(None if pd.isna(value) else value))
+            text = html_text(fmt(None if pd.isna(value) else value))
             if col == "session" and r.get("status") != "ERROR":
-                text = f'<a href="{html.escape(str(r["report_dir"]))}/report.html">{text}</a>'
-            cls = (
-                str(value) if col == "status" else ("num" if isinstance(value, int | float) else "")
-            )
-            cells.append(f'<td class="{cls}">{text}</td>')
+                text = f'<a href="{html_href(r["report_dir"])}/report.html">{text}</a>'
+            cls = value if col == "status" else ("num" if isinstance(value, int | float) else "")
+            cells.append(f'<td class="{html_text(cls)}">{text}</td>')
         rows.append("<tr>" + "".join(cells) + "</tr>")
     tally = ", ".join(f"{n} {k}" for k, n in sorted(counts.items()))
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>rigval batch: {overall}</title><style>{_CSS}</style></head>
 <body><div id="verdict" class="verdict">Batch: {overall}</div>
-<p>{len(frame)} sessions: {html.escape(tally)}</p>
+<p>{len(frame)} sessions: {html_text(tally)}</p>
 <table id="summary"><thead><tr>{head}</tr></thead><tbody>{"".join(rows)}</tbody></table>
 </body></html>
 """

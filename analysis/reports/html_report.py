@@ -1,14 +1,15 @@
 """report.html: one self-contained page (inline CSS, PNG plots as data: URIs, no network).
 
 It opens with the verdict, then the acceptance criteria, the metric tables and the plots.
+Every value is escaped (`escape.html_text`): names and metadata from files are text, never markup.
 """
 
 import base64
-import html
 from typing import Any
 
 from . import tables
 from .criteria import CriterionResult
+from .escape import html_text
 from .markdown_report import session_name
 from .panels import PANELS
 
@@ -32,13 +33,13 @@ def _table(table: tables.Table, css_id: str, status_col: int | None = None) -> s
     header, rows = table
     if not rows:
         return "<p>None.</p>"
-    head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
+    head = "".join(f"<th>{html_text(h)}</th>" for h in header)
     body = []
     for row in rows:
         cells = []
         for i, cell in enumerate(row):
             cls = cell if i == status_col else ("num" if _numeric(cell) else "")
-            cells.append(f'<td class="{cls}">{html.escape(cell)}</td>')
+            cells.append(f'<td class="{html_text(cls)}">{html_text(cell)}</td>')
         body.append("<tr>" + "".join(cells) + "</tr>")
     table = (
         f'<table id="{css_id}"><thead><tr>{head}</tr></thead><tbody>{"".join(body)}</tbody></table>'
@@ -56,7 +57,7 @@ def _numeric(text: str) -> bool:
 
 def _figure(plot_id: str, png: bytes, caption: str) -> str:
     data = base64.b64encode(png).decode("ascii")
-    alt = html.escape(caption)
+    alt = html_text(caption)
     return (
         f'<figure id="plot-{plot_id.replace("/", "-")}"><img alt="{alt}" '
         f'src="data:image/png;base64,{data}"></figure>'
@@ -67,12 +68,12 @@ def render_html(
     report: dict[str, Any], results: list[CriterionResult], verdict: str, pngs: dict[str, bytes]
 ) -> str:
     """The page as a string; `pngs` maps plot ids (panel paths, 'operating_points') to PNG bytes."""
-    name = html.escape(session_name(report))
+    name = html_text(session_name(report))
     failed = [r.criterion.name for r in results if r.status == "FAIL"]
     n_pass = sum(r.status == "PASS" for r in results)
     summary = f"{n_pass} of {len(results)} criteria passed"
     if failed:
-        summary += "; failed: " + ", ".join(html.escape(f) for f in failed)
+        summary += "; failed: " + ", ".join(html_text(f) for f in failed)
     titles = {p.path: p.title for p in PANELS} | {
         "operating_points": "Motor operating points over the efficiency map"
     }
@@ -80,12 +81,12 @@ def render_html(
     warnings = report.get("warnings") or []
     warn_html = (
         "<h2>Warnings</h2><ul>"
-        + "".join(f'<li class="warn">{html.escape(str(w))}</li>' for w in warnings)
+        + "".join(f'<li class="warn">{html_text(w)}</li>' for w in warnings)
         + "</ul>"
         if warnings
         else ""
     )
-    meta = " · ".join(html.escape(str(report[k])) for k in ("cycle", "schedule") if report.get(k))
+    meta = " · ".join(html_text(report[k]) for k in ("cycle", "schedule") if report.get(k))
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8">
 <meta name="viewport" content="width=device-width, initial-scale=1">

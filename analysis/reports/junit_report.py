@@ -1,7 +1,8 @@
 """JUnit XML for CI: one <testsuite> per session, one <testcase> per acceptance criterion.
 
 A FAILed criterion carries a <failure> with the measured value and the limit; a SKIPped one a
-<skipped>; a session that could not be analysed one <testcase> with an <error>.
+<skipped>; a session that could not be analysed one <testcase> with an <error>. Names and
+messages from files are stripped of the control characters XML 1.0 forbids (`escape.plain_text`).
 """
 
 import xml.etree.ElementTree as ET
@@ -9,6 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .criteria import FAIL, SKIP, CriterionResult
+from .escape import plain_text
 from .tables import fmt
 
 
@@ -58,8 +60,19 @@ def junit_tree(sessions: list[SessionResults]) -> ET.ElementTree:
             totals[k] += v
     for k, v in totals.items():
         root.set(k, str(v))
+    _strip_controls(root)
     ET.indent(root)
     return ET.ElementTree(root)
+
+
+def _strip_controls(root: ET.Element) -> None:
+    """Every attribute and text of the tree as XML 1.0 can hold it (ElementTree escapes the
+    markup characters itself, but writes forbidden control characters as they are)."""
+    for el in root.iter():
+        for k, v in el.items():
+            el.set(k, plain_text(v))
+        if el.text:
+            el.text = plain_text(el.text)
 
 
 def write_junit(path: str | Path, sessions: list[SessionResults]) -> Path:

@@ -1,6 +1,7 @@
 """report.md: the verdict, the criteria and every metric table in Markdown.
 
-The same text fills the metrics panel of report.rrd.
+The same text fills the metrics panel of report.rrd. Every value is escaped
+(`escape.markdown_text`): names and metadata from files render verbatim, never as markup.
 """
 
 from pathlib import Path
@@ -8,13 +9,14 @@ from typing import Any
 
 from . import tables
 from .criteria import CriterionResult
+from .escape import markdown_text
 
 
 def _md_table(table: tables.Table) -> list[str]:
     header, rows = table
     if not rows:
         return []
-    esc = [[c.replace("|", "\\|") for c in row] for row in [header, *rows]]
+    esc = [[markdown_text(c) for c in row] for row in [header, *rows]]
     lines = ["| " + " | ".join(esc[0]) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(r) + " |" for r in esc[1:]]
     return [*lines, ""]
@@ -31,8 +33,8 @@ def session_name(report: dict[str, Any]) -> str:
 
 def render_markdown(report: dict[str, Any], results: list[CriterionResult], verdict: str) -> str:
     """The whole report as Markdown, opening with the verdict."""
-    title = session_name(report)
-    failed = [r.criterion.name for r in results if r.status == "FAIL"]
+    title = markdown_text(session_name(report))
+    failed = [markdown_text(r.criterion.name) for r in results if r.status == "FAIL"]
     lines = [f"# rigval report: {title}", "", f"## Verdict: **{verdict}**", ""]
     if failed:
         lines += [f"Failed criteria: {', '.join(failed)}.", ""]
@@ -60,5 +62,5 @@ def render_markdown(report: dict[str, Any], results: list[CriterionResult], verd
     lines += ["## Shifts", "", *_md_table(tables.shifts_table(report))]
     warnings = report.get("warnings") or []
     if warnings:
-        lines += ["## Warnings", "", *[f"- {w}" for w in warnings], ""]
+        lines += ["## Warnings", "", *[f"- {markdown_text(w)}" for w in warnings], ""]
     return "\n".join(lines)

@@ -3,6 +3,7 @@
 Rerun's own MCAP importer shows rigval's raw layer only as opaque protobuf blocks, so the
 recording is decoded with its embedded DBC (rigval.analysis.pipeline.read_rig_signals) and each
 canonical signal is logged column-wise on the `time` timeline, seconds from the first sample.
+The session panel's Markdown escapes the file name, metadata and warnings (`escape.markdown_text`).
 """
 
 import uuid
@@ -13,6 +14,8 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from rigval.base.signals import SIGNALS
+
+from .escape import markdown_text
 
 APPLICATION_ID = "rigval_recording"
 TIMELINE = "time"
@@ -39,12 +42,13 @@ def write_recording_rrd(recording: str | Path, rrd_path: str | Path) -> tuple[Pa
             indexes=[rr.TimeColumn(TIMELINE, duration=t - t0)],
             columns=rr.Scalars.columns(scalars=y),
         )
-    lines = [f"# {Path(recording).name}", "", *[f"- **{k}**: {v}" for k, v in session.items()]]
+    lines = [f"# {markdown_text(Path(recording).name)}", ""]
+    lines += [f"- **{markdown_text(k)}**: {markdown_text(v)}" for k, v in session.items()]
     lines += [
         "",
         f"decoded frames: {info.get('decoded_frames')}, truncated: {info.get('truncated')}",
     ]
-    lines += [f"- warning: {w}" for w in warnings]
+    lines += [f"- warning: {markdown_text(w)}" for w in warnings]
     rec.log(
         "session", rr.TextDocument("\n".join(lines), media_type=rr.MediaType.MARKDOWN), static=True
     )

@@ -30,7 +30,8 @@ def write_rrd(
     op: object,
     metrics_markdown: str,
 ) -> Path:
-    """Write report.rrd at `path` (recording + blueprint) and return the path."""
+    """Write report.rrd at `path` (recording + blueprint) and return the path;
+    `metrics_markdown` is render_markdown's text, whose values are already escaped."""
     path = Path(path)
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=str(uuid.uuid4()), send_properties=False)
     rec.save(path)

@@ -1,0 +1,49 @@
+"""Text from recordings, rig profiles, criteria files and the command line is data, never markup.
+
+One helper per output syntax, used by every renderer: `markdown_text` (report.md, the Rerun
+text panels), `html_text` and `html_href` (report.html, summary.html), `plain_text` (JUnit
+XML, whose markup ElementTree escapes). Each drops the control characters XML 1.0 forbids
+(and DEL, C1 controls, lone surrogates), so no output carries terminal escapes or bytes a
+reader rejects.
+"""
+
+import html
+import re
+from urllib.parse import quote
+
+# C0 controls but tab/LF/CR, DEL, C1 controls, lone surrogates, and the non-characters U+FFFE/F.
+_CONTROL = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\x7f-\x9f\ud800-\udfff\ufffe\uffff]")
+_LINE_BREAK = re.compile("\r\n?|\n|\u2028|\u2029")
+_MD_ENTITIES = {"&": "&amp;", "<": "&lt;", ">": "&gt;"}
+# Inline Markdown/GFM syntax: entities and HTML, backslash, code, emphasis (an `_` between two
+# ASCII letters/digits cannot open or close emphasis), links, table pipes, strikethrough,
+# headings, math.
+_MD_INLINE = re.compile(r"[&<>]|[\\`*\[\]|~#$]|(?<![A-Za-z0-9])_|_(?![A-Za-z0-9])")
+# A block marker the text would open a line with: a bullet, a thematic break or setext
+# underline (`-`, `+`, `=`, followed by a space, the end or another of them), an ordered list.
+_MD_BLOCK_START = re.compile(r"^(\s*)([-+=])(?=[\s+=-]|$)|^(\s*\d{1,9})([.)])(?=\s|$)")
+
+
+def plain_text(value: object) -> str:
+    """`value` as a string without the control characters no report may carry; as such an
+    XML 1.0 attribute or text value (ElementTree escapes `<`, `&` and quotes)."""
+    return _CONTROL.sub("", str(value))
+
+
+def markdown_text(value: object) -> str:
+    """`value` as Markdown inline text that renders verbatim on one line: safe in a table
+    cell, a list item or a heading, with no HTML, link, code or emphasis of its own."""
+    text = _LINE_BREAK.sub(" ", plain_text(value))
+    text = _MD_INLINE.sub(lambda m: _MD_ENTITIES.get(m[0]) or "\\" + m[0], text)
+    return _MD_BLOCK_START.sub(lambda m: f"{m[1]}\\{m[2]}" if m[2] else f"{m[3]}\\{m[4]}", text)
+
+
+def html_text(value: object) -> str:
+    """`value` as HTML text, safe in element content and in a quoted attribute."""
+    return html.escape(plain_text(value), quote=True)
+
+
+def html_href(path: object) -> str:
+    """A relative path as a quoted href attribute value: percent-encoded, so it can never
+    become a `javascript:` or other scheme URL, then HTML-escaped."""
+    return html_text(quote(plain_text(path)))
