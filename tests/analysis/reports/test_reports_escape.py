@@ -64,6 +64,20 @@ def _assert_cells_are_data(cell: str) -> None:
     assert not NON_WORD_UNDERSCORE.search(syntax), cell
 
 
+def _page_of_data(path) -> HtmlPage:
+    """The parsed page, after checking no value added a tag, an event handler, a control
+    character or a table cell."""
+    page = path.read_bytes().decode("utf-8")  # as written: CR kept
+    assert "<script" not in page.lower() and "<svg" not in page.lower()
+    assert "\x00" not in page and "\x1b" not in page
+    parsed = HtmlPage(page)
+    assert set(parsed.tags) <= PAGE_TAGS
+    assert not [name for name, _ in parsed.attrs if name.startswith("on")]
+    for rows in parsed.tables.values():
+        assert {len(r) for r in rows} == {len(rows[0])}
+    return parsed
+
+
 def _shown_rows(items) -> list[list[str]]:
     return [[shown_in_markdown(str(k)), shown_in_markdown(str(v))] for k, v in items]
 
@@ -101,14 +115,7 @@ def test_markdown_keeps_hostile_text_as_data(hostile):
 
 def test_html_keeps_hostile_text_as_data(hostile):
     result, _, out = hostile
-    page = (out / "report.html").read_bytes().decode("utf-8")  # CR kept
-    assert "<script" not in page.lower() and "<svg" not in page.lower()
-    assert "\x00" not in page and "\x1b" not in page
-    parsed = HtmlPage(page)
-    assert set(parsed.tags) <= PAGE_TAGS
-    assert not [name for name, _ in parsed.attrs if name.startswith("on")]
-    for rows in parsed.tables.values():
-        assert {len(r) for r in rows} == {len(rows[0])}
+    parsed = _page_of_data(out / "report.html")
     meta = result.report["metadata"]
     expected = [[without_controls(k), without_controls(v)] for k, v in meta.items()]
     assert parsed.tables["metadata"][1:] == expected
@@ -188,14 +195,9 @@ def test_batch_summary_keeps_hostile_text_as_data(tmp_path):
     )
     broken = error_outcome("bad", recording, f"ValueError: {HOSTILE[0]} {HOSTILE[6]}")
     paths = write_summary([good, broken], out, junit_path=out / "junit.xml")
-    page = paths["html"].read_bytes().decode("utf-8")
-    assert "<script" not in page.lower() and "<svg" not in page.lower() and "\x1b" not in page
-    parsed = HtmlPage(page)
-    assert set(parsed.tags) <= PAGE_TAGS
-    assert not [name for name, _ in parsed.attrs if name.startswith("on")]
+    parsed = _page_of_data(paths["html"])
     assert ("href", "run/report.html") in parsed.attrs
     header, *rows = parsed.tables["summary"]
-    assert {len(r) for r in rows} == {len(header)}
     good_row, broken_row = (dict(zip(header, r, strict=True)) for r in rows)
     assert good_row["cycle"] == HOSTILE[0] and good_row["schedule"] == HOSTILE[1]
     assert good_row["recording"] == str(recording)
