@@ -5,7 +5,8 @@ import io
 import numpy as np
 import pandas as pd
 
-from .opmap import efficiency_map, operating_points
+from rigval.analysis.operating_points import OperatingPoints, drawn_map, point_cloud
+
 from .panels import COLORS, LABELS, PANELS, SOURCES, Panel, shift_events, traces
 
 _DPI = 100
@@ -78,12 +79,15 @@ def time_series_png(
     return _png(fig)
 
 
-def operating_points_png(aligned: pd.DataFrame, op: object = None) -> bytes | None:
-    """Rig and sim motor operating points over the efficiency map (contours); None if no points."""
-    clouds = {src: operating_points(aligned, src) for src in SOURCES}
+def operating_points_png(
+    aligned: pd.DataFrame, op: OperatingPoints | None = None
+) -> bytes | None:
+    """Rig and sim motor operating points over the analysis' efficiency map (contours); None
+    if no points."""
+    clouds = {src: point_cloud(aligned, src) for src in SOURCES}
     if not any(c.size for c in clouds.values()):
         return None
-    emap = efficiency_map(aligned, op)
+    emap = drawn_map(op)
     fig = _figure(7, 4.6)
     ax = fig.add_subplot()
     if emap.efficiency is not None and np.isfinite(emap.efficiency).any():
@@ -123,7 +127,7 @@ def operating_points_png(aligned: pd.DataFrame, op: object = None) -> bytes | No
 
 
 def all_pngs(
-    aligned: pd.DataFrame, shifts: pd.DataFrame | None, op: object = None
+    aligned: pd.DataFrame, shifts: pd.DataFrame | None, op: OperatingPoints | None = None
 ) -> dict[str, bytes]:
     """{plot id: PNG} for every panel with data, then the operating points."""
     out: dict[str, bytes] = {}

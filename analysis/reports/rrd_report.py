@@ -13,7 +13,8 @@ import pandas as pd
 import rerun as rr
 import rerun.blueprint as rrb
 
-from .opmap import EfficiencyMap, efficiency_map, operating_points
+from rigval.analysis.operating_points import EfficiencyMap, drawn_map, point_cloud
+
 from .panels import COLORS, LABELS, PANELS, SOURCES, shift_events, traces
 
 APPLICATION_ID = "rigval_report"
@@ -39,7 +40,7 @@ def write_rrd(
         for key, values in traces(aligned, panel).items():
             _send_series(rec, f"{panel.path}/{key}", t_s, values, key)
     _send_shifts(rec, aligned, shifts)
-    emap = efficiency_map(aligned, op)
+    emap = drawn_map(op)
     _send_operating_points(rec, aligned, emap)
     rec.log(
         METRICS_ENTITY,
@@ -149,7 +150,7 @@ def _send_operating_points(
     t_s = aligned["time_s"].to_numpy(dtype=np.float64)
     radius = 0.004 * max(ns, nt)
     for src in SOURCES:
-        cloud = operating_points(aligned, src)
+        cloud = point_cloud(aligned, src)
         if cloud.size == 0:
             continue
         rec.log(

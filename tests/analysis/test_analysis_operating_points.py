@@ -1,10 +1,15 @@
 """Operating-point distributions and mean efficiency on hand-built traces."""
 
+import re
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 import pytest
 
+import rigval.sims.vehicles
 from rigval.analysis.operating_points import default_edges, distribution, operating_points
+from rigval.base.errors import RigvalError
 
 
 def test_time_and_energy_weights_hand_case():
@@ -43,3 +48,116 @@ def test_operating_points_rig_and_sim_with_model():
     assert op.summary["rig"]["mean_efficiency_time"] == pytest.approx(0.93)
     assert op.summary["sim"]["efficiency_source"] == "rigval.sims.motor"
     assert operating_points(pd.DataFrame({"time_s": t})) is None
+
+
+SHIPPED_TOML = Path(rigval.sims.vehicles.__file__).with_name("c70gb.toml")
+
+
+def _vehicle_file(tmp_path: Path, name: str, **motor: str) -> Path:
+    """The shipped C70GB with some [motor] / [motor.efficiency] keys replaced."""
+    text = SHIPPED_TOML.read_text()
+    for key, value in motor.items():
+        text, n = re.subn(rf"^{key} = .*$", f"{key} = {value}", text, flags=re.M)
+        assert n == 1, key
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def _motor_trace() -> pd.DataFrame:
+    t = np.arange(0, 100.0, 0.1)
+    return pd.DataFrame(
+        {
+            "time_s": t,
+            "motor_speed_rpm": np.linspace(500.0, 6000.0, t.size),
+            "motor_torque_nm": 100.0 * np.sin(t / 5.0),
+        }
+    )
+
+
+def _cell(emap, speed_rpm: float, torque_nm: float) -> float:
+    i = np.searchsorted(emap.speed_edges_rpm, speed_rpm, side="right") - 1
+    j = np.searchsorted(emap.torque_edges_nm, torque_nm, side="right") - 1
+    return float(emap.efficiency[i, j])
+
+
+def _rrd_map(path: Path) -> np.ndarray:
+    from rerun.chunk import RrdReader
+
+    for chunk in RrdReader(path).stream():
+        if chunk.entity_path == "/operating_points/efficiency_map":
+            return np.array(chunk.to_record_batch().to_pydict()["Image:buffer"][0][0])
+    raise AssertionError("no efficiency map in the rrd")
+
+
+def test_efficiency_map_is_the_analysed_vehicles_motor(tmp_path):
+    from rigval.analysis.pipeline import analyze_frames
+    from rigval.analysis.reports import write_reports
+    from rigval.analysis.reports.rrd_report import map_rgb
+    from rigval.sims import motor as sim_motor
+    from rigval.sims.vehicle import load_vehicle
+
+    shipped = load_vehicle(SHIPPED_TOML)
+    other = load_vehicle(
+        _vehicle_file(
+            tmp_path, "my_car.toml", peak_power_kw="50.0", best_speed_rpm="5000.0",
+            best_efficiency="0.93",
+        )
+    )
+    results = {}
+    for name, vehicle in (("shipped", shipped), ("other", other)):
+        results[name] = analyze_frames(_motor_trace(), vehicle=vehicle)
+        write_reports(results[name], tmp_path / name, formats=("json", "rrd"))
+    maps = {name: r.operating_points.efficiency_map for name, r in results.items()}
+    assert maps["other"].source == "rigval.sims.motor"
+    # 4000 rpm, 150 Nm: inside the 80 kW envelope (191 Nm), outside the 50 kW one (119 Nm)
+    assert np.isnan(_cell(maps["other"], 4000.0, 150.0))
+    assert np.isfinite(_cell(maps["shipped"], 4000.0, 150.0))
+    # a cell inside both envelopes holds each motor's own efficiency at the cell centre
+    e = maps["other"]
+    i = np.searchsorted(e.speed_edges_rpm, 5000.0, side="right") - 1
+    j = np.searchsorted(e.torque_edges_nm, 50.0, side="right") - 1
+    n_c = (e.speed_edges_rpm[i] + e.speed_edges_rpm[i + 1]) / 2
+    t_c = (e.torque_edges_nm[j] + e.torque_edges_nm[j + 1]) / 2
+    for name, vehicle in (("shipped", shipped), ("other", other)):
+        want = float(sim_motor.efficiency(n_c, t_c, vehicle.motor))
+        assert _cell(maps[name], 5000.0, 50.0) == pytest.approx(want, rel=1e-12)
+    assert _cell(maps["other"], 5000.0, 50.0) != pytest.approx(_cell(maps["shipped"], 5000.0, 50.0))
+    # the mean efficiency in report.json and the map in report.rrd follow the vehicle too
+    mean = {n: r.report["operating_points"]["rig"]["mean_efficiency_time"] for n, r in results.items()}
+    assert mean["other"] != pytest.approx(mean["shipped"], rel=1e-3)
+    images = {name: _rrd_map(tmp_path / name / "report.rrd") for name in results}
+    for name in results:
+        np.testing.assert_array_equal(images[name], map_rgb(maps[name]).ravel())
+    assert not np.array_equal(images["other"], images["shipped"])
+
+
+def test_a_broken_motor_map_is_an_error_not_another_map(tmp_path):
+    from rigval.analysis.pipeline import analyze_frames
+    from rigval.sims.vehicle import load_vehicle
+
+    (tmp_path / "bad_map.csv").write_text("speed_rpm,torque_nm,efficiency\n0,0,zero\n")
+    vehicle = load_vehicle(
+        _vehicle_file(tmp_path, "v.toml", model='"table"', table='"bad_map.csv"')
+    )
+    with pytest.raises(RigvalError, match="bad_map.csv: line 2, column efficiency"):
+        analyze_frames(_motor_trace(), vehicle=vehicle)
+
+
+def test_without_a_vehicle_the_map_is_the_recorded_efficiency_per_cell():
+    t = np.arange(0, 4.0, 1.0)
+    aligned = pd.DataFrame(
+        {
+            "time_s": t,
+            "rig.motor_speed_rpm": [1000.0, 1100.0, 1200.0, 4000.0],
+            "rig.motor_torque_nm": [100.0, 101.0, 102.0, -50.0],
+            "rig.motor_efficiency": [0.90, 0.80, 0.70, 0.85],
+        }
+    )
+    emap = operating_points(aligned).efficiency_map
+    assert emap.source == "recorded rig motor_efficiency"
+    assert _cell(emap, 1000.0, 100.0) == pytest.approx(0.80)  # three samples in one cell
+    assert _cell(emap, 4000.0, -50.0) == pytest.approx(0.85)
+    assert np.isfinite(emap.efficiency).sum() == 2
+    no_eta = operating_points(aligned.drop(columns="rig.motor_efficiency")).efficiency_map
+    assert no_eta.efficiency is None and no_eta.source == "none"

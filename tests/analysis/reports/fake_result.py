@@ -7,6 +7,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from rigval.analysis.operating_points import EfficiencyMap
+
 RATIOS = (10.0, 5.5)  # overall ratio per gear (two-speed)
 WHEEL_RADIUS_M = 0.30
 
@@ -183,6 +185,8 @@ def make_result(
     ops = SimpleNamespace(
         speed_edges_rpm=edges_rpm,
         torque_edges_nm=edges_nm,
-        efficiency=_mcdonald_efficiency(edges_rpm, edges_nm),
+        efficiency_map=EfficiencyMap(
+            edges_rpm, edges_nm, _mcdonald_efficiency(edges_rpm, edges_nm), "motor map"
+        ),
     )
     return FakeResult(report, aligned, shifts, ops, list(report["warnings"]))
