@@ -78,9 +78,7 @@ def model_map(
     fine_torque = np.linspace(torque_edges[0], torque_edges[-1], MODEL_CELLS[1] + 1)
     nn, tt = np.meshgrid(_centres(fine_speed), _centres(fine_torque), indexing="ij")
     eta = np.asarray(efficiency_fn(nn, tt), dtype=np.float64)
-    inside = (tt <= sim_motor.max_torque_nm(nn, motor)) & (
-        tt >= sim_motor.min_torque_nm(nn, motor)
-    )
+    inside = (tt <= sim_motor.max_torque_nm(nn, motor)) & (tt >= sim_motor.min_torque_nm(nn, motor))
     grid = np.where(inside & (eta > 0), eta, np.nan)
     return EfficiencyMap(fine_speed, fine_torque, grid, MODEL_SOURCE)
 

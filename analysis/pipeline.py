@@ -14,14 +14,13 @@ import numpy as np
 import pandas as pd
 
 import rigval
-from rigval.analysis import align, drive_quality, shift_events, soc
-from rigval.analysis import range as range_
+from rigval.analysis import align, drive_quality, range_estimate, shift_events, soc
 from rigval.analysis.metrics import error_metrics, iso18571
-from rigval.analysis.operating_points import OperatingPoints, model_efficiency, operating_points
+from rigval.analysis.operating_points import MODEL_SOURCE, OperatingPoints, operating_points
 from rigval.base.errors import RigvalError
 
 SCHEMA_VERSION = 1
-# Signal pairs rated rig vs sim (issue 6).
+# Signal pairs rated rig vs sim.
 RATED_SIGNALS = (
     "vehicle_speed_kmh",
     "motor_speed_rpm",
@@ -85,18 +84,29 @@ def json_safe(value):
     return value
 
 
-def write_outputs(result: AnalysisResult, out_dir: str | Path) -> list[Path]:
-    """Write report.json and aligned.parquet into out_dir; return the paths written.
-
-    The single call site for outputs: report writers (rrd/html/md/junit) hook in here.
-    """
+def write_report_json(report: dict, out_dir: str | Path) -> Path:
+    """Write out_dir/report.json (strict JSON: NaN -> null): the one writer of that file,
+    for the analysis alone and for the reports' judged copy alike."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    report_path = out / "report.json"
-    report_path.write_text(json.dumps(json_safe(result.report), indent=2) + "\n")
-    aligned_path = out / "aligned.parquet"
-    result.aligned.to_parquet(aligned_path, index=False)
-    return [report_path, aligned_path]
+    path = out / "report.json"
+    path.write_text(json.dumps(json_safe(report), indent=2) + "\n", encoding="utf-8")
+    return path
+
+
+def write_aligned(result: AnalysisResult, out_dir: str | Path) -> Path:
+    """Write out_dir/aligned.parquet, the aligned traces."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "aligned.parquet"
+    result.aligned.to_parquet(path, index=False)
+    return path
+
+
+def write_outputs(result: AnalysisResult, out_dir: str | Path) -> list[Path]:
+    """Write report.json and aligned.parquet of the analysis alone (no criteria, no
+    verdict); return the paths. With reports, write_reports writes report.json instead."""
+    return [write_report_json(result.report, out_dir), write_aligned(result, out_dir)]
 
 
 def base_report() -> dict:
@@ -123,7 +133,7 @@ def _end_values(t: np.ndarray, y: np.ndarray) -> tuple[float, float]:
     return (float(y[ok][0]), float(y[ok][-1])) if ok.any() else (math.nan, math.nan)
 
 
-def _dc_power_kw(series: Series, aligned: pd.DataFrame, side: str) -> np.ndarray | None:
+def _dc_power_kw(aligned: pd.DataFrame, side: str) -> np.ndarray | None:
     """DC power of one side on the raster: the signal, else V * I."""
     if f"{side}.dc_power_kw" in aligned:
         return aligned[f"{side}.dc_power_kw"].to_numpy(dtype=float)
@@ -157,7 +167,75 @@ def _road_load(vehicle) -> dict:
     }
 
 
+# Signals the clocks are aligned on, best first: the cycle target is one timeline on both
+# clocks (free of driver and plant dynamics); vehicle and motor speed also carry those.
+ALIGN_SIGNALS = ("target_speed_kmh", "vehicle_speed_kmh", "motor_speed_rpm")
+
+
+def _alignment(rig: Series, sim: Series, warnings: list[str]) -> tuple[align.Alignment, str | None]:
+    for name in ALIGN_SIGNALS:
+        if name in rig and name in sim and rig[name][0].size > 20 and sim[name][0].size > 20:
+            try:
+                return align.estimate_alignment(*rig[name], *sim[name]), name
+            except ValueError as exc:
+                warnings.append(f"alignment on {name} failed ({exc})")
+    warnings.append("no target, vehicle or motor speed on both sides: sim not time-aligned")
+    return align.Alignment(0.0, 0.0, math.nan), None
+
+
+def _aligned_frame(
+    rig: Series, sim: pd.DataFrame | None, warnings: list[str]
+) -> tuple[pd.DataFrame, dict]:
+    """Rig and simulation (aligned onto the rig clock) resampled on one raster from the rig's
+    first sample, the target speed beside them; and the report's alignment keys."""
+    t_start, t_end = _span(rig)
+    rig = {k: (t - t_start, y) for k, (t, y) in rig.items()}
+    dt = align.RASTER_DT_S
+    grid = np.arange(int(np.floor((t_end - t_start) / dt + 1e-9)) + 1) * dt
+
+    sim_series: Series = {}
+    alignment = align.Alignment(0.0, 0.0, math.nan)
+    align_signal = None
+    if sim is not None:
+        sim_series = _as_series(sim)
+        alignment, align_signal = _alignment(rig, sim_series, warnings)
+        sim_series = {k: (alignment.sim_to_rig_time(t), y) for k, (t, y) in sim_series.items()}
+
+    rig_cols = align.resample_series(rig, grid, prefix="rig.")
+    sim_cols = align.resample_series(sim_series, grid, prefix="sim.", max_gap_s=align.MAX_GAP_S)
+    aligned = pd.concat([pd.DataFrame({"time_s": grid}), rig_cols, sim_cols], axis=1)
+    target = None
+    for col in ("rig.target_speed_kmh", "sim.target_speed_kmh"):  # the rig's own target first
+        if col in aligned and np.isfinite(aligned[col]).any():
+            target = aligned[col].to_numpy(dtype=float)
+            break
+    aligned.insert(1, "target_speed_kmh", target if target is not None else np.nan)
+    gaps = [g for name, (t, _) in rig.items() for g in align.find_gaps(name, t)]
+
+    offset = alignment.time_offset_s if sim is not None else None
+    drift = alignment.drift_ppm if sim is not None else None
+    section = {
+        "duration_s": float(grid[-1]) if grid.size else 0.0,
+        "time_offset_s": offset,
+        "drift_ppm": drift,
+        "alignment": {
+            "time_offset_s": offset,
+            "drift_ppm": drift,
+            "correlation": alignment.correlation if sim is not None else None,
+            "signal": align_signal,
+            "raster_dt_s": dt,
+            "max_gap_s": align.MAX_GAP_S,
+            "gaps": gaps,
+        },
+    }
+    if gaps:
+        warnings.append(f"{len(gaps)} gap(s) in the rig signals: left as NaN, see alignment.gaps")
+    return aligned, section
+
+
 def _soc_section(aligned: pd.DataFrame, rating: soc.BatteryRating, warnings: list[str]) -> dict:
+    """The rig's SOC by coulomb and energy counting and from its controller, and which of
+    them the report's soc_start/end_pct take (controller, else coulomb, else energy)."""
     t = aligned["time_s"].to_numpy()
     out: dict = {
         "initial_pct": soc.SOC_INITIAL_PCT,
@@ -180,7 +258,7 @@ def _soc_section(aligned: pd.DataFrame, rating: soc.BatteryRating, warnings: lis
             capacity_ah=rating.capacity_ah,
         )
         out["coulomb"] = {"start_pct": float(coulomb[0]), "end_pct": float(coulomb[-1])}
-    power = _dc_power_kw({}, aligned, "rig")
+    power = _dc_power_kw(aligned, "rig")
     if power is not None and np.isfinite(power).any():
         energy = soc.soc_from_power(t, power, soc0_pct=soc0, energy_kwh=rating.energy_kwh)
         out["energy"] = {"start_pct": float(energy[0]), "end_pct": float(energy[-1])}
@@ -198,14 +276,31 @@ def _soc_section(aligned: pd.DataFrame, rating: soc.BatteryRating, warnings: lis
         warnings.append(
             "no soc_pct, dc_current_a or dc_power_kw in the rig trace: no SOC, no range"
         )
-    return out
+    src = out["source"]
+    return {
+        "soc": out,
+        "soc_source": src,
+        "soc_start_pct": out[src]["start_pct"] if src else None,
+        "soc_end_pct": out[src]["end_pct"] if src else None,
+    }
+
+
+def _distances_km(aligned: pd.DataFrame, warnings: list[str]) -> dict[str, float | None]:
+    """Distance driven per side ("rig", "sim"); the rig's is the report's distance_km."""
+    distances = {side: _distance_km(aligned, side) for side in ("rig", "sim")}
+    if distances["rig"] is None:
+        warnings.append(
+            "no distance_km or vehicle_speed_kmh in the rig trace: no distance, no range"
+        )
+    return distances
 
 
 def _energy_section(aligned: pd.DataFrame, distances: dict) -> dict:
+    """DC energy and consumption per km of each side, and the simulation's difference."""
     t = aligned["time_s"].to_numpy()
     out: dict = {"rig": None, "sim": None, "difference_pct": None}
     for side in ("rig", "sim"):
-        power = _dc_power_kw({}, aligned, side)
+        power = _dc_power_kw(aligned, side)
         if power is None or not np.isfinite(power).any():
             continue
         e_kwh = soc.dc_energy_kwh(t, power)
@@ -221,20 +316,99 @@ def _energy_section(aligned: pd.DataFrame, distances: dict) -> dict:
     return out
 
 
-# Signals the clocks are aligned on, best first: the cycle target is one timeline on both
-# clocks (free of driver and plant dynamics); vehicle and motor speed also carry those.
-ALIGN_SIGNALS = ("target_speed_kmh", "vehicle_speed_kmh", "motor_speed_rpm")
+def _range_section(
+    soc_report: dict,
+    distance_km: float | None,
+    energy: dict,
+    rating: soc.BatteryRating,
+    warnings: list[str],
+) -> dict:
+    """Range by the paper's SOC extrapolation and from the DC energy per km (J1634 spirit)."""
+    window = (rating.soc_min_pct, rating.soc_max_pct)
+    out: dict = {"range_km": None, "range_energy_km": None}
+    if soc_report["soc_source"] and distance_km:
+        try:
+            out["range_km"] = range_estimate.extrapolated_range_km(
+                distance_km,
+                soc_report["soc_start_pct"],
+                soc_report["soc_end_pct"],
+                soc_window_pct=window,
+            )
+        except ValueError as exc:
+            warnings.append(f"range_km not computed: {exc}")
+    if energy["rig"] and distance_km:
+        try:
+            out["range_energy_km"] = range_estimate.energy_range_km(
+                energy["rig"]["dc_energy_kwh"],
+                distance_km,
+                range_estimate.usable_energy_kwh(rating.energy_kwh, soc_window_pct=window),
+            )
+        except ValueError as exc:
+            warnings.append(f"range_energy_km not computed: {exc}")
+    elif not energy["rig"]:
+        warnings.append(
+            "no dc_power_kw (or dc_voltage_v and dc_current_a) in the rig trace: no energy"
+        )
+    return out
 
 
-def _alignment(rig: Series, sim: Series, warnings: list[str]) -> tuple[align.Alignment, str | None]:
-    for name in ALIGN_SIGNALS:
-        if name in rig and name in sim and rig[name][0].size > 20 and sim[name][0].size > 20:
-            try:
-                return align.estimate_alignment(*rig[name], *sim[name]), name
-            except ValueError as exc:
-                warnings.append(f"alignment on {name} failed ({exc})")
-    warnings.append("no target, vehicle or motor speed on both sides: sim not time-aligned")
-    return align.Alignment(0.0, 0.0, math.nan), None
+def _signals_section(aligned: pd.DataFrame, has_sim: bool, warnings: list[str]) -> dict:
+    """Rig-vs-simulation metrics per rated signal; empty without a simulation."""
+    if has_sim:
+        return signal_metrics(aligned, warnings)
+    warnings.append("no simulation: signals, shifts and alignment not compared")
+    return {}
+
+
+def _shifts_section(
+    aligned: pd.DataFrame, has_sim: bool, warnings: list[str]
+) -> tuple[pd.DataFrame, dict | None]:
+    """Rig and simulated shift events matched (table, report section); none without gears."""
+    if "rig.gear" in aligned and "sim.gear" in aligned:
+        return shift_events.shift_analysis(aligned)
+    if has_sim:
+        warnings.append("gear missing in the rig or sim trace: shifts not compared")
+    return pd.DataFrame(columns=shift_events.MATCH_COLUMNS), None
+
+
+def _drive_quality_section(aligned: pd.DataFrame, vehicle, warnings: list[str]) -> dict:
+    """The rig's speed against the target: SAE J2951 (needs the vehicle's road load) and the
+    speed-tolerance violations."""
+    out: dict = {"j2951": None, "speed_violations": None}
+    target = aligned["target_speed_kmh"].to_numpy(dtype=float)
+    if not np.isfinite(target).any() or "rig.vehicle_speed_kmh" not in aligned:
+        warnings.append("no target speed or rig vehicle speed: drive quality not rated")
+        return out
+    v = aligned["rig.vehicle_speed_kmh"].to_numpy(dtype=float)
+    ok = np.isfinite(v) & np.isfinite(target)
+    if ok.sum() <= 10:
+        return out
+    t_ok = aligned["time_s"].to_numpy()[ok]
+    if vehicle is not None:
+        out["j2951"] = drive_quality.j2951(t_ok, target[ok], v[ok], **_road_load(vehicle)).to_dict()
+    else:
+        warnings.append("no vehicle model: SAE J2951 (needs road load) not computed")
+    found = drive_quality.speed_tolerance_violations(t_ok, target[ok], v[ok])
+    out["speed_violations"] = {
+        "count": len(found),
+        "total_s": float(sum(x["duration_s"] for x in found)),
+        "violations": found,
+    }
+    return out
+
+
+def _operating_points_section(ops: OperatingPoints | None, vehicle) -> dict | None:
+    """The operating-point grid and per-side summaries (mean efficiency, motoring and
+    generating energy) for report.json; the weights stay in AnalysisResult.operating_points."""
+    if ops is None:
+        return None
+    return {
+        "speed_edges_rpm": ops.speed_edges_rpm.tolist(),
+        "torque_edges_nm": ops.torque_edges_nm.tolist(),
+        "rig": ops.summary.get("rig"),
+        "sim": ops.summary.get("sim"),
+        "efficiency_source": MODEL_SOURCE if vehicle is not None else None,
+    }
 
 
 def analyze_frames(
@@ -253,141 +427,27 @@ def analyze_frames(
     rig_series = _as_series(rig)
     if not rig_series:
         raise RigvalError("the rig trace holds no canonical signal")
-    t_start, t_end = _span(rig_series)
-    rig_series = {k: (t - t_start, y) for k, (t, y) in rig_series.items()}
-    dt = align.RASTER_DT_S
-    grid = np.arange(int(np.floor((t_end - t_start) / dt + 1e-9)) + 1) * dt
-
-    sim_series: Series = {}
-    alignment = align.Alignment(0.0, 0.0, math.nan)
-    align_signal = None
-    if sim is not None:
-        sim_series = _as_series(sim)
-        alignment, align_signal = _alignment(rig_series, sim_series, warnings)
-        sim_series = {k: (alignment.sim_to_rig_time(t), y) for k, (t, y) in sim_series.items()}
-
-    rig_cols = align.resample_series(rig_series, grid, prefix="rig.")
-    sim_cols = align.resample_series(sim_series, grid, prefix="sim.", max_gap_s=align.MAX_GAP_S)
-    aligned = pd.concat([pd.DataFrame({"time_s": grid}), rig_cols, sim_cols], axis=1)
-    target = None
-    for col in ("rig.target_speed_kmh", "sim.target_speed_kmh"):  # the rig's own target first
-        if col in aligned and np.isfinite(aligned[col]).any():
-            target = aligned[col].to_numpy(dtype=float)
-            break
-    aligned.insert(1, "target_speed_kmh", target if target is not None else np.nan)
-    gaps = [g for name, (t, _) in rig_series.items() for g in align.find_gaps(name, t)]
+    has_sim = sim is not None
+    aligned, alignment = _aligned_frame(rig_series, sim, warnings)
+    rating = soc.battery_rating(vehicle)
+    soc_report = _soc_section(aligned, rating, warnings)
+    distances = _distances_km(aligned, warnings)
+    energy = _energy_section(aligned, distances)
+    ranges = _range_section(soc_report, distances["rig"], energy, rating, warnings)
+    signals = _signals_section(aligned, has_sim, warnings)
+    shifts, shift_report = _shifts_section(aligned, has_sim, warnings)
+    drive = _drive_quality_section(aligned, vehicle, warnings)
+    ops = operating_points(aligned, vehicle)
 
     report = base_report()
     report.update(report_extra or {})
-    report["metadata"] = metadata
-    report["cycle"] = metadata.get("cycle")
-    report["schedule"] = metadata.get("schedule")
-    report["duration_s"] = float(grid[-1]) if grid.size else 0.0
-    report["time_offset_s"] = alignment.time_offset_s if sim is not None else None
-    report["drift_ppm"] = alignment.drift_ppm if sim is not None else None
-    report["alignment"] = {
-        "time_offset_s": report["time_offset_s"],
-        "drift_ppm": report["drift_ppm"],
-        "correlation": alignment.correlation if sim is not None else None,
-        "signal": align_signal,
-        "raster_dt_s": dt,
-        "max_gap_s": align.MAX_GAP_S,
-        "gaps": gaps,
-    }
-    if gaps:
-        warnings.append(f"{len(gaps)} gap(s) in the rig signals: left as NaN, see alignment.gaps")
-
-    # SOC, distance, range, energy
-    rating = soc.battery_rating(vehicle)
-    soc_info = _soc_section(aligned, rating, warnings)
-    report["soc"] = soc_info
-    src = soc_info.get("source")
-    report["soc_source"] = src
-    report["soc_start_pct"] = soc_info[src]["start_pct"] if src else None
-    report["soc_end_pct"] = soc_info[src]["end_pct"] if src else None
-    distances = {side: _distance_km(aligned, side) for side in ("rig", "sim")}
-    report["distance_km"] = distances["rig"]
-    if distances["rig"] is None:
-        warnings.append(
-            "no distance_km or vehicle_speed_kmh in the rig trace: no distance, no range"
-        )
-    window = (rating.soc_min_pct, rating.soc_max_pct)
-    report["range_km"] = None
-    if src and distances["rig"]:
-        try:
-            report["range_km"] = range_.extrapolated_range_km(
-                distances["rig"],
-                report["soc_start_pct"],
-                report["soc_end_pct"],
-                soc_window_pct=window,
-            )
-        except ValueError as exc:
-            warnings.append(f"range_km not computed: {exc}")
-    energy = _energy_section(aligned, distances)
-    report["energy"] = energy
-    report["range_energy_km"] = None
-    if energy["rig"] and distances["rig"]:
-        try:
-            report["range_energy_km"] = range_.energy_range_km(
-                energy["rig"]["dc_energy_kwh"],
-                distances["rig"],
-                range_.usable_energy_kwh(rating.energy_kwh, soc_window_pct=window),
-            )
-        except ValueError as exc:
-            warnings.append(f"range_energy_km not computed: {exc}")
-    elif not energy["rig"]:
-        warnings.append(
-            "no dc_power_kw (or dc_voltage_v and dc_current_a) in the rig trace: no energy"
-        )
-
-    # Rig vs sim
-    if sim is not None:
-        report["signals"] = signal_metrics(aligned, warnings)
-    else:
-        report["signals"] = {}
-        warnings.append("no simulation: signals, shifts and alignment not compared")
-
-    shifts = pd.DataFrame(columns=shift_events.MATCH_COLUMNS)
-    report["shifts"] = None
-    if "rig.gear" in aligned and "sim.gear" in aligned:
-        shifts, report["shifts"] = shift_events.shift_analysis(aligned)
-    elif sim is not None:
-        warnings.append("gear missing in the rig or sim trace: shifts not compared")
-
-    # Drive quality against the target
-    report["j2951"] = None
-    report["speed_violations"] = None
-    if target is not None and "rig.vehicle_speed_kmh" in aligned:
-        v = aligned["rig.vehicle_speed_kmh"].to_numpy(dtype=float)
-        ok = np.isfinite(v) & np.isfinite(target)
-        if ok.sum() > 10:
-            t_ok = grid[ok]
-            road = _road_load(vehicle) if vehicle is not None else None
-            if road is not None:
-                report["j2951"] = drive_quality.j2951(t_ok, target[ok], v[ok], **road).to_dict()
-            else:
-                warnings.append("no vehicle model: SAE J2951 (needs road load) not computed")
-            found = drive_quality.speed_tolerance_violations(t_ok, target[ok], v[ok])
-            report["speed_violations"] = {
-                "count": len(found),
-                "total_s": float(sum(x["duration_s"] for x in found)),
-                "violations": found,
-            }
-    else:
-        warnings.append("no target speed or rig vehicle speed: drive quality not rated")
-
-    # Motor operating points
-    eff_fn = model_efficiency(vehicle) if vehicle is not None else None
-    ops = operating_points(aligned, vehicle, eff_fn)
-    report["operating_points"] = None
-    if ops is not None:
-        report["operating_points"] = {
-            "speed_edges_rpm": ops.speed_edges_rpm.tolist(),
-            "torque_edges_nm": ops.torque_edges_nm.tolist(),
-            "rig": ops.summary.get("rig"),
-            "sim": ops.summary.get("sim"),
-            "efficiency_source": "rigval.sims.motor" if eff_fn is not None else None,
-        }
+    report.update(metadata=metadata, cycle=metadata.get("cycle"), schedule=metadata.get("schedule"))
+    report.update(alignment)
+    report.update(soc_report)
+    report.update(distance_km=distances["rig"], range_km=ranges["range_km"], energy=energy)
+    report.update(range_energy_km=ranges["range_energy_km"], signals=signals, shifts=shift_report)
+    report.update(drive)
+    report["operating_points"] = _operating_points_section(ops, vehicle)
     report["warnings"] = warnings
     return AnalysisResult(report, aligned, shifts, ops, warnings)
 

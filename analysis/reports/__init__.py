@@ -4,12 +4,11 @@
 exit code it returns is 1 when a criterion FAILs. Layout and criteria format: docs/reports.md.
 """
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from rigval.analysis.pipeline import json_safe
+from rigval.analysis.pipeline import json_safe, write_report_json
 
 from .criteria import FAIL, Criterion, CriterionResult, evaluate, load_criteria, verdict
 from .derived import with_derived
@@ -64,8 +63,7 @@ def write_reports(
     markdown = render_markdown(report, results, overall)
     paths: dict[str, Path] = {}
     if "json" in formats:
-        paths["json"] = out / "report.json"
-        paths["json"].write_text(json.dumps(json_safe(report), indent=2) + "\n", encoding="utf-8")
+        paths["json"] = write_report_json(report, out)
     if "md" in formats:
         paths["md"] = out / "report.md"
         paths["md"].write_text(markdown, encoding="utf-8")

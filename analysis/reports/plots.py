@@ -79,9 +79,7 @@ def time_series_png(
     return _png(fig)
 
 
-def operating_points_png(
-    aligned: pd.DataFrame, op: OperatingPoints | None = None
-) -> bytes | None:
+def operating_points_png(aligned: pd.DataFrame, op: OperatingPoints | None = None) -> bytes | None:
     """Rig and sim motor operating points over the analysis' efficiency map (contours); None
     if no points."""
     clouds = {src: point_cloud(aligned, src) for src in SOURCES}

@@ -32,7 +32,7 @@ def run(args) -> int:
     import sys
     from pathlib import Path
 
-    from rigval.analysis.pipeline import analyze_recording, json_safe, write_outputs
+    from rigval.analysis.pipeline import analyze_recording, json_safe, write_aligned
     from rigval.analysis.reports import load_criteria, write_reports
 
     sim = None if args.sim == "none" else args.sim
@@ -40,9 +40,8 @@ def run(args) -> int:
     sys.stderr.write(f"analysing {args.file} (sim: {args.sim}) ...\n")
     result = analyze_recording(args.file, sim=sim, vehicle=args.vehicle)
     out = Path(args.out) if args.out else Path(args.file).with_suffix("")
-    paths = write_outputs(result, out)
     outcome = write_reports(result, out, criteria, junit_path=args.junit)
-    paths += [p for p in outcome.paths.values() if p not in paths]
+    paths = [*outcome.paths.values(), write_aligned(result, out)]
     for warning in result.warnings:
         sys.stderr.write(f"warning: {warning}\n")
     if args.json:

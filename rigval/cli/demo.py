@@ -82,19 +82,18 @@ def _analyse(recording, out, run_, lines: list[str]) -> list[tuple]:
     sim.frame.to_parquet(sim_path, index=False)
     outputs = [("simulation", sim_path, "pandas.read_parquet(...)")]
     try:
-        from rigval.analysis.pipeline import analyze_recording, write_outputs
+        from rigval.analysis.pipeline import analyze_recording, write_aligned, write_outputs
     except ImportError:
         lines.append("analysis not installed: stopping after the simulation")
         return outputs
     _say(3, "analysis: alignment, SOC and range, metrics, ISO/TS 18571, shifts")
     result = analyze_recording(recording, sim=sim.frame)
-    written = write_outputs(result, out)
     lines.extend(_findings(result.report, sim.summary))
     try:
         from rigval.analysis.reports import write_reports
     except ImportError:
         lines.append("reports not installed: report.json only")
-        return outputs + [("report", p, "any text editor") for p in written]
+        return outputs + [("report", p, "any text editor") for p in write_outputs(result, out)]
     _say(4, "reports: report.html, report.md, report.json, report.rrd, junit.xml")
     outcome = write_reports(result, out, junit_path=out / "junit.xml")
     failed = [r for r in outcome.results if getattr(r, "status", "") == "FAIL"]
@@ -109,9 +108,8 @@ def _analyse(recording, out, run_, lines: list[str]) -> list[tuple]:
         if key in outcome.paths:
             outputs.append((f"report.{key}" if key != "junit" else "junit.xml",
                             outcome.paths[key], how[key]))
-    aligned = [p for p in written if p.suffix == ".parquet"]
-    outputs += [("aligned", p, "pandas.read_parquet(...): rig and sim on one raster")
-                for p in aligned]
+    outputs.append(("aligned", write_aligned(result, out),
+                    "pandas.read_parquet(...): rig and sim on one raster"))
     return outputs
 
 

@@ -1,15 +1,13 @@
 """Operating-point distributions and mean efficiency on hand-built traces."""
 
-import re
-from pathlib import Path
-
 import numpy as np
 import pandas as pd
 import pytest
 
-import rigval.sims.vehicles
 from rigval.analysis.operating_points import default_edges, distribution, operating_points
 from rigval.base.errors import RigvalError
+
+from .vehicle_file import OTHER_MOTOR, SHIPPED_TOML, rrd_efficiency_map, vehicle_file
 
 
 def test_time_and_energy_weights_hand_case():
@@ -50,20 +48,6 @@ def test_operating_points_rig_and_sim_with_model():
     assert operating_points(pd.DataFrame({"time_s": t})) is None
 
 
-SHIPPED_TOML = Path(rigval.sims.vehicles.__file__).with_name("c70gb.toml")
-
-
-def _vehicle_file(tmp_path: Path, name: str, **motor: str) -> Path:
-    """The shipped C70GB with some [motor] / [motor.efficiency] keys replaced."""
-    text = SHIPPED_TOML.read_text()
-    for key, value in motor.items():
-        text, n = re.subn(rf"^{key} = .*$", f"{key} = {value}", text, flags=re.M)
-        assert n == 1, key
-    path = tmp_path / name
-    path.write_text(text)
-    return path
-
-
 def _motor_trace() -> pd.DataFrame:
     t = np.arange(0, 100.0, 0.1)
     return pd.DataFrame(
@@ -81,15 +65,6 @@ def _cell(emap, speed_rpm: float, torque_nm: float) -> float:
     return float(emap.efficiency[i, j])
 
 
-def _rrd_map(path: Path) -> np.ndarray:
-    from rerun.chunk import RrdReader
-
-    for chunk in RrdReader(path).stream():
-        if chunk.entity_path == "/operating_points/efficiency_map":
-            return np.array(chunk.to_record_batch().to_pydict()["Image:buffer"][0][0])
-    raise AssertionError("no efficiency map in the rrd")
-
-
 def test_efficiency_map_is_the_analysed_vehicles_motor(tmp_path):
     from rigval.analysis.pipeline import analyze_frames
     from rigval.analysis.reports import write_reports
@@ -98,12 +73,7 @@ def test_efficiency_map_is_the_analysed_vehicles_motor(tmp_path):
     from rigval.sims.vehicle import load_vehicle
 
     shipped = load_vehicle(SHIPPED_TOML)
-    other = load_vehicle(
-        _vehicle_file(
-            tmp_path, "my_car.toml", peak_power_kw="50.0", best_speed_rpm="5000.0",
-            best_efficiency="0.93",
-        )
-    )
+    other = load_vehicle(vehicle_file(tmp_path, "my_car.toml", **OTHER_MOTOR))
     results = {}
     for name, vehicle in (("shipped", shipped), ("other", other)):
         results[name] = analyze_frames(_motor_trace(), vehicle=vehicle)
@@ -124,9 +94,11 @@ def test_efficiency_map_is_the_analysed_vehicles_motor(tmp_path):
         assert _cell(maps[name], 5000.0, 50.0) == pytest.approx(want, rel=1e-12)
     assert _cell(maps["other"], 5000.0, 50.0) != pytest.approx(_cell(maps["shipped"], 5000.0, 50.0))
     # the mean efficiency in report.json and the map in report.rrd follow the vehicle too
-    mean = {n: r.report["operating_points"]["rig"]["mean_efficiency_time"] for n, r in results.items()}
+    mean = {
+        n: r.report["operating_points"]["rig"]["mean_efficiency_time"] for n, r in results.items()
+    }
     assert mean["other"] != pytest.approx(mean["shipped"], rel=1e-3)
-    images = {name: _rrd_map(tmp_path / name / "report.rrd") for name in results}
+    images = {name: rrd_efficiency_map(tmp_path / name / "report.rrd") for name in results}
     for name in results:
         np.testing.assert_array_equal(images[name], map_rgb(maps[name]).ravel())
     assert not np.array_equal(images["other"], images["shipped"])
@@ -137,9 +109,7 @@ def test_a_broken_motor_map_is_an_error_not_another_map(tmp_path):
     from rigval.sims.vehicle import load_vehicle
 
     (tmp_path / "bad_map.csv").write_text("speed_rpm,torque_nm,efficiency\n0,0,zero\n")
-    vehicle = load_vehicle(
-        _vehicle_file(tmp_path, "v.toml", model='"table"', table='"bad_map.csv"')
-    )
+    vehicle = load_vehicle(vehicle_file(tmp_path, "v.toml", model='"table"', table='"bad_map.csv"'))
     with pytest.raises(RigvalError, match="bad_map.csv: line 2, column efficiency"):
         analyze_frames(_motor_trace(), vehicle=vehicle)
 

@@ -2,6 +2,7 @@
 
 import json
 from functools import cache
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -123,6 +124,70 @@ def test_cli_analyze_writes_report(tmp_path, capsys):
         "warnings",
     ):
         assert key in doc
+
+
+def _count_writes(monkeypatch, name: str) -> list[str]:
+    """Record every opening for writing of a file called `name` (Path.write_*, Path.open,
+    open); the calls these make inside each other count once."""
+    import builtins
+    import io
+    import pathlib
+
+    seen: list[str] = []
+    depth = [0]
+
+    def spy(real, path_of):
+        def wrapper(*args, **kwargs):
+            mode = kwargs.get("mode", args[1] if len(args) > 1 else "r")
+            writing = real.__name__.startswith("write") or any(c in str(mode) for c in "wax+")
+            if depth[0] == 0 and writing and Path(path_of(*args)).name == name:
+                seen.append(str(path_of(*args)))
+            depth[0] += 1
+            try:
+                return real(*args, **kwargs)
+            finally:
+                depth[0] -= 1
+
+        return wrapper
+
+    for attr in ("write_text", "write_bytes", "open"):
+        real = getattr(pathlib.Path, attr)
+        monkeypatch.setattr(pathlib.Path, attr, spy(real, lambda self, *_: self))
+    opened = spy(builtins.open, lambda file, *_: file)
+    monkeypatch.setattr(builtins, "open", opened)
+    monkeypatch.setattr(io, "open", opened)
+    return seen
+
+
+def test_cli_analyze_writes_report_json_once_for_the_analysed_vehicle(tmp_path, monkeypatch):
+    from rigval.analysis.operating_points import operating_points
+    from rigval.analysis.reports.rrd_report import map_rgb
+    from rigval.sims.vehicle import load_vehicle
+
+    from .vehicle_file import OTHER_MOTOR, rrd_efficiency_map, vehicle_file
+
+    sim = _nedc_sim()
+    sim_file = tmp_path / "sim.parquet"
+    sim.to_parquet(sim_file)
+    path = write_synthetic_recording(
+        tmp_path / "run.mcap", sim.iloc[:3000], metadata={"cycle": "NEDC"}
+    )
+    my_car = vehicle_file(tmp_path, "my_car.toml", **OTHER_MOTOR)
+    out = tmp_path / "o"
+    writes = _count_writes(monkeypatch, "report.json")
+    argv = ["analyze", str(path), "--sim", str(sim_file), "--vehicle", str(my_car)]
+    assert main([*argv, "--out", str(out)]) == 0
+    assert writes == [str(out / "report.json")]
+    doc = json.loads((out / "report.json").read_text())
+    assert doc["verdict"] in ("PASS", "FAIL") and doc["criteria"]  # the judged copy
+    assert doc["soc_start_pct"] == pytest.approx(95.0, abs=0.01)  # with the analysis keys
+    # the report's efficiency map is my_car's motor, not the shipped C70GB's
+    aligned = pd.read_parquet(out / "aligned.parquet")
+    image = rrd_efficiency_map(out / "report.rrd")
+    mine = operating_points(aligned, load_vehicle(my_car)).efficiency_map
+    shipped = operating_points(aligned, load_vehicle(None)).efficiency_map
+    np.testing.assert_array_equal(image, map_rgb(mine).ravel())
+    assert not np.array_equal(image, map_rgb(shipped).ravel())
 
 
 def test_not_a_recording_is_a_rigval_error(tmp_path):

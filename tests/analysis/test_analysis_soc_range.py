@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from rigval.analysis.range import energy_range_km, extrapolated_range_km, usable_energy_kwh
+from rigval.analysis.range_estimate import energy_range_km, extrapolated_range_km, usable_energy_kwh
 from rigval.analysis.soc import (
     battery_rating,
     cumulative_integral,
