@@ -37,7 +37,7 @@ class SessionOptions:
     rotate_s: float | None = None
     decode: bool = True
     metadata: dict[str, str] = field(default_factory=dict)
-    chunk_seconds: float = 0.5
+    chunk_s: float = 0.5
     block_period_s: float = 0.1
     max_queue: int = 2_000_000
     fsync: bool = False
@@ -88,7 +88,7 @@ class LoggingSession:
         specs = [{"name": b.name, "dbcs": dbcs[b.name], "config": b.metadata(),
                   "decode": options.decode} for b in buses]
         bounds = {"rotate_bytes": options.rotate_bytes, "rotate_s": options.rotate_s,
-                  "chunk_seconds": options.chunk_seconds, "fsync": options.fsync}
+                  "chunk_s": options.chunk_s, "fsync": options.fsync}
         try:  # before any receive thread starts: the recording process may be forked
             if options.recording_process:
                 self.recording = RecordingProcess(Path(options.out), rotating, start, specs,

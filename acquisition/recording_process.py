@@ -40,7 +40,7 @@ class RecordingProcess:
 
     def __init__(self, out: Path, rotating: bool, start: datetime, buses: Sequence[dict],
                  metadata: Mapping[str, str], *, rotate_bytes: int | None = None,
-                 rotate_s: float | None = None, chunk_seconds: float = 0.5,
+                 rotate_s: float | None = None, chunk_s: float = 0.5,
                  fsync: bool = False):
         self.rotate_bytes = rotate_bytes
         self.rotate_s = rotate_s
@@ -53,7 +53,7 @@ class RecordingProcess:
         self._status, child_status = ctx.Pipe(duplex=False)
         spec = {"out": Path(out), "rotating": rotating, "start": start, "buses": list(buses),
                 "metadata": dict(metadata), "rotate_bytes": rotate_bytes,
-                "rotate_s": rotate_s, "chunk_seconds": chunk_seconds, "fsync": fsync}
+                "rotate_s": rotate_s, "chunk_s": chunk_s, "fsync": fsync}
         self._process = ctx.Process(
             target=_serve, args=(child_commands, child_status, spec,
                                  (self._commands, self._status)),
@@ -180,7 +180,7 @@ def _serve(commands, status, spec: dict, parent_ends: tuple) -> None:
         recording = RotatingRecording(
             make_namer(spec["out"], spec["rotating"], spec["start"]), spec["buses"],
             spec["metadata"], rotate_bytes=spec["rotate_bytes"], rotate_s=spec["rotate_s"],
-            chunk_seconds=spec["chunk_seconds"], fsync=spec["fsync"])
+            chunk_s=spec["chunk_s"], fsync=spec["fsync"])
     except Exception as exc:  # noqa: BLE001 - every failure goes back as one line
         report("error", _text(exc))
         return

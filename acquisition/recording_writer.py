@@ -1,7 +1,7 @@
 """`RecordingWriter`: writes a rigval MCAP recording (raw blocks, decoded layer, DBCs, metadata).
 
 Loggers, the virtual rig's recorder and `rigval import` all feed it `RawFrames` blocks or
-python-can Messages. Chunks are closed at least every `chunk_seconds` (crash safety: a
+python-can Messages. Chunks are closed at least every `chunk_s` (crash safety: a
 SIGKILL loses at most that much), and the file stays readable after a write error.
 """
 
@@ -57,14 +57,14 @@ class _Bus:
 class RecordingWriter:
     """Writes one recording file. Use as a context manager or call `close()`."""
 
-    def __init__(self, path: str | Path, *, chunk_seconds: float = 0.5,
+    def __init__(self, path: str | Path, *, chunk_s: float = 0.5,
                  chunk_bytes: int = 4 << 20, fsync: bool = False):
         self.path = Path(path)
         try:
             self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
         except OSError as exc:
             raise RigvalError(f"cannot write {self.path}: {exc.strerror}") from None
-        self.chunk_seconds = chunk_seconds
+        self.chunk_s = chunk_s
         self._broken = False
         self._closed = False
         self._attached: dict[str, bytes] = {}
@@ -232,8 +232,8 @@ class RecordingWriter:
         self.maybe_close_chunk()
 
     def maybe_close_chunk(self) -> None:
-        """Close the open chunks if `chunk_seconds` passed since the last close."""
-        if time.monotonic() - self._w.last_close_monotonic >= self.chunk_seconds:
+        """Close the open chunks if `chunk_s` passed since the last close."""
+        if time.monotonic() - self._w.last_close_monotonic >= self.chunk_s:
             self.close_chunk()
 
     def _decode_pending(self, state: _Bus) -> None:

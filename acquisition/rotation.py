@@ -50,13 +50,13 @@ class RotatingRecording:
 
     def __init__(self, namer: Callable[[int], Path], buses: Sequence[dict],
                  metadata: Mapping[str, str], *, rotate_bytes: int | None = None,
-                 rotate_s: float | None = None, chunk_seconds: float = 0.5, fsync: bool = False):
+                 rotate_s: float | None = None, chunk_s: float = 0.5, fsync: bool = False):
         self.namer = namer
         self.buses = list(buses)  # dicts: name, dbcs, config, decode
         self.metadata = dict(metadata)
         self.rotate_bytes = rotate_bytes
         self.rotate_s = rotate_s
-        self.chunk_seconds = chunk_seconds
+        self.chunk_s = chunk_s
         self.fsync = fsync
         self.files: list[Path] = []
         self.writer: RecordingWriter | None = None
@@ -67,7 +67,7 @@ class RotatingRecording:
     def _open_next(self) -> None:
         k = len(self.files) + 1
         path = self.namer(k)
-        writer = RecordingWriter(path, chunk_seconds=self.chunk_seconds, fsync=self.fsync)
+        writer = RecordingWriter(path, chunk_s=self.chunk_s, fsync=self.fsync)
         try:
             meta = dict(self.metadata)
             meta["segment"] = str(k)

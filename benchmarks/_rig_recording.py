@@ -25,7 +25,7 @@ def write_like_logger(path: Path, frames, decode: bool, block_s: float = 0.1,
     ts = frames.timestamp_ns
     step = int(block_s * 1e9)
     per_chunk = max(1, round(chunk_s / block_s))
-    with RecordingWriter(path, chunk_seconds=1e9) as w:
+    with RecordingWriter(path, chunk_s=1e9) as w:
         for bus in frames.bus_names:
             w.add_bus(bus, dbcs=[("rig.dbc", text)] if decode else (), decode=decode)
         edges = np.arange(int(ts[0]), int(ts[-1]) + step, step)

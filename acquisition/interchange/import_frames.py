@@ -96,7 +96,7 @@ def import_file(source: str | Path, out: str | Path, dbcs: list[str | Path] | No
             "rigval_version": rigval.__version__}
     part = out.with_name(out.name + ".part")
     try:
-        with RecordingWriter(part, chunk_seconds=math.inf) as writer:
+        with RecordingWriter(part, chunk_s=math.inf) as writer:
             writer.add_session_metadata(meta)
             for name in frames.bus_names:
                 writer.add_bus(name, dbcs=texts, decode=decode,

@@ -108,7 +108,7 @@ def record_direct(path: str | Path, run: RigRun, *, decode: bool = True,
     part = path.with_name(path.name + ".part")
     frames = run.traffic.frames
     try:
-        with _FixedTimeWriter(part, run.traffic.start_ns, chunk_seconds=math.inf) as writer:
+        with _FixedTimeWriter(part, run.traffic.start_ns, chunk_s=math.inf) as writer:
             writer.add_session_metadata(session_metadata(run))
             writer.add_bus(BUS_NAME, dbcs=[(run.dbc_name, run.dbc_text)], config=BUS_CONFIG,
                            decode=decode)

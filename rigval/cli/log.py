@@ -108,7 +108,7 @@ def run(args) -> int:
         rotate_bytes=int(_positive(args.rotate_mb, "--rotate-mb") * 1e6) if args.rotate_mb
         else None,
         rotate_s=_positive(args.rotate_s, "--rotate-s"), decode=not args.no_decode,
-        metadata=meta, chunk_seconds=_positive(args.chunk_s, "--chunk-s"), fsync=args.fsync)
+        metadata=meta, chunk_s=_positive(args.chunk_s, "--chunk-s"), fsync=args.fsync)
     live = _live_view(args.rerun, buses) if args.rerun is not None else None
     try:
         session = LoggingSession(buses, options, status=not args.quiet,
