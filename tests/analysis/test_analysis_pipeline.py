@@ -95,13 +95,19 @@ def test_missing_signals_and_metadata_give_warnings_and_partial_report(tmp_path)
     assert any("dc_current_a: not in the rig trace" in w for w in r2.warnings)
 
 
-def test_cli_analyze_writes_report(tmp_path, capsys):
+def _short_recording(tmp_path: Path) -> tuple[Path, Path]:
+    """The first 300 s of the simulated NEDC as a recording, and the whole run as sim.parquet."""
     sim = _nedc_sim()
     sim_file = tmp_path / "sim.parquet"
     sim.to_parquet(sim_file)
     path = write_synthetic_recording(
         tmp_path / "run.mcap", sim.iloc[:3000], metadata={"cycle": "NEDC"}
     )
+    return path, sim_file
+
+
+def test_cli_analyze_writes_report(tmp_path, capsys):
+    path, sim_file = _short_recording(tmp_path)
     code = main(
         ["analyze", str(path), "--sim", str(sim_file), "--out", str(tmp_path / "o"), "--json"]
     )
@@ -166,12 +172,7 @@ def test_cli_analyze_writes_report_json_once_for_the_analysed_vehicle(tmp_path, 
 
     from .vehicle_file import OTHER_MOTOR, rrd_efficiency_map, vehicle_file
 
-    sim = _nedc_sim()
-    sim_file = tmp_path / "sim.parquet"
-    sim.to_parquet(sim_file)
-    path = write_synthetic_recording(
-        tmp_path / "run.mcap", sim.iloc[:3000], metadata={"cycle": "NEDC"}
-    )
+    path, sim_file = _short_recording(tmp_path)
     my_car = vehicle_file(tmp_path, "my_car.toml", **OTHER_MOTOR)
     out = tmp_path / "o"
     writes = _count_writes(monkeypatch, "report.json")
