@@ -230,20 +230,4 @@ def _merge_by_bus(blocks: list[RawFrames]) -> list[RawFrames]:
     groups: dict[tuple[str, ...], list[RawFrames]] = {}
     for b in blocks:
         groups.setdefault(tuple(b.bus_names), []).append(b)
-    merged = []
-    for names, group in groups.items():
-        if len(group) == 1:
-            merged.append(group[0])
-            continue
-        width = max(b.data.shape[1] for b in group)
-        data = np.concatenate(
-            [np.pad(b.data, ((0, 0), (0, width - b.data.shape[1]))) for b in group]
-        )
-        cols = [
-            np.concatenate([getattr(b, k) for b in group])
-            for k in ("timestamp_ns", "arbitration_id", "flags", "dlc", "length", "bus")
-        ]
-        merged.append(
-            RawFrames(cols[0], cols[1], cols[2], cols[3], cols[4], data, cols[5], list(names))
-        )
-    return merged
+    return [group[0] if len(group) == 1 else RawFrames.concat(group) for group in groups.values()]

@@ -4,7 +4,8 @@ One row per frame. Readers return this, decoders and exporters consume it, so no
 downstream builds a `can.Message` per frame.
 """
 
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import Field, dataclass, field, fields, replace
 
 import numpy as np
 
@@ -29,6 +30,10 @@ class RawFrames:
     length: uint8, data length in bytes; data: uint8 (N, W), zero padded, W = widest frame;
     bus: uint16 index into bus_names; device_timestamp_ns: int64 or None where the
     interface gave none (-1 marks a frame without one).
+
+    Every field but `bus_names` is a per-row column, so `take` and `concat` keep any column
+    added here; an optional one names in its field metadata the value `concat` fills in
+    for parts without it.
     """
 
     timestamp_ns: np.ndarray
@@ -39,10 +44,45 @@ class RawFrames:
     data: np.ndarray
     bus: np.ndarray
     bus_names: list[str] = field(default_factory=list)
-    device_timestamp_ns: np.ndarray | None = None
+    device_timestamp_ns: np.ndarray | None = field(default=None, metadata={"missing": -1})
 
     def __len__(self) -> int:
         return int(self.timestamp_ns.shape[0])
+
+    def take(self, rows: np.ndarray | slice) -> "RawFrames":
+        """The frames at `rows` (index array, boolean mask or slice), every column kept."""
+        columns = {f.name: None if (col := getattr(self, f.name)) is None else col[rows]
+                   for f in _row_fields()}
+        return replace(self, **columns, bus_names=list(self.bus_names))
+
+    @classmethod
+    def concat(cls, parts: Sequence["RawFrames"]) -> "RawFrames":
+        """The rows of `parts` one after another, every column kept: data zero padded to the
+        widest part, bus names merged in order of appearance (indices renumbered), and
+        an optional column a part lacks filled with its `missing` value (-1 for
+        device_timestamp_ns)."""
+        if not parts:
+            raise ValueError("RawFrames.concat needs at least one part")
+        names = list(dict.fromkeys(name for part in parts for name in part.bus_names))
+        columns = {}
+        for f in _row_fields():
+            cols = [getattr(part, f.name) for part in parts]
+            present = [col for col in cols if col is not None]
+            if not present:
+                columns[f.name] = None
+                continue
+            if len(present) < len(cols):
+                cols = [np.full(len(part), f.metadata["missing"], present[0].dtype)
+                        if col is None else col for part, col in zip(parts, cols, strict=True)]
+            if f.name == "bus" and any(part.bus_names != names for part in parts):
+                cols = [np.array([names.index(n) for n in part.bus_names], np.uint16)[col]
+                        for part, col in zip(parts, cols, strict=True)]
+            if present[0].ndim == 2:  # data: pad every part to the widest
+                width = max(col.shape[1] for col in cols)
+                cols = [col if col.shape[1] == width else
+                        np.pad(col, ((0, 0), (0, width - col.shape[1]))) for col in cols]
+            columns[f.name] = np.concatenate(cols)
+        return cls(**columns, bus_names=names)
 
     @property
     def is_extended(self) -> np.ndarray:
@@ -55,3 +95,8 @@ class RawFrames:
     @property
     def is_fd(self) -> np.ndarray:
         return (self.flags & FLAG_FD) != 0
+
+
+def _row_fields() -> list[Field]:
+    """RawFrames' per-row columns: every field but `bus_names`."""
+    return [f for f in fields(RawFrames) if f.name != "bus_names"]

@@ -13,6 +13,7 @@ import multiprocessing
 import signal
 import time
 from collections.abc import Mapping, Sequence
+from dataclasses import fields
 from datetime import datetime
 from pathlib import Path
 
@@ -25,7 +26,8 @@ from rigval.base.errors import RigvalError
 START_TIMEOUT_S = 60.0  # a fresh interpreter (spawn) imports numpy, cantools and mcap
 CLOSE_TIMEOUT_S = 120.0  # the backlog of a saturated multi-bus session still has to be written
 TICK_S = 0.1  # how often an idle recording process checks the chunk time bound
-_COLUMNS = ("timestamp_ns", "arbitration_id", "flags", "dlc", "length", "data")
+# what is piped per block: every RawFrames column but the bus (one bus per block)
+_COLUMNS = tuple(f.name for f in fields(RawFrames) if f.name not in ("bus", "bus_names"))
 
 
 def _context():
@@ -115,7 +117,7 @@ class RecordingProcess:
     # -- the RotatingRecording interface ---------------------------------------------------
     def write(self, bus: str, frames: RawFrames, first_sequence: int) -> None:
         columns = tuple(getattr(frames, k) for k in _COLUMNS)
-        self._send(("write", bus, first_sequence, columns, frames.device_timestamp_ns))
+        self._send(("write", bus, first_sequence, columns))
 
     def tick(self) -> None:
         """The child closes chunks on its own clock; here only errors are collected."""
@@ -203,9 +205,9 @@ def _serve(commands, status, spec: dict, parent_ends: tuple) -> None:
             if failed:
                 continue
             if op == "write":
-                _, bus, first_sequence, columns, device_ns = command
-                frames = RawFrames(*columns, bus=np.zeros(columns[0].shape[0], np.uint16),
-                                   bus_names=[bus], device_timestamp_ns=device_ns)
+                _, bus, first_sequence, columns = command
+                frames = RawFrames(**dict(zip(_COLUMNS, columns, strict=True)),
+                                   bus=np.zeros(columns[0].shape[0], np.uint16), bus_names=[bus])
                 recording.write(bus, frames, first_sequence)
                 report("bytes", recording.bytes_written)
             elif op == "rollover":

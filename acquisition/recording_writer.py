@@ -8,6 +8,7 @@ SIGKILL loses at most that much), and the file stays readable after a write erro
 import contextlib
 import time
 from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import replace
 from pathlib import Path
 
 import can
@@ -186,13 +187,11 @@ class RecordingWriter:
         names = frames.bus_names
         if len(names) == 1 or (frames.bus == frames.bus[0]).all():
             bus = names[int(frames.bus[0])]
-            one = frames if len(names) == 1 else _select(frames, slice(None), bus)
-            self.write_bus_frames(bus, one, (first_sequence or {}).get(bus))
+            self.write_bus_frames(bus, frames, (first_sequence or {}).get(bus))
             return
         for index in np.unique(frames.bus):
-            rows = np.flatnonzero(frames.bus == index)
             bus = names[int(index)]
-            self.write_bus_frames(bus, _select(frames, rows, bus),
+            self.write_bus_frames(bus, frames.take(frames.bus == index),
                                   (first_sequence or {}).get(bus))
 
     def write_messages(self, bus: str, messages: Sequence[can.Message]) -> None:
@@ -202,8 +201,9 @@ class RecordingWriter:
 
     def write_bus_frames(self, bus: str, frames: RawFrames,
                          first_sequence: int | None = None) -> None:
-        """Write a block of frames of one bus; `first_sequence` numbers its first frame
-        (default: right after the previous block), so gaps mark frames lost upstream."""
+        """Write a block of frames of one bus (every row, whatever its bus index says);
+        `first_sequence` numbers its first frame (default: right after the previous block),
+        so gaps mark frames lost upstream."""
         state = self._buses.get(bus)
         if state is None:
             raise RigvalError(f"{self.path}: frames for undeclared bus {bus!r}")
@@ -211,7 +211,8 @@ class RecordingWriter:
         if n == 0:
             return
         seq = state.next_sequence if first_sequence is None else int(first_sequence)
-        frames.bus_names = [bus]
+        if frames.bus_names != [bus]:
+            frames = replace(frames, bus=np.zeros(n, np.uint16), bus_names=[bus])
         payload = encode_block(frames, seq)
         ts = frames.timestamp_ns
         first = int(ts[0])
@@ -241,7 +242,7 @@ class RecordingWriter:
         cost per call, so batching 0.5 s of frames keeps the decoded layer cheap)."""
         if not state.pending:
             return
-        frames = state.pending[0] if len(state.pending) == 1 else _concat(state.pending)
+        frames = state.pending[0] if len(state.pending) == 1 else RawFrames.concat(state.pending)
         state.pending, state.pending_frames = [], 0
 
         def write():
@@ -285,26 +286,6 @@ class RecordingWriter:
         self.close()
 
 
-def _concat(blocks: list[RawFrames]) -> RawFrames:
-    width = max(b.data.shape[1] for b in blocks)
-    data = np.concatenate([b.data if b.data.shape[1] == width else
-                           np.pad(b.data, ((0, 0), (0, width - b.data.shape[1])))
-                           for b in blocks])
-    cat = lambda k: np.concatenate([getattr(b, k) for b in blocks])  # noqa: E731
-    return RawFrames(cat("timestamp_ns"), cat("arbitration_id"), cat("flags"), cat("dlc"),
-                     cat("length"), data, cat("bus"), list(blocks[0].bus_names))
-
-
-def _select(frames: RawFrames, rows, bus: str) -> RawFrames:
-    dev = frames.device_timestamp_ns
-    return RawFrames(
-        timestamp_ns=frames.timestamp_ns[rows], arbitration_id=frames.arbitration_id[rows],
-        flags=frames.flags[rows], dlc=frames.dlc[rows], length=frames.length[rows],
-        data=frames.data[rows], bus=np.zeros(len(frames.timestamp_ns[rows]), np.uint16),
-        bus_names=[bus], device_timestamp_ns=None if dev is None else dev[rows],
-    )
-
-
 def write_recording(path: str | Path, frames: RawFrames, *,
                     dbcs: Mapping[str, Sequence[tuple[str, str]]] | None = None,
                     metadata: Mapping[str, str] | None = None, decode: bool = True,
@@ -318,7 +299,7 @@ def write_recording(path: str | Path, frames: RawFrames, *,
         for index, bus in enumerate(frames.bus_names):
             rows = np.flatnonzero(frames.bus == index)
             for start in range(0, rows.size, block_frames):
-                writer.write_bus_frames(bus, _select(frames, rows[start:start + block_frames], bus))
+                writer.write_bus_frames(bus, frames.take(rows[start:start + block_frames]))
 
 
 def iter_message_blocks(messages: Iterable[can.Message], size: int = 8192):

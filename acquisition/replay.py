@@ -62,12 +62,6 @@ def open_send_bus(interface: str, channel: str, *, fd: bool = False,
         raise RigvalError(f"cannot open {interface} channel {channel!r}: {text}") from None
 
 
-def _slice(frames: RawFrames, lo: int, hi: int) -> RawFrames:
-    return RawFrames(frames.timestamp_ns[lo:hi], frames.arbitration_id[lo:hi],
-                     frames.flags[lo:hi], frames.dlc[lo:hi], frames.length[lo:hi],
-                     frames.data[lo:hi], frames.bus[lo:hi], frames.bus_names)
-
-
 def send_frames(bus: can.BusABC, frames: RawFrames, *, speed: float = 1.0,
                 loop: bool = False, stop: threading.Event | None = None,
                 status: bool = False, label: str = "replay") -> SendStats:
@@ -94,7 +88,7 @@ def send_frames(bus: can.BusABC, frames: RawFrames, *, speed: float = 1.0,
         base = start + stats.passes * period_s
         for lo in range(0, n, BLOCK_FRAMES):
             hi = min(lo + BLOCK_FRAMES, n)
-            messages = to_messages(_slice(frames, lo, hi))
+            messages = to_messages(frames.take(slice(lo, hi)))
             due = base + rel_s[lo:hi]
             i = 0
             while i < hi - lo:
@@ -137,10 +131,7 @@ def load_for_replay(path: str | Path, bus: str | None = None,
     if len(frames) == 0:
         raise RigvalError(f"{path}: no frames to replay")
     if not error_frames:
-        keep = np.flatnonzero((frames.flags & FLAG_ERROR) == 0)
-        frames = RawFrames(frames.timestamp_ns[keep], frames.arbitration_id[keep],
-                           frames.flags[keep], frames.dlc[keep], frames.length[keep],
-                           frames.data[keep], frames.bus[keep], frames.bus_names)
+        frames = frames.take((frames.flags & FLAG_ERROR) == 0)
     return frames
 
 

@@ -21,7 +21,7 @@ def rig_frames(db: Database, seconds: float, start_ns: int = 1_765_000_000_000_0
     """Frames of every cyclic DBC message for `seconds` (cycle times divided by `speedup`),
     one copy per bus, time-sorted. Signal values follow slow sinusoids within their range."""
     rng = np.random.default_rng(seed)
-    cols: dict[str, list] = {k: [] for k in ("ts", "id", "flags", "dlc", "len", "data", "bus")}
+    parts = []
     width = max(m.length for m in db.messages)
     for b, _ in enumerate(bus_names):
         for message in db.messages:
@@ -35,19 +35,13 @@ def rig_frames(db: Database, seconds: float, start_ns: int = 1_765_000_000_000_0
             payload[:, :message.length] = _encode_series(message, n, rng)
             flags = (FLAG_EXTENDED if message.is_extended_frame else 0) | (
                 FLAG_FD | FLAG_BRS if message.is_fd else 0)
-            cols["ts"].append(t)
-            cols["id"].append(np.full(n, message.frame_id, np.uint32))
-            cols["flags"].append(np.full(n, flags, np.uint8))
-            cols["dlc"].append(np.full(n, _dlc_of(message.length), np.uint8))
-            cols["len"].append(np.full(n, message.length, np.uint8))
-            cols["data"].append(payload)
-            cols["bus"].append(np.full(n, b, np.uint16))
-    ts = np.concatenate(cols["ts"])
-    order = np.argsort(ts, kind="stable")
-    return RawFrames(ts[order], np.concatenate(cols["id"])[order],
-                     np.concatenate(cols["flags"])[order], np.concatenate(cols["dlc"])[order],
-                     np.concatenate(cols["len"])[order], np.concatenate(cols["data"])[order],
-                     np.concatenate(cols["bus"])[order], list(bus_names))
+            parts.append(RawFrames(
+                t, np.full(n, message.frame_id, np.uint32), np.full(n, flags, np.uint8),
+                np.full(n, _dlc_of(message.length), np.uint8),
+                np.full(n, message.length, np.uint8), payload, np.full(n, b, np.uint16),
+                list(bus_names)))
+    frames = RawFrames.concat(parts)
+    return frames.take(np.argsort(frames.timestamp_ns, kind="stable"))
 
 
 def _encode_series(message, n: int, rng) -> np.ndarray:

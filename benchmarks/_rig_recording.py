@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 
 from rigval.acquisition.dbc import load_dbc, rig_dbc_path
-from rigval.acquisition.recording_writer import RecordingWriter, _select
+from rigval.acquisition.recording_writer import RecordingWriter
 from rigval.acquisition.synthetic_traffic import rig_frames
 
 # rig.dbc sends 430 frames/s per bus; x20 gives ~8,600 frames/s, a saturated 1 Mbit/s bus
@@ -35,6 +35,6 @@ def write_like_logger(path: Path, frames, decode: bool, block_s: float = 0.1,
             for index, bus in enumerate(frames.bus_names):
                 sel = rows[frames.bus[rows] == index]
                 if sel.size:
-                    w.write_bus_frames(bus, _select(frames, sel, bus))
+                    w.write_bus_frames(bus, frames.take(sel))
             if (k + 1) % per_chunk == 0:
                 w.close_chunk()

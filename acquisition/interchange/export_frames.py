@@ -5,7 +5,6 @@ import os
 from pathlib import Path
 
 import can
-import numpy as np
 
 from rigval.acquisition.interchange.formats import FORMATS, format_of, losses
 from rigval.acquisition.interchange.messages import quiet_python_can, to_messages
@@ -44,19 +43,12 @@ def write_frames(path: str | Path, frames: RawFrames, key: str) -> None:
         write_mf4(path, frames)
         return
     if key == "trc":  # the TRC writer cannot write FD, error or remote frames
-        keep = np.flatnonzero((frames.flags & (FLAG_FD | FLAG_ERROR | FLAG_REMOTE)) == 0)
-        frames = RawFrames(frames.timestamp_ns[keep], frames.arbitration_id[keep],
-                           frames.flags[keep], frames.dlc[keep], frames.length[keep],
-                           frames.data[keep], frames.bus[keep], frames.bus_names)
+        frames = frames.take((frames.flags & (FLAG_FD | FLAG_ERROR | FLAG_REMOTE)) == 0)
     writer = _writer(path, key)
     try:
         with quiet_python_can():
             for lo in range(0, len(frames), BLOCK):
-                sl = slice(lo, lo + BLOCK)
-                part = RawFrames(frames.timestamp_ns[sl], frames.arbitration_id[sl],
-                                 frames.flags[sl], frames.dlc[sl], frames.length[sl],
-                                 frames.data[sl], frames.bus[sl], frames.bus_names)
-                for msg in to_messages(part):
+                for msg in to_messages(frames.take(slice(lo, lo + BLOCK))):
                     writer.on_message_received(msg)
     finally:
         writer.stop()

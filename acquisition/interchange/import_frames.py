@@ -15,7 +15,7 @@ from rigval.acquisition.dbc import load_dbc_text, read_dbc_text, rig_dbc_path
 from rigval.acquisition.interchange.formats import FORMATS, format_of
 from rigval.acquisition.interchange.messages import from_messages, quiet_python_can
 from rigval.acquisition.raw_frames import FLAG_ERROR, FLAG_EXTENDED, FLAG_REMOTE, RawFrames
-from rigval.acquisition.recording_writer import RecordingWriter, _select
+from rigval.acquisition.recording_writer import RecordingWriter
 from rigval.base.errors import RigvalError
 
 BLOCK_FRAMES = 8192  # frames per raw block
@@ -105,8 +105,7 @@ def import_file(source: str | Path, out: str | Path, dbcs: list[str | Path] | No
             for index, name in enumerate(frames.bus_names):
                 rows = np.flatnonzero(frames.bus == index)
                 for lo in range(0, rows.size, BLOCK_FRAMES):
-                    writer.write_bus_frames(name, _select(frames, rows[lo:lo + BLOCK_FRAMES],
-                                                          name))
+                    writer.write_bus_frames(name, frames.take(rows[lo:lo + BLOCK_FRAMES]))
         os.replace(part, out)
     except BaseException:
         part.unlink(missing_ok=True)

@@ -38,27 +38,19 @@ def from_messages(messages: list[can.Message], bus: str | None = None) -> RawFra
     """Time-sorted RawFrames of Messages read from a file; one bus per channel, or all on
     `bus`. FD DLC codes are recomputed from the data length."""
     names = [bus or channel_name(m.channel) for m in messages]
-    order_names = list(dict.fromkeys(names)) or [bus or "can0"]
-    parts, index = [], []
-    for k, name in enumerate(order_names):
-        rows = [i for i, n in enumerate(names) if n == name]
-        part = frames_from_messages([messages[i] for i in rows], name)
-        parts.append(part)
-        index.append(np.full(len(rows), k, np.uint16))
-    width = max((p.data.shape[1] for p in parts), default=0)
-    cat = lambda key: np.concatenate([getattr(p, key) for p in parts])  # noqa: E731
-    data = np.concatenate([np.pad(p.data, ((0, 0), (0, width - p.data.shape[1])))
-                           for p in parts]) if parts else np.zeros((0, 0), np.uint8)
-    flags, length, dlc = cat("flags"), cat("length"), cat("dlc")
-    fd = (flags & FLAG_FD) != 0
+    if not messages:
+        return frames_from_messages([], bus or "can0")
+    parts = [frames_from_messages([m for m, n in zip(messages, names, strict=True) if n == name],
+                                  name) for name in dict.fromkeys(names)]
+    frames = RawFrames.concat(parts)
+    fd = (frames.flags & FLAG_FD) != 0
     # CAN FD has no remote frames (ISO 11898-1); python-can's ASC reader flags an empty FD
     # frame as remote
-    flags = np.where(fd, flags & ~np.uint8(FLAG_REMOTE), flags).astype(np.uint8)
-    dlc = np.where(fd, np.searchsorted(FD_DLC_TO_LEN, length), dlc).astype(np.uint8)
-    ts = cat("timestamp_ns")
-    order = np.argsort(ts, kind="stable")
-    return RawFrames(ts[order], cat("arbitration_id")[order], flags[order], dlc[order],
-                     length[order], data[order], np.concatenate(index)[order], order_names)
+    frames.flags = np.where(fd, frames.flags & ~np.uint8(FLAG_REMOTE), frames.flags
+                            ).astype(np.uint8)
+    frames.dlc = np.where(fd, np.searchsorted(FD_DLC_TO_LEN, frames.length), frames.dlc
+                          ).astype(np.uint8)
+    return frames.take(np.argsort(frames.timestamp_ns, kind="stable"))
 
 
 @contextlib.contextmanager

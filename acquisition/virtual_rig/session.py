@@ -15,7 +15,7 @@ import numpy as np
 
 import rigval
 from rigval.acquisition.dbc import load_dbc_text, read_dbc_text, rig_dbc_path
-from rigval.acquisition.recording_writer import RecordingWriter, _select
+from rigval.acquisition.recording_writer import RecordingWriter
 from rigval.acquisition.virtual_rig.config import RigConfig
 from rigval.acquisition.virtual_rig.plant import Plant, run_plant
 from rigval.acquisition.virtual_rig.traffic import Traffic, generate_traffic
@@ -118,7 +118,7 @@ def record_direct(path: str | Path, run: RigRun, *, decode: bool = True,
             edges = np.append(edges, len(frames))
             for lo, hi in zip(edges[:-1], edges[1:], strict=True):
                 if hi > lo:
-                    writer.write_bus_frames(BUS_NAME, _select(frames, slice(lo, hi), BUS_NAME))
+                    writer.write_bus_frames(BUS_NAME, frames.take(slice(lo, hi)))
             writer.write_bus_stats(BUS_NAME, {"frames": len(frames),
                                               "error_frames": run.traffic.stats["error_frames"],
                                               "lost_frames": 0})

@@ -35,14 +35,12 @@ def write_in_blocks(writer, frames, block_s: float, close_chunks: bool = True) -
     """Write frames bus by bus in time blocks, closing chunks per block like the logger."""
     import numpy as np
 
-    from rigval.acquisition.recording_writer import _select
-
     ts = frames.timestamp_ns
     edges = np.arange(int(ts[0]), int(ts[-1]) + int(block_s * 1e9), int(block_s * 1e9))
     for lo, hi in zip(edges[:-1], edges[1:], strict=True):
         for index, bus in enumerate(frames.bus_names):
             rows = np.flatnonzero((ts >= lo) & (ts < hi) & (frames.bus == index))
             if rows.size:
-                writer.write_bus_frames(bus, _select(frames, rows, bus))
+                writer.write_bus_frames(bus, frames.take(rows))
         if close_chunks:
             writer.close_chunk()

@@ -25,8 +25,10 @@ START_NS = 1_765_000_000_123_456_789
 
 def random_frames(n: int, *, seed: int = 0, fd: bool = True, remote: bool = True,
                   error: bool = True, extended: bool = True, buses: tuple[str, ...] = ("can0",),
-                  step_ns: int = 20_000, min_step_ns: int = 1) -> RawFrames:
-    """n random frames, time-sorted: classic/FD, base/extended, remote and error frames."""
+                  step_ns: int = 20_000, min_step_ns: int = 1, device: bool = False
+                  ) -> RawFrames:
+    """n random frames, time-sorted: classic/FD, base/extended, remote and error frames;
+    with `device`, hardware timestamps on the interface's own clock (-1 for a tenth)."""
     rng = np.random.default_rng(seed)
     kind = rng.integers(0, 10, n)
     flags = np.zeros(n, np.uint8)
@@ -49,12 +51,20 @@ def random_frames(n: int, *, seed: int = 0, fd: bool = True, remote: bool = True
     data[np.arange(width)[None, :] >= length[:, None]] = 0
     ts = START_NS + np.cumsum(rng.integers(min_step_ns, 2 * step_ns, n)).astype(np.int64)
     bus = rng.integers(0, len(buses), n).astype(np.uint16)
-    return RawFrames(ts, ids.astype(np.uint32), flags, dlc, length, data, bus, list(buses))
+    dev = None
+    if device:  # drawn last: the other columns do not depend on it
+        dev = 3_600_000_000_123 + np.cumsum(rng.integers(1, 2 * step_ns, n)).astype(np.int64)
+        dev[rng.random(n) < 0.1] = -1
+    return RawFrames(ts, ids.astype(np.uint32), flags, dlc, length, data, bus, list(buses), dev)
 
 
 def assert_frames_equal(got: RawFrames, want: RawFrames, timestamp_tolerance_ns: int = 0,
-                        check_buses: bool = True) -> None:
+                        check_buses: bool = True, check_device_timestamps: bool = False) -> None:
     assert len(got) == len(want)
+    if check_device_timestamps:
+        assert (got.device_timestamp_ns is None) == (want.device_timestamp_ns is None)
+        if want.device_timestamp_ns is not None:
+            np.testing.assert_array_equal(got.device_timestamp_ns, want.device_timestamp_ns)
     if timestamp_tolerance_ns:
         diff = np.abs(got.timestamp_ns - want.timestamp_ns)
         assert int(diff.max(initial=0)) <= timestamp_tolerance_ns
@@ -80,6 +90,7 @@ class FormatRoundTrip:
     check_error_frames = True
     check_extended = True
     preserves_buses = True  # several buses in one file, with their names
+    check_device_timestamps = False  # a second, hardware time per frame (bit-exact)
     timestamp_tolerance_ns = 0
     min_step_ns = 1  # smallest time step between frames the format keeps in order
     frames = 100_000
@@ -94,21 +105,22 @@ class FormatRoundTrip:
         buses = ("can0", "can1", "fd_bus") if self.preserves_buses else ("can0",)
         return random_frames(n, seed=seed, fd=self.check_fd, remote=self.check_remote_frames,
                              error=self.check_error_frames, extended=self.check_extended,
-                             buses=buses, min_step_ns=self.min_step_ns)
+                             buses=buses, min_step_ns=self.min_step_ns,
+                             device=self.check_device_timestamps)
 
     def test_round_trip_random_frames_bit_exact(self, tmp_path):
         frames = self._frames(self.frames)
         path = tmp_path / f"frames{self.suffix}"
         self.write(path, frames)
         assert_frames_equal(self.read(path), frames, self.timestamp_tolerance_ns,
-                            self.preserves_buses)
+                            self.preserves_buses, self.check_device_timestamps)
 
     def test_round_trip_one_frame(self, tmp_path):
         frames = self._frames(1, seed=3)
         path = tmp_path / f"one{self.suffix}"
         self.write(path, frames)
         assert_frames_equal(self.read(path), frames, self.timestamp_tolerance_ns,
-                            self.preserves_buses)
+                            self.preserves_buses, self.check_device_timestamps)
 
     def test_frame_kinds_present(self):
         frames = self._frames(2000, seed=1)

@@ -12,9 +12,11 @@ from tests.acquisition.format_suite import FormatRoundTrip
 
 
 class TestRigvalMcap(FormatRoundTrip):
-    """RecordingWriter / read_raw on RawFrames: every field, ns timestamps, bus names."""
+    """RecordingWriter / read_raw on RawFrames: every field, ns timestamps, bus names,
+    hardware timestamps."""
 
     suffix = ".mcap"
+    check_device_timestamps = True
 
     def write(self, path, frames):
         write_recording(path, frames, block_frames=5000)

@@ -234,15 +234,15 @@ def test_write_error_is_one_line_and_keeps_written_data_readable(tmp_path, rig_t
     one = random_frames(20_000, seed=2, buses=("powertrain",))
     with pytest.raises(RigvalError, match="No space left on device") as info:
         for start in range(0, len(one), 1000):
-            writer.write_bus_frames("powertrain", _rows(one, start, start + 1000))
+            writer.write_bus_frames("powertrain", one.take(slice(start, start + 1000)))
             writer.close_chunk()
     assert "\n" not in str(info.value)
     with pytest.raises(RigvalError, match="earlier write error"):
-        writer.write_bus_frames("powertrain", _rows(one, 0, 10))
+        writer.write_bus_frames("powertrain", one.take(slice(0, 10)))
     writer.close()
     frames = read_raw(path)
     assert 0 < len(frames) < len(one)
-    assert_frames_equal(frames, _rows(one, 0, len(frames)))
+    assert_frames_equal(frames, one.take(slice(0, len(frames))))
 
 
 def test_unwritable_output_is_one_line(tmp_path):
@@ -267,12 +267,6 @@ def test_time_bounded_chunks(tmp_path, rig_traffic):
         write_in_blocks(w, rig_traffic, 0.5)
     index = scan(path)
     assert len(index.chunks) == 8  # 4 s / 0.5 s, one raw chunk each (no decoded layer)
-
-
-def _rows(frames, lo, hi):
-    from rigval.acquisition.recording_writer import _select
-
-    return _select(frames, slice(lo, hi), frames.bus_names[0])
 
 
 def test_long_gaps_in_a_block_keep_exact_timestamps(tmp_path):

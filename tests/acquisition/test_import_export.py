@@ -69,10 +69,7 @@ def test_channels_keep_buses_apart(tmp_path, key):
 def fixture_slice(tmp_path_factory):
     """The first 20 s of the NEDC fixture as its own recording (rig.dbc attached)."""
     frames = read_raw(FIXTURE)
-    keep = frames.timestamp_ns < frames.timestamp_ns[0] + 20_000_000_000
-    part = RawFrames(frames.timestamp_ns[keep], frames.arbitration_id[keep], frames.flags[keep],
-                     frames.dlc[keep], frames.length[keep], frames.data[keep], frames.bus[keep],
-                     frames.bus_names)
+    part = frames.take(frames.timestamp_ns < frames.timestamp_ns[0] + 20_000_000_000)
     path = tmp_path_factory.mktemp("slice") / "slice.mcap"
     dbc = read_attachments(FIXTURE)["rig.dbc"].decode()
     write_recording(path, part, dbcs={"rig": [("rig.dbc", dbc)]}, decode=False)

@@ -18,10 +18,7 @@ FIXTURE = Path(__file__).resolve().parents[2] / "recordings" / "nedc-economic.mc
 
 
 def _window(frames: RawFrames, seconds: float) -> RawFrames:
-    keep = frames.timestamp_ns < frames.timestamp_ns[0] + int(seconds * 1e9)
-    return RawFrames(frames.timestamp_ns[keep], frames.arbitration_id[keep], frames.flags[keep],
-                     frames.dlc[keep], frames.length[keep], frames.data[keep], frames.bus[keep],
-                     frames.bus_names)
+    return frames.take(frames.timestamp_ns < frames.timestamp_ns[0] + int(seconds * 1e9))
 
 
 @pytest.fixture(scope="module")

@@ -167,17 +167,7 @@ def _write(path, frames, dbc_file, chunk_bytes: int = 4 << 20):
         writer.add_bus("can0", dbcs=[(dbc_file.name, dbc_file.read_text())], decode=False)
         for start in range(0, len(frames), 500):
             rows = np.arange(start, min(start + 500, len(frames)))
-            part = RawFrames(
-                frames.timestamp_ns[rows],
-                frames.arbitration_id[rows],
-                frames.flags[rows],
-                frames.dlc[rows],
-                frames.length[rows],
-                frames.data[rows],
-                frames.bus[rows],
-                frames.bus_names,
-            )
-            writer.write_bus_frames("can0", part)
+            writer.write_bus_frames("can0", frames.take(rows))
 
 
 @pytest.mark.parametrize("truncate", [False, True])

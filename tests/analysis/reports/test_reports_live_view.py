@@ -19,19 +19,7 @@ def _blocks(frames: RawFrames, period_ns: int) -> list[RawFrames]:
     edges = np.searchsorted(t, np.arange(t[0], t[-1] + period_ns, period_ns))
     out = []
     for a, b in zip(edges[:-1], edges[1:], strict=True):
-        sl = slice(a, b)
-        out.append(
-            RawFrames(
-                t[sl],
-                frames.arbitration_id[sl],
-                frames.flags[sl],
-                frames.dlc[sl],
-                frames.length[sl],
-                frames.data[sl],
-                frames.bus[sl],
-                frames.bus_names,
-            )
-        )
+        out.append(frames.take(slice(a, b)))
     return out
 
 
