@@ -11,6 +11,7 @@ import can
 import numpy as np
 
 from rigval.acquisition.raw_frames import (
+    FD_DLC_TO_LEN,
     FLAG_BRS,
     FLAG_ERROR,
     FLAG_ESI,
@@ -26,7 +27,8 @@ def frames_from_messages(messages: Sequence[can.Message], bus_name: str = "can0"
     """Columns of `messages` (all of one bus).
 
     Timestamps: `msg.timestamp` (epoch seconds) unless `host_time_ns` is given; then those
-    are the frame times and `msg.timestamp` is kept as the device timestamp. This runs on
+    are the frame times and `msg.timestamp` is kept as the device timestamp. An FD frame's
+    DLC code comes from its data length (python-can's `dlc` of FD is the length). This runs on
     the logger's writer thread under the GIL, so every column is one list comprehension
     over direct `__slots__` attribute loads (faster on CPython 3.11 than `getattr`,
     `operator.attrgetter` or `np.fromiter`; `array('I')` parses ints ~4x faster than
@@ -46,6 +48,10 @@ def frames_from_messages(messages: Sequence[can.Message], bus_name: str = "can0"
         flags |= _bits([m.error_state_indicator for m in messages], FLAG_ESI)
     datas = [m.data for m in messages]
     length = np.frombuffer(bytes([len(d) for d in datas]), np.uint8)
+    dlc = np.frombuffer(bytes([m.dlc for m in messages]), np.uint8)
+    fd = (flags & FLAG_FD) != 0
+    if fd.any():
+        dlc = np.where(fd, np.searchsorted(FD_DLC_TO_LEN, length), dlc).astype(np.uint8)
     width = int(length.max()) if n else 0
     packed = np.frombuffer(b"".join(datas), np.uint8)
     if n and int(length.min()) == width:
@@ -61,7 +67,7 @@ def frames_from_messages(messages: Sequence[can.Message], bus_name: str = "can0"
         timestamp_ns=stamps_ns if host_time_ns is None else np.asarray(host_time_ns, np.int64),
         arbitration_id=np.frombuffer(array("I", [m.arbitration_id for m in messages]), np.uint32),
         flags=flags,
-        dlc=np.frombuffer(bytes([m.dlc for m in messages]), np.uint8),
+        dlc=dlc,
         length=length,
         data=data,
         bus=np.zeros(n, np.uint16),
@@ -75,11 +81,12 @@ def _bits(column: list[bool], bit: int) -> np.ndarray:
 
 
 def messages_from_frames(frames: RawFrames) -> list[can.Message]:
-    """python-can Messages of `frames` (channel = bus name, timestamp = epoch seconds)."""
+    """python-can Messages of `frames` (channel = bus name, timestamp = epoch seconds, `dlc`
+    of an FD frame its data length: python-can's convention, checked by e.g. udp_multicast)."""
     ts = (frames.timestamp_ns / 1e9).tolist()
     ids = frames.arbitration_id.tolist()
     flags = frames.flags.tolist()
-    dlcs = frames.dlc.tolist()
+    dlcs = np.where(frames.is_fd, frames.length, frames.dlc).tolist()
     lengths = frames.length.tolist()
     buses = frames.bus.tolist()
     names = frames.bus_names or [""]

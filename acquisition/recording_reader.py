@@ -6,7 +6,9 @@ ignored. Raw blocks live in their own chunks; chunks of the decoded layer are sk
 unread when a raw read does not need them.
 """
 
+import contextlib
 import functools
+import os
 import struct
 import threading
 import zlib
@@ -15,6 +17,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from io import BytesIO
 from pathlib import Path
+from typing import BinaryIO
 
 import lz4.frame
 import numpy as np
@@ -61,6 +64,7 @@ class RecordingIndex:
     complete: bool = False  # DataEnd/Footer reached: the file was closed properly
     truncated_at: int | None = None  # file offset of the torn tail, if any
     file_size: int = 0
+    stream: BinaryIO | None = field(default=None, repr=False)  # the open file scanned, if given
 
     def message_counts(self) -> dict[int, int]:
         """Channel id -> messages, from the message indexes of the complete chunks."""
@@ -80,13 +84,18 @@ class RecordingIndex:
         return out
 
 
-def scan(path: str | Path) -> RecordingIndex:
-    """Index a recording by walking its top-level records (tolerates a torn tail)."""
-    path = Path(path)
-    if not path.is_file():
-        raise RigvalError(f"recording not found: {path}")
-    index = RecordingIndex(path=path, file_size=path.stat().st_size)
-    with open(path, "rb") as f:
+def scan(path: str | os.PathLike | BinaryIO) -> RecordingIndex:
+    """Index a recording (a path, or an open binary file that can seek, read from its
+    start) by walking its top-level records (tolerates a torn tail)."""
+    if isinstance(path, str | os.PathLike):
+        path = Path(path)
+        if not path.is_file():
+            raise RigvalError(f"recording not found: {path}")
+        index = RecordingIndex(path=path, file_size=path.stat().st_size)
+    else:
+        index = RecordingIndex(path=Path(str(getattr(path, "name", "<stream>"))),
+                               file_size=path.seek(0, os.SEEK_END), stream=path)
+    with _opened(index) as f:
         if f.read(8) != MAGIC:
             raise RigvalError(f"{path}: not an MCAP file (bad magic)")
         pos = 8
@@ -120,6 +129,17 @@ def scan(path: str | Path) -> RecordingIndex:
                 f.seek(length, 1)
             pos = body_at + length
     return index
+
+
+@contextlib.contextmanager
+def _opened(index: RecordingIndex):
+    """The recording's file at its start: the open file scanned (left open), else the path."""
+    if index.stream is not None:
+        index.stream.seek(0)
+        yield index.stream
+    else:
+        with open(index.path, "rb") as f:
+            yield f
 
 
 def _register(index: RecordingIndex, opcode: int, body: bytes) -> None:
@@ -188,7 +208,7 @@ def iter_chunk_messages(index: RecordingIndex, channel_ids: set[int]):
     unknown_layout = bool(index.chunks) and not any(c.channels for c in index.chunks)
     refs = [ref for ref in index.chunks
             if unknown_layout or not ref.channels or ref.channels.keys() & channel_ids]
-    with open(index.path, "rb") as f:
+    with _opened(index) as f:
         for data in _chunks_data(f, refs, index.path):
             if data is None:
                 continue
@@ -229,8 +249,9 @@ def read_blocks(path: str | Path, bus: str | list[str] | None = None,
             for _, _, payload in iter_chunk_messages(index, set(channels))]
 
 
-def read_raw(path: str | Path, bus: str | list[str] | None = None) -> RawFrames:
-    """All raw frames (of `bus`, if given) in time order, bus names in declaration order.
+def read_raw(path: str | Path | BinaryIO, bus: str | list[str] | None = None) -> RawFrames:
+    """All raw frames (of `bus`, if given) in time order, bus names in declaration order;
+    `path` may be an open seekable binary file (see `scan`).
 
     Blocks are parsed straight into per-column byte lists (no numpy work per block), each
     column is joined once and viewed with `np.frombuffer`."""

@@ -6,10 +6,12 @@ SIGKILL loses at most that much), and the file stays readable after a write erro
 """
 
 import contextlib
+import os
 import time
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
+from typing import BinaryIO
 
 import can
 import numpy as np
@@ -56,15 +58,20 @@ class _Bus:
 
 
 class RecordingWriter:
-    """Writes one recording file. Use as a context manager or call `close()`."""
+    """Writes one recording to a path or an open binary file (written in order, so a pipe
+    will do), which `close()` closes. Use as a context manager or call `close()`."""
 
-    def __init__(self, path: str | Path, *, chunk_seconds: float = 0.5,
+    def __init__(self, path: str | os.PathLike | BinaryIO, *, chunk_seconds: float = 0.5,
                  chunk_bytes: int = 4 << 20, fsync: bool = False):
-        self.path = Path(path)
-        try:
-            self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
-        except OSError as exc:
-            raise RigvalError(f"cannot write {self.path}: {exc.strerror}") from None
+        if isinstance(path, str | os.PathLike):
+            self.path = Path(path)
+            try:
+                self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
+            except OSError as exc:
+                raise RigvalError(f"cannot write {self.path}: {exc.strerror}") from None
+        else:
+            self.path = Path(str(getattr(path, "name", "<stream>")))
+            self._file = path
         self.chunk_seconds = chunk_seconds
         self._broken = False
         self._closed = False

@@ -63,6 +63,10 @@ def losses(frames: RawFrames, key: str) -> list[str]:
     if n_rtr and not f.remote_frames:
         out.append(f"{n_rtr} remote frames " + ("are left out" if key == "trc"
                                                  else "lose their DLC"))
+    dev = frames.device_timestamp_ns
+    n_dev = 0 if dev is None else int(np.count_nonzero(dev >= 0))
+    if n_dev:  # none of these formats has a second time per frame
+        out.append(f"{n_dev} frames lose their device (interface) timestamp")
     if len(frames.bus_names) > 1 and not f.channels:
         out.append(f"{len(frames.bus_names)} buses are merged into one")
     if f.timestamp_resolution_ns > 1:

@@ -1,6 +1,6 @@
 """RawFrames <-> python-can Messages as python-can's file readers and writers expect them:
-`dlc` of an FD frame is its data length (python-can's convention), `channel` the bus
-index (an int, as BLF/ASC/MF4 store channel numbers)."""
+`channel` the bus index (an int, as BLF/ASC/MF4 store channel numbers), and one bus per
+channel when reading (FD `dlc` = data length: `rigval.acquisition.can_messages`)."""
 
 import contextlib
 import logging
@@ -10,15 +10,12 @@ import can
 import numpy as np
 
 from rigval.acquisition.can_messages import frames_from_messages, messages_from_frames
-from rigval.acquisition.raw_frames import FD_DLC_TO_LEN, FLAG_FD, FLAG_REMOTE, RawFrames
+from rigval.acquisition.raw_frames import FLAG_FD, FLAG_REMOTE, RawFrames
 
 
 def to_messages(frames: RawFrames) -> list[can.Message]:
     """Messages of `frames`, channel = bus index, FD dlc = data length."""
     messages = messages_from_frames(frames)
-    fd = (frames.flags & FLAG_FD) != 0
-    for i in np.flatnonzero(fd).tolist():
-        messages[i].dlc = int(frames.length[i])
     for msg, bus in zip(messages, frames.bus.tolist(), strict=True):
         msg.channel = bus
     return messages
@@ -36,7 +33,7 @@ def channel_name(channel) -> str:
 
 def from_messages(messages: list[can.Message], bus: str | None = None) -> RawFrames:
     """Time-sorted RawFrames of Messages read from a file; one bus per channel, or all on
-    `bus`. FD DLC codes are recomputed from the data length."""
+    `bus`."""
     names = [bus or channel_name(m.channel) for m in messages]
     if not messages:
         return frames_from_messages([], bus or "can0")
@@ -48,8 +45,6 @@ def from_messages(messages: list[can.Message], bus: str | None = None) -> RawFra
     # frame as remote
     frames.flags = np.where(fd, frames.flags & ~np.uint8(FLAG_REMOTE), frames.flags
                             ).astype(np.uint8)
-    frames.dlc = np.where(fd, np.searchsorted(FD_DLC_TO_LEN, frames.length), frames.dlc
-                          ).astype(np.uint8)
     return frames.take(np.argsort(frames.timestamp_ns, kind="stable"))
 
 

@@ -137,3 +137,94 @@ class FormatRoundTrip:
         with pytest.raises((RigvalError, FileNotFoundError)) as info:
             self.read(tmp_path / f"missing{self.suffix}")
         assert "\n" not in str(info.value)
+
+
+class PythonCanIOContract:
+    """python-can's contract for a writer/reader pair (its test/logformats_test.py): both
+    take a path or an open binary file, keep it as `.file` and close it in `stop()` (the
+    reader's again: harmless) and on leaving the context manager; the writer is a Listener,
+    its `.file` can be flushed and fsynced while it writes; every message comes back equal
+    (`Message.equals`, 1 us) in order."""
+
+    writer_class: type
+    reader_class: type
+    suffix = ".bin"
+    preserves_channel = True
+
+    def _messages(self) -> list:
+        from rigval.acquisition.can_messages import messages_from_frames
+
+        return messages_from_frames(random_frames(300, seed=7, buses=("can0", "can1"),
+                                                  min_step_ns=2_000))
+
+    def _write_all(self, writer) -> None:
+        import os
+
+        for msg in self._messages():
+            writer(msg)
+        writer.file.flush()
+        os.fsync(writer.file.fileno())
+
+    def _check(self, got: list) -> None:
+        want = self._messages()
+        assert len(got) == len(want)
+        for g, w in zip(got, want, strict=True):
+            assert g.equals(w, timestamp_delta=1e-6, check_channel=self.preserves_channel), (g, w)
+
+    def test_messages_hold_every_frame_kind(self):
+        msgs = self._messages()
+        assert any(m.is_fd and m.bitrate_switch for m in msgs)
+        assert any(m.is_fd and m.error_state_indicator for m in msgs)
+        assert any(m.is_remote_frame for m in msgs) and any(m.is_error_frame for m in msgs)
+        assert any(m.is_extended_id for m in msgs) and not all(m.is_extended_id for m in msgs)
+
+    def test_path_explicit_stop(self, tmp_path):
+        path = tmp_path / f"p{self.suffix}"
+        writer = self.writer_class(path)
+        self._write_all(writer)
+        writer.stop()
+        assert writer.file.closed
+        reader = self.reader_class(path)
+        got = list(reader)
+        reader.stop()
+        assert reader.file.closed
+        reader.stop()
+        self._check(got)
+
+    def test_path_context_manager(self, tmp_path):
+        path = tmp_path / f"p{self.suffix}"
+        with self.writer_class(str(path)) as writer:
+            self._write_all(writer)
+        assert writer.file.closed
+        with self.reader_class(str(path)) as reader:
+            got = list(reader)
+        assert reader.file.closed
+        self._check(got)
+
+    def test_file_explicit_stop(self, tmp_path):
+        path = tmp_path / f"f{self.suffix}"
+        file = open(path, "wb")  # noqa: SIM115 - the writer closes it
+        writer = self.writer_class(file)
+        assert writer.file is file
+        self._write_all(writer)
+        writer.stop()
+        assert file.closed
+        file = open(path, "rb")  # noqa: SIM115 - the reader closes it
+        reader = self.reader_class(file)
+        assert reader.file is file
+        got = list(reader)
+        reader.stop()
+        assert file.closed
+        self._check(got)
+
+    def test_file_context_manager(self, tmp_path):
+        path = tmp_path / f"f{self.suffix}"
+        with open(path, "wb") as file:
+            with self.writer_class(file) as writer:
+                self._write_all(writer)
+            assert file.closed
+        with open(path, "rb") as file:
+            with self.reader_class(file) as reader:
+                got = list(reader)
+            assert file.closed
+        self._check(got)

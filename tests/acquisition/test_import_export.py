@@ -8,11 +8,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from rigval.acquisition.interchange import export_frames
 from rigval.acquisition.interchange.export_frames import export_raw, write_frames
 from rigval.acquisition.interchange.export_signals import export_signals
 from rigval.acquisition.interchange.formats import FORMATS
 from rigval.acquisition.interchange.import_frames import import_file, read_can_file
-from rigval.acquisition.raw_frames import RawFrames
+from rigval.acquisition.raw_frames import FLAG_ERROR, FLAG_FD, FLAG_REMOTE, RawFrames
 from rigval.acquisition.recording_reader import read_attachments, read_bus_config, read_raw
 from rigval.acquisition.recording_writer import write_recording
 from rigval.analysis.decode import decode_recording
@@ -206,3 +207,42 @@ def test_mf4_decodes_with_asammdf_bus_logging(tmp_path, fixture_slice):
     want = decode_recording(path)
     np.testing.assert_allclose(torque, want["MCU_Status"]["MotorTorque"], atol=1e-9)
     np.testing.assert_allclose(volts, want["MCU_Power"]["DcVoltage"], atol=1e-9)
+
+
+@pytest.fixture(scope="module")
+def device_recording(tmp_path_factory):
+    """A recording whose frames carry hardware timestamps (a tenth without: -1)."""
+    frames = random_frames(5000, seed=21, buses=("can0", "can1"), device=True,
+                           min_step_ns=2_000)
+    path = tmp_path_factory.mktemp("dev") / "dev.mcap"
+    write_recording(path, frames, decode=False)
+    return path, read_raw(path)
+
+
+@pytest.mark.parametrize("key", list(FORMATS))
+def test_export_passes_hardware_timestamps_through_and_names_their_loss(
+        tmp_path, monkeypatch, device_recording, key):
+    """No export format holds a second time per frame: every block handed to the format's
+    writer still carries the frames' hardware timestamps, and the note names their loss."""
+    path, frames = device_recording
+    assert frames.device_timestamp_ns is not None
+    blocks = []
+
+    def spy(convert):
+        def wrapped(*args):
+            blocks.extend(a for a in args if isinstance(a, RawFrames))
+            return convert(*args)
+        return wrapped
+
+    monkeypatch.setattr(export_frames, "to_messages", spy(export_frames.to_messages))
+    monkeypatch.setattr(export_frames, "write_mf4", spy(export_frames.write_mf4))
+    monkeypatch.setattr(export_frames, "BLOCK", 1500)
+    _, lost = export_raw(path, tmp_path / f"x{FORMATS[key].suffix}", key)
+    want = frames
+    if key == "trc":  # left out: FD, error and remote frames
+        want = frames.take((frames.flags & (FLAG_FD | FLAG_ERROR | FLAG_REMOTE)) == 0)
+    assert len(blocks) == (1 if key == "mf4" else -(-len(want) // 1500))
+    seen = RawFrames.concat(blocks)
+    assert_frames_equal(seen, want, check_device_timestamps=True)
+    n_dev = int(np.count_nonzero(frames.device_timestamp_ns >= 0))
+    assert f"{n_dev} frames lose their device (interface) timestamp" in lost

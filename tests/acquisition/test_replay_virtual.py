@@ -2,17 +2,20 @@
 unchanged, the spacing is kept (timing-error statistics), --loop, --bus and bad input."""
 
 import threading
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from rigval.acquisition.raw_frames import FD_DLC_TO_LEN, RawFrames
+from rigval.acquisition.interchange.messages import to_messages
+from rigval.acquisition.raw_frames import RawFrames
 from rigval.acquisition.recording_reader import read_raw
+from rigval.acquisition.recording_writer import write_recording
 from rigval.acquisition.replay import load_for_replay, send_frames
 from rigval.acquisition.virtual_rig.live import log_virtual
 from rigval.cli.main import main
-from tests.acquisition.format_suite import assert_frames_equal
+from tests.acquisition.format_suite import assert_frames_equal, random_frames
 
 FIXTURE = Path(__file__).resolve().parents[2] / "recordings" / "nedc-economic.mcap"
 
@@ -42,14 +45,10 @@ def test_replay_to_log_round_trip_keeps_every_frame(tmp_path):
     logged = read_raw(files[0])
     assert stats.sent == received == len(original) == len(logged)
     assert int(np.count_nonzero(original.is_error)) > 0 and int(original.is_fd.sum()) > 0
-    # the logger stamps frames at reception: compare everything but the timestamps.
-    # python-can carries an FD frame's data length as its dlc, and the logger stores msg.dlc
-    # as is: compare the DLC code of FD frames through their length
-    dlc = np.where(logged.is_fd, np.searchsorted(FD_DLC_TO_LEN, logged.length), logged.dlc)
-    restamped = RawFrames(original.timestamp_ns, logged.arbitration_id, logged.flags,
-                          dlc.astype(np.uint8), logged.length, logged.data, logged.bus,
-                          logged.bus_names)
-    assert_frames_equal(restamped, original)
+    # the logger stamps frames at reception: compare everything but the timestamps (the DLC
+    # codes of FD frames too: python-can carries their data length as dlc, the logger
+    # stores the code again)
+    assert_frames_equal(replace(logged, timestamp_ns=original.timestamp_ns), original)
 
 
 def test_replay_keeps_the_spacing(replayed):
@@ -110,3 +109,33 @@ def test_replay_cli_unknown_bus(capsys):
     assert main(["replay", str(FIXTURE), "--interface", "virtual", "--channel", "x",
                  "--bus", "nope"]) == 2
     assert "no bus 'nope'" in capsys.readouterr().err
+
+
+def test_replay_selections_keep_hardware_timestamps(tmp_path, monkeypatch):
+    """Leaving error frames out and building Messages a block at a time keep the frames'
+    hardware timestamps (a sent Message carries one time: the recording's)."""
+    import can
+
+    from rigval.acquisition import replay
+
+    frames = random_frames(5000, seed=22, buses=("can0", "can1"), device=True)
+    path = tmp_path / "dev.mcap"
+    write_recording(path, frames, decode=False)
+    loaded = load_for_replay(path, error_frames=False)
+    kept = frames.take(~frames.is_error)
+    assert 0 < len(kept) < len(frames)
+    assert_frames_equal(loaded, kept, check_device_timestamps=True)
+    blocks = []
+
+    def spy(block):
+        blocks.append(block)
+        return to_messages(block)
+
+    monkeypatch.setattr(replay, "to_messages", spy)
+    bus = can.Bus(interface="virtual", channel="test-replay-hardware-time")
+    try:
+        stats = send_frames(bus, loaded, speed=1e6)
+    finally:
+        bus.shutdown()
+    assert stats.sent == len(kept) and len(blocks) == -(-len(kept) // replay.BLOCK_FRAMES)
+    assert_frames_equal(RawFrames.concat(blocks), kept, check_device_timestamps=True)
