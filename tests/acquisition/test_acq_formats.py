@@ -6,7 +6,6 @@ import gzip
 import os
 import shutil
 import threading
-from pathlib import Path
 
 import can
 import numpy as np
@@ -82,46 +81,35 @@ class TestPythonCanPluginPipes(TestPythonCanPlugin):
     random access) takes it from another."""
 
     def write(self, path, frames):
-        with _pipe_into(path) as file:
+        with _piped(path, "wb") as file:
             super().write(file, frames)
 
     def read(self, path):
-        with _pipe_from(path) as file:
+        with _piped(path, "rb") as file:
             assert not file.seekable()
             return from_messages(list(McapCanReader(file)))
 
 
 @contextlib.contextmanager
-def _pipe_into(path):
-    """The write end of a pipe whose bytes a thread copies into `path`."""
-    r, w = os.pipe()
-    with open(path, "wb") as out, os.fdopen(r, "rb") as src:
-        copier = threading.Thread(target=shutil.copyfileobj, args=(src, out))
-        copier.start()
+def _piped(path, mode: str):
+    """One end of a pipe, a thread serving the other: what is written to a "wb" end lands in
+    `path`; an "rb" end gives the bytes of `path` (opened here: missing, an error)."""
+    writing = mode == "wb"
+    with open(path, "wb" if writing else "rb") as local:
+        r, w = os.pipe()
+        other = os.fdopen(r if writing else w, "rb" if writing else "wb")
+
+        def serve():
+            with other:
+                shutil.copyfileobj(*((other, local) if writing else (local, other)))
+
+        thread = threading.Thread(target=serve)
+        thread.start()
         try:
-            with os.fdopen(w, "wb") as file:
+            with os.fdopen(w if writing else r, mode) as file:
                 yield file
         finally:
-            copier.join()
-
-
-@contextlib.contextmanager
-def _pipe_from(path):
-    """The read end of a pipe a thread fills with the bytes of `path` (missing: an error)."""
-    data = Path(path).read_bytes()
-    r, w = os.pipe()
-
-    def feed():
-        with os.fdopen(w, "wb") as sink:
-            sink.write(data)
-
-    feeder = threading.Thread(target=feed)
-    feeder.start()
-    try:
-        with os.fdopen(r, "rb") as file:
-            yield file
-    finally:
-        feeder.join()
+            thread.join()
 
 
 class TestMcapPluginContract(PythonCanIOContract):
