@@ -32,13 +32,16 @@ def frames_from_messages(messages: Sequence[can.Message], bus_name: str = "can0"
     the logger's writer thread under the GIL, so every column is one list comprehension
     over direct `__slots__` attribute loads (faster on CPython 3.11 than `getattr`,
     `operator.attrgetter` or `np.fromiter`; `array('I')` parses ints ~4x faster than
-    `np.array`), and the five rare flags cost one pass unless
+    `np.array`), and the five rare flags (and FD DLC codes) cost one pass unless
     some frame has one.
     """
     n = len(messages)
     stamps = np.array([m.timestamp for m in messages], np.float64)
     stamps_ns = np.round(stamps * 1e9).astype(np.int64)
     flags = np.frombuffer(bytes([m.is_extended_id for m in messages]), np.uint8)
+    datas = [m.data for m in messages]
+    length = np.frombuffer(bytes([len(d) for d in datas]), np.uint8)
+    dlc = np.frombuffer(bytes([m.dlc for m in messages]), np.uint8)
     if True in [m.is_remote_frame or m.is_error_frame or m.is_fd or m.bitrate_switch
                 or m.error_state_indicator for m in messages]:
         flags = flags | _bits([m.is_remote_frame for m in messages], FLAG_REMOTE)
@@ -46,11 +49,7 @@ def frames_from_messages(messages: Sequence[can.Message], bus_name: str = "can0"
         flags |= _bits([m.is_fd for m in messages], FLAG_FD)
         flags |= _bits([m.bitrate_switch for m in messages], FLAG_BRS)
         flags |= _bits([m.error_state_indicator for m in messages], FLAG_ESI)
-    datas = [m.data for m in messages]
-    length = np.frombuffer(bytes([len(d) for d in datas]), np.uint8)
-    dlc = np.frombuffer(bytes([m.dlc for m in messages]), np.uint8)
-    fd = (flags & FLAG_FD) != 0
-    if fd.any():
+        fd = (flags & FLAG_FD) != 0
         dlc = np.where(fd, np.searchsorted(FD_DLC_TO_LEN, length), dlc).astype(np.uint8)
     width = int(length.max()) if n else 0
     packed = np.frombuffer(b"".join(datas), np.uint8)
