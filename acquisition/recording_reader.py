@@ -97,7 +97,7 @@ def scan(path: str | os.PathLike | BinaryIO) -> RecordingIndex:
                                file_size=path.seek(0, os.SEEK_END), stream=path)
     with _opened(index) as f:
         if f.read(8) != MAGIC:
-            raise RigvalError(f"{path}: not an MCAP file (bad magic)")
+            raise RigvalError(f"{index.path}: not an MCAP file (bad magic)")
         pos = 8
         current: _ChunkRef | None = None
         while True:

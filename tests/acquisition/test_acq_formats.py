@@ -205,3 +205,13 @@ def test_fd_dlc_follows_python_can(tmp_path):
         for msg in msgs:
             writer(msg)
     np.testing.assert_array_equal(read_raw(copy).dlc, frames.dlc)
+
+
+def test_plugin_reader_on_a_foreign_file_object_is_a_one_line_error(tmp_path):
+    from rigval.base.errors import RigvalError
+
+    path = tmp_path / "junk.mcap"
+    path.write_bytes(b"not a recording" * 10)
+    with open(path, "rb") as file, pytest.raises(RigvalError) as info:
+        list(McapCanReader(file))
+    assert str(info.value) == f"{path}: not an MCAP file (bad magic)"
