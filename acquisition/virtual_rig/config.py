@@ -2,7 +2,7 @@
 
 Defaults describe the paper's rig (sec 6): a 380 V DC supply instead of a battery, a VCU
 whose driver is a PI controller without acceleration feed-forward, the DCT's real shift
-timing, sensor noise, one logger clock with an offset and a drift, and an imperfect bus.
+timing and the TCU's shift hysteresis, sensor noise, one logger clock with an offset and a drift, and an imperfect bus.
 """
 
 from dataclasses import asdict, dataclass, field
@@ -47,6 +47,10 @@ class RigConfig:
     # DCT: measured handover and inhibit times (assumption: typical dry DCT values)
     shift_duration_s: float = 0.6
     min_time_between_shifts_s: float = 2.5
+    # TCU: speed hysteresis past each shift line (assumption: typical TCU calibration). The
+    # PI driver overshoots a cruise by up to 0.7 km/h; without it that overshoot alone
+    # crosses a line and the car hunts (docs/virtual-rig.md, "Shift hysteresis").
+    shift_hysteresis_kmh: float = 1.0
     # one logger clock: the cycle starts clock_offset_s after the first frame, and the rig
     # clock runs clock_drift_ppm fast against the simulator's timeline
     clock_offset_s: float = 1.734
@@ -80,5 +84,8 @@ class RigConfig:
             raise RigvalError("error_frames_per_s must be >= 0")
         if self.clock_offset_s < 0 or self.post_roll_s < 0:
             raise RigvalError("clock_offset_s and post_roll_s must be >= 0")
+        if not 0.0 <= self.shift_hysteresis_kmh < 10.0:
+            raise RigvalError(
+                f"shift_hysteresis_kmh must be within 0..10 km/h, got {self.shift_hysteresis_kmh}")
         if not 10.0 <= self.soc0_pct <= 100.0:
             raise RigvalError(f"soc0_pct must be within 10..100 %, got {self.soc0_pct}")

@@ -1,4 +1,5 @@
-"""The rig's plant: the simulator run with the rig's controller and shift timing, then the
+"""The rig's plant: the simulator run with the rig's controller, shift timing and shift
+hysteresis, then the
 rig's own electrics (380 V supply, no battery), sensors-free "true" values on a 10 ms grid.
 
 Returns true physical values on the simulator's timeline; noise, quantisation, the logger
@@ -13,7 +14,7 @@ from scipy.signal import lfilter
 
 from rigval.acquisition.virtual_rig.config import RigConfig
 from rigval.sims.cycles import Cycle, load_cycle
-from rigval.sims.shift_schedule import ShiftSchedule, resolve_schedule
+from rigval.sims.shift_schedule import ShiftLine, ShiftSchedule, resolve_schedule
 from rigval.sims.simulate import simulate
 from rigval.sims.vehicle import Vehicle, load_vehicle
 
@@ -29,13 +30,15 @@ SUPPLY_TEMP = (25.0, 0.0001)  # degC at no load, K/W of output power
 
 @dataclass
 class Plant:
-    """True rig values on the simulator timeline (`frame`, 10 ms rows) and what made them."""
+    """True rig values on the simulator timeline (`frame`, 10 ms rows) and what made them:
+    the requested schedule and vehicle, and the rig's versions the plant actually ran."""
 
     frame: pd.DataFrame
     cycle: Cycle
     schedule: ShiftSchedule
     vehicle: Vehicle
     rig_vehicle: Vehicle
+    rig_schedule: ShiftSchedule
 
 
 def rig_vehicle(vehicle: Vehicle, config: RigConfig) -> Vehicle:
@@ -52,6 +55,21 @@ def rig_vehicle(vehicle: Vehicle, config: RigConfig) -> Vehicle:
     return replace(vehicle, driver=driver, transmission=transmission, battery=battery)
 
 
+def rig_schedule(schedule: ShiftSchedule, config: RigConfig) -> ShiftSchedule:
+    """The schedule as the rig's TCU applies it: up-shift lines moved `shift_hysteresis_kmh`
+    to higher speed, down-shift lines as far to lower speed (never below 0), so a speed
+    overshoot just past a line commits no shift. Same name: it is the same schedule."""
+    h = config.shift_hysteresis_kmh
+    if h == 0.0:
+        return schedule
+
+    def moved(line: ShiftLine, dv_kmh: float) -> ShiftLine:
+        return ShiftLine(tuple(max(v + dv_kmh, 0.0) for v in line.speed_kmh), line.throttle)
+
+    return replace(schedule, upshift=tuple(moved(line, h) for line in schedule.upshift),
+                   downshift=tuple(moved(line, -h) for line in schedule.downshift))
+
+
 def run_plant(cycle: Cycle | str, schedule: ShiftSchedule | str = "general",
               vehicle: Vehicle | str | None = None, config: RigConfig | None = None) -> Plant:
     """Simulate the rig on `cycle`: the sim's mechanics, the rig's electrics and SOC."""
@@ -61,8 +79,9 @@ def run_plant(cycle: Cycle | str, schedule: ShiftSchedule | str = "general",
     cycle = cycle if isinstance(cycle, Cycle) else load_cycle(cycle)
     schedule = resolve_schedule(schedule, vehicle)
     rig = rig_vehicle(vehicle, config)
+    tcu = rig_schedule(schedule, config)
     dt = config.plant_dt_s
-    sim = simulate(rig, cycle, schedule, dt=dt, soc0_pct=min(config.soc0_pct,
+    sim = simulate(rig, cycle, tcu, dt=dt, soc0_pct=min(config.soc0_pct,
                                                             vehicle.battery.soc_max_pct))
     f = sim.frame
     out = pd.DataFrame({
@@ -79,7 +98,7 @@ def run_plant(cycle: Cycle | str, schedule: ShiftSchedule | str = "general",
     _add_transmission(out, rig)
     _add_electrics(out, config, rig, f, dt)
     _add_temperatures(out, dt)
-    return Plant(out, cycle, schedule, vehicle, rig)
+    return Plant(out, cycle, schedule, vehicle, rig, tcu)
 
 
 def _add_transmission(out: pd.DataFrame, rig: Vehicle) -> None:

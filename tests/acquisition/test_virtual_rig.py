@@ -11,10 +11,12 @@ from rigval.acquisition.raw_frames import FLAG_ERROR
 from rigval.acquisition.recording_reader import read_metadata, read_raw
 from rigval.acquisition.virtual_rig import RigConfig, build_run, record_direct
 from rigval.acquisition.virtual_rig.encode import encode_columns
-from rigval.acquisition.virtual_rig.plant import run_plant
+from rigval.acquisition.virtual_rig.plant import rig_schedule, run_plant
 from rigval.analysis.decode import decode_frames
+from rigval.analysis.shift_events import detect_shifts
 from rigval.cli.main import main
 from rigval.base.errors import RigvalError
+from rigval.sims.shift_schedule import resolve_schedule, speed_only_schedule
 from rigval.sims.simulate import simulate
 from rigval.sims.vehicle import load_vehicle
 
@@ -60,7 +62,7 @@ def test_supply_droop_and_power_balance(nedc_plant):
     f = nedc_plant.frame
     r = c.supply_droop_ohm + c.cable_resistance_ohm
     np.testing.assert_allclose(f.dc_voltage_v, 380.0 - r * f.dc_current_a, atol=1e-9)
-    sim = simulate(nedc_plant.rig_vehicle, nedc_plant.cycle, nedc_plant.schedule, dt=0.01)
+    sim = simulate(nedc_plant.rig_vehicle, nedc_plant.cycle, nedc_plant.rig_schedule, dt=0.01)
     p_sim_kw = sim.frame.dc_voltage_v * sim.frame.dc_current_a / 1e3
     np.testing.assert_allclose(f.dc_power_kw, p_sim_kw, atol=1e-6)
     assert f.dc_voltage_v.min() > 370.0  # droop at the highest current
@@ -97,6 +99,45 @@ def test_target_gear_leads_the_engaged_gear_by_the_shift_time(nedc_plant):
         assert target[k - steps] == gear[k] != gear[k - 1]
         assert f.shift_in_progress.iloc[k - steps:k].all()
         assert target[k - steps - 1] == gear[k - 1]
+
+
+def _shifts_with_speed(frame):
+    shifts = detect_shifts(frame.time_s.to_numpy(), frame.gear.to_numpy())
+    shifts["speed_kmh"] = np.interp(shifts.time_s, frame.time_s, frame.vehicle_speed_kmh)
+    return shifts
+
+
+def test_rig_shifts_like_the_papers_rig_on_nedc_economic():
+    """Paper's rig: 9 up-, 9 down-shifts, the first up-shift at ~30 km/h. Without the TCU's
+    hysteresis the PI driver's overshoot of the 15 km/h cruises crosses the up-shift line
+    (15.4 km/h at low pedal) and the car hunts."""
+    shifts = _shifts_with_speed(run_plant("nedc", "economic").frame)
+    up, down = shifts[shifts.kind == "up"], shifts[shifts.kind == "down"]
+    assert 8 <= len(up) <= 10 and 8 <= len(down) <= 10
+    assert 25.0 <= up.speed_kmh.iloc[0] <= 35.0
+    hunting = _shifts_with_speed(
+        run_plant("nedc", "economic", config=RigConfig(shift_hysteresis_kmh=0.0)).frame)
+    assert (hunting.kind == "up").sum() > 15
+    assert hunting[hunting.kind == "up"].speed_kmh.iloc[0] < 17.0
+
+
+def test_rig_schedule_moves_the_lines_apart_by_the_hysteresis():
+    schedule = resolve_schedule("economic", load_vehicle())
+    tcu = rig_schedule(schedule, RigConfig(shift_hysteresis_kmh=1.5))
+    assert tcu.name == schedule.name
+    for got, want in zip(tcu.upshift, schedule.upshift, strict=True):
+        np.testing.assert_allclose(got.speed_kmh, np.add(want.speed_kmh, 1.5), rtol=0, atol=1e-12)
+        assert got.throttle == want.throttle
+    for got, want in zip(tcu.downshift, schedule.downshift, strict=True):
+        np.testing.assert_allclose(got.speed_kmh, np.maximum(np.subtract(want.speed_kmh, 1.5), 0),
+                                   rtol=0, atol=1e-12)
+        assert got.throttle == want.throttle
+    assert rig_schedule(schedule, RigConfig(shift_hysteresis_kmh=0.0)) is schedule
+    slow = rig_schedule(speed_only_schedule([10.0], [0.5], "slow"), RigConfig())
+    assert slow.upshift[0].speed_kmh == (11.0, 11.0)
+    assert slow.downshift[0].speed_kmh == (0.0, 0.0)  # clipped at standstill
+    with pytest.raises(RigvalError, match="shift_hysteresis_kmh"):
+        run_plant("nedc", "economic", config=RigConfig(shift_hysteresis_kmh=-1.0))
 
 
 def test_traffic_rates_counters_and_faults(short_run, db):
