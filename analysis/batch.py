@@ -2,8 +2,9 @@
 
 Each task analyses one recording and writes its reports inside the worker, returning only a
 small summary row, so nothing large crosses the network. A recording that fails to analyse
-becomes an ERROR row; it never stops the batch. With a remote `--scheduler`, OUT must be a
-path every worker can write (a shared file system).
+becomes an ERROR row; it never stops the batch. Paths go to the workers absolute (criteria
+are read here); with a remote `--scheduler`, the recordings and OUT must be on a file system
+every worker shares, at the same paths.
 Recordings are handed out largest file first, one per worker thread at a time, so the
 scheduler only ever sees the ones in flight (an adaptive cluster needs a minimum size).
 """
@@ -52,17 +53,18 @@ class BatchOutcome:
 
 
 def expand_paths(paths: Sequence[str | Path]) -> list[Path]:
-    """Files as given, directories expanded to their *.mcap files (recursively, sorted)."""
+    """Files as given, directories expanded to their *.mcap files (recursively, sorted), all
+    made absolute: the workers of a remote cluster resolve relative paths from their own cwd."""
     out: list[Path] = []
     for raw in paths:
         p = Path(raw)
         if p.is_dir():
-            found = sorted(f for f in p.rglob(f"*{RECORDING_SUFFIX}") if f.is_file())
+            found = sorted(f.absolute() for f in p.rglob(f"*{RECORDING_SUFFIX}") if f.is_file())
             if not found:
                 raise RigvalError(f"no {RECORDING_SUFFIX} recordings in directory {p}")
             out.extend(found)
         elif p.is_file():
-            out.append(p)
+            out.append(p.absolute())
         else:
             raise RigvalError(f"recording not found: {p}")
     seen: set[Path] = set()
@@ -259,8 +261,8 @@ def run_batch(
 
     recordings = expand_paths(paths)
     names = session_names(recordings)
-    crit = criteria if isinstance(criteria, list) else load_criteria(criteria)
-    out = Path(out_dir)
+    crit = criteria if isinstance(criteria, list) else load_criteria(criteria)  # read here
+    out = Path(out_dir).absolute()  # not resolve(): a symlink may be how the workers see it
     out.mkdir(parents=True, exist_ok=True)
     client, cluster = _client(workers, scheduler)
     outcomes: dict[str, SessionOutcome] = {}
@@ -280,7 +282,7 @@ def run_batch(
                     process_recording,
                     p,
                     n,
-                    out.resolve(),
+                    out,
                     crit,
                     analyze,
                     pure=False,

@@ -30,7 +30,8 @@ def add_arguments(parser) -> None:
         "--scheduler",
         metavar="ADDRESS",
         help="use this Dask scheduler (e.g. tcp://host:8786) instead of a local "
-        "cluster; --out must then be on a file system the workers share",
+        "cluster; the recordings and --out must then be on a file system the workers "
+        "share (relative paths are made absolute here)",
     )
     parser.add_argument(
         "--criteria",

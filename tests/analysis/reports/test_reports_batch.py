@@ -39,6 +39,16 @@ def test_expand_and_name(tmp_path):
         expand_paths([tmp_path / "empty"])
 
 
+def test_expanded_paths_are_absolute(tmp_path, monkeypatch):
+    """Workers of a remote cluster have their own cwd: relative inputs go out absolute."""
+    a = write_inputs(tmp_path / "in", {"run1": {}, "run2": {}})
+    monkeypatch.chdir(tmp_path)
+    assert expand_paths(["in", "in/run2.mcap"]) == [p.resolve() for p in a]
+    assert all(p.is_absolute() for p in expand_paths(["in"]))
+    with pytest.raises(RigvalError, match=r"recording not found: in/nope\.mcap$"):
+        expand_paths(["in/nope.mcap"])
+
+
 def test_longest_first(tmp_path):
     sizes = {"short": 10, "long": 300, "mid": 120, "mid_too": 120}
     paths = []
