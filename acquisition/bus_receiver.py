@@ -8,6 +8,7 @@ error) is closed and reopened with exponential back-off; the session goes on.
 import contextlib
 import os
 import socket
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -43,6 +44,25 @@ def open_bus(config: BusConfig) -> can.BusABC:
 
 
 SO_RCVBUFFORCE = getattr(socket, "SO_RCVBUFFORCE", 33)  # Linux <asm-generic/socket.h>
+# Linux <linux/in.h>, <linux/in6.h>: deliver only the groups this socket joined
+IP_MULTICAST_ALL = getattr(socket, "IP_MULTICAST_ALL", 49)
+IPV6_MULTICAST_ALL = getattr(socket, "IPV6_MULTICAST_ALL", 29)
+
+
+def _with_bus_socket(bus: can.BusABC, action: Callable[[socket.socket], object]) -> object:
+    """`action(sock)` on a duplicate of the bus's socket; None for a bus without a socket
+    or when the kernel refuses (the bus keeps its defaults)."""
+    try:
+        fd = bus.fileno()
+    except (NotImplementedError, AttributeError, OSError):
+        return None
+    if not isinstance(fd, int) or fd < 0:
+        return None
+    try:
+        with socket.socket(fileno=os.dup(fd)) as sock:
+            return action(sock)
+    except OSError:
+        return None
 
 
 def enlarge_receive_buffer(bus: can.BusABC, size_bytes: int = RECEIVE_BUFFER_BYTES
@@ -52,21 +72,34 @@ def enlarge_receive_buffer(bus: can.BusABC, size_bytes: int = RECEIVE_BUFFER_BYT
 
     Returns the bytes granted (Linux reports twice what it books for data; this is that
     half), or None for a bus without a socket."""
-    try:
-        fd = bus.fileno()
-    except (NotImplementedError, AttributeError, OSError):
-        return None
-    if not isinstance(fd, int) or fd < 0:
-        return None
-    try:
-        with socket.socket(fileno=os.dup(fd)) as sock:
-            try:  # past net.core.rmem_max where the process may (CAP_NET_ADMIN, e.g. root)
-                sock.setsockopt(socket.SOL_SOCKET, SO_RCVBUFFORCE, size_bytes)
-            except OSError:
-                sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, size_bytes)
-            return sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF) // 2
-    except OSError:
-        return None  # not a socket, or not allowed: keep the default buffer
+    def enlarge(sock: socket.socket) -> int:
+        try:  # past net.core.rmem_max where the process may (CAP_NET_ADMIN, e.g. root)
+            sock.setsockopt(socket.SOL_SOCKET, SO_RCVBUFFORCE, size_bytes)
+        except OSError:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, size_bytes)
+        return sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF) // 2
+
+    return _with_bus_socket(bus, enlarge)
+
+
+def receive_own_group_only(bus: can.BusABC) -> bool:
+    """Make a udp_multicast bus's socket deliver only its own group's datagrams.
+
+    Every udp_multicast bus binds the same port, and Linux hands each such socket the
+    datagrams of every group any socket of the host joined (IP_MULTICAST_ALL is on by
+    default): two buses of one session would each record both. True when the socket now
+    receives only its group (False: the kernel refused)."""
+    if not sys.platform.startswith("linux"):
+        return True  # a Linux option; BSD and macOS check each socket's groups already
+
+    def isolate(sock: socket.socket) -> bool:
+        if sock.family == socket.AF_INET6:
+            sock.setsockopt(socket.IPPROTO_IPV6, IPV6_MULTICAST_ALL, 0)
+        else:
+            sock.setsockopt(socket.IPPROTO_IP, IP_MULTICAST_ALL, 0)
+        return True
+
+    return bool(_with_bus_socket(bus, isolate))
 
 
 def receive_primitive(bus: can.BusABC) -> Callable[[float], tuple[can.Message | None, bool]]:
@@ -115,8 +148,13 @@ class BusReceiver:
         self._thread.start()
 
     def _open(self) -> can.BusABC:
-        """Open the bus with the large receive buffer; say so once if the kernel caps it."""
+        """Open the bus with the large receive buffer (say so once if the kernel caps it);
+        a udp_multicast bus receives only its own group."""
         bus = open_bus(self.config)
+        if self.config.interface == "udp_multicast" and not receive_own_group_only(bus):
+            self._log(f"bus {self.name}: cannot restrict the socket to group "
+                      f"{self.config.channel}; frames other buses of this host receive on "
+                      "the same port may be recorded here too")
         granted = enlarge_receive_buffer(bus)
         if granted is not None and granted < RECEIVE_BUFFER_BYTES and not self._warned_buffer:
             self._warned_buffer = True

@@ -18,6 +18,7 @@ from rigval.acquisition.logger import LoggingSession, SessionOptions
 from rigval.acquisition.recording_reader import read_bus_stats, read_metadata, read_raw, scan
 from rigval.acquisition.rig_profile import BusConfig
 from rigval.acquisition.traffic_sender import send
+from tests.acquisition.netns import run_in_namespace
 
 ROOT = Path(__file__).resolve().parents[2]
 CHILD = Path(__file__).with_name("logger_child.py")
@@ -197,34 +198,70 @@ def test_bus_that_goes_away_is_reopened_and_the_session_goes_on():
     assert any("reconnected" in line for line in logged)
 
 
-def _namespaces_work() -> str | None:
-    try:
-        proc = subprocess.run(["unshare", "--net", "--map-root-user", "true"],
-                              capture_output=True, timeout=10)
-    except (OSError, subprocess.TimeoutExpired) as exc:
-        return f"unshare unavailable: {exc}"
-    return None if proc.returncode == 0 else f"unshare failed: {proc.stderr.decode().strip()}"
-
-
 @pytest.mark.slow
 def test_udp_multicast_between_two_processes(tmp_path):
-    reason = _namespaces_work()
-    if reason:
-        pytest.skip(f"needs a private network namespace for udp_multicast: {reason}")
     out = tmp_path / "udp.mcap"
     py = sys.executable
     script = (
-        "set -e; ip link set lo up; ip route add 224.0.0.0/4 dev lo; "
+        "set -e; "
         f"{py} -m rigval.cli.main log --interface udp_multicast --channel 239.74.163.2 "
         f"--bus-name udp --out {out} --duration 6 --quiet & L=$!; "
         f"{py} -m rigval.acquisition.traffic_sender --interface udp_multicast "
         "--channel 239.74.163.2 --count 10000 --rate 5000 --start-delay 2; wait $L")
-    proc = subprocess.run(["unshare", "--net", "--map-root-user", "bash", "-c", script],
-                          capture_output=True, text=True, env=ENV, cwd=ROOT, timeout=60)
+    proc = run_in_namespace(script, env=ENV, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr
     frames = read_raw(out)
     assert np.array_equal(sequence(frames), np.arange(10000))
     assert read_bus_stats(out)["udp"]["lost_frames"] == 0
+
+
+@pytest.mark.slow
+def test_two_udp_multicast_buses_each_record_only_their_own_group(tmp_path):
+    """Both buses bind the same port; Linux would hand each socket both groups' datagrams
+    (IP_MULTICAST_ALL): each bus must hold exactly what was sent on its group."""
+    out = tmp_path / "two.mcap"
+    py = sys.executable
+    send = (f"{py} -m rigval.acquisition.traffic_sender --interface udp_multicast "
+            "--rate 4000 --start-delay 2")
+    script = (
+        "set -e; "
+        f"{py} -m rigval.cli.main log --interface udp_multicast --channel 239.74.163.21 "
+        f"--channel 239.74.163.22 --bus-name pt --bus-name dyno --out {out} --duration 7 "
+        "--quiet & L=$!; "
+        f"{send} --channel 239.74.163.21 --count 8000 & S=$!; "
+        f"{send} --channel 239.74.163.22 --count 6000; wait $S; wait $L")
+    proc = run_in_namespace(script, env=ENV, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    frames = read_raw(out)
+    for bus, count in (("pt", 8000), ("dyno", 6000)):
+        mine = sequence(frames)[frames.bus == frames.bus_names.index(bus)]
+        assert np.array_equal(mine, np.arange(count)), bus
+        assert read_bus_stats(out)[bus]["frames"] == count
+
+
+class _SocketBus:
+    """A bus that is only its socket (what the receive-side socket tuning looks at)."""
+
+    def __init__(self, sock):
+        self.sock = sock
+
+    def fileno(self):
+        return self.sock.fileno()
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="IP_MULTICAST_ALL is Linux's")
+def test_udp_multicast_socket_is_restricted_to_its_own_groups():
+    """IP_MULTICAST_ALL goes from the kernel's default 1 to 0 on the bus's socket."""
+    import socket
+
+    from rigval.acquisition.bus_receiver import IP_MULTICAST_ALL, receive_own_group_only
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        assert sock.getsockopt(socket.IPPROTO_IP, IP_MULTICAST_ALL) == 1
+        assert receive_own_group_only(_SocketBus(sock))
+        assert sock.getsockopt(socket.IPPROTO_IP, IP_MULTICAST_ALL) == 0
+    with can.Bus(interface="virtual", channel="no-socket") as bus:
+        assert not receive_own_group_only(bus)
 
 
 def _rigval(*args: str) -> subprocess.CompletedProcess:
@@ -442,13 +479,6 @@ def test_receive_buffer_is_enlarged_on_socket_buses_and_skipped_elsewhere():
     import socket
 
     from rigval.acquisition.bus_receiver import enlarge_receive_buffer
-
-    class _SocketBus:
-        def __init__(self, sock):
-            self.sock = sock
-
-        def fileno(self):
-            return self.sock.fileno()
 
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         assert enlarge_receive_buffer(_SocketBus(sock), 96 * 1024) == 96 * 1024

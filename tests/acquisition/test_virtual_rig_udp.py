@@ -1,33 +1,22 @@
 """`rigval rig` and `rigval log` as separate processes over udp_multicast, inside a private
 network namespace (nothing leaves the machine): every frame the rig sends is logged."""
 
-import shutil
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
 from rigval.acquisition.recording_reader import read_metadata, read_raw
+from tests.acquisition.netns import run_in_namespace
 
 RIGVAL = str(Path(sys.executable).with_name("rigval"))
 GROUP = "239.74.163.2"  # IPv4: python-can's IPv6 default delivers nothing on a private lo
 
 
-def _namespace_works() -> bool:
-    if not shutil.which("unshare"):
-        return False
-    probe = subprocess.run(["unshare", "--net", "--map-root-user", "true"],
-                           capture_output=True, check=False)
-    return probe.returncode == 0
-
-
 @pytest.mark.slow
-@pytest.mark.skipif(not _namespace_works(), reason="needs unprivileged network namespaces")
 def test_rig_to_logger_over_udp_multicast(tmp_path):
     out = tmp_path / "udp.mcap"
     script = (
-        "ip link set lo up; ip route add 224.0.0.0/4 dev lo; "
         f"{RIGVAL} log --interface udp_multicast --channel {GROUP} --fd --dbc rig "
         f"--meta cycle=nedc --meta rig=virtual --out {out} --duration 90 --quiet & "
         "logger=$!; "
@@ -35,8 +24,7 @@ def test_rig_to_logger_over_udp_multicast(tmp_path):
         f"{RIGVAL} rig --interface udp_multicast --channel {GROUP} --cycle nedc "
         "--schedule general --duration 12 --speed 3 --error-rate 2 --quiet; "
         "sleep 1; kill -TERM $logger; wait $logger")  # SIGTERM: the logger drains and closes
-    run = subprocess.run(["unshare", "--net", "--map-root-user", "bash", "-c", script],
-                         capture_output=True, text=True, timeout=120, check=False)
+    run = run_in_namespace(script, timeout_s=120)
     assert run.returncode == 0, run.stderr
     sent = int(run.stderr.split("rigval rig: ")[1].split(" frames sent")[0])
     frames = read_raw(out)
