@@ -6,7 +6,6 @@ byte-identical (no wall clock, no host name; chunks close by size, never by time
 """
 
 import math
-import os
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -101,29 +100,26 @@ class _FixedTimeWriter(RecordingWriter):
 
 def record_direct(path: str | Path, run: RigRun, *, decode: bool = True,
                   block_s: float = 1.0) -> Path:
-    """Write `run` as a rigval recording (blocks of `block_s` rig seconds), atomically."""
+    """Write `run` as a rigval recording (blocks of `block_s` rig seconds) into `path`.
+
+    A write error (full disk) stops with the RecordingWriter's one line and leaves the
+    file as written, readable up to its last whole chunk."""
     path = Path(path)
     if not path.parent.is_dir():
         raise RigvalError(f"output directory does not exist: {path.parent}")
-    part = path.with_name(path.name + ".part")
     frames = run.traffic.frames
-    try:
-        with _FixedTimeWriter(part, run.traffic.start_ns, chunk_seconds=math.inf) as writer:
-            writer.add_session_metadata(session_metadata(run))
-            writer.add_bus(BUS_NAME, dbcs=[(run.dbc_name, run.dbc_text)], config=BUS_CONFIG,
-                           decode=decode)
-            ts = frames.timestamp_ns
-            step = int(block_s * 1e9)
-            edges = np.searchsorted(ts, np.arange(int(ts[0]), int(ts[-1]) + step, step))
-            edges = np.append(edges, len(frames))
-            for lo, hi in zip(edges[:-1], edges[1:], strict=True):
-                if hi > lo:
-                    writer.write_bus_frames(BUS_NAME, _select(frames, slice(lo, hi), BUS_NAME))
-            writer.write_bus_stats(BUS_NAME, {"frames": len(frames),
-                                              "error_frames": run.traffic.stats["error_frames"],
-                                              "lost_frames": 0})
-        os.replace(part, path)
-    except BaseException:
-        part.unlink(missing_ok=True)
-        raise
+    with _FixedTimeWriter(path, run.traffic.start_ns, chunk_seconds=math.inf) as writer:
+        writer.add_session_metadata(session_metadata(run))
+        writer.add_bus(BUS_NAME, dbcs=[(run.dbc_name, run.dbc_text)], config=BUS_CONFIG,
+                       decode=decode)
+        ts = frames.timestamp_ns
+        step = int(block_s * 1e9)
+        edges = np.searchsorted(ts, np.arange(int(ts[0]), int(ts[-1]) + step, step))
+        edges = np.append(edges, len(frames))
+        for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+            if hi > lo:
+                writer.write_bus_frames(BUS_NAME, _select(frames, slice(lo, hi), BUS_NAME))
+        writer.write_bus_stats(BUS_NAME, {"frames": len(frames),
+                                          "error_frames": run.traffic.stats["error_frames"],
+                                          "lost_frames": 0})
     return path

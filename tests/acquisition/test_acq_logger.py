@@ -18,7 +18,7 @@ from rigval.acquisition.logger import LoggingSession, SessionOptions
 from rigval.acquisition.recording_reader import read_bus_stats, read_metadata, read_raw, scan
 from rigval.acquisition.rig_profile import BusConfig
 from rigval.acquisition.traffic_sender import send
-from tests.acquisition.netns import run_in_namespace
+from tests.namespaces import run_in_network_namespace, run_on_small_disk
 
 ROOT = Path(__file__).resolve().parents[2]
 CHILD = Path(__file__).with_name("logger_child.py")
@@ -208,7 +208,7 @@ def test_udp_multicast_between_two_processes(tmp_path):
         f"--bus-name udp --out {out} --duration 6 --quiet & L=$!; "
         f"{py} -m rigval.acquisition.traffic_sender --interface udp_multicast "
         "--channel 239.74.163.2 --count 10000 --rate 5000 --start-delay 2; wait $L")
-    proc = run_in_namespace(script, env=ENV, cwd=ROOT)
+    proc = run_in_network_namespace(script, env=ENV, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr
     frames = read_raw(out)
     assert np.array_equal(sequence(frames), np.arange(10000))
@@ -230,7 +230,7 @@ def test_two_udp_multicast_buses_each_record_only_their_own_group(tmp_path):
         "--quiet & L=$!; "
         f"{send} --channel 239.74.163.21 --count 8000 & S=$!; "
         f"{send} --channel 239.74.163.22 --count 6000; wait $S; wait $L")
-    proc = run_in_namespace(script, env=ENV, cwd=ROOT)
+    proc = run_in_network_namespace(script, env=ENV, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr
     frames = read_raw(out)
     for bus, count in (("pt", 8000), ("dyno", 6000)):
@@ -457,22 +457,41 @@ def test_an_interface_with_its_own_recv_is_received_through_it(tmp_path):
     assert frames.data[:, 0].tolist() == list(range(199, -1, -1))
 
 
+def _assert_kept_after_write_error(result, text: str, path: Path) -> None:
+    """One line, exit 2, and the file reads back with every frame up to the failure."""
+    _assert_one_line_error(result, text)
+    assert "Exception in thread" not in result.stderr
+    frames = read_raw(path)
+    assert len(frames) > 1000
+    seq = sequence(frames)
+    assert np.array_equal(seq, np.arange(seq.size))
+
+
 @pytest.mark.slow
 def test_a_write_error_mid_session_stops_with_one_line_and_keeps_the_file(tmp_path):
-    """The file system refuses more bytes part-way (RLIMIT_FSIZE: EFBIG, as a full disk
-    gives ENOSPC) in the recording process: one line, exit 2, and what it wrote reads back."""
+    """The file system refuses more bytes part-way (RLIMIT_FSIZE: EFBIG) in the recording
+    process: one line, exit 2, and what it wrote reads back."""
     proc, out = _start_child(tmp_path, "fsize-test", 5000, "--chunk-s", "0.2",
                              shell_prefix="ulimit -f 64")  # 64 blocks of 512 bytes
     try:
         _, err = proc.communicate(timeout=60)
     finally:
         proc.kill()
-    _assert_one_line_error(subprocess.CompletedProcess([], proc.returncode, "", err),
-                           "File too large")
-    frames = read_raw(out)
-    assert len(frames) > 1000
-    seq = sequence(frames)
-    assert np.array_equal(seq, np.arange(seq.size))
+    _assert_kept_after_write_error(subprocess.CompletedProcess([], proc.returncode, "", err),
+                                   "File too large", out)
+
+
+@pytest.mark.slow
+def test_a_full_disk_mid_session_stops_with_one_line_and_keeps_the_file(tmp_path):
+    """`rigval log` (virtual interface) onto a 128 KiB tmpfs: ENOSPC stops the session
+    like EFBIG does, and the file copied off the full disk reads back."""
+    disk, kept = tmp_path / "disk", tmp_path / "kept"
+    command = (f"{sys.executable} {CHILD} enospc-test 5000 --out {disk / 'run.mcap'} "
+               "--quiet --chunk-s 0.2")
+    result = run_on_small_disk(command, disk, "128k", kept, env=ENV, cwd=ROOT)
+    _assert_kept_after_write_error(
+        result, f"write to {disk / 'run.mcap'} failed: No space left on device",
+        kept / "run.mcap")
 
 
 def test_receive_buffer_is_enlarged_on_socket_buses_and_skipped_elsewhere():

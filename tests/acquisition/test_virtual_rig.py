@@ -222,3 +222,28 @@ def test_rig_cli_live_on_virtual_bus_keeps_rig_time(capsys):
     assert abs(got_ns[0] - before_ns) < 60e9  # epoch-based rig time that starts now
     np.testing.assert_allclose(np.diff(got_ns), np.diff(ts), atol=1e3)
     assert "frames sent on virtual" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_rig_out_on_a_full_disk_keeps_what_it_wrote(tmp_path):
+    """`rigval rig --out` onto a 2 MiB tmpfs (room for one of its ~1.4 MB chunks): one line
+    naming the file, exit 2, and the file stays, holding the traffic's first frames exactly
+    (the default run is the nedc-economic fixture's)."""
+    import sys
+    from pathlib import Path
+
+    from tests.namespaces import run_on_small_disk
+
+    disk, kept = tmp_path / "disk", tmp_path / "kept"
+    rigval = Path(sys.executable).with_name("rigval")
+    result = run_on_small_disk(f"{rigval} rig --out {disk / 'nedc.mcap'}", disk, "2m", kept)
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.strip().splitlines() == [
+        f"rigval rig: error: write to {disk / 'nedc.mcap'} failed: No space left on device"]
+    frames = read_raw(kept / "nedc.mcap")
+    fixture = read_raw(Path(__file__).resolve().parents[2] / "recordings" / "nedc-economic.mcap")
+    n = len(frames)
+    assert 100_000 < n < len(fixture)
+    for column in ("timestamp_ns", "arbitration_id", "flags", "length", "data"):
+        np.testing.assert_array_equal(getattr(frames, column),
+                                      getattr(fixture, column)[:n], err_msg=column)

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from rigval.acquisition.recording_reader import read_metadata, read_raw
-from tests.acquisition.netns import run_in_namespace
+from tests.namespaces import run_in_network_namespace
 
 RIGVAL = str(Path(sys.executable).with_name("rigval"))
 GROUP = "239.74.163.2"  # IPv4: python-can's IPv6 default delivers nothing on a private lo
@@ -24,7 +24,7 @@ def test_rig_to_logger_over_udp_multicast(tmp_path):
         f"{RIGVAL} rig --interface udp_multicast --channel {GROUP} --cycle nedc "
         "--schedule general --duration 12 --speed 3 --error-rate 2 --quiet; "
         "sleep 1; kill -TERM $logger; wait $logger")  # SIGTERM: the logger drains and closes
-    run = run_in_namespace(script, timeout_s=120)
+    run = run_in_network_namespace(script, timeout_s=120)
     assert run.returncode == 0, run.stderr
     sent = int(run.stderr.split("rigval rig: ")[1].split(" frames sent")[0])
     frames = read_raw(out)

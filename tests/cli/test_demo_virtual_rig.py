@@ -47,3 +47,34 @@ def test_demo_bad_input(tmp_path, capsys, argv, message):
     err = capsys.readouterr().err.strip()
     assert message in err and "\n" not in err.strip()
     assert not out.exists()
+
+
+@pytest.mark.slow
+def test_demo_on_a_full_disk_stops_with_one_line_and_keeps_the_recording(tmp_path):
+    """The logger thread hits ENOSPC (1 MiB tmpfs): no thread traceback, one error line
+    naming the recording, exit 2, and the recording holds the rig's first frames exactly
+    (the demo's default run is the nedc-economic fixture's, started now)."""
+    import sys
+    from pathlib import Path
+
+    from tests.namespaces import run_on_small_disk
+
+    disk, kept = tmp_path / "disk", tmp_path / "kept"
+    rigval = Path(sys.executable).with_name("rigval")
+    result = run_on_small_disk(f"{rigval} demo --out {disk / 'demo'}", disk, "1m", kept)
+    recording = "demo/rig-nedc-economic.mcap"
+    assert result.returncode == 2, result.stderr
+    assert "Traceback" not in result.stderr and "Exception in thread" not in result.stderr
+    errors = [line for line in result.stderr.splitlines() if not line.startswith("[")]
+    assert errors == [f"rigval demo: error: logger: write to {disk / recording} failed: "
+                      "No space left on device"], result.stderr
+    frames = read_raw(kept / recording)
+    fixture = read_raw(Path(__file__).resolve().parents[2] / "recordings" / "nedc-economic.mcap")
+    n = len(frames)
+    assert 10_000 < n < len(fixture)
+    for column in ("arbitration_id", "flags", "length", "data"):
+        np.testing.assert_array_equal(getattr(frames, column), getattr(fixture, column)[:n],
+                                      err_msg=column)
+    # rig-time stamps, through python-can's float seconds (~0.25 us at epoch times)
+    np.testing.assert_allclose(np.diff(frames.timestamp_ns), np.diff(fixture.timestamp_ns[:n]),
+                               rtol=0, atol=1000)
