@@ -1,4 +1,4 @@
-"""Estimated bus time of CAN frames, for the logger's bus-load figure.
+"""Estimated bus time of CAN frames and the bus load of a recording, on its own timeline.
 
 Frame lengths follow ISO 11898-1 frame formats without bit stuffing (a lower bound; stuffing
 adds up to ~20 %): classic base frame 47 + 8*n bits, extended 67 + 8*n (incl. 3-bit
@@ -6,9 +6,15 @@ interframe space). For CAN FD with bit-rate switch the data phase (data, CRC 17/
 stuff count, ~8 control bits) runs at the data bit rate, the rest at the nominal rate.
 """
 
+from collections.abc import Mapping
+
 import numpy as np
 
-from rigval.acquisition.raw_frames import FLAG_BRS, FLAG_EXTENDED, FLAG_FD, FLAG_REMOTE
+from rigval.acquisition.raw_frames import FLAG_BRS, FLAG_EXTENDED, FLAG_FD, FLAG_REMOTE, RawFrames
+
+# Session metadata key: the traffic was sent X times faster than real time (virtual rig,
+# replay); `rigval log --meta speed=X` says so for a sender in another process.
+SPEED_KEY = "speed"
 
 
 def bus_seconds(flags: np.ndarray, length: np.ndarray, bitrate: int,
@@ -27,3 +33,31 @@ def bus_seconds(flags: np.ndarray, length: np.ndarray, bitrate: int,
     fd_time = fd_nominal / bitrate + fd_data / data_rate
     seconds = np.where(fd, fd_time, classic / bitrate)
     return float(seconds.sum())
+
+
+def recorded_bus_load(frames: RawFrames, config: Mapping[str, str],
+                      session: Mapping[str, str]) -> tuple[float | None, str]:
+    """(load in %, "") of one bus's frames over the recording's timeline, or (None, why not).
+
+    Timestamps mark frame ends (as at reception), so the frames after the first fill the
+    time from the first to the last. `config` is the bus's `bus.<name>` record (bit rates),
+    `session` the session record: traffic sent faster or slower than real time gives no
+    real bus's load."""
+    bitrate = config.get("bitrate", "")
+    if not bitrate.isdigit() or int(bitrate) == 0:
+        return None, "bit rate unknown"
+    speed = session.get(SPEED_KEY, "1")
+    try:
+        scale = float(speed)
+    except ValueError:
+        return None, f"session {SPEED_KEY}={speed!r} is not a number"
+    if scale != 1.0:
+        return None, f"traffic sent at x{scale:g} real time"
+    ts = frames.timestamp_ns
+    span_s = (int(ts[-1]) - int(ts[0])) / 1e9 if len(frames) > 1 else 0.0
+    if span_s <= 0:
+        return None, "fewer than two frame times"
+    data_bitrate = config.get("data_bitrate", "")
+    busy_s = bus_seconds(frames.flags[1:], frames.length[1:], int(bitrate),
+                         int(data_bitrate) if data_bitrate.isdigit() else None)
+    return 100.0 * busy_s / span_s, ""

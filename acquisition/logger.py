@@ -19,7 +19,6 @@ from pathlib import Path
 import numpy as np
 
 import rigval
-from rigval.acquisition.bus_load import bus_seconds
 from rigval.acquisition.bus_receiver import BusReceiver
 from rigval.acquisition.can_messages import frames_from_messages
 from rigval.acquisition.raw_frames import FLAG_ERROR, RawFrames
@@ -48,12 +47,9 @@ class SessionOptions:
 class _BusCounters:
     frames: int = 0  # written to files
     error_frames: int = 0
-    bus_seconds: float = 0.0
     file_frames: int = 0
     file_error_frames: int = 0
     file_lost_start: int = 0
-    file_bus_seconds: float = 0.0
-    file_start: float = 0.0
     window_frames: int = 0
 
 
@@ -122,8 +118,6 @@ class LoggingSession:
         """Log until the duration passes or `stop()`; returns frames written."""
         opts = self.options
         started = time.monotonic()
-        for c in self.counters.values():
-            c.file_start = started
         for r in self.receivers:
             r.start()
         last_status = started
@@ -174,29 +168,21 @@ class LoggingSession:
                 sink(frames)
             n = len(frames)
             errors = int(np.count_nonzero(frames.flags & FLAG_ERROR))
-            config = receiver.config
-            seconds = bus_seconds(frames.flags, frames.length, config.bitrate or 0,
-                                  config.data_bitrate)
             c.frames += n
             c.file_frames += n
             c.window_frames += n
             c.error_frames += errors
             c.file_error_frames += errors
-            c.bus_seconds += seconds
-            c.file_bus_seconds += seconds
 
     def file_stats(self) -> dict[str, dict[str, object]]:
-        """Statistics of the current file, per bus."""
-        now = time.monotonic()
+        """Statistics of the current file, per bus (its bus load comes from the file's own
+        timeline: `rigval info`)."""
         out = {}
         for r in self.receivers:
             c = self.counters[r.name]
-            elapsed = max(now - c.file_start, 1e-9)
             out[r.name] = {
                 "frames": c.file_frames, "error_frames": c.file_error_frames,
                 "lost_frames": r.lost - c.file_lost_start,
-                "bus_load_pct": round(100.0 * c.file_bus_seconds / elapsed, 2)
-                if r.config.bitrate else "",
                 "reconnects": r.reconnects, "session_frames": c.frames,
                 "session_lost_frames": r.lost, "received_frames": r.received,
                 "connected": str(r.connected).lower(), "last_error": r.last_error,
@@ -204,13 +190,10 @@ class LoggingSession:
         return out
 
     def _reset_file_counters(self) -> None:
-        now = time.monotonic()
         for r in self.receivers:
             c = self.counters[r.name]
             c.file_frames = c.file_error_frames = 0
-            c.file_bus_seconds = 0.0
             c.file_lost_start = r.lost
-            c.file_start = now
 
     def _print_status(self, window_s: float, elapsed_s: float) -> None:
         parts = [f"{elapsed_s:7.1f} s"]

@@ -1,12 +1,17 @@
-"""Summary of a recording for `rigval info`: buses, frames per bus and ID, duration,
-decoded channels, metadata, lost frames and reception gaps."""
+"""Summary of a recording for `rigval info`: buses, frames per bus and ID, duration, bus
+load, decoded channels, metadata, lost frames and reception gaps."""
 
 from pathlib import Path
 
 import numpy as np
 
+from rigval.acquisition.bus_load import recorded_bus_load
 from rigval.acquisition.raw_frames import FLAG_ERROR, FLAG_EXTENDED
-from rigval.acquisition.recording_format import BUS_METADATA_PREFIX, BUS_STATS_PREFIX
+from rigval.acquisition.recording_format import (
+    BUS_METADATA_PREFIX,
+    BUS_STATS_PREFIX,
+    SESSION_METADATA,
+)
 from rigval.acquisition.recording_reader import frames_from_blocks, read_blocks, scan
 
 GAP_MIN_S = 0.5  # a pause longer than this (and 10x the bus's median interval) is a gap
@@ -35,8 +40,11 @@ def summarize(path: str | Path, max_gaps: int = 10) -> dict:
             expected = int(b.first_sequence) + b.length.size
         stats = stored_stats.get(name, {})
         info["lost_frames"] = int(stats.get("lost_frames", gaps_seq) or 0)
-        if "bus_load_pct" in stats:
-            info["bus_load_pct"] = stats["bus_load_pct"]
+        load_pct, no_load = recorded_bus_load(frames, info["config"],
+                                              metadata.get(SESSION_METADATA, {}))
+        info["bus_load_pct"] = None if load_pct is None else round(load_pct, 2)
+        if no_load:
+            info["bus_load_unknown"] = no_load
         if n:
             ts = frames.timestamp_ns
             t0 = int(ts[0]) if t0 is None else min(t0, int(ts[0]))
@@ -97,7 +105,8 @@ def format_summary(s: dict) -> str:
         lines.append(f"bus {name}: {b['frames']} frames, {b['error_frames']} error frames, "
                      f"{b['lost_frames']} lost, interface {cfg.get('interface', '?')} "
                      f"{cfg.get('channel', '')}, dbc {cfg.get('dbc', '') or '-'}"
-                     + (f", load {b['bus_load_pct']} %" if b.get("bus_load_pct") else ""))
+                     + (f", load {b['bus_load_pct']:.2f} %" if b["bus_load_pct"] is not None
+                        else f", load n/a ({b['bus_load_unknown']})"))
         for ident, n in list(b.get("frames_per_id", {}).items())[:40]:
             lines.append(f"    id {ident:>9}: {n}")
         for g in b.get("gaps", []):

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import can
 
+from rigval.acquisition.bus_load import SPEED_KEY
 from rigval.acquisition.bus_receiver import BusReceiver
 from rigval.acquisition.dbc import rig_dbc_path
 from rigval.acquisition.logger import LoggingSession, SessionOptions
@@ -73,11 +74,11 @@ def log_virtual(send: Callable[[can.BusABC], SendStats], out: Path, channel: str
 
 def log_rig_run(run: RigRun, out: Path, channel: str, speed: float, *, decode: bool = True,
                 status: bool = False) -> tuple[list[Path], SendStats, int]:
-    """Send a rig run live at `speed` (rig-time stamps kept) and log it into `out`; a
-    logger error stops the sending."""
+    """Send a rig run live at `speed` (rig-time stamps kept; the session records the speed)
+    and log it into `out`; a logger error stops the sending."""
     stop = threading.Event()
     return log_virtual(
         lambda bus: send_frames(bus, run.traffic.frames, speed=speed, status=status,
                                 label="virtual rig", stop=stop),
-        out, channel, metadata=session_metadata(run), decode=decode, preserve_timestamps=True,
-        logger_failed=stop)
+        out, channel, metadata={**session_metadata(run), SPEED_KEY: repr(float(speed))},
+        decode=decode, preserve_timestamps=True, logger_failed=stop)

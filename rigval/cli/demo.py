@@ -51,12 +51,13 @@ def run(args) -> int:
     _say(1, f"virtual rig -> logger on python-can's in-process 'virtual' bus: {cycle}, "
          f"{schedule} schedule, {run_.traffic.duration_s:.0f} s of rig time at x{args.speed:g}")
     files, sent, received = log_rig_run(run_, recording, f"rigval-demo-{os.getpid()}",
-                                        args.speed, decode=False)
+                                        args.speed)
     lines = [f"recorded {received} frames ({run_.traffic.stats['error_frames']} error frames; "
              f"the rig dropped {run_.traffic.stats['lost_frames']} as lost on the bus) in "
              f"{time.monotonic() - started:.1f} s"]
     outputs = [("recording", files[0], f"rigval info {files[0]}  |  rigval view {files[0]}  "
-                "|  Foxglove: open the file")]
+                "|  Foxglove: open the file and plot the decoded signals, e.g. "
+                "/can/rig/MCU_Status.MotorSpeed")]
     outputs += _analyse(files[0], out, run_, lines)
     total = time.monotonic() - started
     print(f"\nrigval demo: {cycle} on the virtual rig, {schedule} schedule - done in "

@@ -26,7 +26,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--rotate-s", type=float, metavar="S", help="new file every S seconds")
     parser.add_argument("--meta", action="append", default=[], metavar="KEY=VALUE",
                         help="session metadata (cycle, schedule, rig, operator, test, notes, "
-                        "vehicle, ...); repeatable")
+                        "vehicle, speed=X for a sender running X times faster than real "
+                        "time, ...); repeatable")
     parser.add_argument("--no-decode", action="store_true",
                         help="raw layer only (no decoded signal channels)")
     parser.add_argument("--chunk-s", type=float, default=0.5, metavar="S",

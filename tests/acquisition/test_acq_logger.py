@@ -15,6 +15,7 @@ import pytest
 
 from rigval.acquisition.bus_receiver import BusReceiver
 from rigval.acquisition.logger import LoggingSession, SessionOptions
+from rigval.acquisition.raw_frames import RawFrames
 from rigval.acquisition.recording_reader import read_bus_stats, read_metadata, read_raw, scan
 from rigval.acquisition.rig_profile import BusConfig
 from rigval.acquisition.traffic_sender import send
@@ -340,6 +341,49 @@ def test_cli_log_info_recover_end_to_end(tmp_path, capsys):
     assert code == 0 and "closed cleanly" in text
     code, text, _ = _main(capsys, "recover", str(files[0]), "-o", str(tmp_path / "fixed.mcap"))
     assert code == 0 and "recovered 0 frames" in text
+
+
+def _periodic_frames(n: int, period_ns: int, length: int, flags: int, bus: str) -> RawFrames:
+    """`n` frames of `length` bytes every `period_ns`, from 2026-01-01 on."""
+    ts = 1_767_225_600_000_000_000 + period_ns * np.arange(n, dtype=np.int64)
+    return RawFrames(ts, np.full(n, 0x100, np.uint32), np.full(n, flags, np.uint8),
+                     np.full(n, 15 if length > 8 else length, np.uint8),
+                     np.full(n, length, np.uint8), np.zeros((n, length), np.uint8),
+                     np.zeros(n, np.uint16), [bus])
+
+
+@pytest.mark.parametrize("speed", [None, "200.0"])
+def test_bus_load_comes_from_the_recordings_timeline(tmp_path, speed):
+    """Hand calculation, 500 kbit/s nominal, 2 Mbit/s data: a classic 8-byte base frame is
+    47 + 64 bits = 222 us, 1000 of them after the first in 1 s = 22.2 %; a 64-byte FD frame
+    with BRS is 29 bits nominal + 512 + 21 + 4 + 8 bits data = 58 + 272.5 us, 500 in 1 s =
+    16.525 %. Unknown bit rate, or traffic sent at x200: no load, and why."""
+    from rigval.acquisition.raw_frames import FLAG_BRS, FLAG_FD
+    from rigval.acquisition.recording_info import format_summary, summarize
+    from rigval.acquisition.recording_writer import RecordingWriter
+
+    rates = {"bitrate": "500000", "data_bitrate": "2000000"}
+    buses = {"classic": (_periodic_frames(1001, 1_000_000, 8, 0, "classic"), rates),
+             "fd": (_periodic_frames(501, 2_000_000, 64, FLAG_FD | FLAG_BRS, "fd"), rates),
+             "unknown": (_periodic_frames(11, 100_000_000, 8, 0, "unknown"), {"bitrate": ""})}
+    path = tmp_path / "load.mcap"
+    with RecordingWriter(path) as writer:
+        writer.add_session_metadata({"speed": speed} if speed else {"cycle": "udds"})
+        for name, (frames, config) in buses.items():
+            writer.add_bus(name, config=config)
+            writer.write_bus_frames(name, frames)
+    summary = summarize(path)["buses"]
+    text = format_summary(summarize(path))
+    assert summary["unknown"]["bus_load_pct"] is None
+    assert "load n/a (bit rate unknown)" in text
+    if speed:
+        for name in ("classic", "fd"):
+            assert summary[name]["bus_load_pct"] is None
+            assert summary[name]["bus_load_unknown"] == "traffic sent at x200 real time"
+        return
+    assert summary["classic"]["bus_load_pct"] == pytest.approx(22.2, abs=1e-9)
+    assert summary["fd"]["bus_load_pct"] == pytest.approx(16.525, abs=0.006)
+    assert "load 22.20 %" in text
 
 
 def test_block_sinks_see_every_written_block(tmp_path):

@@ -7,6 +7,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from rigval.acquisition.dbc import load_dbc, rig_dbc_path
+from rigval.acquisition.recording_info import summarize
 from rigval.acquisition.recording_reader import read_metadata, read_raw
 from rigval.cli.main import main
 from rigval.sims.cycles import load_cycle
@@ -31,6 +33,17 @@ def test_demo_runs_the_pipeline(tmp_path, capsys):
     assert session["rig"] == "virtual" and session["schedule"] == "economic"
     frames = read_raw(recording)
     assert len(frames) == int(session["rig_frames_sent"]) - int(session["rig_lost_frames"])
+    # the decoded layer, one channel per rig.dbc message, a message per frame of its ID
+    info = summarize(recording)
+    decoded = info["decoded_channels"]
+    assert set(decoded) == {f"/can/rig/{m.name}" for m in load_dbc(rig_dbc_path()).messages}
+    mcu = int(np.count_nonzero((frames.arbitration_id == 0x101) & ~frames.is_error))
+    assert decoded["/can/rig/MCU_Status"]["messages"] == mcu > 0
+    assert "Foxglove" in printed and "decoded signals" in printed
+    # x50 the rig's real time: no bus load, and the reason
+    assert session["speed"] == "50.0"
+    assert info["buses"]["rig"]["bus_load_pct"] is None
+    assert info["buses"]["rig"]["bus_load_unknown"] == "traffic sent at x50 real time"
     report = json.loads((out / "report.json").read_text())
     assert report["verdict"] in ("PASS", "FAIL")
     assert np.isfinite(report["signals"]["vehicle_speed_kmh"]["rmse"])
