@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 USER = ["--map-root-user"]  # root inside, so `ip` and `mount` work without privileges
-LOOPBACK_MULTICAST = "ip link set lo up; ip route add 224.0.0.0/4 dev lo; "
+LOOPBACK_MULTICAST = "ip link set lo up && ip route add 224.0.0.0/4 dev lo || exit 1; "
 MOUNT_REFUSED = 97  # the script's exit code when the tmpfs cannot be mounted
 
 

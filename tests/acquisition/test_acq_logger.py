@@ -251,16 +251,28 @@ class _SocketBus:
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="IP_MULTICAST_ALL is Linux's")
-def test_udp_multicast_socket_is_restricted_to_its_own_groups():
-    """IP_MULTICAST_ALL goes from the kernel's default 1 to 0 on the bus's socket."""
+@pytest.mark.parametrize("family", ["AF_INET", "AF_INET6"])
+def test_udp_multicast_socket_is_restricted_to_its_own_groups(family):
+    """IP_MULTICAST_ALL (IPv6: IPV6_MULTICAST_ALL) goes from the kernel's default 1 to 0 on
+    the bus's socket."""
     import socket
 
-    from rigval.acquisition.bus_receiver import IP_MULTICAST_ALL, receive_own_group_only
+    from rigval.acquisition.bus_receiver import (
+        IP_MULTICAST_ALL,
+        IPV6_MULTICAST_ALL,
+        receive_own_group_only,
+    )
 
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        assert sock.getsockopt(socket.IPPROTO_IP, IP_MULTICAST_ALL) == 1
+    level, option = ((socket.IPPROTO_IP, IP_MULTICAST_ALL) if family == "AF_INET"
+                     else (socket.IPPROTO_IPV6, IPV6_MULTICAST_ALL))
+    try:
+        sock = socket.socket(getattr(socket, family), socket.SOCK_DGRAM)
+    except OSError as exc:
+        pytest.skip(f"no {family} sockets here: {exc}")
+    with sock:
+        assert sock.getsockopt(level, option) == 1
         assert receive_own_group_only(_SocketBus(sock))
-        assert sock.getsockopt(socket.IPPROTO_IP, IP_MULTICAST_ALL) == 0
+        assert sock.getsockopt(level, option) == 0
     with can.Bus(interface="virtual", channel="no-socket") as bus:
         assert not receive_own_group_only(bus)
 
