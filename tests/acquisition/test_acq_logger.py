@@ -15,9 +15,11 @@ import pytest
 
 from rigval.acquisition.bus_receiver import BusReceiver
 from rigval.acquisition.logger import LoggingSession, SessionOptions
+from rigval.acquisition.raw_frames import RawFrames
 from rigval.acquisition.recording_reader import read_bus_stats, read_metadata, read_raw, scan
 from rigval.acquisition.rig_profile import BusConfig
 from rigval.acquisition.traffic_sender import send
+from tests.namespaces import run_in_network_namespace, run_on_small_disk
 
 ROOT = Path(__file__).resolve().parents[2]
 CHILD = Path(__file__).with_name("logger_child.py")
@@ -197,34 +199,82 @@ def test_bus_that_goes_away_is_reopened_and_the_session_goes_on():
     assert any("reconnected" in line for line in logged)
 
 
-def _namespaces_work() -> str | None:
-    try:
-        proc = subprocess.run(["unshare", "--net", "--map-root-user", "true"],
-                              capture_output=True, timeout=10)
-    except (OSError, subprocess.TimeoutExpired) as exc:
-        return f"unshare unavailable: {exc}"
-    return None if proc.returncode == 0 else f"unshare failed: {proc.stderr.decode().strip()}"
-
-
 @pytest.mark.slow
 def test_udp_multicast_between_two_processes(tmp_path):
-    reason = _namespaces_work()
-    if reason:
-        pytest.skip(f"needs a private network namespace for udp_multicast: {reason}")
     out = tmp_path / "udp.mcap"
     py = sys.executable
     script = (
-        "set -e; ip link set lo up; ip route add 224.0.0.0/4 dev lo; "
+        "set -e; "
         f"{py} -m rigval.cli.main log --interface udp_multicast --channel 239.74.163.2 "
         f"--bus-name udp --out {out} --duration 6 --quiet & L=$!; "
         f"{py} -m rigval.acquisition.traffic_sender --interface udp_multicast "
         "--channel 239.74.163.2 --count 10000 --rate 5000 --start-delay 2; wait $L")
-    proc = subprocess.run(["unshare", "--net", "--map-root-user", "bash", "-c", script],
-                          capture_output=True, text=True, env=ENV, cwd=ROOT, timeout=60)
+    proc = run_in_network_namespace(script, env=ENV, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr
     frames = read_raw(out)
     assert np.array_equal(sequence(frames), np.arange(10000))
     assert read_bus_stats(out)["udp"]["lost_frames"] == 0
+
+
+@pytest.mark.slow
+def test_two_udp_multicast_buses_each_record_only_their_own_group(tmp_path):
+    """Both buses bind the same port; Linux would hand each socket both groups' datagrams
+    (IP_MULTICAST_ALL): each bus must hold exactly what was sent on its group."""
+    out = tmp_path / "two.mcap"
+    py = sys.executable
+    send = (f"{py} -m rigval.acquisition.traffic_sender --interface udp_multicast "
+            "--rate 4000 --start-delay 2")
+    script = (
+        "set -e; "
+        f"{py} -m rigval.cli.main log --interface udp_multicast --channel 239.74.163.21 "
+        f"--channel 239.74.163.22 --bus-name pt --bus-name dyno --out {out} --duration 7 "
+        "--quiet & L=$!; "
+        f"{send} --channel 239.74.163.21 --count 8000 & S=$!; "
+        f"{send} --channel 239.74.163.22 --count 6000; wait $S; wait $L")
+    proc = run_in_network_namespace(script, env=ENV, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    frames = read_raw(out)
+    for bus, count in (("pt", 8000), ("dyno", 6000)):
+        mine = sequence(frames)[frames.bus == frames.bus_names.index(bus)]
+        assert np.array_equal(mine, np.arange(count)), bus
+        assert read_bus_stats(out)[bus]["frames"] == count
+
+
+class _SocketBus:
+    """A bus that is only its socket (what the receive-side socket tuning looks at)."""
+
+    def __init__(self, sock):
+        self.sock = sock
+
+    def fileno(self):
+        return self.sock.fileno()
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="IP_MULTICAST_ALL is Linux's")
+@pytest.mark.parametrize("family", ["AF_INET", "AF_INET6"])
+def test_udp_multicast_socket_is_restricted_to_its_own_groups(family):
+    """IP_MULTICAST_ALL (IPv6: IPV6_MULTICAST_ALL) goes from the kernel's default 1 to 0 on
+    the bus's socket."""
+    import socket
+
+    from rigval.acquisition.bus_receiver import (
+        IP_MULTICAST_ALL,
+        IPV6_MULTICAST_ALL,
+        receive_own_group_only,
+    )
+
+    level, option = ((socket.IPPROTO_IP, IP_MULTICAST_ALL) if family == "AF_INET"
+                     else (socket.IPPROTO_IPV6, IPV6_MULTICAST_ALL))
+    try:
+        sock = socket.socket(getattr(socket, family), socket.SOCK_DGRAM)
+    except OSError as exc:
+        pytest.skip(f"no {family} sockets here: {exc}")
+    with sock:
+        assert sock.getsockopt(level, option) == 1
+        assert receive_own_group_only(_SocketBus(sock))
+        assert sock.getsockopt(level, option) == 0
+    with can.Bus(interface="virtual", channel="no-socket") as bus:
+        assert not receive_own_group_only(bus)
 
 
 def _rigval(*args: str) -> subprocess.CompletedProcess:
@@ -303,6 +353,49 @@ def test_cli_log_info_recover_end_to_end(tmp_path, capsys):
     assert code == 0 and "closed cleanly" in text
     code, text, _ = _main(capsys, "recover", str(files[0]), "-o", str(tmp_path / "fixed.mcap"))
     assert code == 0 and "recovered 0 frames" in text
+
+
+def _periodic_frames(n: int, period_ns: int, length: int, flags: int, bus: str) -> RawFrames:
+    """`n` frames of `length` bytes every `period_ns`, from 2026-01-01 on."""
+    ts = 1_767_225_600_000_000_000 + period_ns * np.arange(n, dtype=np.int64)
+    return RawFrames(ts, np.full(n, 0x100, np.uint32), np.full(n, flags, np.uint8),
+                     np.full(n, 15 if length > 8 else length, np.uint8),
+                     np.full(n, length, np.uint8), np.zeros((n, length), np.uint8),
+                     np.zeros(n, np.uint16), [bus])
+
+
+@pytest.mark.parametrize("speed", [None, "200.0"])
+def test_bus_load_comes_from_the_recordings_timeline(tmp_path, speed):
+    """Hand calculation, 500 kbit/s nominal, 2 Mbit/s data: a classic 8-byte base frame is
+    47 + 64 bits = 222 us, 1000 of them after the first in 1 s = 22.2 %; a 64-byte FD frame
+    with BRS is 29 bits nominal + 512 + 21 + 4 + 8 bits data = 58 + 272.5 us, 500 in 1 s =
+    16.525 %. Unknown bit rate, or traffic sent at x200: no load, and why."""
+    from rigval.acquisition.raw_frames import FLAG_BRS, FLAG_FD
+    from rigval.acquisition.recording_info import format_summary, summarize
+    from rigval.acquisition.recording_writer import RecordingWriter
+
+    rates = {"bitrate": "500000", "data_bitrate": "2000000"}
+    buses = {"classic": (_periodic_frames(1001, 1_000_000, 8, 0, "classic"), rates),
+             "fd": (_periodic_frames(501, 2_000_000, 64, FLAG_FD | FLAG_BRS, "fd"), rates),
+             "unknown": (_periodic_frames(11, 100_000_000, 8, 0, "unknown"), {"bitrate": ""})}
+    path = tmp_path / "load.mcap"
+    with RecordingWriter(path) as writer:
+        writer.add_session_metadata({"speed": speed} if speed else {"cycle": "udds"})
+        for name, (frames, config) in buses.items():
+            writer.add_bus(name, config=config)
+            writer.write_bus_frames(name, frames)
+    summary = summarize(path)["buses"]
+    text = format_summary(summarize(path))
+    assert summary["unknown"]["bus_load_pct"] is None
+    assert "load n/a (bit rate unknown)" in text
+    if speed:
+        for name in ("classic", "fd"):
+            assert summary[name]["bus_load_pct"] is None
+            assert summary[name]["bus_load_unknown"] == "traffic sent at x200 real time"
+        return
+    assert summary["classic"]["bus_load_pct"] == pytest.approx(22.2, abs=1e-9)
+    assert summary["fd"]["bus_load_pct"] == pytest.approx(16.525, abs=0.006)
+    assert "load 22.20 %" in text
 
 
 def test_block_sinks_see_every_written_block(tmp_path):
@@ -420,35 +513,47 @@ def test_an_interface_with_its_own_recv_is_received_through_it(tmp_path):
     assert frames.data[:, 0].tolist() == list(range(199, -1, -1))
 
 
+def _assert_kept_after_write_error(result, text: str, path: Path) -> None:
+    """One line, exit 2, and the file reads back with every frame up to the failure."""
+    _assert_one_line_error(result, text)
+    assert "Exception in thread" not in result.stderr
+    frames = read_raw(path)
+    assert len(frames) > 1000
+    seq = sequence(frames)
+    assert np.array_equal(seq, np.arange(seq.size))
+
+
 @pytest.mark.slow
 def test_a_write_error_mid_session_stops_with_one_line_and_keeps_the_file(tmp_path):
-    """The file system refuses more bytes part-way (RLIMIT_FSIZE: EFBIG, as a full disk
-    gives ENOSPC) in the recording process: one line, exit 2, and what it wrote reads back."""
+    """The file system refuses more bytes part-way (RLIMIT_FSIZE: EFBIG) in the recording
+    process: one line, exit 2, and what it wrote reads back."""
     proc, out = _start_child(tmp_path, "fsize-test", 5000, "--chunk-s", "0.2",
                              shell_prefix="ulimit -f 64")  # 64 blocks of 512 bytes
     try:
         _, err = proc.communicate(timeout=60)
     finally:
         proc.kill()
-    _assert_one_line_error(subprocess.CompletedProcess([], proc.returncode, "", err),
-                           "File too large")
-    frames = read_raw(out)
-    assert len(frames) > 1000
-    seq = sequence(frames)
-    assert np.array_equal(seq, np.arange(seq.size))
+    _assert_kept_after_write_error(subprocess.CompletedProcess([], proc.returncode, "", err),
+                                   "File too large", out)
+
+
+@pytest.mark.slow
+def test_a_full_disk_mid_session_stops_with_one_line_and_keeps_the_file(tmp_path):
+    """`rigval log` (virtual interface) onto a 128 KiB tmpfs: ENOSPC stops the session
+    like EFBIG does, and the file copied off the full disk reads back."""
+    disk, kept = tmp_path / "disk", tmp_path / "kept"
+    command = (f"{sys.executable} {CHILD} enospc-test 5000 --out {disk / 'run.mcap'} "
+               "--quiet --chunk-s 0.2")
+    result = run_on_small_disk(command, disk, "128k", kept, env=ENV, cwd=ROOT)
+    _assert_kept_after_write_error(
+        result, f"write to {disk / 'run.mcap'} failed: No space left on device",
+        kept / "run.mcap")
 
 
 def test_receive_buffer_is_enlarged_on_socket_buses_and_skipped_elsewhere():
     import socket
 
     from rigval.acquisition.bus_receiver import enlarge_receive_buffer
-
-    class _SocketBus:
-        def __init__(self, sock):
-            self.sock = sock
-
-        def fileno(self):
-            return self.sock.fileno()
 
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         assert enlarge_receive_buffer(_SocketBus(sock), 96 * 1024) == 96 * 1024

@@ -7,6 +7,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from rigval.acquisition.dbc import load_dbc, rig_dbc_path
+from rigval.acquisition.recording_info import summarize
 from rigval.acquisition.recording_reader import read_metadata, read_raw
 from rigval.cli.main import main
 from rigval.sims.cycles import load_cycle
@@ -31,6 +33,17 @@ def test_demo_runs_the_pipeline(tmp_path, capsys):
     assert session["rig"] == "virtual" and session["schedule"] == "economic"
     frames = read_raw(recording)
     assert len(frames) == int(session["rig_frames_sent"]) - int(session["rig_lost_frames"])
+    # the decoded layer, one channel per rig.dbc message, a message per frame of its ID
+    info = summarize(recording)
+    decoded = info["decoded_channels"]
+    assert set(decoded) == {f"/can/rig/{m.name}" for m in load_dbc(rig_dbc_path()).messages}
+    mcu = int(np.count_nonzero((frames.arbitration_id == 0x101) & ~frames.is_error))
+    assert decoded["/can/rig/MCU_Status"]["messages"] == mcu > 0
+    assert "Foxglove" in printed and "decoded signals" in printed
+    # x50 the rig's real time: no bus load, and the reason
+    assert session["speed"] == "50.0"
+    assert info["buses"]["rig"]["bus_load_pct"] is None
+    assert info["buses"]["rig"]["bus_load_unknown"] == "traffic sent at x50 real time"
     report = json.loads((out / "report.json").read_text())
     assert report["verdict"] in ("PASS", "FAIL")
     assert np.isfinite(report["signals"]["vehicle_speed_kmh"]["rmse"])
@@ -47,3 +60,34 @@ def test_demo_bad_input(tmp_path, capsys, argv, message):
     err = capsys.readouterr().err.strip()
     assert message in err and "\n" not in err.strip()
     assert not out.exists()
+
+
+@pytest.mark.slow
+def test_demo_on_a_full_disk_stops_with_one_line_and_keeps_the_recording(tmp_path):
+    """The logger thread hits ENOSPC (1 MiB tmpfs): no thread traceback, one error line
+    naming the recording, exit 2, and the recording holds the rig's first frames exactly
+    (the demo's default run is the nedc-economic fixture's, started now)."""
+    import sys
+    from pathlib import Path
+
+    from tests.namespaces import run_on_small_disk
+
+    disk, kept = tmp_path / "disk", tmp_path / "kept"
+    rigval = Path(sys.executable).with_name("rigval")
+    result = run_on_small_disk(f"{rigval} demo --out {disk / 'demo'}", disk, "1m", kept)
+    recording = "demo/rig-nedc-economic.mcap"
+    assert result.returncode == 2, result.stderr
+    assert "Traceback" not in result.stderr and "Exception in thread" not in result.stderr
+    errors = [line for line in result.stderr.splitlines() if not line.startswith("[")]
+    assert errors == [f"rigval demo: error: logger: write to {disk / recording} failed: "
+                      "No space left on device"], result.stderr
+    frames = read_raw(kept / recording)
+    fixture = read_raw(Path(__file__).resolve().parents[2] / "recordings" / "nedc-economic.mcap")
+    n = len(frames)
+    assert 10_000 < n < len(fixture)
+    for column in ("arbitration_id", "flags", "length", "data"):
+        np.testing.assert_array_equal(getattr(frames, column), getattr(fixture, column)[:n],
+                                      err_msg=column)
+    # rig-time stamps, through python-can's float seconds (~0.25 us at epoch times)
+    np.testing.assert_allclose(np.diff(frames.timestamp_ns), np.diff(fixture.timestamp_ns[:n]),
+                               rtol=0, atol=1000)
