@@ -5,7 +5,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-RPM_TO_RAD_S = 2 * np.pi / 60
+from rigval.base.constants import RPM_PER_RAD_S
+
 SPEED_STEP_RPM = 500.0
 TORQUE_STEP_NM = 15.0
 DEFAULT_MAX_SPEED_RPM = 9000.0  # paper Table 1
@@ -62,7 +63,7 @@ def distribution(
     dt = np.gradient(t) if t.size > 1 else np.zeros_like(t)
     ok = np.isfinite(n) & np.isfinite(q) & np.isfinite(dt)
     n_abs = np.abs(n[ok])
-    power_w = np.abs(n_abs * RPM_TO_RAD_S * q[ok])
+    power_w = np.abs(n_abs / RPM_PER_RAD_S * q[ok])
     time_grid, _, _ = np.histogram2d(n_abs, q[ok], bins=(speed_edges, torque_edges), weights=dt[ok])
     energy_w_s = power_w * dt[ok]
     energy_grid, _, _ = np.histogram2d(

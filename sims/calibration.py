@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import least_squares, minimize_scalar
 
+from rigval.base.constants import RPM_PER_RAD_S
 from rigval.base.errors import RigvalError
 from rigval.sims.paper import (
     CYCLES,
@@ -129,11 +130,11 @@ MAP_MIN_ETA, MAP_ETA_SCALE = 0.85, 0.01
 def map_plausibility(vehicle: Vehicle) -> float:
     """One-sided residual: 0 while eta(MAP_CHECK_POINT) >= MAP_MIN_ETA and the no-load loss
     C0 + C1 w + C2 w^k stays >= 0 up to the maximum speed; else the shortfall (1 %, 10 W)."""
-    from rigval.sims.motor import RPM_TO_RAD_S, efficiency, parametric_coefficients
+    from rigval.sims.motor import efficiency, parametric_coefficients
 
     eta = float(efficiency(*MAP_CHECK_POINT, vehicle.motor))
     c = parametric_coefficients(vehicle.motor.efficiency)
-    w = np.linspace(0.0, vehicle.motor.max_speed_rpm * RPM_TO_RAD_S, 400)
+    w = np.linspace(0.0, vehicle.motor.max_speed_rpm / RPM_PER_RAD_S, 400)
     no_load = c[0] + c[1] * w + c[2] * w ** c[4]
     return max(0.0, MAP_MIN_ETA - eta) / MAP_ETA_SCALE + max(0.0, -float(no_load.min())) / 10.0
 

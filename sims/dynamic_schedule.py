@@ -15,7 +15,8 @@ from scipy.optimize import brentq
 
 from rigval.base.errors import RigvalError
 from rigval.sims import dynamics
-from rigval.sims.motor import RPM_TO_RAD_S, max_torque_nm
+from rigval.base.constants import RPM_PER_RAD_S
+from rigval.sims.motor import max_torque_nm
 from rigval.sims.shift_schedule import (
     DOWNSHIFT_OFFSET_AN,
     ShiftSchedule,
@@ -51,7 +52,7 @@ def motor_speed_rpm(vehicle: Vehicle, gear: int, speed_kmh) -> np.ndarray:
 def gear_max_speed_kmh(vehicle: Vehicle, gear: int) -> float:
     """Vehicle speed at which `gear` reaches the motor's maximum speed."""
     i = vehicle.transmission.ratios[gear - 1]
-    return vehicle.motor.max_speed_rpm * RPM_TO_RAD_S * vehicle.wheel_radius_m / i * KMH_PER_MPS
+    return vehicle.motor.max_speed_rpm / RPM_PER_RAD_S * vehicle.wheel_radius_m / i * KMH_PER_MPS
 
 
 def wheel_force_n(vehicle: Vehicle, gear: int, speed_kmh, throttle) -> np.ndarray:

@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from rigval.sims.motor import RPM_TO_RAD_S, max_torque_nm
+from rigval.base.constants import RPM_PER_RAD_S
+from rigval.sims.motor import max_torque_nm
 from rigval.sims.vehicle import Vehicle
 
 KMH_PER_MPS = 3.6
@@ -27,7 +28,7 @@ def road_load_force_n(vehicle: Vehicle, speed_mps, grade_pct=0.0) -> np.ndarray:
 def motor_speed_rpm(vehicle: Vehicle, speed_mps, gear) -> np.ndarray:
     """Motor speed for a vehicle speed in a gear (1-based), overall ratio incl. final drive."""
     ratio = np.asarray(vehicle.transmission.ratios)[np.asarray(gear) - 1]
-    return np.asarray(speed_mps, float) / vehicle.wheel_radius_m * ratio / RPM_TO_RAD_S
+    return np.asarray(speed_mps, float) / vehicle.wheel_radius_m * ratio * RPM_PER_RAD_S
 
 
 def tractive_force_n(vehicle: Vehicle, motor_torque_nm, gear) -> np.ndarray:

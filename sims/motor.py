@@ -15,17 +15,17 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
+from rigval.base.constants import RPM_PER_RAD_S
 from rigval.base.errors import RigvalError
 from rigval.sims.vehicle import Motor, MotorEfficiency
 
-RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 TABLE_COLUMNS = ("speed_rpm", "torque_nm", "efficiency")
 
 
 def max_torque_nm(speed_rpm, motor: Motor) -> np.ndarray:
     """Motoring envelope min(T_peak, P_peak/omega), zero above the maximum speed."""
     n = np.abs(np.asarray(speed_rpm, dtype=float))
-    omega = np.maximum(n * RPM_TO_RAD_S, 1e-9)
+    omega = np.maximum(n / RPM_PER_RAD_S, 1e-9)
     t = np.minimum(motor.peak_torque_nm, motor.peak_power_kw * 1e3 / omega)
     return np.where(n > motor.max_speed_rpm, 0.0, t)
 
@@ -41,7 +41,7 @@ def max_torque_scalar(speed_rpm, peak_torque_nm, peak_power_w, max_speed_rpm):
     n = abs(speed_rpm)
     if n > max_speed_rpm:
         return 0.0
-    omega = max(n * RPM_TO_RAD_S, 1e-9)
+    omega = max(n / RPM_PER_RAD_S, 1e-9)
     return min(peak_torque_nm, peak_power_w / omega)
 
 
@@ -53,7 +53,7 @@ def parametric_coefficients(eff: MotorEfficiency) -> np.ndarray:
     (L = w^ T^ (1 - eta^)/eta^), which give C3 = L / (2 T^2), C2 = (L/2 + C0) / ((k-1) w^k),
     C1 = (L - k C2 w^k) / w^ (for k = 3 exactly McDonald's formulas).
     """
-    w = eff.best_speed_rpm * RPM_TO_RAD_S
+    w = eff.best_speed_rpm / RPM_PER_RAD_S
     t, e, k0, k = eff.best_torque_nm, eff.best_efficiency, eff.parasitic_ratio, \
         eff.speed_loss_exponent
     loss = w * t * (1.0 - e) / e
@@ -72,7 +72,7 @@ def parametric_loss_w(omega_rad_s, torque_nm, c):
 
 def parametric_efficiency(speed_rpm, torque_nm, c: np.ndarray) -> np.ndarray:
     """eta = P_mech/P_elec motoring, P_elec/P_mech generating (>= 0); 0 where P_mech = 0."""
-    omega = np.abs(np.asarray(speed_rpm, dtype=float)) * RPM_TO_RAD_S
+    omega = np.abs(np.asarray(speed_rpm, dtype=float)) / RPM_PER_RAD_S
     torque = np.asarray(torque_nm, dtype=float)
     p_mech = omega * np.abs(torque)
     loss = parametric_loss_w(omega, torque, c)
@@ -206,7 +206,7 @@ def efficiency(speed_rpm, torque_nm, motor: Motor, table: MotorMap | None = None
 
 def electrical_power_w(speed_rpm, torque_nm, motor: Motor, table: MotorMap | None = None):
     """DC-side power of the motor+inverter: P_mech + losses (parametric) or P_mech/eta, P_mech*eta."""
-    omega = np.abs(np.asarray(speed_rpm, float)) * RPM_TO_RAD_S
+    omega = np.abs(np.asarray(speed_rpm, float)) / RPM_PER_RAD_S
     torque = np.asarray(torque_nm, float)
     p_mech = omega * torque
     if motor.efficiency.model == "parametric":

@@ -10,6 +10,7 @@ import math
 import numpy as np
 from numba import njit
 
+from rigval.base.constants import RPM_PER_RAD_S
 from rigval.sims.battery import cell_temp_step_c, current_from_power_scalar, soc_step_pct
 from rigval.sims.motor import bilinear_scalar, max_torque_scalar, parametric_loss_w
 from rigval.sims.shift_schedule import decide_scalar
@@ -37,7 +38,6 @@ SUMMARY_NAMES = (
     "friction_brake_j", "sq_err_sum", "max_abs_err_mps", "upshifts", "downshifts", "soc_end",
     "temp_end", "t_stop_s", "motor_loss_j", "driveline_loss_j",
 )
-RPM_PER_RAD_S = 60.0 / (2.0 * math.pi)
 
 
 @njit(cache=True)

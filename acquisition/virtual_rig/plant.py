@@ -12,12 +12,12 @@ import pandas as pd
 from scipy.signal import lfilter
 
 from rigval.acquisition.virtual_rig.config import RigConfig
+from rigval.base.constants import RPM_PER_RAD_S
 from rigval.sims.cycles import Cycle, load_cycle
 from rigval.sims.shift_schedule import ShiftSchedule, resolve_schedule
 from rigval.sims.simulate import simulate
 from rigval.sims.vehicle import Vehicle, load_vehicle
 
-RPM_PER_RAD_S = 60.0 / (2.0 * np.pi)
 NO_FEEDFORWARD_PREVIEW_S = 1e6  # the sim's feed-forward slope over 1e6 s is ~0: PI only
 # Thermal models of the rig's machines (assumption: first-order, water-cooled at 25 degC).
 COOLANT_C = 25.0

@@ -21,7 +21,8 @@ from rigval.acquisition.raw_frames import (
 )
 from rigval.acquisition.virtual_rig.config import RigConfig
 from rigval.acquisition.virtual_rig.encode import encode_columns
-from rigval.acquisition.virtual_rig.plant import RPM_PER_RAD_S, Plant
+from rigval.acquisition.virtual_rig.plant import Plant
+from rigval.base.constants import RPM_PER_RAD_S
 
 # DBC signal -> the plant column it measures; the other signals are computed below.
 SOURCES = {
