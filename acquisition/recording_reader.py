@@ -24,7 +24,7 @@ from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.records import Attachment, Channel, Chunk, Metadata, Schema
 
-from rigval.acquisition.dbc import load_dbc_text
+from rigval.acquisition.dbc import dbc_text, load_dbc_text, load_dbc_texts
 from rigval.acquisition.mcap_records import MAGIC
 from rigval.acquisition.raw_frames import FLAG_ERROR, RawFrames
 from rigval.acquisition.recording_format import (
@@ -401,7 +401,7 @@ def _parsed_dbc(text: str, where: str) -> Database:
 def bus_dbcs(index) -> dict[str, Database]:
     """Bus name -> the cantools Database of the DBC file(s) attached for that bus, from a
     scanned recording (`scan(path)`); a bus with one DBC shares a cached parse."""
-    attachments = {a.name: bytes(a.data).decode("utf-8") for a in index.attachments}
+    attachments = {a.name: dbc_text(bytes(a.data)) for a in index.attachments}
     out: dict[str, Database] = {}
     for m in index.metadata:
         if not m.name.startswith(BUS_METADATA_PREFIX):
@@ -415,9 +415,7 @@ def bus_dbcs(index) -> dict[str, Database]:
         if len(names) == 1:
             db = _parsed_dbc(attachments[names[0]], f"{index.path}:{names[0]}")
         else:  # several DBCs on one bus: merged into a fresh Database, not cached
-            db = load_dbc_text(attachments[names[0]], f"{index.path}:{names[0]}")
-            for extra in names[1:]:
-                db.add_dbc_string(attachments[extra])
+            db = load_dbc_texts([(f"{index.path}:{n}", attachments[n]) for n in names])
         out[m.name.removeprefix(BUS_METADATA_PREFIX)] = db
     return out
 

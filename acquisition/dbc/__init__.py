@@ -1,10 +1,13 @@
-"""The rig's CAN database (`rig.dbc`) and the DBC -> canonical-signal mapping.
+"""The rig's CAN database (`rig.dbc`), the one DBC loader and the DBC -> canonical mapping.
 
 Every DBC signal may carry the attribute `CanonicalName` naming its signal in
-`rigval/signals.py`; since the DBC is attached to each recording, the mapping travels with
-the data. DBCs are parsed by cantools only.
+`rigval/base/signals.py`; since the DBC is attached to each recording, the mapping travels
+with the data. DBCs are parsed by cantools only, strictly by default (overlapping signals,
+signals past the message's end are errors). DBC files are read as UTF-8 when they are valid
+UTF-8, otherwise as cp1252 (what Vector's tools write and cantools' `load_file` assumes).
 """
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import cantools
@@ -20,36 +23,58 @@ def rig_dbc_path() -> Path:
     return Path(__file__).resolve().parent / "rig.dbc"
 
 
-def load_dbc(path_or_text: str | Path, *, name: str | None = None) -> Database:
+def load_dbc(path_or_text: str | Path, *, name: str | None = None, strict: bool = True
+             ) -> Database:
     """Load a DBC from a path or from DBC text; RigvalError (one line) if missing or invalid.
 
     A `str` containing a newline is taken as DBC text, anything else as a path. `name` is
     used in error messages for text input.
     """
     if isinstance(path_or_text, str) and "\n" in path_or_text:
-        return load_dbc_text(path_or_text, name or "DBC text")
+        return load_dbc_text(path_or_text, name or "DBC text", strict=strict)
     path = Path(path_or_text)
     if not path.is_file():
         raise RigvalError(f"DBC file not found: {path}")
-    return load_dbc_text(read_dbc_text(path), str(path))
+    return load_dbc_text(read_dbc_text(path), str(path), strict=strict)
+
+
+def dbc_text(data: bytes) -> str:
+    """DBC file bytes as text: UTF-8 if they are valid UTF-8, else cp1252 (bytes cp1252
+    leaves undefined become U+FFFD), so a DBC written by either kind of tool reads right."""
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        return data.decode("cp1252", errors="replace")
 
 
 def read_dbc_text(path: str | Path) -> str:
-    """The text of a DBC file (DBC files are usually cp1252); RigvalError if unreadable."""
+    """The text of a DBC file (see `dbc_text`); RigvalError if unreadable."""
     try:
-        return Path(path).read_bytes().decode("cp1252", errors="replace")
+        return dbc_text(Path(path).read_bytes())
     except OSError as exc:
         raise RigvalError(f"cannot read DBC file {path}: {exc.strerror}") from None
 
 
-def load_dbc_text(text: str, name: str = "DBC text") -> Database:
+def load_dbc_text(text: str, name: str = "DBC text", *, strict: bool = True) -> Database:
     """Parse DBC text; `name` (a file name) is used in the one-line error."""
     try:
-        db = cantools.database.load_string(text, database_format="dbc", strict=True)
+        db = cantools.database.load_string(text, database_format="dbc", strict=strict)
     except Exception as exc:  # cantools raises several parser error types
         raise RigvalError(f"{name}: invalid DBC: {_one_line(exc)}") from None
     if not db.messages:
         raise RigvalError(f"{name}: invalid DBC: no messages (BO_) found")
+    return db
+
+
+def load_dbc_texts(named_texts: Sequence[tuple[str, str]], *, strict: bool = True) -> Database:
+    """Several (name, DBC text) of one bus merged into one Database, in order."""
+    (first_name, first_text), *rest = named_texts
+    db = load_dbc_text(first_text, first_name, strict=strict)
+    for name, text in rest:
+        try:
+            db.add_dbc_string(text)
+        except Exception as exc:  # cantools raises several parser error types
+            raise RigvalError(f"{name}: invalid DBC: {_one_line(exc)}") from None
     return db
 
 
@@ -58,7 +83,7 @@ def canonical_names(db: Database) -> dict[tuple[str, str], str]:
     out: dict[tuple[str, str], str] = {}
     for message in db.messages:
         for sig in message.signals:
-            attrs = sig.dbc.attributes if sig.dbc is not None else {}
+            attrs = (sig.dbc.attributes if sig.dbc is not None else None) or {}
             attr = attrs.get(CANONICAL_ATTRIBUTE)
             if attr is not None and attr.value:
                 out[(message.name, sig.name)] = str(attr.value)

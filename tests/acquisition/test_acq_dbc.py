@@ -2,7 +2,13 @@
 
 import pytest
 
-from rigval.acquisition.dbc import canonical_names, load_dbc, load_dbc_text, rig_dbc_path
+from rigval.acquisition.dbc import (
+    canonical_names,
+    load_dbc,
+    load_dbc_text,
+    load_dbc_texts,
+    rig_dbc_path,
+)
 from rigval.base.errors import RigvalError
 from rigval.base.signals import BY_NAME
 
@@ -72,3 +78,30 @@ def test_bad_dbc_text_is_one_line(text):
     with pytest.raises(RigvalError, match="bad.dbc: invalid DBC") as info:
         load_dbc_text(text, "bad.dbc")
     assert "\n" not in str(info.value)
+
+
+DEGREE_DBC = ('VERSION ""\nBU_: A\nBO_ 1 X: 8 A\n SG_ T : 0|8@1+ (1,-40) [0|0] "\u00b0C" A\n')
+OVERLAP_DBC = ('VERSION ""\nBU_: A\nBO_ 2 Y: 8 A\n SG_ P : 0|8@1+ (1,0) [0|0] "" A\n'
+               ' SG_ Q : 4|8@1+ (1,0) [0|0] "" A\n')
+
+
+@pytest.mark.parametrize("encoding", ["utf-8", "cp1252"])
+def test_dbc_file_reads_as_utf8_else_cp1252(tmp_path, encoding):
+    path = tmp_path / "t.dbc"
+    path.write_bytes(DEGREE_DBC.encode(encoding))
+    assert load_dbc(path).get_message_by_name("X").get_signal_by_name("T").unit == "\u00b0C"
+
+
+def test_several_dbcs_merge_and_a_bad_one_is_named_in_one_line():
+    db = load_dbc_texts([("x.dbc", DEGREE_DBC), ("y.dbc", OVERLAP_DBC.replace("4|8", "8|8"))])
+    assert [m.name for m in db.messages] == ["X", "Y"]
+    with pytest.raises(RigvalError, match="y.dbc: invalid DBC") as info:
+        load_dbc_texts([("x.dbc", DEGREE_DBC), ("y.dbc", OVERLAP_DBC)])
+    assert "\n" not in str(info.value)
+
+
+def test_strict_by_default_and_can_be_relaxed():
+    with pytest.raises(RigvalError, match="o.dbc: invalid DBC"):
+        load_dbc_text(OVERLAP_DBC, "o.dbc")
+    db = load_dbc(OVERLAP_DBC, strict=False)
+    assert [s.name for s in db.get_message_by_name("Y").signals] == ["P", "Q"]
