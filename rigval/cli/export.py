@@ -28,7 +28,7 @@ def run(args) -> int:
     from rigval.base.errors import RigvalError
 
     if args.signals:
-        from rigval.acquisition.interchange.export_signals import export_signals
+        from rigval.analysis.export_signals import export_signals
 
         out, df = export_signals(args.recording, args.out, args.raster, args.names, args.bus)
         shape = (f"{len(df)} rows x {df.shape[1] - 1} signals" if args.raster

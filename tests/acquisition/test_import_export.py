@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 from rigval.acquisition.interchange.export_frames import export_raw, write_frames
-from rigval.acquisition.interchange.export_signals import export_signals
+from rigval.analysis.export_signals import export_signals
 from rigval.acquisition.interchange.formats import FORMATS
 from rigval.acquisition.interchange.import_frames import import_file, read_can_file
 from rigval.acquisition.raw_frames import RawFrames

@@ -4,7 +4,8 @@ Long (tidy) without a raster: one row per sample (timestamp_ns, time_s, signal, 
 decoded. With `raster_s`: one row per raster time and one column per signal, resampled the
 asammdf way (rigval.analysis.align): integer/enum signals hold, floats interpolate, gaps stay NaN.
 Signals are named `Message.Signal`, or by their canonical rigval name (`names="canonical"`,
-signals without one keep `Message.Signal`).
+signals without one keep `Message.Signal`). It lives in the analysis because it resamples
+(rigval.analysis.align); the raw-frame export stays in rigval.acquisition.interchange.
 """
 
 import os
@@ -13,9 +14,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from rigval.acquisition.dbc import canonical_names
 from rigval.acquisition.recording_reader import read_bus_dbcs
 from rigval.analysis.align import resample_signal
-from rigval.analysis.decode import canonical_names, decode_recording
+from rigval.analysis.decode import decode_recording
 from rigval.base.errors import RigvalError
 
 SUFFIXES = (".parquet", ".csv")
