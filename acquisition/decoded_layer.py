@@ -72,10 +72,10 @@ def encode_pages(schema: DecodedSchema, decoded: DecodedMessage):
     """Yield (row indices, payload rows (n, L) uint8) per group of frames sharing a layout."""
     n = decoded.timestamp_ns.size
     k = len(schema.fields)
-    partial = [j for j, name in enumerate(schema.fields) if not decoded.present[name].all()]
+    partial = [j for j, name in enumerate(schema.fields) if decoded.present[name] is not None]
     if not partial:
         groups = [(np.arange(n), tuple(range(k)))]
-    else:  # multiplexed: one group per combination of present signals
+    else:  # multiplexed or short frames: one group per combination of present signals
         code = np.zeros(n, np.int64)
         for bit, j in enumerate(partial):
             code |= decoded.present[schema.fields[j]].astype(np.int64) << bit
@@ -90,6 +90,6 @@ def encode_pages(schema: DecodedSchema, decoded: DecodedMessage):
         out = np.empty(rows.size, dtype)
         for i in fields:
             out[f"t{i}"] = np.frombuffer(_tag(i + 1), np.uint8)
-            values = decoded.signals[schema.fields[i]]
+            values = decoded.values[schema.fields[i]]  # integers become doubles here
             out[f"v{i}"] = values if rows.size == n else values[rows]
         yield rows, out.view(np.uint8).reshape(rows.size, dtype.itemsize)

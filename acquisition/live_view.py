@@ -3,9 +3,9 @@
 `RerunLiveSink.push(frames)` only puts the block on a bounded queue and never waits: when the
 viewer falls behind, blocks are DROPPED (counted in `dropped_blocks`), never reception slowed;
 the MCAP recording stays the lossless record. A background thread coalesces queued blocks,
-decodes them vectorised per message ID (rigval.analysis.decode), thins each signal to at most
-`max_rate_hz` and logs it column-wise (`send_columns`) on the `time` timeline, in seconds
-from the first frame, like report.rrd.
+decodes them vectorised per message ID (rigval.acquisition.signal_decoder), thins each
+signal to at most `max_rate_hz` and logs it column-wise (`send_columns`) on the `time`
+timeline, in seconds from the first frame, like report.rrd.
 """
 
 import os
@@ -18,7 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
+from rigval.acquisition.dbc import canonical_names
 from rigval.acquisition.raw_frames import RawFrames
+from rigval.acquisition.signal_decoder import decode_frames
 from rigval.base.errors import RigvalError
 
 APPLICATION_ID = "rigval_live"
@@ -53,8 +55,6 @@ class RerunLiveSink:
         unmapped: bool = False,
     ) -> None:
         import rerun as rr
-
-        from rigval.analysis.decode import canonical_names
 
         if not (spawn or rrd_path or connect):
             raise ValueError("RerunLiveSink needs a target: spawn=True, rrd_path or connect")
@@ -166,8 +166,6 @@ class RerunLiveSink:
                 self.errors.append(f"{type(exc).__name__}: {exc}")
 
     def _log_blocks(self, blocks: list[RawFrames]) -> None:
-        from rigval.analysis.decode import decode_frames
-
         if not blocks:
             return
         if self._t0_ns is None:
@@ -178,16 +176,14 @@ class RerunLiveSink:
                 db = self._dbcs.get(bus, self._dbcs.get(None))
                 if db is None:
                     continue
-                decoded = decode_frames(
-                    frames, db, bus=bus if len(frames.bus_names) > 1 else None, t0_ns=self._t0_ns
-                )
-                for message, df in decoded.items():
-                    t_s = df["time_s"].to_numpy(dtype=np.float64)
-                    for signal in df.columns[2:]:
+                decoded = decode_frames(frames, db, bus=bus if len(frames.bus_names) > 1 else None)
+                for message, m in decoded.items():
+                    t_s = (m.timestamp_ns - self._t0_ns) / 1e9
+                    for signal in m.values:
                         entity = self._entity(message, signal)
                         if entity is None:
                             continue
-                        y = df[signal].to_numpy(dtype=np.float64, na_value=np.nan)
+                        y = m.floats(signal)
                         ok = np.isfinite(y)
                         series.setdefault(entity, []).append((t_s[ok], y[ok]))
         for entity, parts in series.items():

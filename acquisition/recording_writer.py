@@ -12,10 +12,11 @@ from pathlib import Path
 
 import can
 import numpy as np
+from cantools.database.can import Database
 
 import rigval
 from rigval.acquisition.can_messages import frames_from_messages
-from rigval.acquisition.dbc import canonical_names, load_dbc_text
+from rigval.acquisition.dbc import canonical_names, load_dbc_texts
 from rigval.acquisition.decoded_layer import DecodedSchema, encode_pages, message_schema
 from rigval.acquisition.mcap_records import McapRecordWriter
 from rigval.acquisition.raw_frames import RawFrames
@@ -33,7 +34,7 @@ from rigval.acquisition.recording_format import (
     raw_schema_data,
     raw_topic,
 )
-from rigval.acquisition.signal_decoder import FrameDecoder
+from rigval.acquisition.signal_decoder import decode_frames
 from rigval.base.errors import RigvalError
 
 LIBRARY = f"rigval/{rigval.__version__}"
@@ -48,7 +49,7 @@ class _Bus:
         self.raw_channel = raw_channel
         self.next_sequence = 0
         self.frames = 0
-        self.decoder: FrameDecoder | None = None
+        self.db: Database | None = None  # decodes the decoded layer
         self.decoded: dict[str, tuple[int, DecodedSchema]] = {}  # message -> channel, schema
         self.pending: list[RawFrames] = []  # blocks not yet decoded (decoded in batches)
         self.pending_frames = 0
@@ -126,13 +127,7 @@ class RecordingWriter:
         bus.next_sequence = first_sequence
         self._buses[name] = bus
         if decode and names:
-            db = load_dbc_text(dbcs[0][1], dbcs[0][0])
-            for fname, text in dbcs[1:]:
-                try:
-                    db.add_dbc_string(text)
-                except Exception as exc:
-                    raise RigvalError(f"{fname}: invalid DBC: {exc}") from None
-            bus.decoder = FrameDecoder(db)
+            bus.db = db = load_dbc_texts(dbcs)
             canon = canonical_names(db)
             for message in db.messages:
                 schema = message_schema(f"rigval.decoded.{name}", message)
@@ -218,7 +213,7 @@ class RecordingWriter:
 
         self._guard(lambda: self._w.add_message(RAW_GROUP, state.raw_channel, first, payload,
                                                 sequence=seq))
-        if state.decoder is not None:
+        if state.db is not None:
             state.pending.append(frames)
             state.pending_frames += n
             if state.pending_frames >= DECODE_BATCH_FRAMES:
@@ -245,7 +240,7 @@ class RecordingWriter:
         state.pending, state.pending_frames = [], 0
 
         def write():
-            for name, dec in state.decoder.decode(frames).items():
+            for name, dec in decode_frames(frames, state.db).items():
                 channel, schema = state.decoded[name]
                 for rows, payload_rows in encode_pages(schema, dec):
                     self._w.add_messages(DECODED_GROUP, channel,

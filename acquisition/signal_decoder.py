@@ -1,168 +1,315 @@
-"""Vectorised DBC decoding: RawFrames -> per-message signal columns, equal to cantools'.
+"""Vectorised DBC decoding of raw CAN frames, equal to cantools' `Message.decode(data,
+decode_choices=False, allow_truncated=True)` for every signal of every frame.
 
-cantools decodes one frame in ~2 us; here each signal of a message is extracted for all its
-frames with a few numpy operations (shift, mask, sign, scale), so decoding at logging time
-costs little. Signal layouts come from the cantools Database (no DBC parsing here).
+All frames of one message are gathered into an (n, words) array of 64-bit words (little- and
+big-endian views) and each signal is cut out with a shift and a mask for all frames at once:
+no per-frame Python. A signal is absent in a frame whose multiplexer selects another page or
+whose payload is too short to hold it. Values keep cantools' types: int64 (uint64 for a
+full-range unsigned 64-bit signal) when the scaled value is an integer, float64 otherwise;
+value tables stay integer codes. Used by the decoded layer, the live view and the analysis.
 """
 
 from dataclasses import dataclass
 
 import numpy as np
 from cantools.database.can import Database
-from cantools.database.can import Message as DbcMessage
+from cantools.database.can import Signal as DbcSignal
 
 from rigval.acquisition.raw_frames import FLAG_ERROR, FLAG_EXTENDED, FLAG_REMOTE, RawFrames
+from rigval.base.errors import RigvalError
+
+_U64 = np.uint64
+
+
+def is_integer_valued(sig: DbcSignal) -> bool:
+    """True when the signal's physical value is an integer (cantools returns an int)."""
+    return not sig.is_float and float(sig.scale).is_integer() and float(sig.offset).is_integer()
+
+
+def signal_kind(sig: DbcSignal) -> str:
+    """How a DBC signal resamples: "enum" (value table), "int" (integer steps) or "float"."""
+    if sig.choices:
+        return "enum"
+    return "int" if is_integer_valued(sig) else "float"
 
 
 @dataclass
 class DecodedMessage:
-    """Signals of one DBC message over its frames: NaN where a multiplexed signal is absent."""
+    """Signals of one DBC message over its frames, in time order.
+
+    values: per signal, cantools' value for every frame (meaningful only where present);
+    present: per signal, a bool mask of the frames carrying it, or None for all of them.
+    """
 
     name: str
     timestamp_ns: np.ndarray
-    signals: dict[str, np.ndarray]
-    present: dict[str, np.ndarray]  # per signal: bool mask, True where the frame carries it
+    values: dict[str, np.ndarray]
+    present: dict[str, np.ndarray | None]
+
+    def floats(self, signal: str) -> np.ndarray:
+        """The signal as float64, NaN in frames that do not carry it."""
+        values = self.values[signal].astype(np.float64, copy=False)
+        mask = self.present[signal]
+        return values if mask is None else np.where(mask, values, np.nan)
 
 
-def _extract_raw(data: np.ndarray, start: int, length: int, big_endian: bool) -> np.ndarray:
-    """Unsigned raw bits of one signal from (N, W) uint8 rows, as uint64."""
-    if big_endian:
-        msb = (start // 8) * 8 + (7 - start % 8)  # linear big-endian bit index of the MSB
-        lo_byte, hi_byte = msb // 8, (msb + length - 1) // 8
-        shift = (hi_byte + 1) * 8 - (msb + length)
-        if hi_byte - lo_byte + 1 > 8:  # > 57 bits straddling 9 bytes: rare, use Python ints
-            return _extract_slow(data, lo_byte, hi_byte, True, shift, length)
-        acc = np.zeros(data.shape[0], np.uint64)
-        for b in range(lo_byte, hi_byte + 1):
-            acc = (acc << np.uint64(8)) | data[:, b].astype(np.uint64)
-        acc >>= np.uint64(shift)
+@dataclass(frozen=True)
+class _SignalCodec:
+    name: str
+    word: int  # first 64-bit word holding the signal
+    spans_two_words: bool
+    shift: int  # see _raw_bits
+    length: int
+    big_endian: bool
+    signed: bool
+    is_float: bool
+    scale: float | int
+    offset: float | int
+    integer_valued: bool
+    last_byte: int  # the frame must hold this byte for the signal to be present
+    mux_parent: str | None
+    mux_ids: frozenset
+
+
+def _compile_signal(sig: DbcSignal) -> _SignalCodec:
+    length = sig.length
+    if sig.byte_order == "little_endian":
+        first = sig.start  # LSB, sequential bit numbering
+        word = first // 64
+        shift = first - 64 * word
+        two = shift + length > 64
+        last_byte = (first + length - 1) // 8
     else:
-        lo_byte, hi_byte = start // 8, (start + length - 1) // 8
-        if hi_byte - lo_byte + 1 > 8:
-            return _extract_slow(data, lo_byte, hi_byte, False, start % 8, length)
-        acc = np.zeros(data.shape[0], np.uint64)
-        for k, b in enumerate(range(lo_byte, hi_byte + 1)):
-            acc |= data[:, b].astype(np.uint64) << np.uint64(8 * k)
-        acc >>= np.uint64(start % 8)
-    if length < 64:
-        acc &= np.uint64((1 << length) - 1)
-    return acc
+        msb = 8 * (sig.start // 8) + (7 - sig.start % 8)  # big-endian linear bit of the MSB
+        end = msb + length  # exclusive
+        word = msb // 64
+        two = end > 64 * (word + 1)
+        # one word: right shift; two words: the bits used of the second word
+        shift = 64 * (word + 1) - end if not two else end - 64 * (word + 1)
+        last_byte = (end - 1) // 8
+    return _SignalCodec(
+        name=sig.name,
+        word=word,
+        spans_two_words=two,
+        shift=shift,
+        length=length,
+        big_endian=sig.byte_order != "little_endian",
+        signed=sig.is_signed,
+        is_float=sig.is_float,
+        scale=sig.scale,
+        offset=sig.offset,
+        integer_valued=is_integer_valued(sig),
+        last_byte=last_byte,
+        mux_parent=sig.multiplexer_signal,
+        mux_ids=frozenset(sig.multiplexer_ids or ()),
+    )
 
 
-class _Words:
-    """64-bit little/big-endian words of the payload rows at a byte offset, built once."""
-
-    def __init__(self, data: np.ndarray):
-        self.data = data
-        self._cache: dict[tuple[int, str], np.ndarray] = {}
-
-    def get(self, byte: int, order: str) -> np.ndarray:
-        key = (byte, order)
-        word = self._cache.get(key)
-        if word is None:
-            rows = np.ascontiguousarray(self.data[:, byte:byte + 8])
-            word = rows.view(order + "u8").ravel().astype(np.uint64)
-            self._cache[key] = word
-        return word
+@dataclass(frozen=True)
+class _MessageCodec:
+    name: str
+    key: int
+    n_words: int
+    signals: tuple[_SignalCodec, ...]  # parents before children
 
 
-def _extract(words: _Words, start: int, length: int, big_endian: bool) -> np.ndarray:
-    """Raw bits via one 64-bit word when the signal fits in one (the common case)."""
-    width = words.data.shape[1]
-    mask = np.uint64((1 << length) - 1) if length < 64 else np.uint64(0xFFFFFFFFFFFFFFFF)
-    if big_endian:
-        msb = (start // 8) * 8 + (7 - start % 8)
-        byte = min(msb // 8, max(width - 8, 0))
-        end_bit = msb + length - 8 * byte  # bits from the word's MSB to the signal's LSB
-        if width >= 8 and msb >= 8 * byte and end_bit <= 64:
-            return (words.get(byte, ">") >> np.uint64(64 - end_bit)) & mask
+def _ordered(signals: list[_SignalCodec]) -> tuple[_SignalCodec, ...]:
+    done: dict[str, _SignalCodec] = {}
+    pending = list(signals)
+    while pending:
+        rest = [s for s in pending if s.mux_parent is not None and s.mux_parent not in done]
+        for s in pending:
+            if s not in rest:
+                done[s.name] = s
+        if len(rest) == len(pending):
+            raise RigvalError(f"DBC: multiplexer of signal {rest[0].name!r} not found")
+        pending = rest
+    return tuple(done.values())
+
+
+def _frame_key(frame_id: int, extended: bool) -> int:
+    return int(frame_id) | (1 << 31 if extended else 0)
+
+
+def _compile_database(db: Database) -> list[_MessageCodec]:
+    """Per message: its frame key (ID + extended bit) and the compiled signal layouts."""
+    codecs = []
+    for msg in db.messages:
+        if msg.is_container:
+            continue
+        sigs = _ordered([_compile_signal(s) for s in msg.signals])
+        last = max([s.last_byte for s in sigs], default=0)
+        codecs.append(
+            _MessageCodec(
+                name=msg.name,
+                key=_frame_key(msg.frame_id, msg.is_extended_frame),
+                n_words=last // 8 + 1,
+                signals=sigs,
+            )
+        )
+    return codecs
+
+
+def _mask(length: int) -> np.uint64:
+    return _U64((1 << length) - 1) if length < 64 else _U64(0xFFFFFFFFFFFFFFFF)
+
+
+def _raw_bits(s: _SignalCodec, le: np.ndarray, be: np.ndarray) -> np.ndarray:
+    """Unsigned raw bits of one signal for all frames; le/be are (n, words) uint64 views."""
+    if not s.big_endian:
+        w = le[:, s.word]
+        raw = w >> _U64(s.shift)
+        if s.spans_two_words:
+            raw = raw | (le[:, s.word + 1] << _U64(64 - s.shift))
+    elif not s.spans_two_words:
+        raw = be[:, s.word] >> _U64(s.shift)
     else:
-        byte = min(start // 8, max(width - 8, 0))
-        shift = start - 8 * byte
-        if width >= 8 and shift >= 0 and shift + length <= 64:
-            return (words.get(byte, "<") >> np.uint64(shift)) & mask
-    return _extract_raw(words.data, start, length, big_endian)
+        raw = (be[:, s.word] << _U64(s.shift)) | (be[:, s.word + 1] >> _U64(64 - s.shift))
+    return raw & _mask(s.length) if s.length < 64 else raw
 
 
-def _extract_slow(data, lo_byte, hi_byte, big_endian, shift, length) -> np.ndarray:
-    chunk = data[:, lo_byte:hi_byte + 1]
-    order = "big" if big_endian else "little"
-    mask = (1 << length) - 1
-    vals = [(int.from_bytes(bytes(row), order) >> shift) & mask for row in chunk]
-    return np.array(vals, dtype=np.uint64)
-
-
-def _physical(raw: np.ndarray, signal) -> np.ndarray:
-    if signal.is_float:
-        kind = np.float32 if signal.length == 32 else np.float64
-        uint = np.uint32 if signal.length == 32 else np.uint64
-        values = raw.astype(uint).view(kind).astype(np.float64)
-    elif signal.is_signed:
-        n = signal.length
-        values = raw.astype(np.int64)
-        if n < 64:
-            values = np.where(values >= (1 << (n - 1)), values - (1 << n), values)
-        values = values.astype(np.float64)
+def _physical(s: _SignalCodec, raw: np.ndarray) -> np.ndarray:
+    """Scaled value as cantools computes it: int64/uint64 for integer conversions, else float64."""
+    if s.is_float:
+        value = raw.astype(np.uint32).view(np.float32) if s.length == 32 else raw.view(np.float64)
+        with np.errstate(invalid="ignore"):  # signalling NaN payloads
+            value = value.astype(np.float64)
+        if s.scale == 1 and s.offset == 0:
+            return value
+        return value * s.scale + s.offset
+    if s.signed:
+        k = _U64(64 - s.length)
+        ints = (raw << k).view(np.int64) >> np.int64(64 - s.length)
+    elif s.length == 64 and s.scale == 1 and s.offset == 0:
+        return raw  # full-range unsigned 64-bit stays uint64
     else:
-        values = raw.astype(np.float64)
-    return values * float(signal.scale) + float(signal.offset)
+        ints = raw.view(np.int64)
+    if s.integer_valued:
+        if s.scale == 1 and s.offset == 0:
+            return ints
+        return ints * np.int64(s.scale) + np.int64(s.offset)
+    return ints.astype(np.float64) * s.scale + s.offset
 
 
-class FrameDecoder:
-    """Decodes the frames of the DBC's messages, matched by arbitration ID and frame format."""
+def _decode_message(
+    codec: _MessageCodec, timestamp_ns: np.ndarray, le: np.ndarray, lengths: np.ndarray
+) -> DecodedMessage:
+    """Signals of one message from its frames' payload as (n, n_words) little-endian words."""
+    be = le.byteswap() if any(s.big_endian for s in codec.signals) else le
+    values: dict[str, np.ndarray] = {}
+    present_of: dict[str, np.ndarray | None] = {}
+    # only frames shorter than the message's words can miss a signal for lack of bytes
+    any_short = bool((lengths < codec.n_words * 8).any())
+    for s in codec.signals:
+        value = _physical(s, _raw_bits(s, le, be))
+        present = None
+        if any_short:
+            fits = lengths > s.last_byte
+            present = None if fits.all() else fits
+        if s.mux_parent is not None:
+            sel = np.isin(values[s.mux_parent], np.fromiter(s.mux_ids, dtype=np.int64))
+            parent_present = present_of[s.mux_parent]
+            if parent_present is not None:
+                sel &= parent_present
+            present = sel if present is None else (present & sel)
+        present_of[s.name] = present
+        values[s.name] = value
+    return DecodedMessage(codec.name, timestamp_ns, values, present_of)
 
-    def __init__(self, db: Database):
-        self.db = db
-        self._messages: dict[tuple[int, bool], DbcMessage] = {
-            (m.frame_id, bool(m.is_extended_frame)): m for m in db.messages
-        }
 
-    @property
-    def messages(self) -> list[DbcMessage]:
-        return list(self.db.messages)
+def _matrix_words(data: np.ndarray) -> np.ndarray:
+    """(N, W) zero-padded payload bytes as (N, ceil(W/8)) little-endian uint64 words."""
+    n, width = data.shape
+    if width % 8 or not data.flags.c_contiguous or width == 0:
+        padded = np.zeros((n, max(8, -(-width // 8) * 8)), np.uint8)
+        padded[:, :width] = data
+        data = padded
+    return data.view("<u8")
 
-    def decode(self, frames: RawFrames) -> dict[str, DecodedMessage]:
-        """Decode every frame of a DBC message (data frames, long enough); key: message name."""
-        if len(frames) == 0:
-            return {}
-        usable = (frames.flags & (FLAG_REMOTE | FLAG_ERROR)) == 0
-        extended = (frames.flags & FLAG_EXTENDED) != 0
-        out: dict[str, DecodedMessage] = {}
-        ids = frames.arbitration_id
-        for (frame_id, is_ext), message in self._messages.items():
-            rows = np.flatnonzero((ids == frame_id) & (extended == is_ext) & usable
-                                  & (frames.length >= message.length))
-            if rows.size:
-                out[message.name] = self.decode_rows(message, frames.timestamp_ns[rows],
-                                                     frames.data[rows])
-        return out
 
-    def decode_rows(self, message: DbcMessage, timestamp_ns: np.ndarray,
-                    data: np.ndarray) -> DecodedMessage:
-        """Decode (N, W) payload rows of one message."""
-        if data.shape[1] < message.length:
-            data = np.pad(data, ((0, 0), (0, message.length - data.shape[1])))
-        values: dict[str, np.ndarray] = {}
-        present: dict[str, np.ndarray] = {}
-        raw_by_name: dict[str, np.ndarray] = {}
-        words = _Words(data)
-        for sig in message.signals:
-            raw = _extract(words, sig.start, sig.length, sig.byte_order == "big_endian")
-            raw_by_name[sig.name] = raw
-            values[sig.name] = _physical(raw, sig)
-        for sig in message.signals:
-            present[sig.name] = self._presence(message, sig, raw_by_name, present)
-            if sig.multiplexer_ids:
-                values[sig.name] = np.where(present[sig.name], values[sig.name], np.nan)
-        return DecodedMessage(message.name, timestamp_ns, values, present)
+def _words_from_matrix(words: np.ndarray, idx: np.ndarray, n_words: int) -> np.ndarray:
+    have = min(n_words, words.shape[1])
+    sel = words[idx, :have]
+    if have < n_words:
+        sel = np.concatenate([sel, np.zeros((idx.size, n_words - have), np.uint64)], axis=1)
+    return sel
 
-    def _presence(self, message, sig, raw_by_name, present) -> np.ndarray:
-        n = next(iter(raw_by_name.values())).shape[0]
-        if not sig.multiplexer_ids:
-            return np.ones(n, bool)
-        mux = sig.multiplexer_signal
-        mux_present = present.get(mux)
-        if mux_present is None:
-            mux_sig = message.get_signal_by_name(mux)
-            mux_present = self._presence(message, mux_sig, raw_by_name, present)
-        return mux_present & np.isin(raw_by_name[mux], np.array(sig.multiplexer_ids, np.uint64))
+
+def _words_from_packed(aligned: np.ndarray, offsets: np.ndarray, n_words: int) -> np.ndarray:
+    """Words at (possibly unaligned) byte offsets of a packed payload stream: each is built
+    from the two aligned words it straddles. Bytes past a frame's end are garbage, but only
+    signals that do not fit the frame (marked absent) can see them."""
+    q = offsets >> 3
+    r = ((offsets & 7) * 8).astype(np.uint64)
+    aligned_only = not r.any()
+    out = np.empty((offsets.size, n_words), np.uint64)
+    for k in range(n_words):
+        lo = aligned[q + k]
+        out[:, k] = lo if aligned_only else (lo >> r) | (aligned[q + k + 1] << (np.uint64(64) - r))
+    return out
+
+
+def _frame_keys(arbitration_id: np.ndarray, flags: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    keys = arbitration_id.astype(np.uint32) | ((flags & FLAG_EXTENDED).astype(np.uint32) << 31)
+    return np.where(keep, keys, np.uint32(0x7FFFFFFF))  # no 29-bit id reaches this key
+
+
+def _decode_all(
+    db: Database, timestamp_ns: np.ndarray, keys: np.ndarray, lengths: np.ndarray, words_of
+) -> dict[str, DecodedMessage]:
+    out = {}
+    for codec in _compile_database(db):
+        idx = np.flatnonzero(keys == codec.key)
+        if idx.size == 0:
+            continue
+        ts = timestamp_ns[idx]
+        if ts.size > 1 and not bool((ts[1:] >= ts[:-1]).all()):
+            order = np.argsort(ts, kind="stable")
+            idx, ts = idx[order], ts[order]
+        out[codec.name] = _decode_message(codec, ts, words_of(idx, codec.n_words), lengths[idx])
+    return out
+
+
+def decode_frames(
+    frames: RawFrames, db: Database, *, bus: str | None = None
+) -> dict[str, DecodedMessage]:
+    """Decode every frame that matches a DBC message (ID and standard/extended format),
+    keyed by message name. Remote and error frames are skipped; `bus` restricts to one bus."""
+    keep = (frames.flags & (FLAG_REMOTE | FLAG_ERROR)) == 0
+    if bus is not None:
+        if bus not in frames.bus_names:
+            raise RigvalError(f"no bus {bus!r} in the recording (has {frames.bus_names})")
+        keep &= frames.bus == frames.bus_names.index(bus)
+    words = _matrix_words(frames.data)
+    return _decode_all(
+        db,
+        frames.timestamp_ns,
+        _frame_keys(frames.arbitration_id, frames.flags, keep),
+        frames.length,
+        lambda idx, n_words: _words_from_matrix(words, idx, n_words),
+    )
+
+
+def decode_blocks(blocks: list, db: Database) -> dict[str, DecodedMessage]:
+    """Decode raw blocks of one bus (`rigval.acquisition.recording_reader.read_blocks`)
+    straight from their packed payloads, without building the padded (N, 64) byte matrix."""
+    blocks = [b for b in blocks if b.length.size]
+    if not blocks:
+        return {}
+    ts = np.concatenate([b.timestamp_ns for b in blocks])
+    ids = np.concatenate([b.arbitration_id for b in blocks])
+    flags = np.concatenate([b.flags for b in blocks])
+    lengths = np.concatenate([b.length for b in blocks])
+    packed = np.concatenate([*(b.packed_data for b in blocks), np.zeros(64 + 16, np.uint8)])
+    packed = np.concatenate([packed, np.zeros(-packed.size % 8, np.uint8)])
+    aligned = packed.view("<u8")
+    offsets = np.zeros(lengths.size, np.int64)
+    np.cumsum(lengths[:-1], out=offsets[1:])
+    keep = (flags & (FLAG_REMOTE | FLAG_ERROR)) == 0
+    return _decode_all(
+        db,
+        ts,
+        _frame_keys(ids, flags, keep),
+        lengths,
+        lambda idx, n_words: _words_from_packed(aligned, offsets[idx], n_words),
+    )

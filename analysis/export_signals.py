@@ -16,20 +16,12 @@ import pandas as pd
 
 from rigval.acquisition.dbc import canonical_names
 from rigval.acquisition.recording_reader import read_bus_dbcs
+from rigval.acquisition.signal_decoder import signal_kind
 from rigval.analysis.align import resample_signal
 from rigval.analysis.decode import decode_recording
 from rigval.base.errors import RigvalError
 
 SUFFIXES = (".parquet", ".csv")
-
-
-def _kind(sig) -> str:
-    """Resampling kind of a DBC signal: enum (value table), int (integer steps) or float."""
-    if sig.choices:
-        return "enum"
-    if not sig.is_float and float(sig.scale).is_integer() and float(sig.offset).is_integer():
-        return "int"
-    return "float"
 
 
 def signal_series(recording: str | Path, names: str = "dbc", bus: str | None = None
@@ -59,7 +51,7 @@ def signal_series(recording: str | Path, names: str = "dbc", bus: str | None = N
                 ok = np.isfinite(y)
                 name = canon.get((message.name, sig.name)) or f"{message.name}.{sig.name}"
                 out[prefix + name] = (df["timestamp_ns"].to_numpy()[ok],
-                                      df["time_s"].to_numpy()[ok], y[ok], _kind(sig))
+                                      df["time_s"].to_numpy()[ok], y[ok], signal_kind(sig))
     if not out:
         raise RigvalError(f"{recording}: no frame matches the attached DBC")
     return out

@@ -447,13 +447,13 @@ def _read_sim(sim: SimSource, metadata: dict, vehicle, warnings: list[str]):
 def read_rig_signals(path: str | Path, warnings: list[str]) -> tuple[Series, dict, dict]:
     """Decode a recording into canonical rig series, its session metadata, and file facts."""
     from rigval.acquisition import recording_reader as reader
-    from rigval.analysis.decode import canonical_series, decode_recording, recording_dbcs
+    from rigval.analysis.decode import canonical_series, decode_recording
 
     p = Path(path)
     if not p.is_file():
         raise RigvalError(f"recording not found: {p}")
     index = reader.scan(p)  # RigvalError for a file that is not a recording
-    dbcs = recording_dbcs(index)
+    dbcs = reader.bus_dbcs(index)
     if not dbcs:
         raise RigvalError(f"{p}: no DBC attached to any bus, nothing can be decoded")
     meta = {m.name: dict(m.metadata) for m in index.metadata}

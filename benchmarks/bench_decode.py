@@ -13,11 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
-from rigval.acquisition.dbc import rig_dbc_path
+from rigval.acquisition.dbc import load_dbc, rig_dbc_path
 from rigval.acquisition.raw_frames import FD_DLC_TO_LEN, FLAG_EXTENDED, FLAG_FD, RawFrames
 from rigval.acquisition.recording_reader import _parsed_dbc, read_bus_dbcs, read_raw
 from rigval.acquisition.recording_writer import write_recording
-from rigval.analysis.decode import decode_frames, decode_recording, load_dbc
+from rigval.analysis.decode import decode_frames, decode_recording
 
 DURATION_S = 3600.0  # one hour of rig traffic at 430 frames/s: 1.55M frames
 GOAL_FRAMES_PER_S = 5e6

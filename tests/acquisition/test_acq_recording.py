@@ -25,7 +25,6 @@ from rigval.acquisition.recording_reader import (
 )
 from rigval.acquisition.recording_writer import RecordingWriter
 from rigval.acquisition.recover import recover
-from rigval.acquisition.signal_decoder import FrameDecoder
 from rigval.base.errors import RigvalError
 from tests.acquisition.conftest import write_in_blocks
 from tests.acquisition.format_suite import assert_frames_equal, random_frames
@@ -67,27 +66,6 @@ def test_decoded_layer_equals_cantools(rig_recording, rig_traffic, rig_db):
         assert [t for t, _ in rows_got] == [t for t, _ in rows]
         for (_, want), (_, have) in zip(rows, rows_got, strict=True):
             assert have == {k: float(v) for k, v in want.items()}, name
-
-
-def test_vectorised_decoder_equals_cantools_on_random_payloads(rig_db):
-    rng = np.random.default_rng(7)
-    dec = FrameDecoder(rig_db)
-    for m in rig_db.messages:
-        data = rng.integers(0, 256, (500, m.length), dtype=np.uint8)
-        if m.is_multiplexed():
-            data[:, 0] = rng.integers(0, 3, 500)  # includes an unknown page (2)
-        out = dec.decode_rows(m, np.arange(500), data)
-        for i in range(500):
-            try:
-                want = m.decode(data[i].tobytes(), decode_choices=False)
-            except Exception:  # cantools rejects unknown multiplexer pages
-                want = {s.name: out.signals[s.name][i] for s in m.signals
-                        if not s.multiplexer_ids}
-            for name, col in out.signals.items():
-                if name in want:
-                    assert col[i] == float(want[name]), (m.name, name)
-                else:
-                    assert np.isnan(col[i]), (m.name, name)
 
 
 def test_channel_metadata_carries_units_and_canonical_names(rig_recording):

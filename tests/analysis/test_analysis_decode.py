@@ -8,13 +8,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from rigval.acquisition.dbc import canonical_names, load_dbc
 from rigval.acquisition.raw_frames import FD_DLC_TO_LEN, FLAG_EXTENDED, FLAG_FD, FLAG_REMOTE, RawFrames
 from rigval.analysis.decode import (
-    canonical_names,
     canonical_series,
     decode_frames,
     decode_recording,
-    load_dbc,
     to_long,
     value_tables,
 )
