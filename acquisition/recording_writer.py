@@ -49,7 +49,7 @@ class _Bus:
         self.raw_channel = raw_channel
         self.next_sequence = 0
         self.frames = 0
-        self.db: Database | None = None  # decodes the decoded layer
+        self.db: Database | None = None  # the DBC(s) of the decoded layer; None: raw only
         self.decoded: dict[str, tuple[int, DecodedSchema]] = {}  # message -> channel, schema
         self.pending: list[RawFrames] = []  # blocks not yet decoded (decoded in batches)
         self.pending_frames = 0

@@ -21,7 +21,7 @@ from rigval.base.errors import RigvalError
 _U64 = np.uint64
 
 
-def is_integer_valued(sig: DbcSignal) -> bool:
+def _integer_valued(sig: DbcSignal) -> bool:
     """True when the signal's physical value is an integer (cantools returns an int)."""
     return not sig.is_float and float(sig.scale).is_integer() and float(sig.offset).is_integer()
 
@@ -30,7 +30,7 @@ def signal_kind(sig: DbcSignal) -> str:
     """How a DBC signal resamples: "enum" (value table), "int" (integer steps) or "float"."""
     if sig.choices:
         return "enum"
-    return "int" if is_integer_valued(sig) else "float"
+    return "int" if _integer_valued(sig) else "float"
 
 
 @dataclass
@@ -98,7 +98,7 @@ def _compile_signal(sig: DbcSignal) -> _SignalCodec:
         is_float=sig.is_float,
         scale=sig.scale,
         offset=sig.offset,
-        integer_valued=is_integer_valued(sig),
+        integer_valued=_integer_valued(sig),
         last_byte=last_byte,
         mux_parent=sig.multiplexer_signal,
         mux_ids=frozenset(sig.multiplexer_ids or ()),

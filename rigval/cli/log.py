@@ -62,7 +62,7 @@ def _positive(value, flag: str):
 
 def _live_view(target: str, buses):
     """A rigval.acquisition.live_view.RerunLiveSink for the buses that have a DBC."""
-    from rigval.acquisition.dbc import load_dbc_text
+    from rigval.acquisition.dbc import load_dbc_texts
     from rigval.base.errors import RigvalError
     from rigval.acquisition.live_view import RerunLiveSink
 
@@ -70,10 +70,7 @@ def _live_view(target: str, buses):
     for bus in buses:
         texts = bus.dbc_texts()
         if texts:
-            db = load_dbc_text(texts[0][1], texts[0][0])
-            for _, text in texts[1:]:
-                db.add_dbc_string(text)
-            dbs[bus.name] = db
+            dbs[bus.name] = load_dbc_texts(texts)
     if not dbs:
         raise RigvalError("--rerun needs a DBC for at least one bus (--dbc or dbc = in the profile)")
     if target:
