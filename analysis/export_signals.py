@@ -4,7 +4,8 @@ Long (tidy) without a raster: one row per sample (timestamp_ns, time_s, signal, 
 decoded. With `raster_s`: one row per raster time and one column per signal, resampled the
 asammdf way (rigval.analysis.align): integer/enum signals hold, floats interpolate, gaps stay NaN.
 Signals are named `Message.Signal`, or by their canonical rigval name (`names="canonical"`,
-signals without one keep `Message.Signal`).
+signals without one keep `Message.Signal`). It lives in the analysis because it resamples
+(rigval.analysis.align); the raw-frame export stays in rigval.acquisition.interchange.
 """
 
 import os
@@ -13,21 +14,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from rigval.acquisition.dbc import canonical_names
 from rigval.acquisition.recording_reader import read_bus_dbcs
+from rigval.acquisition.signal_decoder import signal_kind
 from rigval.analysis.align import resample_signal
-from rigval.analysis.decode import canonical_names, decode_recording
+from rigval.analysis.decode import decode_recording
 from rigval.base.errors import RigvalError
 
 SUFFIXES = (".parquet", ".csv")
-
-
-def _kind(sig) -> str:
-    """Resampling kind of a DBC signal: enum (value table), int (integer steps) or float."""
-    if sig.choices:
-        return "enum"
-    if not sig.is_float and float(sig.scale).is_integer() and float(sig.offset).is_integer():
-        return "int"
-    return "float"
 
 
 def signal_series(recording: str | Path, names: str = "dbc", bus: str | None = None
@@ -57,7 +51,7 @@ def signal_series(recording: str | Path, names: str = "dbc", bus: str | None = N
                 ok = np.isfinite(y)
                 name = canon.get((message.name, sig.name)) or f"{message.name}.{sig.name}"
                 out[prefix + name] = (df["timestamp_ns"].to_numpy()[ok],
-                                      df["time_s"].to_numpy()[ok], y[ok], _kind(sig))
+                                      df["time_s"].to_numpy()[ok], y[ok], signal_kind(sig))
     if not out:
         raise RigvalError(f"{recording}: no frame matches the attached DBC")
     return out
