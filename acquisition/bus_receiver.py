@@ -165,10 +165,10 @@ class BusReceiver:
                       f"{RECEIVE_BUFFER_BYTES}` or log as root")
         return bus
 
-    def stop(self, timeout: float = 2.0) -> None:
+    def stop(self, timeout_s: float = 2.0) -> None:
         self._stop.set()
         if self._thread.is_alive():
-            self._thread.join(timeout)
+            self._thread.join(timeout_s)
         if self._bus is not None:
             _shutdown(self._bus)
 

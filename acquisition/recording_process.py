@@ -78,11 +78,11 @@ class RecordingProcess:
             raise RigvalError(self._error)
 
     # -- status from the child -------------------------------------------------------------
-    def _poll(self, timeout: float = 0.0) -> None:
+    def _poll(self, timeout_s: float = 0.0) -> None:
         status = self._status
         try:
-            while status.poll(timeout):
-                timeout = 0.0
+            while status.poll(timeout_s):
+                timeout_s = 0.0
                 kind, value = status.recv()
                 if kind == "file":
                     self.files.append(Path(value))

@@ -15,10 +15,10 @@ def _dlc_of(length: int) -> int:
     return int(np.searchsorted(FD_DLC_TO_LEN, length))
 
 
-def rig_frames(db: Database, seconds: float, start_ns: int = 1_765_000_000_000_000_000,
+def rig_frames(db: Database, duration_s: float, start_ns: int = 1_765_000_000_000_000_000,
                bus_names: tuple[str, ...] = ("can0",), seed: int = 0,
                speedup: float = 1.0) -> RawFrames:
-    """Frames of every cyclic DBC message for `seconds` (cycle times divided by `speedup`),
+    """Frames of every cyclic DBC message for `duration_s` (cycle times divided by `speedup`),
     one copy per bus, time-sorted. Signal values follow slow sinusoids within their range."""
     rng = np.random.default_rng(seed)
     parts = []
@@ -26,7 +26,7 @@ def rig_frames(db: Database, seconds: float, start_ns: int = 1_765_000_000_000_0
     for b, _ in enumerate(bus_names):
         for message in db.messages:
             cycle_ns = int((message.cycle_time or 100) * 1e6 / speedup)
-            n = int(seconds * 1e9 // cycle_ns)
+            n = int(duration_s * 1e9 // cycle_ns)
             if n == 0:
                 continue
             t = start_ns + np.arange(n, dtype=np.int64) * cycle_ns

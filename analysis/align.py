@@ -38,14 +38,14 @@ class Alignment:
         return np.asarray(sim_time_s) * (1.0 + self.drift_ppm * 1e-6) + self.time_offset_s
 
 
-def _uniform(t: np.ndarray, y: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+def _uniform(t: np.ndarray, y: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
     t = np.asarray(t, dtype=np.float64)
     y = np.asarray(y, dtype=np.float64)
     keep = np.isfinite(t) & np.isfinite(y)
     t, y = t[keep], y[keep]
     if t.size < 2:
         raise ValueError("need at least 2 finite samples to align")
-    grid = t[0] + np.arange(int((t[-1] - t[0]) / dt) + 1) * dt
+    grid = t[0] + np.arange(int((t[-1] - t[0]) / dt_s) + 1) * dt_s
     return grid, np.interp(grid, t, y)
 
 
@@ -91,20 +91,20 @@ def estimate_offset_s(
     sim_t: np.ndarray,
     sim_y: np.ndarray,
     *,
-    dt: float = RASTER_DT_S,
+    dt_s: float = RASTER_DT_S,
     max_lag_s: float | None = None,
 ) -> tuple[float, float]:
     """Offset (rig_time - sim_time) maximising the Pearson correlation over the overlap,
     sub-sample; and the peak r. Overlaps shorter than half the shorter trace are not
     considered; among peaks within PEAK_TIE_R of the best (a repeated cycle such as the
     NEDC's four ECE-15 parts) the smallest |offset| wins. max_lag_s bounds the search."""
-    gr, yr = _uniform(rig_t, rig_y, dt)
-    gs, ys = _uniform(sim_t, sim_y, dt)
+    gr, yr = _uniform(rig_t, rig_y, dt_s)
+    gs, ys = _uniform(sim_t, sim_y, dt_s)
     r, lags, overlap = _pearson_all_lags(yr, ys)
-    offsets = gr[0] + lags * dt - gs[0]
+    offsets = gr[0] + lags * dt_s - gs[0]
     ok = overlap >= max(3, MIN_OVERLAP_FRACTION * min(yr.size, ys.size))
     if max_lag_s is not None:
-        ok &= np.abs(offsets) <= max_lag_s + dt
+        ok &= np.abs(offsets) <= max_lag_s + dt_s
     score = np.where(ok, r, -np.inf)
     if not np.isfinite(score).any():
         raise ValueError("no overlap with a defined correlation")
@@ -127,7 +127,7 @@ def estimate_offset_s(
         [pearson_at(int(lags[j])) if 0 <= j < lags.size else -np.inf for j in (i - 1, i, i + 1)]
     )
     lag = lags[i] + _parabolic_peak(near, 1) - 1
-    offset = float(gr[0] + lag * dt - gs[0])
+    offset = float(gr[0] + lag * dt_s - gs[0])
     rho = near[1] if np.isfinite(near[1]) else float("nan")
     return offset, rho
 
@@ -138,20 +138,20 @@ def estimate_alignment(
     sim_t: np.ndarray,
     sim_y: np.ndarray,
     *,
-    dt: float = RASTER_DT_S,
+    dt_s: float = RASTER_DT_S,
     max_lag_s: float | None = None,
     windows: int = DRIFT_WINDOWS,
 ) -> Alignment:
     """Global offset, then the offsets of `windows` sim windows (spread over the part of the
     sim the rig trace overlaps) fitted by a line through (sim time, offset): slope = drift,
     intercept = offset at sim time 0. Drift 0 when fewer than 3 windows find a clear peak."""
-    offset, rho = estimate_offset_s(rig_t, rig_y, sim_t, sim_y, dt=dt, max_lag_s=max_lag_s)
-    gr, yr = _uniform(rig_t, rig_y, dt)
-    gs, ys = _uniform(sim_t, sim_y, dt)
-    first = int(np.clip(np.ceil((gr[0] - offset - gs[0]) / dt), 0, ys.size))
-    last = int(np.clip(np.floor((gr[-1] - offset - gs[0]) / dt) + 1, first, ys.size))
+    offset, rho = estimate_offset_s(rig_t, rig_y, sim_t, sim_y, dt_s=dt_s, max_lag_s=max_lag_s)
+    gr, yr = _uniform(rig_t, rig_y, dt_s)
+    gs, ys = _uniform(sim_t, sim_y, dt_s)
+    first = int(np.clip(np.ceil((gr[0] - offset - gs[0]) / dt_s), 0, ys.size))
+    last = int(np.clip(np.floor((gr[-1] - offset - gs[0]) / dt_s) + 1, first, ys.size))
     n_win = (last - first) // windows
-    search = int(round(DRIFT_SEARCH_S / dt))
+    search = int(round(DRIFT_SEARCH_S / dt_s))
     centres, offsets, weights = [], [], []
     for w in range(windows):
         k0 = first + w * n_win
@@ -160,7 +160,7 @@ def estimate_alignment(
             continue
         t_start = gs[k0]
         # rig index where this window starts under the global offset
-        r0 = int(round((t_start + offset - gr[0]) / dt)) - search
+        r0 = int(round((t_start + offset - gr[0]) / dt_s)) - search
         lo, hi = max(r0, 0), min(r0 + n_win + 2 * search, yr.size)
         if hi - lo < n_win + 2:
             continue
@@ -169,8 +169,8 @@ def estimate_alignment(
         if not np.isfinite(r[i]) or r[i] < 0.5 or i in (0, r.size - 1):
             continue  # no clear peak inside the search range
         pos = _parabolic_peak(r, i)
-        offsets.append(gr[0] + (lo + pos) * dt - t_start)
-        centres.append(t_start + 0.5 * n_win * dt)
+        offsets.append(gr[0] + (lo + pos) * dt_s - t_start)
+        centres.append(t_start + 0.5 * n_win * dt_s)
         weights.append(r[i])
     if len(offsets) >= 3:
         slope, intercept = np.polyfit(centres, offsets, 1, w=weights)

@@ -4,7 +4,7 @@ rigval: `rigval.analysis.decode.decode_recording` on an MCAP recording (raw bloc
 `rigval.acquisition.recording_reader.read_blocks`, decoded from their packed payloads; the
 `read_raw` + `decode_frames` path is reported beside it). asammdf: `MDF(file).extract_bus_logging` on an MF4
 holding the same frames (bus logging, CAN_DataFrame). Both from files written beforehand
-(not timed). Goal (issue 6): >= 5M frames/s end to end and >= 4x asammdf.
+(not timed). Goal: >= 5M frames/s end to end and >= 4x asammdf.
 """
 
 import tempfile

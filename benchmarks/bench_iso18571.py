@@ -1,6 +1,6 @@
 """ISO/TS 18571 rating of one NEDC-length trace at 10 Hz (11,800 samples), banded.
 
-Goal (issue 6): under 1 s and under 100 MB. Time is the median of warm runs (numba compiled
+Goal: under 1 s and under 100 MB. Time is the median of warm runs (numba compiled
 once beforehand, compile time reported apart); peak memory is traced Python/numpy
 allocations during one rating (the DTW band scratch array is allocated by numpy).
 """

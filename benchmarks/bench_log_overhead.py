@@ -145,7 +145,7 @@ def run() -> dict:
         # what logging costs over that same call
         "bare_recv_internal_frames_per_s": round(med["bare_primitive"]),
         "ratio_vs_bare_recv_internal": round(med["rigval"] / med["bare_primitive"], 3),
-        # `rigval log --rerun FILE.rrd` (issue 7: the live view must not slow reception)
+        # `rigval log --rerun FILE.rrd` (the live view must not slow reception)
         "rigval_rerun_frames_per_s": round(med["rigval_rerun"]),
         "ratio_rerun_vs_plain": round(med["rigval_rerun"] / med["rigval"], 3),
         "goal": "ratio_vs_bare_recv >= 0.9 and ratio_vs_can_logger_blf >= 1.0",

@@ -3,7 +3,7 @@
 import statistics
 import time
 
-GOAL_SECONDS = 0.1  # issue 2, Speed
+GOAL_SECONDS = 0.1  # the simulator's speed goal (README, Benchmarks)
 REPEATS = 7
 
 

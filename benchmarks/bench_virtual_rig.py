@@ -2,7 +2,7 @@
 its direct recording, and how fast the live path moves frames over the in-process virtual
 bus into the logger (unpaced: the sender never waits).
 
-Goal (issue 5: "generating the traffic for a whole cycle should be fast"): the whole NEDC's
+Goal ("generating the traffic for a whole cycle should be fast"): the whole NEDC's
 traffic in < 5 s (JSON key `traffic_s`), i.e. >= 100x real time.
 """
 

@@ -48,7 +48,7 @@ SIGNALS: tuple[Signal, ...] = (
 
 BY_NAME: dict[str, Signal] = {s.name: s for s in SIGNALS}
 
-# The signals a simulator run returns, in this order (issue: simulator results).
+# The signals a simulator run returns, in this order.
 SIM_RESULT_COLUMNS: tuple[str, ...] = (
     "time_s",
     "target_speed_kmh",

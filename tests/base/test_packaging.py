@@ -1,5 +1,6 @@
 """rigval installs one top-level name: the design's folders import as rigval.acquisition etc."""
 
+import shutil
 import subprocess
 import sys
 import tomllib
@@ -50,8 +51,12 @@ def test_pyproject_lists_every_package():
 
 
 def test_a_regular_wheel_holds_only_rigval(tmp_path):
+    """Built from a copy of the tree, so setuptools' build/ never lands in the checkout."""
+    source = tmp_path / "src"
+    shutil.copytree(ROOT, source, ignore=shutil.ignore_patterns(
+        ".git", ".venv", ".mcapjs", "build", "*.egg-info", "__pycache__", "recordings", "tests"))
     proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation",
-                           "-q", "-w", str(tmp_path), str(ROOT)], capture_output=True, text=True)
+                           "-q", "-w", str(tmp_path), str(source)], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr[-2000:]
     wheel = next(tmp_path.glob("rigval-*.whl"))
     names = zipfile.ZipFile(wheel).namelist()
