@@ -8,9 +8,10 @@ from pathlib import Path
 import numpy as np
 
 from rigval.base.errors import RigvalError
+from rigval.base.signals import SIM_RESULT_COLUMNS
 from rigval.sims.shift_schedule import ShiftSchedule, resolve_schedule
 from rigval.sims.simulate import KMH_PER_MPS, loop_arrays, pack_params
-from rigval.sims.step_loop import SUMMARY_NAMES, run_loop
+from rigval.sims.step_loop import OUT_GEAR, OUT_SPEED, SUMMARY_NAMES, run_loop
 from rigval.sims.vehicle import Vehicle, load_vehicle
 
 MAX_TEST_S = 120.0  # give up if the car has not reached the end speed by then
@@ -28,13 +29,13 @@ def accel_time_s(vehicle: Vehicle | str | Path | None = None,
     n = int(round(MAX_TEST_S / dt)) + 1
     p = pack_params(vehicle, dt, soc0_pct, full_throttle=True, stop_speed_mps=end_kmh / KMH_PER_MPS)
     zeros = np.zeros(n)
-    out = np.zeros((n, 15))
+    out = np.zeros((n, len(SIM_RESULT_COLUMNS)))
     s, rows = run_loop(p, zeros, zeros, zeros, *loop_arrays(vehicle, schedule), 1, out)
     summary = dict(zip(SUMMARY_NAMES, s, strict=True))
     t = summary["t_stop_s"]
     if not math.isfinite(t):
         raise RigvalError(f"{vehicle.name} does not reach {end_kmh:g} km/h within {MAX_TEST_S:g} s")
-    gear = out[:rows, 5]
+    gear = out[:rows, OUT_GEAR]
     first_up = np.flatnonzero(np.diff(gear) > 0)
     return {
         "t_0_100_s" if end_kmh == 100.0 else f"t_0_{end_kmh:g}_s": t,
@@ -42,6 +43,6 @@ def accel_time_s(vehicle: Vehicle | str | Path | None = None,
         "vehicle": vehicle.name,
         "end_speed_kmh": end_kmh,
         "upshifts": int(summary["upshifts"]),
-        "first_upshift_done_kmh": float(out[first_up[0] + 1, 2]) if first_up.size else None,
+        "first_upshift_done_kmh": float(out[first_up[0] + 1, OUT_SPEED]) if first_up.size else None,
         "distance_m": summary["distance_m"],
     }

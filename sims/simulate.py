@@ -20,7 +20,7 @@ from rigval.sims import motor as motor_model
 from rigval.sims.battery import FORCED_CONVECTION_REF_AIR_M_S, FORCED_CONVECTION_REF_W_M2_K
 from rigval.sims.cycles import Cycle, load_cycle
 from rigval.sims.shift_schedule import ShiftSchedule, resolve_schedule
-from rigval.sims.step_loop import PARAM_NAMES, SUMMARY_NAMES, run_loop
+from rigval.sims.step_loop import SUMMARY_NAMES, LoopParams, run_loop
 from rigval.sims.vehicle import Vehicle, load_vehicle
 
 KMH_PER_MPS = 3.6
@@ -36,41 +36,43 @@ class SimResult:
 
 def pack_params(vehicle: Vehicle, dt_s: float, soc0_pct: float, v0_mps: float = 0.0,
                 full_throttle: bool = False, stop_speed_mps: float = math.inf,
-                braking_schedule: bool = False) -> np.ndarray:
-    """The scalar parameter vector of the step loop, in `step_loop.PARAM_NAMES` order."""
+                braking_schedule: bool = False) -> LoopParams:
+    """The step loop's scalar parameters, each as the float or bool `LoopParams` declares."""
     rl, mo, tr, rg, ba, dr = (vehicle.road_load, vehicle.motor, vehicle.transmission,
                               vehicle.regen, vehicle.battery, vehicle.driver)
     th = ba.thermal
     values = {
         "dt_s": dt_s, "mass_kg": vehicle.mass_kg, "gravity_m_s2": rl.gravity_m_s2,
         "rolling_resistance": rl.rolling_resistance,
-        "drag_area_half_rho": 0.5 * rl.air_density_kg_m3 * rl.drag_coefficient * rl.frontal_area_m2,
+        "drag_area_half_rho_kg_m": 0.5 * rl.air_density_kg_m3 * rl.drag_coefficient * rl.frontal_area_m2,
         "wheel_radius_m": vehicle.wheel_radius_m, "driveline_efficiency": tr.efficiency,
         "peak_torque_nm": mo.peak_torque_nm, "peak_power_w": mo.peak_power_kw * 1e3,
         "max_speed_rpm": mo.max_speed_rpm, "generating_torque_scale": mo.generating_torque_scale,
         "inverter_efficiency": mo.inverter_efficiency,
-        "motor_model_table": float(mo.efficiency.model == "table"),
+        "motor_model_table": mo.efficiency.model == "table",
         "regen_max_power_w": rg.max_power_kw * 1e3, "regen_max_torque_fraction": rg.max_torque_fraction,
         "regen_brake_share": rg.brake_share,
         "regen_fade_start_mps": rg.fade_start_kmh / KMH_PER_MPS,
         "regen_fade_end_mps": rg.fade_end_kmh / KMH_PER_MPS,
         "brake_max_decel_m_s2": rg.brake_max_decel_m_s2, "shift_duration_s": tr.shift_duration_s,
         "min_shift_interval_s": tr.min_time_between_shifts_s,
-        "torque_interruption": float(tr.torque_interruption),
-        "kp": dr.kp_per_s, "ki": dr.ki_per_s2, "kd": dr.kd, "integral_limit": dr.integral_limit_m_s,
+        "torque_interruption": tr.torque_interruption,
+        "kp_per_s": dr.kp_per_s, "ki_per_s2": dr.ki_per_s2, "kd": dr.kd,
+        "integral_limit_m": dr.integral_limit_m_s,
         "cells_series": ba.cells_series, "cells_parallel": ba.cells_parallel,
         "capacity_ah": ba.capacity_ah, "soc_min_pct": ba.soc_min_pct, "soc_max_pct": ba.soc_max_pct,
         "charge_efficiency": ba.charge_coulombic_efficiency, "aux_power_w": ba.aux_power_w,
-        "soc0_pct": soc0_pct, "cell_mass_kg": th.cell_mass_kg, "cell_cp": th.cell_specific_heat_j_kg_k,
+        "soc0_pct": soc0_pct, "cell_mass_kg": th.cell_mass_kg, "cell_cp_j_kg_k": th.cell_specific_heat_j_kg_k,
         "cell_area_m2": th.cell_cooling_area_m2, "ambient_c": th.ambient_temp_c,
         "temp0_c": th.initial_temp_c, "cooling_threshold_c": th.cooling_threshold_c,
-        "h_free": th.free_convection_w_m2_k,
-        "h_forced": FORCED_CONVECTION_REF_W_M2_K
+        "h_free_w_m2_k": th.free_convection_w_m2_k,
+        "h_forced_w_m2_k": FORCED_CONVECTION_REF_W_M2_K
         * (th.forced_air_speed_m_s / FORCED_CONVECTION_REF_AIR_M_S) ** 0.8,
-        "full_throttle": float(full_throttle), "stop_speed_mps": stop_speed_mps, "v0_mps": v0_mps,
-        "braking_schedule": float(braking_schedule),
+        "full_throttle": full_throttle, "stop_speed_mps": stop_speed_mps, "v0_mps": v0_mps,
+        "braking_schedule": braking_schedule,
     }
-    return np.array([values[name] for name in PARAM_NAMES], dtype=float)
+    return LoopParams(**{name: kind(values[name])
+                         for name, kind in LoopParams.__annotations__.items()})
 
 
 def loop_arrays(vehicle: Vehicle, schedule: ShiftSchedule,

@@ -1,42 +1,114 @@
 """The compiled forward-facing step loop: driver -> TCU -> motor -> driveline -> car -> battery.
 
-One explicit-Euler step per dt. Scalar parameters travel in one float array indexed by the
-P_* constants (built by `rigval.sims.simulate.pack_params`); tables travel as arrays. Row k of the
-output holds the state at t_k and the commands applied over [t_k, t_k + dt).
+One explicit-Euler step per dt. Scalar parameters travel in one `LoopParams` named tuple
+(built by `rigval.sims.simulate.pack_params`); tables travel as arrays. Row k of the output
+holds the state at t_k and the commands applied over [t_k, t_k + dt). The output and summary
+column indices are looked up by name in their lists, so adding a column cannot desynchronise
+them. Table lookups stay in `run_loop`: every array handed to a helper costs reference-count
+updates per call, which made the loop 2.4x slower (measured); the helpers take scalars.
 """
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
+from rigval.base.signals import SIM_RESULT_COLUMNS
 from rigval.sims.battery import cell_temp_step_c, current_from_power_scalar, soc_step_pct
 from rigval.sims.motor import bilinear_scalar, max_torque_scalar, parametric_loss_w
 from rigval.sims.shift_schedule import decide_scalar
 
-PARAM_NAMES = (
-    "dt_s", "mass_kg", "gravity_m_s2", "rolling_resistance", "drag_area_half_rho",
-    "wheel_radius_m", "driveline_efficiency", "peak_torque_nm", "peak_power_w",
-    "max_speed_rpm", "generating_torque_scale", "inverter_efficiency", "motor_model_table",
-    "regen_max_power_w", "regen_max_torque_fraction", "regen_brake_share", "regen_fade_start_mps",
-    "regen_fade_end_mps", "brake_max_decel_m_s2", "shift_duration_s", "min_shift_interval_s",
-    "torque_interruption", "kp", "ki", "kd", "integral_limit", "cells_series", "cells_parallel",
-    "capacity_ah", "soc_min_pct", "soc_max_pct", "charge_efficiency", "aux_power_w", "soc0_pct",
-    "cell_mass_kg", "cell_cp", "cell_area_m2", "ambient_c", "temp0_c", "cooling_threshold_c",
-    "h_free", "h_forced", "full_throttle", "stop_speed_mps", "v0_mps", "braking_schedule",
-)
-P = {name: k for k, name in enumerate(PARAM_NAMES)}
-(P_DT, P_MASS, P_G, P_F, P_AERO, P_R, P_ETA, P_TPK, P_PPK, P_NMAX, P_GEN, P_INV, P_TABLE,
- P_RG_P, P_RG_T, P_RG_SH, P_RG_V1, P_RG_V0, P_BRK, P_SH_DUR, P_SH_MIN, P_SH_INT, P_KP, P_KI, P_KD,
- P_ILIM, P_NS, P_NP, P_QAH, P_SOCMIN, P_SOCMAX, P_ETAC, P_AUX, P_SOC0, P_CM, P_CCP, P_CA,
- P_TAMB, P_T0, P_TTH, P_HFREE, P_HFORCED, P_FULL, P_STOP, P_V0, P_BRAKE_SCHED) = range(len(PARAM_NAMES))
 
-OUT_COLUMNS = 15  # rigval.base.signals.SIM_RESULT_COLUMNS, in that order
+class LoopParams(NamedTuple):
+    """The loop's scalar parameters (SI unless the name says), built by `pack_params`."""
+
+    dt_s: float
+    mass_kg: float
+    gravity_m_s2: float
+    rolling_resistance: float
+    drag_area_half_rho_kg_m: float  # 1/2 rho C_D A
+    wheel_radius_m: float
+    driveline_efficiency: float
+    peak_torque_nm: float
+    peak_power_w: float
+    max_speed_rpm: float
+    generating_torque_scale: float
+    inverter_efficiency: float
+    motor_model_table: bool  # the measured map, else the parametric model
+    regen_max_power_w: float
+    regen_max_torque_fraction: float
+    regen_brake_share: float
+    regen_fade_start_mps: float
+    regen_fade_end_mps: float
+    brake_max_decel_m_s2: float
+    shift_duration_s: float
+    min_shift_interval_s: float
+    torque_interruption: bool
+    kp_per_s: float
+    ki_per_s2: float
+    kd: float
+    integral_limit_m: float
+    cells_series: float
+    cells_parallel: float
+    capacity_ah: float
+    soc_min_pct: float
+    soc_max_pct: float
+    charge_efficiency: float
+    aux_power_w: float
+    soc0_pct: float
+    cell_mass_kg: float
+    cell_cp_j_kg_k: float
+    cell_area_m2: float
+    ambient_c: float
+    temp0_c: float
+    cooling_threshold_c: float
+    h_free_w_m2_k: float
+    h_forced_w_m2_k: float
+    full_throttle: bool  # the 0-100 test: pedal down, stop at stop_speed_mps
+    stop_speed_mps: float
+    v0_mps: float
+    braking_schedule: bool  # the b* lines decide the gear while braking
+
+
+OUT_TIME = SIM_RESULT_COLUMNS.index("time_s")
+OUT_TARGET_SPEED = SIM_RESULT_COLUMNS.index("target_speed_kmh")
+OUT_SPEED = SIM_RESULT_COLUMNS.index("vehicle_speed_kmh")
+OUT_ACCEL_PEDAL = SIM_RESULT_COLUMNS.index("accel_pedal_pct")
+OUT_BRAKE_PEDAL = SIM_RESULT_COLUMNS.index("brake_pedal_pct")
+OUT_GEAR = SIM_RESULT_COLUMNS.index("gear")
+OUT_MOTOR_SPEED = SIM_RESULT_COLUMNS.index("motor_speed_rpm")
+OUT_MOTOR_TORQUE = SIM_RESULT_COLUMNS.index("motor_torque_nm")
+OUT_MOTOR_EFFICIENCY = SIM_RESULT_COLUMNS.index("motor_efficiency")
+OUT_DC_VOLTAGE = SIM_RESULT_COLUMNS.index("dc_voltage_v")
+OUT_DC_CURRENT = SIM_RESULT_COLUMNS.index("dc_current_a")
+OUT_DC_POWER = SIM_RESULT_COLUMNS.index("dc_power_kw")
+OUT_SOC = SIM_RESULT_COLUMNS.index("soc_pct")
+OUT_BATTERY_TEMP = SIM_RESULT_COLUMNS.index("battery_temp_c")
+OUT_DISTANCE = SIM_RESULT_COLUMNS.index("distance_km")
+
 SUMMARY_NAMES = (
     "steps", "distance_m", "dc_energy_j", "dc_discharge_j", "dc_charge_j", "regen_wheel_j",
     "friction_brake_j", "sq_err_sum", "max_abs_err_mps", "upshifts", "downshifts", "soc_end",
     "temp_end", "t_stop_s", "motor_loss_j", "driveline_loss_j",
 )
+S_STEPS = SUMMARY_NAMES.index("steps")
+S_DISTANCE = SUMMARY_NAMES.index("distance_m")
+S_DC_ENERGY = SUMMARY_NAMES.index("dc_energy_j")
+S_DC_DISCHARGE = SUMMARY_NAMES.index("dc_discharge_j")
+S_DC_CHARGE = SUMMARY_NAMES.index("dc_charge_j")
+S_REGEN_WHEEL = SUMMARY_NAMES.index("regen_wheel_j")
+S_FRICTION_BRAKE = SUMMARY_NAMES.index("friction_brake_j")
+S_SQ_ERR = SUMMARY_NAMES.index("sq_err_sum")
+S_MAX_ABS_ERR = SUMMARY_NAMES.index("max_abs_err_mps")
+S_UPSHIFTS = SUMMARY_NAMES.index("upshifts")
+S_DOWNSHIFTS = SUMMARY_NAMES.index("downshifts")
+S_SOC_END = SUMMARY_NAMES.index("soc_end")
+S_TEMP_END = SUMMARY_NAMES.index("temp_end")
+S_T_STOP = SUMMARY_NAMES.index("t_stop_s")
+S_MOTOR_LOSS = SUMMARY_NAMES.index("motor_loss_j")
+S_DRIVELINE_LOSS = SUMMARY_NAMES.index("driveline_loss_j")
+
 RPM_PER_RAD_S = 60.0 / (2.0 * math.pi)
 
 
@@ -79,31 +151,180 @@ def motor_electrical_w(n_rpm, torque_nm, table, coef, map_n, map_t, map_eta):
 
 
 @njit(cache=True)
-def run_loop(p, v_tgt, a_ff, grade_rad, ratios, deltas, coef, map_n, map_t, map_eta,
-             soc_tab, ocv_tab, rdis_tab, rchg_tab, up_v, up_a, up_off, dn_v, dn_a, dn_off,
+def _motor_speed_limit(prm, v, i_g):
+    """Motor speed (rpm) at vehicle speed v through overall ratio i_g, and the torque envelope."""
+    n_rpm = v / prm.wheel_radius_m * i_g * RPM_PER_RAD_S
+    return n_rpm, max_torque_scalar(n_rpm, prm.peak_torque_nm, prm.peak_power_w, prm.max_speed_rpm)
+
+
+@njit(cache=True)
+def _driver(prm, v, vt, vt_next, a_ff, sin_th, cos_th, delta, f_drive_max, err, prev_err, integ):
+    """PID on the speed error + feed-forward (road load + inertia of the target):
+    throttle and brake (0..1) and the anti-windup speed-error integral (m)."""
+    m, g_acc, dt = prm.mass_kg, prm.gravity_m_s2, prm.dt_s
+    f_ff = m * g_acc * sin_th + prm.drag_area_half_rho_kg_m * vt_next * vt_next + delta * m * a_ff
+    if vt_next > 0.0:
+        f_ff += m * g_acc * prm.rolling_resistance * cos_th
+    u = prm.kp_per_s * err + prm.ki_per_s2 * integ + prm.kd * (err - prev_err) / dt
+    f_dem = f_ff + delta * m * u
+    if f_dem >= 0.0:
+        throttle = min(f_dem / f_drive_max, 1.0) if f_drive_max > 0.0 else 0.0
+        brake = 0.0
+    else:
+        throttle = 0.0
+        brake = min(-f_dem / (m * prm.brake_max_decel_m_s2), 1.0)
+    saturated = (throttle >= 1.0 and err > 0.0) or (brake >= 1.0 and err < 0.0)
+    if vt == 0.0 and v < 0.01:
+        integ = 0.0  # standing still: nothing to integrate
+    elif not saturated:
+        integ = min(max(integ + err * dt, -prm.integral_limit_m), prm.integral_limit_m)
+    return throttle, brake, integ
+
+
+@njit(cache=True)
+def _regen_fraction(prm, brake, i_g, t_max):
+    """The braking schedule's "throttle": the regen torque request over the generating envelope."""
+    t_env = prm.generating_torque_scale * t_max
+    t_req = (prm.regen_brake_share * brake * prm.mass_kg * prm.brake_max_decel_m_s2
+             * prm.wheel_radius_m * prm.driveline_efficiency / i_g)
+    return min(t_req / t_env, 1.0) if t_env > 0.0 else 1.0
+
+
+@njit(cache=True)
+def _regen_torque_nm(prm, v, n_rpm, i_g, t_max, f_brake, soc):
+    """Generating torque for the brake force: its regen share, within the envelope x torque
+    fraction and the power limit, faded out at low speed, nothing at full SOC."""
+    fade_span = prm.regen_fade_start_mps - prm.regen_fade_end_mps
+    if fade_span > 0.0:
+        fade = min(max((v - prm.regen_fade_end_mps) / fade_span, 0.0), 1.0)
+    else:
+        fade = 1.0 if v >= prm.regen_fade_start_mps else 0.0
+    omega_m = n_rpm / RPM_PER_RAD_S
+    t_lim = prm.generating_torque_scale * prm.regen_max_torque_fraction * t_max
+    if omega_m > 0.0:
+        t_lim = min(t_lim, prm.regen_max_power_w / omega_m)
+    if soc >= prm.soc_max_pct:
+        t_lim = 0.0
+    t_req = prm.regen_brake_share * f_brake * prm.wheel_radius_m * prm.driveline_efficiency / i_g
+    return min(t_req, t_lim * fade)
+
+
+@njit(cache=True)
+def _motor_torque(prm, v, n_rpm, i_g, t_max, throttle, brake, soc, interrupted):
+    """Motor torque (throttle scales the envelope; braking blends regen + friction), and the
+    wheel forces: traction, total brake (regen share + friction) and its regen part."""
+    r, eta_t = prm.wheel_radius_m, prm.driveline_efficiency
+    torque = throttle * t_max
+    f_brake = brake * prm.mass_kg * prm.brake_max_decel_m_s2
+    f_regen = 0.0
+    if interrupted:
+        torque = 0.0
+    elif brake > 0.0:
+        t_gen = _regen_torque_nm(prm, v, n_rpm, i_g, t_max, f_brake, soc)
+        torque = -t_gen
+        f_regen = t_gen * i_g / (r * eta_t)
+    # negative torque is braking, already in f_brake (regen share + friction share)
+    f_trac = torque * i_g * eta_t / r if torque >= 0.0 else 0.0
+    return torque, f_trac, f_brake, f_regen
+
+
+@njit(cache=True)
+def _acceleration_m_s2(prm, v, f_trac, f_brake, sin_th, cos_th, delta):
+    """MODEL-NOTES eq (1) with delta per gear and road grade (rolling only moving or driving)."""
+    m, g_acc = prm.mass_kg, prm.gravity_m_s2
+    f_res = m * g_acc * sin_th + prm.drag_area_half_rho_kg_m * v * v
+    if v > 0.0 or f_trac > 0.0:
+        f_res += m * g_acc * prm.rolling_resistance * cos_th
+    return (f_trac - f_brake - f_res) / (delta * m)
+
+
+@njit(cache=True)
+def _dc_power_w(prm, p_el):
+    """Battery-terminal demand: motor power through the inverter, plus the auxiliaries."""
+    p_dc = p_el / prm.inverter_efficiency if p_el > 0.0 else p_el * prm.inverter_efficiency
+    return p_dc + prm.aux_power_w
+
+
+@njit(cache=True)
+def _pack_terminal(prm, p_dc, cell_ocv_v, cell_r_ohm):
+    """Rint pack of Ns x Np cells at power p_dc: terminal voltage and current (+ = discharge)."""
+    ns = prm.cells_series
+    ocv = ns * cell_ocv_v
+    r_pack = ns / prm.cells_parallel * cell_r_ohm
+    current = current_from_power_scalar(p_dc, ocv, r_pack)
+    return ocv - current * r_pack, current
+
+
+@njit(cache=True)
+def _battery_step(prm, soc, temp, current, cell_r_ohm):
+    """SOC (coulomb counting) and cell temperature (lumped thermal) at the next step."""
+    dt = prm.dt_s
+    soc_next = soc_step_pct(soc, current, dt, prm.capacity_ah, prm.charge_efficiency,
+                            prm.soc_min_pct, prm.soc_max_pct)
+    temp_next = cell_temp_step_c(temp, current / prm.cells_parallel, cell_r_ohm, dt,
+                                 prm.cell_mass_kg, prm.cell_cp_j_kg_k, prm.cell_area_m2,
+                                 prm.ambient_c, prm.cooling_threshold_c, prm.h_free_w_m2_k,
+                                 prm.h_forced_w_m2_k)
+    return soc_next, temp_next
+
+
+@njit(cache=True)
+def _accumulate_energies(s, prm, volt, current, v, f_trac, f_brake, f_regen, p_el, n_rpm,
+                         torque):
+    """Add one step's terminal, regen, friction, motor-loss and driveline-loss energies (J)."""
+    dt, eta_t = prm.dt_s, prm.driveline_efficiency
+    p_term = volt * current
+    s[S_DC_ENERGY] += p_term * dt
+    if p_term > 0.0:
+        s[S_DC_DISCHARGE] += p_term * dt
+    else:
+        s[S_DC_CHARGE] -= p_term * dt
+    s[S_REGEN_WHEEL] += f_regen * v * dt
+    s[S_FRICTION_BRAKE] += (f_brake - f_regen) * v * dt
+    s[S_MOTOR_LOSS] += abs(p_el - n_rpm / RPM_PER_RAD_S * torque) * dt
+    s[S_DRIVELINE_LOSS] += (1.0 - eta_t) * f_trac / eta_t * v * dt if f_trac > 0.0 else 0.0
+
+
+@njit(cache=True)
+def _record(out, row, t, vt, v, throttle, brake, gear, n_rpm, torque, eta_m, volt, current,
+            soc, temp, dist):
+    """Write one output row (rigval.base.signals.SIM_RESULT_COLUMNS units)."""
+    out[row, OUT_TIME] = t
+    out[row, OUT_TARGET_SPEED] = vt * 3.6
+    out[row, OUT_SPEED] = v * 3.6
+    out[row, OUT_ACCEL_PEDAL] = throttle * 100.0
+    out[row, OUT_BRAKE_PEDAL] = brake * 100.0
+    out[row, OUT_GEAR] = gear
+    out[row, OUT_MOTOR_SPEED] = n_rpm
+    out[row, OUT_MOTOR_TORQUE] = torque
+    out[row, OUT_MOTOR_EFFICIENCY] = eta_m
+    out[row, OUT_DC_VOLTAGE] = volt
+    out[row, OUT_DC_CURRENT] = current
+    out[row, OUT_DC_POWER] = volt * current / 1000.0
+    out[row, OUT_SOC] = soc
+    out[row, OUT_BATTERY_TEMP] = temp
+    out[row, OUT_DISTANCE] = dist / 1000.0
+
+
+@njit(cache=True)
+def run_loop(prm, v_tgt, a_ff, grade_rad, ratios, deltas, coef, map_n, map_t, map_eta,
+             soc_frac_tab, ocv_tab, rdis_tab, rchg_tab, up_v, up_a, up_off, dn_v, dn_a, dn_off,
              bup_v, bup_a, bup_off, bdn_v, bdn_a, bdn_off, stride, out):
     """Integrate len(v_tgt) - 1 steps; fill out[::stride] rows; return the summary array.
 
-    With p[P_BRAKE_SCHED] set, the TCU decides with the b* (braking) lines while braking,
-    using the regen torque request as a fraction of the generating envelope as "throttle".
+    With prm.braking_schedule the TCU decides with the b* (braking) lines while braking.
+    soc_frac_tab is the battery's SOC table as fractions (soc_table_pct / 100).
     """
     n = v_tgt.shape[0]
-    dt = p[P_DT]
-    m = p[P_MASS]
-    g_acc = p[P_G]
-    r = p[P_R]
-    eta_t = p[P_ETA]
+    dt = prm.dt_s
     n_gears = ratios.shape[0]
-    table = p[P_TABLE] > 0.5
-    full = p[P_FULL] > 0.5
-    ns, npar = p[P_NS], p[P_NP]
-    h_free, h_forced = p[P_HFREE], p[P_HFORCED]
+    full = prm.full_throttle
     s = np.zeros(len(SUMMARY_NAMES))
-    s[13] = np.nan
+    s[S_T_STOP] = np.nan
 
-    v = p[P_V0]
-    soc = p[P_SOC0]
-    temp = p[P_T0]
+    v = prm.v0_mps
+    soc = prm.soc0_pct
+    temp = prm.temp0_c
     dist = 0.0
     integ = 0.0
     prev_err = v_tgt[0] - v
@@ -114,166 +335,90 @@ def run_loop(p, v_tgt, a_ff, grade_rad, ratios, deltas, coef, map_n, map_t, map_
     row = 0
     for k in range(n):
         t = k * dt
-        i_g = ratios[gear - 1]
-        delta = deltas[gear - 1]
+        i_g, delta = ratios[gear - 1], deltas[gear - 1]
+        n_rpm, t_max = _motor_speed_limit(prm, v, i_g)
         th = grade_rad[k]
         cos_th, sin_th = math.cos(th), math.sin(th)
-        n_rpm = v / r * i_g * RPM_PER_RAD_S
-        t_max = max_torque_scalar(n_rpm, p[P_TPK], p[P_PPK], p[P_NMAX])
-        f_drive_max = t_max * i_g * eta_t / r
+        f_drive_max = t_max * i_g * prm.driveline_efficiency / prm.wheel_radius_m
 
-        # --- driver: PID on speed error + feed-forward (road load + inertia of the target) ---
         err = v_tgt[k] - v
         if full:
             throttle, brake = 1.0, 0.0
         else:
             vt_next = v_tgt[k + 1] if k + 1 < n else v_tgt[k]
-            f_ff = m * g_acc * sin_th + p[P_AERO] * vt_next * vt_next + delta * m * a_ff[k]
-            if vt_next > 0.0:
-                f_ff += m * g_acc * p[P_F] * cos_th
-            u = p[P_KP] * err + p[P_KI] * integ + p[P_KD] * (err - prev_err) / dt
-            f_dem = f_ff + delta * m * u
-            if f_dem >= 0.0:
-                throttle = min(f_dem / f_drive_max, 1.0) if f_drive_max > 0.0 else 0.0
-                brake = 0.0
-            else:
-                throttle = 0.0
-                brake = min(-f_dem / (m * p[P_BRK]), 1.0)
-            saturated = (throttle >= 1.0 and err > 0.0) or (brake >= 1.0 and err < 0.0)
-            if v_tgt[k] == 0.0 and v < 0.01:
-                integ = 0.0  # standing still: nothing to integrate
-            elif not saturated:
-                integ = min(max(integ + err * dt, -p[P_ILIM]), p[P_ILIM])
+            throttle, brake, integ = _driver(prm, v, v_tgt[k], vt_next, a_ff[k], sin_th, cos_th,
+                                             delta, f_drive_max, err, prev_err, integ)
         prev_err = err
 
-        # --- transmission control unit: paper sec 4.3 logic, timing from the vehicle file ---
+        # TCU (paper sec 4.3): a decision between shifts, after the inhibit time
         shifting = shift_left > 0.0
-        if not shifting and since_shift >= p[P_SH_MIN]:
-            if brake > 0.0 and p[P_BRAKE_SCHED] > 0.5:
-                t_env = p[P_GEN] * t_max
-                t_req = p[P_RG_SH] * brake * m * p[P_BRK] * r * eta_t / i_g
-                regen_frac = min(t_req / t_env, 1.0) if t_env > 0.0 else 1.0
+        if not shifting and since_shift >= prm.min_shift_interval_s:
+            if brake > 0.0 and prm.braking_schedule:
+                regen_frac = _regen_fraction(prm, brake, i_g, t_max)
                 want = decide_scalar(gear, n_gears, v * 3.6, regen_frac, bup_v, bup_a, bup_off,
                                      bdn_v, bdn_a, bdn_off)
             else:
                 want = decide_scalar(gear, n_gears, v * 3.6, throttle, up_v, up_a, up_off,
                                      dn_v, dn_a, dn_off)
             if want != gear:
-                if want > gear:
-                    s[9] += 1
-                else:
-                    s[10] += 1
+                s[S_UPSHIFTS if want > gear else S_DOWNSHIFTS] += 1
                 target_gear = want
                 since_shift = 0.0
-                shift_left = p[P_SH_DUR]
+                shift_left = prm.shift_duration_s
                 shifting = shift_left > 0.0
                 if not shifting:
                     gear = target_gear
-                    i_g = ratios[gear - 1]
-                    delta = deltas[gear - 1]
-                    n_rpm = v / r * i_g * RPM_PER_RAD_S
-                    t_max = max_torque_scalar(n_rpm, p[P_TPK], p[P_PPK], p[P_NMAX])
-        interrupted = shifting and p[P_SH_INT] > 0.5
+                    i_g, delta = ratios[gear - 1], deltas[gear - 1]
+                    n_rpm, t_max = _motor_speed_limit(prm, v, i_g)
+        interrupted = shifting and prm.torque_interruption
 
-        # --- motor torque: throttle scales the envelope; braking blends regen + friction ---
-        torque = throttle * t_max
-        f_brake = brake * m * p[P_BRK]
-        f_regen = 0.0
-        if interrupted:
-            torque = 0.0
-        elif brake > 0.0:
-            fade_span = p[P_RG_V1] - p[P_RG_V0]
-            if fade_span > 0.0:
-                fade = min(max((v - p[P_RG_V0]) / fade_span, 0.0), 1.0)
-            else:
-                fade = 1.0 if v >= p[P_RG_V1] else 0.0
-            omega_m = n_rpm / RPM_PER_RAD_S
-            t_lim = p[P_GEN] * p[P_RG_T] * t_max
-            if omega_m > 0.0:
-                t_lim = min(t_lim, p[P_RG_P] / omega_m)
-            if soc >= p[P_SOCMAX]:
-                t_lim = 0.0
-            t_gen = min(p[P_RG_SH] * f_brake * r * eta_t / i_g, t_lim * fade)
-            torque = -t_gen
-            f_regen = t_gen * i_g / (r * eta_t)
-        # negative torque is braking, already in f_brake (regen share + friction share)
-        f_trac = torque * i_g * eta_t / r if torque >= 0.0 else 0.0
+        torque, f_trac, f_brake, f_regen = _motor_torque(prm, v, n_rpm, i_g, t_max, throttle,
+                                                         brake, soc, interrupted)
+        acc = _acceleration_m_s2(prm, v, f_trac, f_brake, sin_th, cos_th, delta)
 
-        # --- vehicle: MODEL-NOTES eq (1) with delta per gear and road grade ---
-        f_res = m * g_acc * sin_th + p[P_AERO] * v * v
-        if v > 0.0 or f_trac > 0.0:
-            f_res += m * g_acc * p[P_F] * cos_th
-        acc = (f_trac - f_brake - f_res) / (delta * m)
-
-        # --- electrics: motor + inverter + auxiliaries -> Rint pack ---
-        p_el, eta_m = motor_electrical_w(n_rpm, torque, table, coef, map_n, map_t, map_eta)
-        p_dc = p_el / p[P_INV] if p_el > 0.0 else p_el * p[P_INV]
-        p_dc += p[P_AUX]
+        # electrics: motor + inverter + auxiliaries -> Rint pack (cell tables vs SOC)
+        p_el, eta_m = motor_electrical_w(n_rpm, torque, prm.motor_model_table, coef,
+                                         map_n, map_t, map_eta)
+        p_dc = _dc_power_w(prm, p_el)
         soc_f = soc / 100.0
-        ocv = ns * _interp(soc_f, soc_tab, ocv_tab)
-        r_cell = _interp(soc_f, soc_tab, rchg_tab if p_dc < 0.0 else rdis_tab)
-        r_pack = ns / npar * r_cell
-        current = current_from_power_scalar(p_dc, ocv, r_pack)
-        volt = ocv - current * r_pack
+        cell_ocv = _interp(soc_f, soc_frac_tab, ocv_tab)
+        r_cell = _interp(soc_f, soc_frac_tab, rchg_tab if p_dc < 0.0 else rdis_tab)
+        volt, current = _pack_terminal(prm, p_dc, cell_ocv, r_cell)
 
         if k % stride == 0 and row < out.shape[0]:
-            out[row, 0] = t
-            out[row, 1] = v_tgt[k] * 3.6
-            out[row, 2] = v * 3.6
-            out[row, 3] = throttle * 100.0
-            out[row, 4] = brake * 100.0
-            out[row, 5] = gear
-            out[row, 6] = n_rpm
-            out[row, 7] = torque
-            out[row, 8] = eta_m
-            out[row, 9] = volt
-            out[row, 10] = current
-            out[row, 11] = volt * current / 1000.0
-            out[row, 12] = soc
-            out[row, 13] = temp
-            out[row, 14] = dist / 1000.0
+            _record(out, row, t, v_tgt[k], v, throttle, brake, gear, n_rpm, torque, eta_m,
+                    volt, current, soc, temp, dist)
             row += 1
 
-        abs_err = abs(err)
-        s[7] += err * err
-        s[8] = max(s[8], abs_err)
-        s[0] = k + 1
-        if full and v >= p[P_STOP]:
-            s[13] = t
+        s[S_SQ_ERR] += err * err
+        s[S_MAX_ABS_ERR] = max(s[S_MAX_ABS_ERR], abs(err))
+        s[S_STEPS] = k + 1
+        if full and v >= prm.stop_speed_mps:
+            s[S_T_STOP] = t
             break
         if k == n - 1:
             break
 
         # --- integrate to t_{k+1} ---
-        p_term = volt * current
-        s[2] += p_term * dt
-        if p_term > 0.0:
-            s[3] += p_term * dt
-        else:
-            s[4] -= p_term * dt
-        s[5] += f_regen * v * dt
-        s[6] += (f_brake - f_regen) * v * dt
-        s[14] += abs(p_el - n_rpm / RPM_PER_RAD_S * torque) * dt
-        s[15] += (1.0 - eta_t) * f_trac / eta_t * v * dt if f_trac > 0.0 else 0.0
+        _accumulate_energies(s, prm, volt, current, v, f_trac, f_brake, f_regen, p_el, n_rpm,
+                             torque)
         v_new = max(v + acc * dt, 0.0)
-        if full and v_new >= p[P_STOP] and v < p[P_STOP]:
-            s[13] = t + dt * (p[P_STOP] - v) / (v_new - v)
+        if full and v_new >= prm.stop_speed_mps and v < prm.stop_speed_mps:
+            s[S_T_STOP] = t + dt * (prm.stop_speed_mps - v) / (v_new - v)
             dist += 0.5 * (v + v_new) * dt
             v = v_new
-            s[0] = k + 2
+            s[S_STEPS] = k + 2
             break
         dist += 0.5 * (v + v_new) * dt
         v = v_new
-        soc = soc_step_pct(soc, current, dt, p[P_QAH], p[P_ETAC], p[P_SOCMIN], p[P_SOCMAX])
-        temp = cell_temp_step_c(temp, current / npar, r_cell, dt, p[P_CM], p[P_CCP], p[P_CA],
-                                p[P_TAMB], p[P_TTH], h_free, h_forced)
+        soc, temp = _battery_step(prm, soc, temp, current, r_cell)
         since_shift += dt
         if shift_left > 0.0:
             shift_left -= dt
             if shift_left <= 1e-12:
                 shift_left = 0.0
                 gear = target_gear
-    s[1] = dist
-    s[11] = soc
-    s[12] = temp
+    s[S_DISTANCE] = dist
+    s[S_SOC_END] = soc
+    s[S_TEMP_END] = temp
     return s, row
