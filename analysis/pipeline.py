@@ -422,7 +422,7 @@ def _simulate(metadata: dict, vehicle, warnings: list[str]) -> pd.DataFrame | No
     from rigval.sims.simulate import simulate
 
     soc0 = float(metadata.get("soc0_pct", soc.SOC_INITIAL_PCT))
-    return simulate(vehicle, cycle, schedule, dt=0.01, output_dt=0.1, soc0_pct=soc0).frame
+    return simulate(vehicle, cycle, schedule, dt_s=0.01, output_dt_s=0.1, soc0_pct=soc0).frame
 
 
 def _read_sim(sim: SimSource, metadata: dict, vehicle, warnings: list[str]):

@@ -20,7 +20,7 @@ def run() -> dict:
     times = []
     for _ in range(REPEATS):
         t0 = time.perf_counter()
-        result = simulate(vehicle, cycle, schedule, dt=0.01)
+        result = simulate(vehicle, cycle, schedule, dt_s=0.01)
         times.append(time.perf_counter() - t0)
     seconds = statistics.median(times)
     steps = result.summary["steps"] - 1

@@ -10,7 +10,7 @@ import numpy as np
 from rigval.base.errors import RigvalError
 from rigval.base.signals import SIM_RESULT_COLUMNS
 from rigval.sims.shift_schedule import ShiftSchedule, resolve_schedule
-from rigval.sims.simulate import KMH_PER_MPS, loop_arrays, pack_params
+from rigval.sims.simulate import KMH_PER_MPS, check_step_s, loop_arrays, pack_params
 from rigval.sims.step_loop import OUT_GEAR, OUT_SPEED, SUMMARY_NAMES, run_loop
 from rigval.sims.vehicle import Vehicle, load_vehicle
 
@@ -19,18 +19,20 @@ MAX_TEST_S = 120.0  # give up if the car has not reached the end speed by then
 
 def accel_time_s(vehicle: Vehicle | str | Path | None = None,
                  schedule: ShiftSchedule | str | Path = "general", end_kmh: float = 100.0,
-                 dt: float = 0.01, soc0_pct: float = 95.0) -> dict:
+                 dt_s: float = 0.01, soc0_pct: float = 95.0) -> dict:
     """Seconds from standstill to end_kmh at full throttle; also shifts and the up-shift speed."""
     if not isinstance(vehicle, Vehicle):
         vehicle = load_vehicle(vehicle)
     schedule = resolve_schedule(schedule, vehicle)
     if not (0 < end_kmh < 400):
         raise RigvalError(f"end speed {end_kmh} km/h out of range")
-    n = int(round(MAX_TEST_S / dt)) + 1
-    p = pack_params(vehicle, dt, soc0_pct, full_throttle=True, stop_speed_mps=end_kmh / KMH_PER_MPS)
+    check_step_s(dt_s, "dt_s")
+    n = int(round(MAX_TEST_S / dt_s)) + 1
+    prm = pack_params(vehicle, dt_s, soc0_pct, full_throttle=True,
+                      stop_speed_mps=end_kmh / KMH_PER_MPS)
     zeros = np.zeros(n)
     out = np.zeros((n, len(SIM_RESULT_COLUMNS)))
-    s, rows = run_loop(p, zeros, zeros, zeros, *loop_arrays(vehicle, schedule), 1, out)
+    s, rows = run_loop(prm, zeros, zeros, zeros, *loop_arrays(vehicle, schedule), 1, out)
     summary = dict(zip(SUMMARY_NAMES, s, strict=True))
     t = summary["t_stop_s"]
     if not math.isfinite(t):

@@ -80,17 +80,17 @@ def repeat_cycle(cycle: Cycle, times: int) -> Cycle:
 
 
 def depletion_range_km(vehicle: Vehicle, cycle: Cycle, schedule: ShiftSchedule,
-                       dt: float = RANGE_DT_S, braking: ShiftSchedule | None = None) -> float:
+                       dt_s: float = RANGE_DT_S, braking: ShiftSchedule | None = None) -> float:
     """Distance driven repeating `cycle` from SOC max until SOC falls to the lower limit."""
     ba = vehicle.battery
-    one = simulate(vehicle, cycle, schedule, dt=dt, soc0_pct=ba.soc_max_pct,
+    one = simulate(vehicle, cycle, schedule, dt_s=dt_s, soc0_pct=ba.soc_max_pct,
                    braking_schedule=braking)
     estimate = one.summary["range_km"]
     if estimate is None:
         raise RigvalError(f"{cycle.name}: the pack does not discharge over one cycle")
     times = int(math.ceil(1.15 * estimate / one.summary["distance_km"])) + 1
     for _ in range(3):
-        run = simulate(vehicle, repeat_cycle(cycle, times), schedule, dt=dt, output_dt=1.0,
+        run = simulate(vehicle, repeat_cycle(cycle, times), schedule, dt_s=dt_s, output_dt_s=1.0,
                        soc0_pct=ba.soc_max_pct, braking_schedule=braking)
         soc, dist = run.frame["soc_pct"].to_numpy(), run.frame["distance_km"].to_numpy()
         below = np.flatnonzero(soc <= ba.soc_min_pct + 1e-9)
@@ -141,7 +141,7 @@ def run_paper(vehicle: Vehicle | str | Path | None = None, schedules: dict | Non
             d = depletion_range_km(vehicle, cycle, schedules[name])
             res[f"{c}_range_km"][name] = compare(d, PAPER_RANGE_KM[c][name])
         say(f"{c.upper()} trace, economic")
-        traces[c] = simulate(vehicle, cycle, schedules["economic"], dt=TRACE_DT_S)
+        traces[c] = simulate(vehicle, cycle, schedules["economic"], dt_s=TRACE_DT_S)
     nedc = traces["nedc"]
     res["nedc_economic_upshifts"] = nedc.summary["upshifts"]
     res["nedc_economic_downshifts"] = nedc.summary["downshifts"]

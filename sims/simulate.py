@@ -17,10 +17,10 @@ import pandas as pd
 from rigval.base.errors import RigvalError
 from rigval.base.signals import SIM_RESULT_COLUMNS
 from rigval.sims import motor as motor_model
-from rigval.sims.battery import FORCED_CONVECTION_REF_AIR_M_S, FORCED_CONVECTION_REF_W_M2_K
+from rigval.sims.battery import forced_convection_w_m2_k
 from rigval.sims.cycles import Cycle, load_cycle
 from rigval.sims.shift_schedule import ShiftSchedule, resolve_schedule
-from rigval.sims.step_loop import SUMMARY_NAMES, LoopParams, run_loop
+from rigval.sims.step_loop import OUT_TIME, SUMMARY_NAMES, LoopParams, run_loop
 from rigval.sims.vehicle import Vehicle, load_vehicle
 
 KMH_PER_MPS = 3.6
@@ -58,7 +58,7 @@ def pack_params(vehicle: Vehicle, dt_s: float, soc0_pct: float, v0_mps: float = 
         "min_shift_interval_s": tr.min_time_between_shifts_s,
         "torque_interruption": tr.torque_interruption,
         "kp_per_s": dr.kp_per_s, "ki_per_s2": dr.ki_per_s2, "kd": dr.kd,
-        "integral_limit_m": dr.integral_limit_m_s,
+        "integral_limit_m": dr.integral_limit_m,
         "cells_series": ba.cells_series, "cells_parallel": ba.cells_parallel,
         "capacity_ah": ba.capacity_ah, "soc_min_pct": ba.soc_min_pct, "soc_max_pct": ba.soc_max_pct,
         "charge_efficiency": ba.charge_coulombic_efficiency, "aux_power_w": ba.aux_power_w,
@@ -66,8 +66,7 @@ def pack_params(vehicle: Vehicle, dt_s: float, soc0_pct: float, v0_mps: float = 
         "cell_area_m2": th.cell_cooling_area_m2, "ambient_c": th.ambient_temp_c,
         "temp0_c": th.initial_temp_c, "cooling_threshold_c": th.cooling_threshold_c,
         "h_free_w_m2_k": th.free_convection_w_m2_k,
-        "h_forced_w_m2_k": FORCED_CONVECTION_REF_W_M2_K
-        * (th.forced_air_speed_m_s / FORCED_CONVECTION_REF_AIR_M_S) ** 0.8,
+        "h_forced_w_m2_k": forced_convection_w_m2_k(th),
         "full_throttle": full_throttle, "stop_speed_mps": stop_speed_mps, "v0_mps": v0_mps,
         "braking_schedule": braking_schedule,
     }
@@ -86,22 +85,23 @@ def loop_arrays(vehicle: Vehicle, schedule: ShiftSchedule,
     return (np.asarray(tr.ratios, float), np.asarray(tr.rotating_mass_factors, float),
             motor_model.parametric_coefficients(mo.efficiency),
             table.speed_rpm, table.torque_nm, np.ascontiguousarray(table.efficiency),
-            np.asarray(ba.soc_table, float), np.asarray(ba.ocv_table_v, float),
+            np.asarray(ba.soc_table_fraction, float), np.asarray(ba.ocv_table_v, float),
             np.asarray(ba.r_discharge_table_ohm, float), np.asarray(ba.r_charge_table_ohm, float),
             *schedule.compiled(), *(braking or schedule).compiled())
 
 
-def _check_dt(dt: float, name: str) -> None:
-    if not (isinstance(dt, int | float) and math.isfinite(dt) and 0 < dt <= 1.0):
-        raise RigvalError(f"{name} must be a number in (0, 1] s, got {dt!r}")
+def check_step_s(value_s: float, name: str) -> None:
+    """A time step or output interval: a number in (0, 1] s, else a RigvalError naming it."""
+    if not (isinstance(value_s, int | float) and math.isfinite(value_s) and 0 < value_s <= 1.0):
+        raise RigvalError(f"{name} must be a number in (0, 1] s, got {value_s!r}")
 
 
 def simulate(vehicle: Vehicle | str | Path | None, cycle: Cycle | str | Path,
-             schedule: ShiftSchedule | str | Path = "general", dt: float = 0.01,
-             output_dt: float | None = None, soc0_pct: float = 95.0,
+             schedule: ShiftSchedule | str | Path = "general", dt_s: float = 0.01,
+             output_dt_s: float | None = None, soc0_pct: float = 95.0,
              grade_pct: float | None = None,
              braking_schedule: ShiftSchedule | str | Path | None = None) -> SimResult:
-    """Drive `cycle` with the PID driver; frame at the step rate (or every output_dt).
+    """Drive `cycle` with the PID driver; frame at the step rate (or every output_dt_s).
 
     `braking_schedule` (e.g. "regen") decides the gear while braking; default: `schedule`.
     """
@@ -111,50 +111,50 @@ def simulate(vehicle: Vehicle | str | Path | None, cycle: Cycle | str | Path,
         cycle = load_cycle(cycle)
     schedule = resolve_schedule(schedule, vehicle)
     braking = None if braking_schedule is None else resolve_schedule(braking_schedule, vehicle)
-    _check_dt(dt, "dt")
+    check_step_s(dt_s, "dt_s")
     stride = 1
-    if output_dt is not None:
-        _check_dt(output_dt, "output_dt")
-        stride = round(output_dt / dt)
-        if stride < 1 or abs(stride * dt - output_dt) > 1e-9 * max(output_dt, 1.0):
-            raise RigvalError(f"output_dt {output_dt} must be a whole multiple of dt {dt}")
+    if output_dt_s is not None:
+        check_step_s(output_dt_s, "output_dt_s")
+        stride = round(output_dt_s / dt_s)
+        if stride < 1 or abs(stride * dt_s - output_dt_s) > 1e-9 * max(output_dt_s, 1.0):
+            raise RigvalError(f"output_dt_s {output_dt_s} must be a whole multiple of dt_s {dt_s}")
     ba = vehicle.battery
     if not ba.soc_min_pct <= soc0_pct <= ba.soc_max_pct:
         raise RigvalError(f"soc0_pct {soc0_pct} outside {ba.soc_min_pct}..{ba.soc_max_pct} %")
 
-    n_steps = int(round(cycle.duration_s / dt))
-    t = cycle.time_s[0] + np.arange(n_steps + 1) * dt
+    n_steps = int(round(cycle.duration_s / dt_s))
+    t = cycle.time_s[0] + np.arange(n_steps + 1) * dt_s
     v_tgt = cycle.speed_at(t)
-    preview = vehicle.driver.preview_s
-    a_ff = (cycle.speed_at(t + preview) - v_tgt) / preview
+    preview_s = vehicle.driver.preview_s
+    a_ff = (cycle.speed_at(t + preview_s) - v_tgt) / preview_s
     grade = cycle.grade_at(t) if grade_pct is None else np.full(t.shape, float(grade_pct))
     grade_rad = np.arctan(grade / 100.0)
-    p = pack_params(vehicle, dt, soc0_pct, v0_mps=float(v_tgt[0]),
-                    braking_schedule=braking is not None)
+    prm = pack_params(vehicle, dt_s, soc0_pct, v0_mps=float(v_tgt[0]),
+                      braking_schedule=braking is not None)
     out = np.zeros((n_steps // stride + 1, len(SIM_RESULT_COLUMNS)))
-    s, rows = run_loop(p, v_tgt, a_ff, grade_rad, *loop_arrays(vehicle, schedule, braking),
+    s, rows = run_loop(prm, v_tgt, a_ff, grade_rad, *loop_arrays(vehicle, schedule, braking),
                        stride, out)
-    out[:, 0] += cycle.time_s[0]
+    out[:, OUT_TIME] += cycle.time_s[0]
     frame = pd.DataFrame(out[:rows], columns=list(SIM_RESULT_COLUMNS))
     frame["gear"] = frame["gear"].astype(np.int64)
     summary = _summary(vehicle, cycle, schedule, dict(zip(SUMMARY_NAMES, s, strict=True)),
-                       soc0_pct, dt)
+                       soc0_pct, dt_s)
     summary["braking_schedule"] = braking.name if braking is not None else None
     return SimResult(frame, summary)
 
 
-def _summary(vehicle: Vehicle, cycle: Cycle, schedule: ShiftSchedule, s: dict, soc0: float,
-             dt: float) -> dict:
+def _summary(vehicle: Vehicle, cycle: Cycle, schedule: ShiftSchedule, s: dict, soc0_pct: float,
+             dt_s: float) -> dict:
     ba = vehicle.battery
     distance_km = s["distance_m"] / 1000.0
     energy_kwh = s["dc_energy_j"] / 3.6e6
-    dsoc = soc0 - s["soc_end"]
+    dsoc = soc0_pct - s["soc_end"]
     window = ba.soc_max_pct - ba.soc_min_pct
     return {
         "cycle": cycle.name,
         "schedule": schedule.name,
         "vehicle": vehicle.name,
-        "dt_s": dt,
+        "dt_s": dt_s,
         "steps": int(s["steps"]),
         "duration_s": cycle.duration_s,
         "distance_km": distance_km,
@@ -163,7 +163,7 @@ def _summary(vehicle: Vehicle, cycle: Cycle, schedule: ShiftSchedule, s: dict, s
         "dc_discharge_kwh": s["dc_discharge_j"] / 3.6e6,
         "dc_charge_kwh": s["dc_charge_j"] / 3.6e6,
         "consumption_wh_per_km": energy_kwh * 1000.0 / distance_km if distance_km > 0 else None,
-        "soc_start_pct": soc0,
+        "soc_start_pct": soc0_pct,
         "soc_end_pct": s["soc_end"],
         "range_km": distance_km * window / dsoc if dsoc > 0 else None,
         "soc_floor_reached": bool(s["soc_end"] <= ba.soc_min_pct + 1e-9),

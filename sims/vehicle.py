@@ -97,7 +97,7 @@ class BatteryThermal:
     initial_temp_c: float
     cooling_threshold_c: float
     free_convection_w_m2_k: float
-    forced_air_speed_m_s: float
+    forced_air_speed_mps: float
 
 
 @dataclass(frozen=True)
@@ -111,7 +111,7 @@ class Battery:
     soc_max_pct: float
     charge_coulombic_efficiency: float
     aux_power_w: float
-    soc_table: tuple[float, ...]
+    soc_table_pct: tuple[float, ...]
     ocv_table_v: tuple[float, ...]
     r_discharge_table_ohm: tuple[float, ...]
     r_charge_table_ohm: tuple[float, ...]
@@ -120,6 +120,11 @@ class Battery:
     @property
     def capacity_ah(self) -> float:
         return self.cell_capacity_ah * self.cells_parallel
+
+    @property
+    def soc_table_fraction(self) -> tuple[float, ...]:
+        """The cell tables' SOC grid as fractions (the models interpolate SOC / 100 on it)."""
+        return tuple(x / 100.0 for x in self.soc_table_pct)
 
 
 @dataclass(frozen=True)
@@ -130,7 +135,7 @@ class Driver:
     ki_per_s2: float
     kd: float
     preview_s: float
-    integral_limit_m_s: float
+    integral_limit_m: float  # clamp of the integrated speed error (m/s x s)
 
 
 @dataclass(frozen=True)
@@ -282,9 +287,9 @@ def _transmission(s: _Section) -> Transmission:
 
 
 def _battery(s: _Section) -> Battery:
-    soc = s.nums("soc_table", lo=0.0, lo_open=False)
-    if any(b <= a for a, b in zip(soc, soc[1:], strict=False)) or soc[-1] > 1.0:
-        raise RigvalError(f"{s._where('soc_table')} must increase strictly within 0..1")
+    soc = s.nums("soc_table_pct", lo=0.0, lo_open=False)
+    if any(b <= a for a, b in zip(soc, soc[1:], strict=False)) or soc[-1] > 100.0:
+        raise RigvalError(f"{s._where('soc_table_pct')} must increase strictly within 0..100 %")
     n = len(soc)
     scale = s.pos("resistance_scale")
     t = s.sub("thermal")
@@ -296,7 +301,7 @@ def _battery(s: _Section) -> Battery:
         initial_temp_c=t.num("initial_temp_c", -60.0, 80.0),
         cooling_threshold_c=t.num("cooling_threshold_c", -60.0, 100.0),
         free_convection_w_m2_k=t.pos("free_convection_w_m2_k"),
-        forced_air_speed_m_s=t.pos("forced_air_speed_m_s"),
+        forced_air_speed_mps=t.pos("forced_air_speed_mps"),
     )
     battery = Battery(
         cells_series=s.integer("cells_series"),
@@ -306,7 +311,7 @@ def _battery(s: _Section) -> Battery:
         soc_max_pct=s.num("soc_max_pct", 0.0, 100.0),
         charge_coulombic_efficiency=s.num("charge_coulombic_efficiency", 0.0, 1.0, lo_open=True),
         aux_power_w=s.num("aux_power_w", 0.0),
-        soc_table=soc,
+        soc_table_pct=soc,
         ocv_table_v=s.nums("ocv_table_v", n=n),
         r_discharge_table_ohm=tuple(r * scale for r in s.nums("r_discharge_table_ohm", n=n)),
         r_charge_table_ohm=tuple(r * scale for r in s.nums("r_charge_table_ohm", n=n)),
@@ -314,6 +319,9 @@ def _battery(s: _Section) -> Battery:
     )
     if battery.soc_min_pct >= battery.soc_max_pct:
         raise RigvalError(f"{s._where('soc_min_pct')} must be below battery.soc_max_pct")
+    if soc[0] > battery.soc_min_pct or soc[-1] < battery.soc_max_pct:
+        raise RigvalError(f"{s._where('soc_table_pct')} must cover the SOC window "
+                          f"{battery.soc_min_pct:g}..{battery.soc_max_pct:g} %")
     return battery
 
 
@@ -361,6 +369,6 @@ def load_vehicle(path: str | Path | None = None) -> Vehicle:
             ki_per_s2=dr.num("ki_per_s2", 0.0),
             kd=dr.num("kd", 0.0),
             preview_s=dr.pos("preview_s"),
-            integral_limit_m_s=dr.num("integral_limit_m_s", 0.0),
+            integral_limit_m=dr.num("integral_limit_m", 0.0),
         ),
     )

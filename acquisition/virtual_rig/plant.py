@@ -62,7 +62,7 @@ def run_plant(cycle: Cycle | str, schedule: ShiftSchedule | str = "general",
     schedule = resolve_schedule(schedule, vehicle)
     rig = rig_vehicle(vehicle, config)
     dt = config.plant_dt_s
-    sim = simulate(rig, cycle, schedule, dt=dt, soc0_pct=min(config.soc0_pct,
+    sim = simulate(rig, cycle, schedule, dt_s=dt, soc0_pct=min(config.soc0_pct,
                                                             vehicle.battery.soc_max_pct))
     f = sim.frame
     out = pd.DataFrame({

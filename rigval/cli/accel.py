@@ -19,6 +19,6 @@ def run(args) -> int:
     from rigval.sims.accel import accel_time_s
     from rigval.sims.output import format_summary, summary_json
 
-    result = accel_time_s(args.vehicle, args.schedule, end_kmh=args.end_kmh, dt=args.dt)
+    result = accel_time_s(args.vehicle, args.schedule, end_kmh=args.end_kmh, dt_s=args.dt)
     print(summary_json(result) if args.json else format_summary(result))
     return 0

@@ -76,7 +76,7 @@ def _analyse(recording, out, run_, lines: list[str]) -> list[tuple]:
     plant = run_.plant
     _say(2, f"simulator: {plant.cycle.name}, {plant.schedule.name} schedule, "
          f"{plant.vehicle.name}")
-    sim = simulate(plant.vehicle, plant.cycle, plant.schedule, dt=0.01, output_dt=0.1,
+    sim = simulate(plant.vehicle, plant.cycle, plant.schedule, dt_s=0.01, output_dt_s=0.1,
                    soc0_pct=run_.config.soc0_pct)
     sim_path = out / "sim.parquet"
     sim.frame.to_parquet(sim_path, index=False)

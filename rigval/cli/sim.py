@@ -37,8 +37,8 @@ def run(args) -> int:
         raise RigvalError(f"--out {out}: use a .parquet or .csv file name")
     if sys.stderr.isatty():
         print(f"rigval sim: simulating {args.cycle} ...", file=sys.stderr, flush=True)
-    result = simulate(args.vehicle, args.cycle, args.schedule, dt=args.dt,
-                      output_dt=args.output_dt, soc0_pct=args.soc0, grade_pct=args.grade,
+    result = simulate(args.vehicle, args.cycle, args.schedule, dt_s=args.dt,
+                      output_dt_s=args.output_dt, soc0_pct=args.soc0, grade_pct=args.grade,
                       braking_schedule=args.braking_schedule)
     if out is not None:
         write_frame(result.frame, out)

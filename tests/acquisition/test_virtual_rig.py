@@ -60,7 +60,7 @@ def test_supply_droop_and_power_balance(nedc_plant):
     f = nedc_plant.frame
     r = c.supply_droop_ohm + c.cable_resistance_ohm
     np.testing.assert_allclose(f.dc_voltage_v, 380.0 - r * f.dc_current_a, atol=1e-9)
-    sim = simulate(nedc_plant.rig_vehicle, nedc_plant.cycle, nedc_plant.schedule, dt=0.01)
+    sim = simulate(nedc_plant.rig_vehicle, nedc_plant.cycle, nedc_plant.schedule, dt_s=0.01)
     p_sim_kw = sim.frame.dc_voltage_v * sim.frame.dc_current_a / 1e3
     np.testing.assert_allclose(f.dc_power_kw, p_sim_kw, atol=1e-6)
     assert f.dc_voltage_v.min() > 370.0  # droop at the highest current
@@ -77,7 +77,7 @@ def test_soc_counts_dc_current_from_95_percent(nedc_plant):
 
 
 def test_rig_controller_has_higher_torque_peaks_at_low_speed(nedc_plant):
-    sim = simulate(load_vehicle(), "nedc", "general", dt=0.01).frame
+    sim = simulate(load_vehicle(), "nedc", "general", dt_s=0.01).frame
     rig = nedc_plant.frame
 
     def peak(f):

@@ -18,7 +18,7 @@ from .synthetic_recording import write_synthetic_recording
 def _nedc_sim() -> pd.DataFrame:
     from rigval.sims.simulate import simulate
 
-    return simulate(None, "NEDC", "general", dt=0.01, output_dt=0.1).frame
+    return simulate(None, "NEDC", "general", dt_s=0.01, output_dt_s=0.1).frame
 
 
 @pytest.mark.slow

@@ -18,7 +18,7 @@ def test_constant_torque_phase_matches_closed_form():
     b = 0.5 * 1.2 * 0.31 * 2.26 / (d * m)
     v = 30 / 3.6
     t_hand = math.atanh(v / math.sqrt(a / b)) / math.sqrt(a * b)
-    t_sim = accel_time_s(VEH, "general", end_kmh=30.0, dt=0.001)["t_0_30_s"]
+    t_sim = accel_time_s(VEH, "general", end_kmh=30.0, dt_s=0.001)["t_0_30_s"]
     assert t_sim == pytest.approx(t_hand, abs=2e-3)
 
 

@@ -54,4 +54,4 @@ def test_thermal_step_and_convection_switch():
     t2 = b.cell_temp_step_c(40.0, 0.0, 0.001, 10.0, 1.3, 1000.0, 0.03, 25.0, 35.0, 4.0, 30.0)
     assert t2 == pytest.approx(40.0 - 30 * 0.03 * 15 * 10 / 1300)  # forced above threshold
     h = b.convection_w_m2_k(np.array([30.0, 40.0]), th)
-    np.testing.assert_allclose(h, [4.0, 30.0 * (th.forced_air_speed_m_s / 5.0) ** 0.8])
+    np.testing.assert_allclose(h, [4.0, 30.0 * (th.forced_air_speed_mps / 5.0) ** 0.8])

@@ -59,6 +59,7 @@ def test_accel_json(capsys):
         (["sim", "--schedule", "fastest"], "unknown schedule 'fastest'"),
         (["sim", "--out", "trace.xlsx"], "trace.xlsx"),
         (["accel", "--vehicle", "missing.toml"], "missing.toml"),
+        (["accel", "--dt", "0"], "dt_s must be a number in (0, 1] s"),
     ],
 )
 def test_user_errors_exit_2_with_one_line(argv, needle, tmp_path):

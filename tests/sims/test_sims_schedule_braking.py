@@ -28,8 +28,8 @@ def test_generating_crossings_equalise_generating_efficiency():
 def test_braking_schedule_decides_only_while_braking():
     # a braking schedule that wants gear 1 below 110 km/h: every braking phase ends in gear 1
     low = ss.speed_only_schedule([120.0], [110.0], "brake-low")
-    base = simulate(REGEN_CAR, "nedc", "economic", dt=0.05)
-    forced = simulate(REGEN_CAR, "nedc", "economic", dt=0.05, braking_schedule=low)
+    base = simulate(REGEN_CAR, "nedc", "economic", dt_s=0.05)
+    forced = simulate(REGEN_CAR, "nedc", "economic", dt_s=0.05, braking_schedule=low)
     assert base.summary["braking_schedule"] is None
     assert forced.summary["braking_schedule"] == "brake-low"
     f, b = forced.frame, base.frame
@@ -41,5 +41,5 @@ def test_braking_schedule_decides_only_while_braking():
 
 
 def test_regen_schedule_by_name_runs():
-    r = simulate(REGEN_CAR, "udds", "economic", dt=0.05, braking_schedule="regen")
+    r = simulate(REGEN_CAR, "udds", "economic", dt_s=0.05, braking_schedule="regen")
     assert r.summary["braking_schedule"] == "regen" and r.summary["regen_wheel_kwh"] > 0

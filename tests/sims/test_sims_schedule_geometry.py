@@ -147,7 +147,7 @@ def test_three_gear_vehicle_gets_adjacent_pairs_and_drives():
         if c.speed_kmh is not None:
             e = [gear_efficiency(car, g, c.speed_kmh, c.key) for g in (c.pair, c.pair + 1)]
             assert e[0] == pytest.approx(e[1], abs=1e-9)
-    r = simulate(car, "udds", eco, dt=0.05)
+    r = simulate(car, "udds", eco, dt_s=0.05)
     assert set(r.frame["gear"].unique()) == {1, 2, 3}
     assert r.summary["rmsse_kmh"] < 1.0
 

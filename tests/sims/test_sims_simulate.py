@@ -63,7 +63,7 @@ def test_grade_adds_m_g_sin_alpha():
 
 
 def test_frame_columns_output_rate_and_soc_consistency():
-    res = simulate(VEH, "nedc", "general", output_dt=0.1)
+    res = simulate(VEH, "nedc", "general", output_dt_s=0.1)
     f = res.frame
     assert tuple(f.columns) == SIM_RESULT_COLUMNS
     assert len(f) == 11801 and f.time_s.iloc[1] == pytest.approx(0.1)
@@ -127,8 +127,8 @@ def test_torque_interruption_zeroes_torque_during_shift():
 
 def test_bad_step_settings_are_user_errors():
     with pytest.raises(RigvalError, match="dt"):
-        simulate(VEH, "nedc", dt=0.0)
+        simulate(VEH, "nedc", dt_s=0.0)
     with pytest.raises(RigvalError, match="whole multiple"):
-        simulate(VEH, "nedc", dt=0.01, output_dt=0.015)
+        simulate(VEH, "nedc", dt_s=0.01, output_dt_s=0.015)
     with pytest.raises(RigvalError, match="soc0_pct"):
         simulate(VEH, "nedc", soc0_pct=99.0)

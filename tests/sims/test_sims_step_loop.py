@@ -29,7 +29,7 @@ def test_pack_params_gives_each_field_its_declared_type():
 
 
 def test_recorded_row_matches_columns_by_name():
-    f = simulate(reference_car(), "nedc", "general", output_dt=1.0).frame
+    f = simulate(reference_car(), "nedc", "general", output_dt_s=1.0).frame
     np.testing.assert_allclose(f["time_s"], np.arange(1181.0), atol=1e-9)
     np.testing.assert_allclose(f["dc_power_kw"], f["dc_voltage_v"] * f["dc_current_a"] / 1e3,
                                rtol=1e-12)

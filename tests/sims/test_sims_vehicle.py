@@ -17,6 +17,13 @@ def test_shipped_vehicle_has_table1_values():
     assert load_vehicle(DEFAULT_VEHICLE) == v
 
 
+def test_soc_table_is_in_percent_and_interpolated_on_exact_fractions():
+    b = load_vehicle().battery
+    assert b.soc_table_pct == (0.0, 10.0, 20.0, 40.0, 60.0, 80.0, 100.0)
+    assert b.soc_table_fraction == (0.0, 0.1, 0.2, 0.4, 0.6, 0.8, 1.0)  # bit-exact
+    assert load_vehicle().battery.thermal.forced_air_speed_mps == 5.0
+
+
 def _variant(tmp_path, old, new):
     text = DEFAULT_VEHICLE.read_text()
     assert old in text
@@ -35,6 +42,16 @@ def _variant(tmp_path, old, new):
         ("rotating_mass_factors = [", "rotating_mass_factors = [1.2] # [", r"must have 2 values"),
         ("[regen]", "[regen_x]", r"missing key regen"),
         ("cells_series = 104", "cells_series = 1.5", r"battery\.cells_series must be an integer"),
+        ("soc_table_pct = ", "soc_table = ", r"missing key battery\.soc_table_pct"),
+        ("soc_table_pct = [0.0, 10.0, 20.0, 40.0, 60.0, 80.0, 100.0]",
+         "soc_table_pct = [0.0, 10.0, 20.0, 40.0, 60.0, 80.0, 120.0]",
+         r"battery\.soc_table_pct must increase strictly within 0\.\.100 %"),
+        ("soc_table_pct = [0.0, 10.0, 20.0, 40.0, 60.0, 80.0, 100.0]",
+         "soc_table_pct = [0.0, 0.1, 0.2, 0.4, 0.6, 0.8, 1.0]",  # fractions: a unit mistake
+         r"battery\.soc_table_pct must cover the SOC window 10\.\.95 %"),
+        ("integral_limit_m = 2.0", "integral_limit_m_s = 2.0", r"missing key driver\.integral_limit_m$"),
+        ("forced_air_speed_mps = 5.0", "forced_air_speed_m_s = 5.0",
+         r"missing key battery\.thermal\.forced_air_speed_mps"),
     ],
 )
 def test_bad_vehicle_file_names_key(tmp_path, old, new, match):

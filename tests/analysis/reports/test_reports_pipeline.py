@@ -15,7 +15,7 @@ simulate = pytest.importorskip("rigval.sims.simulate")
 def test_reports_from_the_real_pipeline(tmp_path):
     from rigval.analysis.reports import write_reports
 
-    sim = simulate.simulate(None, "NEDC", "general", output_dt=0.1).frame
+    sim = simulate.simulate(None, "NEDC", "general", output_dt_s=0.1).frame
     rig = sim.copy()
     rig["vehicle_speed_kmh"] += np.random.default_rng(0).normal(0, 0.3, len(rig))
     from rigval.sims.vehicle import load_vehicle
