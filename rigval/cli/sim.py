@@ -7,7 +7,7 @@ ORDER = 30
 
 def add_arguments(parser) -> None:
     parser.add_argument("--cycle", default="nedc", metavar="nedc|udds|hwfet|FILE.csv",
-                        help="drive cycle (default nedc); a CSV needs time_s and speed_kmh or speed_mps")
+                        help="drive cycle (default nedc); a CSV needs time_s and speed_mph, speed_kmh or speed_mps")
     parser.add_argument("--schedule", default="general", metavar="general|FILE",
                         help="shift schedule: a built-in name or a .toml/.csv schedule file")
     parser.add_argument("--braking-schedule", metavar="regen|FILE",

@@ -1,10 +1,14 @@
 """Drive cycles: durations, points, distances, and validation of user CSVs."""
 
+import json
+import shutil
+
 import numpy as np
 import pytest
 
 from rigval.base.errors import RigvalError
-from rigval.sims.cycles import load_cycle
+from rigval.cli.main import main
+from rigval.sims.cycles import HERE, load_cycle
 
 
 def test_nedc_duration_max_speed_distance():
@@ -54,7 +58,7 @@ def test_user_csv_kmh_and_mps(tmp_path):
         ("time_s,speed_kmh\n0,0\n1,nan\n", r"line 3, column speed_kmh"),
         ("time_s,speed_kmh\n0,0\n1,abc\n", r"line 3, column speed_kmh"),
         ("time_s,speed_kmh\n0,0\n1,-2\n", r"line 3, column speed_kmh: negative"),
-        ("time_s,speed_mph\n0,0\n1,2\n", r"missing column speed_kmh"),
+        ("time_s,speed\n0,0\n1,2\n", r"missing column speed_kmh \(or speed_mph or speed_mps\)"),
         ("t,speed_kmh\n0,0\n1,2\n", r"missing column time_s"),
     ],
 )
@@ -71,3 +75,70 @@ def test_unknown_cycle_and_missing_file():
         load_cycle("wltc9")
     with pytest.raises(RigvalError, match="not found"):
         load_cycle("/no/such/cycle.csv")
+
+
+def test_shipped_udds_table_loads_as_a_user_cycle(tmp_path):
+    copy = tmp_path / "my.csv"
+    shutil.copyfile(HERE / "udds.csv", copy)
+    user, builtin = load_cycle(copy), load_cycle("udds")
+    assert user.name == "my" and builtin.name == "udds"
+    assert np.array_equal(user.time_s, builtin.time_s)
+    assert np.array_equal(user.speed_mps, builtin.speed_mps)
+    assert builtin.speed_mps.max() == pytest.approx(56.7 * 0.44704)  # 40 CFR 86 App. I: 56.7 mph
+
+
+def test_shipped_udds_copy_drives_like_the_builtin_in_the_cli(tmp_path, capsys):
+    copy = tmp_path / "my.csv"
+    shutil.copyfile(HERE / "udds.csv", copy)
+    runs = {}
+    for cycle in ("udds", str(copy)):
+        assert main(["sim", "--cycle", cycle, "--dt", "0.05", "--json"]) == 0
+        runs[cycle] = json.loads(capsys.readouterr().out)
+    mine, builtin = runs[str(copy)], runs["udds"]
+    assert mine.pop("cycle") == "my" and builtin.pop("cycle") == "udds"
+    assert mine == builtin
+
+
+def test_speed_units_and_optional_phase(tmp_path):
+    f = tmp_path / "epa.csv"
+    f.write_text("phase,time_s,speed_mph\ncold,0,0\ncold,10,10\nhot,20,10\n")
+    c = load_cycle(f)
+    assert c.speed_at(10.0) == pytest.approx(4.4704)  # 10 mph, exact mile
+    assert c.phase.tolist() == ["cold", "cold", "hot"]
+    f.write_text("time_s,speed_kmh\n0,0\n10,36\n")
+    assert load_cycle(f).phase is None and load_cycle(f).speed_at(10.0) == pytest.approx(10.0)
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [  # the row is named by its CSV line; blank lines count
+        ("time_s,speed_mph\n0,0\n\n1,abc\n", r"line 4, column speed_mph: not a finite number: 'abc'$"),
+        ("time_s,speed_mph\n0,0\n1,NaN\n", r"line 3, column speed_mph: not a finite number: 'NaN'$"),
+        ("time_s,speed_mph\n0,0\nnan,1\n", r"line 3, column time_s: not a finite number: 'nan'$"),
+        ("time_s,speed_mph\n0,0\n1,inf\n", r"line 3, column speed_mph: not a finite number: 'inf'$"),
+        ("time_s,speed_mph\n0,0\n1,\n", r"line 3, column speed_mph: not a finite number: ''$"),
+        ("time_s,speed_mps\n0,0\n1,2\n\n\n3,-0.5\n", r"line 6, column speed_mps: negative speed -0.5$"),
+        ("time_s,speed_mph\n0,0\n2,1\n2,3\n", r"line 4, column time_s: time 2 not increasing \(previous 2\)$"),
+        ("time_s,speed_mph\n0,0\n2,1\n1,3\n", r"line 4, column time_s: time 1 not increasing \(previous 2\)$"),
+        ("time_s,speed_mph\n0,0\n1,2,3\n", r"line 3: expected 2 values, got 3$"),
+        ("time_s,speed_mph,speed_kmh\n0,0,0\n1,2,3\n", r"give one speed column, got speed_mph and speed_kmh$"),
+        ("time_s,time_s,speed_mph\n0,0,0\n1,1,2\n", r"duplicate column 'time_s'$"),
+        ("time_s,speed_mph\n0,0\n", r"need at least 2 rows, got 1$"),
+        ("\n\n", r"empty file"),
+        ("time_s,speed_mph,grade_pct\n0,0,1\n1,2,x\n", r"line 3, column grade_pct: not a finite number: 'x'$"),
+    ],
+)
+def test_bad_rows_are_one_line_errors_naming_file_and_line(tmp_path, text, match):
+    f = tmp_path / "bad.csv"
+    f.write_text(text)
+    with pytest.raises(RigvalError, match=match) as exc:
+        load_cycle(f)
+    message = str(exc.value)
+    assert message.startswith(str(f)) and "\n" not in message
+
+
+def test_undecodable_file_is_a_user_error(tmp_path):
+    f = tmp_path / "latin1.csv"
+    f.write_bytes("time_s,speed_kmh\n0,0\n1,\xb5\n".encode("latin-1"))
+    with pytest.raises(RigvalError, match=r"cannot read cycle CSV .*latin1\.csv: .*codec"):
+        load_cycle(f)
