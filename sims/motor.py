@@ -16,6 +16,7 @@ import numpy as np
 from numba import njit
 
 from rigval.base.errors import RigvalError
+from rigval.sims.csv_table import columns, finite_column, read_rows
 from rigval.sims.vehicle import Motor, MotorEfficiency
 
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
@@ -151,29 +152,19 @@ def save_motor_map(m: MotorMap, path: str | Path) -> None:
 def load_motor_map(path: str | Path) -> MotorMap:
     """Read a long-format map CSV; every (speed, torque) node of the grid must be present."""
     path = Path(path)
-    try:
-        with open(path, newline="", encoding="utf-8") as f:
-            rows = list(csv.reader(f))
-    except OSError as exc:
-        raise RigvalError(f"cannot read motor map {path}: {exc.strerror}") from None
-    if not rows or tuple(c.strip() for c in rows[0]) != TABLE_COLUMNS:
+    header, rows, lines = read_rows(path, "motor map")
+    if tuple(header) != TABLE_COLUMNS:
         raise RigvalError(f"{path}: header must be {','.join(TABLE_COLUMNS)}")
-    values = np.empty((len(rows) - 1, 3))
-    for k, row in enumerate(rows[1:]):
-        line = k + 2
-        if len(row) != 3:
-            raise RigvalError(f"{path}: line {line}: expected 3 values, got {len(row)}")
-        for c, (name, cell) in enumerate(zip(TABLE_COLUMNS, row, strict=True)):
-            try:
-                values[k, c] = float(cell)
-            except ValueError:
-                raise RigvalError(f"{path}: line {line}, column {name}: not a number: {cell!r}") from None
-            if not math.isfinite(values[k, c]):
-                raise RigvalError(f"{path}: line {line}, column {name}: not finite")
-        if not 0.0 <= values[k, 2] <= 1.0:
-            raise RigvalError(f"{path}: line {line}, column efficiency: {values[k, 2]} outside 0..1")
-        if values[k, 0] < 0:
-            raise RigvalError(f"{path}: line {line}, column speed_rpm: negative speed")
+    cols = columns(header, rows, lines, path)
+    values = np.column_stack([finite_column(cols[name], lines, name, path)
+                              for name in TABLE_COLUMNS]).reshape(-1, len(TABLE_COLUMNS))
+    bad_eta = np.flatnonzero((values[:, 2] < 0.0) | (values[:, 2] > 1.0))
+    if bad_eta.size:
+        k = int(bad_eta[0])
+        raise RigvalError(f"{path}: line {lines[k]}, column efficiency: {values[k, 2]} outside 0..1")
+    negative = np.flatnonzero(values[:, 0] < 0)
+    if negative.size:
+        raise RigvalError(f"{path}: line {lines[negative[0]]}, column speed_rpm: negative speed")
     speeds, torques = np.unique(values[:, 0]), np.unique(values[:, 1])
     if len(speeds) < 2 or len(torques) < 2:
         raise RigvalError(f"{path}: need at least 2 speeds and 2 torques")

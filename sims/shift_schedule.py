@@ -26,6 +26,7 @@ from numba import njit
 
 from rigval.base.errors import RigvalError
 from rigval.base.toml_file import read_toml
+from rigval.sims.csv_table import read_rows
 
 DOWNSHIFT_OFFSET_AN = 0.40  # paper eq (2): offset coefficient A_n (typical 0.40-0.45)
 CSV_COLUMNS = ("from_gear", "line", "speed_kmh", "throttle")
@@ -238,12 +239,11 @@ def save_schedule(schedule: ShiftSchedule, path: str | Path) -> None:
 
 
 def _read_csv(path: Path) -> ShiftSchedule:
-    with open(path, newline="", encoding="utf-8") as f:
-        rows = list(csv.reader(f))
-    if not rows or tuple(c.strip() for c in rows[0]) != CSV_COLUMNS:
+    header, rows, line_numbers = read_rows(path, "schedule file")
+    if tuple(header) != CSV_COLUMNS:
         raise RigvalError(f"{path}: header must be {','.join(CSV_COLUMNS)}")
     lines: dict[tuple[int, str], list] = {}
-    for n, row in enumerate(rows[1:], start=2):
+    for n, row in zip(line_numbers, rows, strict=True):
         if len(row) != 4:
             raise RigvalError(f"{path}: line {n}: expected 4 values, got {len(row)}")
         try:
@@ -267,12 +267,7 @@ def load_schedule(path: str | Path) -> ShiftSchedule:
     """Read a schedule file (.toml or .csv), validated; RigvalError names file and key/line."""
     path = Path(path)
     if path.suffix.lower() == ".csv":
-        try:
-            return _read_csv(path)
-        except FileNotFoundError:
-            raise RigvalError(f"schedule file not found: {path}") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise RigvalError(f"cannot read schedule file {path}: {exc}") from None
+        return _read_csv(path)
     return from_dict(read_toml(path, "schedule file"), str(path))
 
 

@@ -330,8 +330,8 @@ def run_loop(prm, v_tgt, a_ff, grade_rad, ratios, deltas, coef, map_n, map_t, ma
     prev_err = v_tgt[0] - v
     gear = 1
     target_gear = 1
-    shift_left = 0.0
-    since_shift = 1e9
+    shift_left_s = 0.0
+    since_shift_s = 1e9
     row = 0
     for k in range(n):
         t = k * dt
@@ -351,8 +351,8 @@ def run_loop(prm, v_tgt, a_ff, grade_rad, ratios, deltas, coef, map_n, map_t, ma
         prev_err = err
 
         # TCU (paper sec 4.3): a decision between shifts, after the inhibit time
-        shifting = shift_left > 0.0
-        if not shifting and since_shift >= prm.min_shift_interval_s:
+        shifting = shift_left_s > 0.0
+        if not shifting and since_shift_s >= prm.min_shift_interval_s:
             if brake > 0.0 and prm.braking_schedule:
                 regen_frac = _regen_fraction(prm, brake, i_g, t_max)
                 want = decide_scalar(gear, n_gears, v * 3.6, regen_frac, bup_v, bup_a, bup_off,
@@ -363,9 +363,9 @@ def run_loop(prm, v_tgt, a_ff, grade_rad, ratios, deltas, coef, map_n, map_t, ma
             if want != gear:
                 s[S_UPSHIFTS if want > gear else S_DOWNSHIFTS] += 1
                 target_gear = want
-                since_shift = 0.0
-                shift_left = prm.shift_duration_s
-                shifting = shift_left > 0.0
+                since_shift_s = 0.0
+                shift_left_s = prm.shift_duration_s
+                shifting = shift_left_s > 0.0
                 if not shifting:
                     gear = target_gear
                     i_g, delta = ratios[gear - 1], deltas[gear - 1]
@@ -412,11 +412,11 @@ def run_loop(prm, v_tgt, a_ff, grade_rad, ratios, deltas, coef, map_n, map_t, ma
         dist += 0.5 * (v + v_new) * dt
         v = v_new
         soc, temp = _battery_step(prm, soc, temp, current, r_cell)
-        since_shift += dt
-        if shift_left > 0.0:
-            shift_left -= dt
-            if shift_left <= 1e-12:
-                shift_left = 0.0
+        since_shift_s += dt
+        if shift_left_s > 0.0:
+            shift_left_s -= dt
+            if shift_left_s <= 1e-12:
+                shift_left_s = 0.0
                 gear = target_gear
     s[S_DISTANCE] = dist
     s[S_SOC_END] = soc

@@ -60,6 +60,21 @@ def test_user_csv_kmh_and_mps(tmp_path):
         ("time_s,speed_kmh\n0,0\n1,-2\n", r"line 3, column speed_kmh: negative"),
         ("time_s,speed\n0,0\n1,2\n", r"missing column speed_kmh \(or speed_mph or speed_mps\)"),
         ("t,speed_kmh\n0,0\n1,2\n", r"missing column time_s"),
+        # every bad row is named by its CSV line (blank lines count), in a one-line message
+        ("time_s,speed_mph\n0,0\n\n1,abc\n", r"line 4, column speed_mph: not a finite number: 'abc'$"),
+        ("time_s,speed_mph\n0,0\n1,NaN\n", r"line 3, column speed_mph: not a finite number: 'NaN'$"),
+        ("time_s,speed_mph\n0,0\nnan,1\n", r"line 3, column time_s: not a finite number: 'nan'$"),
+        ("time_s,speed_mph\n0,0\n1,inf\n", r"line 3, column speed_mph: not a finite number: 'inf'$"),
+        ("time_s,speed_mph\n0,0\n1,\n", r"line 3, column speed_mph: not a finite number: ''$"),
+        ("time_s,speed_mps\n0,0\n1,2\n\n\n3,-0.5\n", r"line 6, column speed_mps: negative speed -0.5$"),
+        ("time_s,speed_mph\n0,0\n2,1\n2,3\n", r"line 4, column time_s: time 2 not increasing \(previous 2\)$"),
+        ("time_s,speed_mph\n0,0\n2,1\n1,3\n", r"line 4, column time_s: time 1 not increasing \(previous 2\)$"),
+        ("time_s,speed_mph\n0,0\n1,2,3\n", r"line 3: expected 2 values, got 3$"),
+        ("time_s,speed_mph,speed_kmh\n0,0,0\n1,2,3\n", r"give one speed column, got speed_mph and speed_kmh$"),
+        ("time_s,time_s,speed_mph\n0,0,0\n1,1,2\n", r"duplicate column 'time_s'$"),
+        ("time_s,speed_mph\n0,0\n", r"need at least 2 rows, got 1$"),
+        ("\n\n", r"empty file"),
+        ("time_s,speed_mph,grade_pct\n0,0,1\n1,2,x\n", r"line 3, column grade_pct: not a finite number: 'x'$"),
     ],
 )
 def test_bad_user_csv_names_row_and_column(tmp_path, text, match):
@@ -68,6 +83,7 @@ def test_bad_user_csv_names_row_and_column(tmp_path, text, match):
     with pytest.raises(RigvalError, match=match) as exc:
         load_cycle(f)
     assert str(f) in str(exc.value)
+    assert str(exc.value).startswith(str(f)) and "\n" not in str(exc.value)
 
 
 def test_unknown_cycle_and_missing_file():
@@ -107,34 +123,6 @@ def test_speed_units_and_optional_phase(tmp_path):
     assert c.phase.tolist() == ["cold", "cold", "hot"]
     f.write_text("time_s,speed_kmh\n0,0\n10,36\n")
     assert load_cycle(f).phase is None and load_cycle(f).speed_at(10.0) == pytest.approx(10.0)
-
-
-@pytest.mark.parametrize(
-    "text, match",
-    [  # the row is named by its CSV line; blank lines count
-        ("time_s,speed_mph\n0,0\n\n1,abc\n", r"line 4, column speed_mph: not a finite number: 'abc'$"),
-        ("time_s,speed_mph\n0,0\n1,NaN\n", r"line 3, column speed_mph: not a finite number: 'NaN'$"),
-        ("time_s,speed_mph\n0,0\nnan,1\n", r"line 3, column time_s: not a finite number: 'nan'$"),
-        ("time_s,speed_mph\n0,0\n1,inf\n", r"line 3, column speed_mph: not a finite number: 'inf'$"),
-        ("time_s,speed_mph\n0,0\n1,\n", r"line 3, column speed_mph: not a finite number: ''$"),
-        ("time_s,speed_mps\n0,0\n1,2\n\n\n3,-0.5\n", r"line 6, column speed_mps: negative speed -0.5$"),
-        ("time_s,speed_mph\n0,0\n2,1\n2,3\n", r"line 4, column time_s: time 2 not increasing \(previous 2\)$"),
-        ("time_s,speed_mph\n0,0\n2,1\n1,3\n", r"line 4, column time_s: time 1 not increasing \(previous 2\)$"),
-        ("time_s,speed_mph\n0,0\n1,2,3\n", r"line 3: expected 2 values, got 3$"),
-        ("time_s,speed_mph,speed_kmh\n0,0,0\n1,2,3\n", r"give one speed column, got speed_mph and speed_kmh$"),
-        ("time_s,time_s,speed_mph\n0,0,0\n1,1,2\n", r"duplicate column 'time_s'$"),
-        ("time_s,speed_mph\n0,0\n", r"need at least 2 rows, got 1$"),
-        ("\n\n", r"empty file"),
-        ("time_s,speed_mph,grade_pct\n0,0,1\n1,2,x\n", r"line 3, column grade_pct: not a finite number: 'x'$"),
-    ],
-)
-def test_bad_rows_are_one_line_errors_naming_file_and_line(tmp_path, text, match):
-    f = tmp_path / "bad.csv"
-    f.write_text(text)
-    with pytest.raises(RigvalError, match=match) as exc:
-        load_cycle(f)
-    message = str(exc.value)
-    assert message.startswith(str(f)) and "\n" not in message
 
 
 def test_undecodable_file_is_a_user_error(tmp_path):
