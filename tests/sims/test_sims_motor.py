@@ -79,11 +79,7 @@ def test_bad_table_names_line_and_column(tmp_path):
     bad.write_text("speed_rpm,torque_nm,efficiency\n0,0,1.5\n")
     with pytest.raises(RigvalError, match=r"line 2, column efficiency"):
         m.load_motor_map(bad)
-
-
-def test_bad_table_lines_count_blank_lines(tmp_path):
-    bad = tmp_path / "map.csv"
-    bad.write_text("speed_rpm,torque_nm,efficiency\n0,0,0.5\n\n0,10,nan\n")
+    bad.write_text("speed_rpm,torque_nm,efficiency\n0,0,0.5\n\n0,10,nan\n")  # blank lines count
     with pytest.raises(RigvalError, match=r"line 4, column efficiency: not a finite number: 'nan'$"):
         m.load_motor_map(bad)
     bad.write_text("speed_rpm,torque_nm,efficiency\n0,0,0.5\n-5,10,0.5\n")
