@@ -81,7 +81,7 @@ def run_plant(cycle: Cycle | str, schedule: ShiftSchedule | str = "general",
     rig = rig_vehicle(vehicle, config)
     tcu = rig_schedule(schedule, config)
     dt = config.plant_dt_s
-    sim = simulate(rig, cycle, tcu, dt=dt, soc0_pct=min(config.soc0_pct,
+    sim = simulate(rig, cycle, tcu, dt_s=dt, soc0_pct=min(config.soc0_pct,
                                                             vehicle.battery.soc_max_pct))
     f = sim.frame
     out = pd.DataFrame({
