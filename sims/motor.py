@@ -8,7 +8,6 @@ Sign convention: torque > 0 motoring, < 0 generating; electrical power > 0 drawn
 from __future__ import annotations
 
 import csv
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
