@@ -37,7 +37,7 @@ from mcap.records import (
 
 MAGIC = b"\x89MCAP0\r\n"
 ZSTD_LEVEL = 1  # 1.7x faster than level 3 for 4 % larger chunks (measured on rig traffic)
-_MSG_HEADER = 1 + 8 + 2 + 4 + 8 + 8  # opcode, record length, channel, sequence, log, publish
+MESSAGE_HEADER_BYTES = 1 + 8 + 2 + 4 + 8 + 8  # opcode, record length, channel, sequence, log, publish
 
 
 class _OpenChunk:
@@ -71,7 +71,7 @@ def message_records(channel_id: int, log_times_ns: np.ndarray, rows: np.ndarray,
                       ("log", "<u8"), ("pub", "<u8"), ("data", "u1", (width,))])
     out = np.empty(n, dtype)
     out["op"] = Opcode.MESSAGE
-    out["len"] = _MSG_HEADER - 9 + width
+    out["len"] = MESSAGE_HEADER_BYTES - 9 + width
     out["ch"] = channel_id
     out["seq"] = (np.arange(n, dtype=np.uint64) + np.uint64(first_sequence)).astype(np.uint32)
     out["log"] = log_times_ns
@@ -170,12 +170,12 @@ class McapRecordWriter:
         if n == 0:
             return
         blob = message_records(channel_id, log_times_ns, rows, first_sequence)
-        self._add(group, channel_id, log_times_ns, _MSG_HEADER + rows.shape[1], blob)
+        self._add(group, channel_id, log_times_ns, MESSAGE_HEADER_BYTES + rows.shape[1], blob)
 
     def add_message(self, group: str, channel_id: int, log_time_ns: int, data: bytes,
                     sequence: int = 0) -> None:
         """Append one message of any size to chunk `group`."""
-        head = struct.pack("<BQHIQQ", Opcode.MESSAGE, _MSG_HEADER - 9 + len(data), channel_id,
+        head = struct.pack("<BQHIQQ", Opcode.MESSAGE, MESSAGE_HEADER_BYTES - 9 + len(data), channel_id,
                            sequence & 0xFFFFFFFF, log_time_ns, log_time_ns)
         self._add(group, channel_id, np.array([log_time_ns], np.uint64), 0, head + data)
 

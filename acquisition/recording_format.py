@@ -144,6 +144,16 @@ def parse_raw_block(payload: bytes, where: str = "recording") -> RawCanBlock:
     return block
 
 
+def check_columns(block: RawCanBlock, where: str = "recording") -> None:
+    """Every column of a parsed block holds frame_count entries (RigvalError otherwise)."""
+    n = block.frame_count
+    if ((len(block.timestamp_delta_ns) != 4 * n and len(block.timestamp_delta_ns) != 8 * n)
+            or len(block.arbitration_id) != 4 * n or len(block.flags) != n
+            or len(block.dlc) != n or len(block.length) != n
+            or (block.device_timestamp_ns and len(block.device_timestamp_ns) != 8 * n)):
+        raise RigvalError(f"{where}: raw block with inconsistent column sizes")
+
+
 class DecodedBlock:
     """Columns of one RawCanBlock, data still packed (lengths say where each frame ends)."""
 
@@ -153,6 +163,7 @@ class DecodedBlock:
 
     def __init__(self, payload: bytes, where: str = "recording"):
         block = parse_raw_block(payload, where)
+        check_columns(block, where)
         n = block.frame_count
         self.bus = block.bus
         self.first_sequence = block.first_sequence
@@ -168,9 +179,7 @@ class DecodedBlock:
         self.packed_data = np.frombuffer(block.data, np.uint8)
         dev = block.device_timestamp_ns
         self.device_timestamp_ns = np.frombuffer(dev, "<i8") if dev else None
-        sizes = {deltas.size, self.arbitration_id.size, self.flags.size, self.dlc.size,
-                 self.length.size}
-        if sizes != {n} or int(self.length.sum(dtype=np.int64)) != self.packed_data.size:
+        if int(self.length.sum(dtype=np.int64)) != self.packed_data.size:
             raise RigvalError(f"{where}: raw block with inconsistent column sizes")
 
     @property

@@ -1,5 +1,6 @@
 """Summary of a recording for `rigval info`: buses, frames per bus and ID, duration,
-decoded channels, metadata, lost frames and reception gaps."""
+decoded channels, metadata, lost frames, reception gaps and damaged chunks (the rest of a
+damaged recording is still summarised)."""
 
 from pathlib import Path
 
@@ -7,20 +8,29 @@ import numpy as np
 
 from rigval.acquisition.raw_frames import FLAG_ERROR, FLAG_EXTENDED
 from rigval.acquisition.recording_format import BUS_METADATA_PREFIX, BUS_STATS_PREFIX
-from rigval.acquisition.recording_reader import frames_from_blocks, read_blocks, scan
+from rigval.acquisition.recording_damage import damage_lines, damage_summary
+from rigval.acquisition.recording_reader import (
+    frames_from_blocks,
+    iter_chunks,
+    read_blocks,
+    scan,
+)
 
 GAP_MIN_S = 0.5  # a pause longer than this (and 10x the bus's median interval) is a gap
 
 
 def summarize(path: str | Path, max_gaps: int = 10) -> dict:
-    """A JSON-ready description of the recording at `path`."""
-    index = scan(path)
+    """A JSON-ready description of the recording at `path`; every chunk is checked and the
+    damaged ones are listed (`damaged_chunks`), the rest summarised."""
+    index = scan(path, skip_damaged=True)
     raw = index.raw_channels()
     counts = index.message_counts()
     metadata = {m.name: dict(m.metadata) for m in index.metadata}
     stored_stats = {k.removeprefix(BUS_STATS_PREFIX): v for k, v in metadata.items()
                     if k.startswith(BUS_STATS_PREFIX)}
     blocks = read_blocks(path, None, index)
+    for _ in iter_chunks(index, set(index.channels) - set(raw)):
+        pass  # the decoded layer's chunks: read to check them
     buses = {}
     t0 = t1 = None
     for name in dict.fromkeys(raw.values()):
@@ -67,6 +77,7 @@ def summarize(path: str | Path, max_gaps: int = 10) -> dict:
         "metadata": {k: v for k, v in metadata.items()
                      if not k.startswith((BUS_METADATA_PREFIX, BUS_STATS_PREFIX))},
         "attachments": [a.name for a in index.attachments],
+        **damage_summary(index),
     }
 
 
@@ -108,4 +119,9 @@ def format_summary(s: dict) -> str:
             lines.append(f"    {topic}: {d['messages']} messages")
     if s["attachments"]:
         lines.append("attachments: " + ", ".join(s["attachments"]))
+    damage = damage_lines(s)
+    if damage:
+        lines.append(f"DAMAGED: {len(s['damaged_chunks'])} chunks, "
+                     f"{len(s['damaged_records'])} records (`rigval recover` saves the rest):")
+        lines += [f"    {line}" for line in damage]
     return "\n".join(lines)

@@ -1,69 +1,78 @@
 """Reading rigval MCAP recordings: raw frames, metadata, attachments, DBCs, bus statistics.
 
-Walks the file's top-level records itself, so a truncated file (killed logger, no footer or
-summary) reads without any special step: every complete chunk is used, the torn tail is
-ignored. Raw blocks live in their own chunks; chunks of the decoded layer are skipped
-unread when a raw read does not need them.
+A closed file is read through its summary (every chunk and metadata/attachment record at
+its indexed offset); a truncated one (killed logger, no footer or summary) by walking its
+top-level records, so every complete chunk is used and the torn tail ignored, no flag
+needed. Every chunk read is checked (rigval.acquisition.mcap_chunks): a damaged one is a
+one-line RigvalError, or, for an index scanned with `skip_damaged=True`, listed in
+`index.damaged` while its intact records are used. Raw blocks live in their own chunks;
+chunks of the decoded layer are skipped unread when a raw read does not need them.
 """
 
 import functools
 import struct
-import threading
 import zlib
 from collections import deque
+from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from io import BytesIO
 from pathlib import Path
 
-import lz4.frame
 import numpy as np
-import zstandard
 from cantools.database.can import Database
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
-from mcap.records import Attachment, Channel, Chunk, Metadata, Schema
+from mcap.records import Attachment, Channel, ChunkIndex, Metadata, Schema
 
 from rigval.acquisition.dbc import load_dbc_text
-from rigval.acquisition.mcap_records import MAGIC
+from rigval.acquisition.mcap_chunks import (
+    ChunkRecords,
+    ChunkRef,
+    DamagedChunk,
+    check_chunk,
+    header_times,
+)
+from rigval.acquisition.mcap_records import MAGIC, MESSAGE_HEADER_BYTES
+from rigval.acquisition.mcap_summary import Summary, read_summary
 from rigval.acquisition.raw_frames import FLAG_ERROR, RawFrames
+from rigval.acquisition.recording_damage import damage_entry, damage_message
 from rigval.acquisition.recording_format import (
     BUS_METADATA_PREFIX,
     BUS_STATS_PREFIX,
     RAW_SCHEMA_NAME,
     DecodedBlock,
+    check_columns,
     parse_raw_block,
 )
 from rigval.base.errors import RigvalError
 
 _RECORD_LIMIT = 1 << 32  # guard against garbage lengths in a torn tail
 _LOOKAHEAD = 6  # chunks decompressed ahead of the consumer (bounds the memory held)
-_LOCAL = threading.local()  # a zstd decompressor per thread (instances are not thread-safe)
-
-
-@dataclass
-class _ChunkRef:
-    offset: int  # of the Chunk record's body
-    length: int
-    channels: dict[int, int] = field(default_factory=dict)  # channel id -> message count
+_TOP_LEVEL = {Opcode.SCHEMA: Schema, Opcode.CHANNEL: Channel, Opcode.METADATA: Metadata,
+              Opcode.ATTACHMENT: Attachment}
 
 
 @dataclass
 class RecordingIndex:
-    """What a scan of the top-level records found."""
+    """What a scan of the file found, and what readers met reading its chunks."""
 
     path: Path
     schemas: dict[int, Schema] = field(default_factory=dict)
     channels: dict[int, Channel] = field(default_factory=dict)
     metadata: list[Metadata] = field(default_factory=list)
     attachments: list[Attachment] = field(default_factory=list)
-    chunks: list[_ChunkRef] = field(default_factory=list)
-    complete: bool = False  # DataEnd/Footer reached: the file was closed properly
+    chunks: list[ChunkRef] = field(default_factory=list)
+    complete: bool = False  # DataEnd/Footer reached or summary read: the file was closed
     truncated_at: int | None = None  # file offset of the torn tail, if any
     file_size: int = 0
+    skip_damaged: bool = False  # readers skip damaged chunks instead of raising
+    damaged: dict[int, DamagedChunk] = field(default_factory=dict)  # by chunk number
+    damaged_records: list[str] = field(default_factory=list)  # unreadable top-level records
+    frames_read: dict[str, int] = field(default_factory=dict)  # bus -> raw frames last read
 
     def message_counts(self) -> dict[int, int]:
-        """Channel id -> messages, from the message indexes of the complete chunks."""
+        """Channel id -> messages, from the message indexes of the chunks."""
         out: dict[int, int] = {}
         for ref in self.chunks:
             for cid, n in ref.channels.items():
@@ -80,131 +89,196 @@ class RecordingIndex:
         return out
 
 
-def scan(path: str | Path) -> RecordingIndex:
-    """Index a recording by walking its top-level records (tolerates a torn tail)."""
+def scan(path: str | Path, skip_damaged: bool = False) -> RecordingIndex:
+    """Index a recording: through its summary when it has a sound one, else by walking its
+    top-level records (tolerates a torn tail). `skip_damaged`: readers given this index use
+    the intact rest of a damaged recording and list what they skipped in `damaged`."""
     path = Path(path)
     if not path.is_file():
         raise RigvalError(f"recording not found: {path}")
-    index = RecordingIndex(path=path, file_size=path.stat().st_size)
+    index = RecordingIndex(path=path, file_size=path.stat().st_size, skip_damaged=skip_damaged)
     with open(path, "rb") as f:
         if f.read(8) != MAGIC:
             raise RigvalError(f"{path}: not an MCAP file (bad magic)")
-        pos = 8
-        current: _ChunkRef | None = None
-        while True:
-            head = f.read(9)
-            if len(head) < 9:
-                if head or not index.complete:
-                    index.truncated_at = pos if not index.complete else None
-                break
-            opcode, length = struct.unpack("<BQ", head)
-            body_at = pos + 9
-            if length > _RECORD_LIMIT or body_at + length > index.file_size:
-                index.truncated_at = pos
-                break
-            if opcode == Opcode.CHUNK:
-                current = _ChunkRef(body_at, length)
-                index.chunks.append(current)
-                f.seek(length, 1)
-            elif opcode == Opcode.MESSAGE_INDEX:
-                channel_id, records = struct.unpack("<HI", f.read(6))
-                if current is not None:
-                    current.channels[channel_id] = records // 16
-                f.seek(length - 6, 1)
-            elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.METADATA, Opcode.ATTACHMENT):
-                _register(index, opcode, f.read(length))
-            elif opcode in (Opcode.DATA_END, Opcode.FOOTER):
-                index.complete = True
-                break
-            else:
-                f.seek(length, 1)
-            pos = body_at + length
+        summary = read_summary(f, index.file_size)
+        if summary is not None and summary.chunk_indexes:
+            _index_from_summary(f, index, summary)
+        else:
+            f.seek(8)
+            _walk(f, index)
     return index
 
 
-def _register(index: RecordingIndex, opcode: int, body: bytes) -> None:
-    stream = ReadDataStream(BytesIO(body))
-    if opcode == Opcode.SCHEMA:
-        s = Schema.read(stream)
-        index.schemas[s.id] = s
+def _index_from_summary(f, index: RecordingIndex, summary: Summary) -> None:
+    index.complete = True
+    for schema in summary.schemas:
+        index.schemas[schema.id] = schema
+    for channel in summary.channels:
+        index.channels[channel.id] = channel
+    for n, ci in enumerate(sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)):
+        index.chunks.append(ChunkRef(n, ci.chunk_start_offset, max(ci.chunk_length - 9, 0),
+                                     ci.message_start_time, ci.message_end_time,
+                                     _message_counts(f, ci, index.file_size)))
+    for entry, opcode in [*((m, Opcode.METADATA) for m in summary.metadata_indexes),
+                          *((a, Opcode.ATTACHMENT) for a in summary.attachment_indexes)]:
+        f.seek(entry.offset)
+        record = f.read(min(entry.length, index.file_size))
+        if len(record) < 9 or record[0] != opcode:
+            index.damaged_records.append(f"{opcode.name.lower()} record at byte {entry.offset}")
+            continue
+        _register(index, opcode, record[9:], entry.offset)
+
+
+def _message_counts(f, ci: ChunkIndex, file_size: int) -> dict[int, int]:
+    """Channel id -> messages in one chunk, from its message index records."""
+    if not ci.message_index_offsets:
+        return {}
+    start = min(ci.message_index_offsets.values())
+    f.seek(start)
+    data = f.read(min(ci.message_index_length, max(file_size - start, 0)))
+    counts = {}
+    pos = 0
+    while pos + 15 <= len(data):
+        opcode, length, channel_id, records = struct.unpack_from("<BQHI", data, pos)
+        if opcode != Opcode.MESSAGE_INDEX or length < 6:
+            return {}  # damaged: the chunk's layout is unknown, readers open it
+        counts[channel_id] = records // 16
+        pos += 9 + length
+    return counts
+
+
+def _walk(f, index: RecordingIndex) -> None:
+    """Index by walking the top-level records from byte 8 (no summary: a torn file)."""
+    pos = 8
+    current: ChunkRef | None = None
+    while True:
+        head = f.read(9)
+        if len(head) < 9:
+            if head or not index.complete:
+                index.truncated_at = pos if not index.complete else None
+            return
+        opcode, length = struct.unpack("<BQ", head)
+        body_at = pos + 9
+        if length > _RECORD_LIMIT or body_at + length > index.file_size:
+            index.truncated_at = pos
+            return
+        if opcode == Opcode.CHUNK:
+            times = header_times(f.read(min(length, 16))) or (None, None)
+            current = ChunkRef(len(index.chunks), pos, length, *times)
+            index.chunks.append(current)
+        elif opcode == Opcode.MESSAGE_INDEX and length >= 6:
+            channel_id, records = struct.unpack("<HI", f.read(6))
+            if current is not None:
+                current.channels[channel_id] = records // 16
+        elif opcode in _TOP_LEVEL:
+            _register(index, opcode, f.read(length), pos)
+        elif opcode in (Opcode.DATA_END, Opcode.FOOTER):
+            index.complete = True
+            return
+        pos = body_at + length
+        f.seek(pos)
+
+
+def _register(index: RecordingIndex, opcode: int, body: bytes, offset: int) -> None:
+    """Add one top-level record to the index; an unreadable one is listed, not raised."""
+    try:
+        record = _TOP_LEVEL[opcode].read(ReadDataStream(BytesIO(body)))
+        crc_ok = opcode != Opcode.ATTACHMENT or _attachment_crc_ok(body)
+    except Exception:  # garbage makes the mcap parsers raise struct, EOF or Unicode errors
+        crc_ok = False
+    if not crc_ok:
+        index.damaged_records.append(f"{Opcode(opcode).name.lower()} record at byte {offset}")
+    elif opcode == Opcode.SCHEMA:
+        index.schemas[record.id] = record
     elif opcode == Opcode.CHANNEL:
-        c = Channel.read(stream)
-        index.channels[c.id] = c
+        index.channels[record.id] = record
     elif opcode == Opcode.METADATA:
-        index.metadata.append(Metadata.read(stream))
+        index.metadata.append(record)
     else:
-        index.attachments.append(Attachment.read(stream))
+        index.attachments.append(record)
 
 
-def _new_decompressor():
-    _LOCAL.zstd = zstandard.ZstdDecompressor()
-    return _LOCAL.zstd
+def _attachment_crc_ok(body: bytes) -> bool:
+    (crc,) = struct.unpack_from("<I", body, len(body) - 4)
+    return crc == 0 or zlib.crc32(body[:-4]) == crc
 
 
-def _chunk_records(f, ref: _ChunkRef, path: Path) -> bytes | None:
-    """The records of one chunk, decompressed and CRC-checked (None: damaged chunk)."""
-    return _unpack_chunk(_read_chunk(f, ref), path)
+def iter_chunks(index: RecordingIndex, channel_ids: set[int] | None = None
+                ) -> Iterator[ChunkRecords]:
+    """The checked chunks that may hold `channel_ids` (None: every chunk), in file order;
+    two threads decompress up to _LOOKAHEAD ahead. A damaged chunk raises a one-line
+    RigvalError, or with `index.skip_damaged` goes to `index.damaged` and yields only its
+    intact records before the damage."""
+    refs = index.chunks if channel_ids is None else _chunks_for(index, channel_ids)
+    with open(index.path, "rb") as f:
+        for records in _checked(f, refs, index.file_size):
+            for schema in records.schemas:
+                index.schemas[schema.id] = schema
+            for channel in records.channels:
+                index.channels[channel.id] = channel
+            if records.damage is not None:
+                _note_damage(index, records)
+            yield records
 
 
-def _read_chunk(f, ref: _ChunkRef) -> Chunk:
-    f.seek(ref.offset)
-    return Chunk.read(ReadDataStream(BytesIO(f.read(ref.length))))
+def _chunks_for(index: RecordingIndex, channel_ids: set[int]) -> list[ChunkRef]:
+    unknown_layout = bool(index.chunks) and not any(c.channels for c in index.chunks)
+    return [ref for ref in index.chunks
+            if unknown_layout or not ref.channels or ref.channels.keys() & channel_ids]
 
 
-def _unpack_chunk(chunk: Chunk, path: Path) -> bytes | None:
-    """Decompress and CRC-check a chunk (zstd, lz4 and crc32 release the GIL)."""
-    if chunk.compression == "zstd":
-        dctx = getattr(_LOCAL, "zstd", None) or _new_decompressor()
-        data = dctx.decompress(chunk.data, max_output_size=chunk.uncompressed_size)
-    elif chunk.compression == "lz4":
-        data = lz4.frame.decompress(chunk.data)
-    elif chunk.compression == "":
-        data = chunk.data
-    else:
-        raise RigvalError(f"{path}: unsupported chunk compression {chunk.compression!r}")
-    if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
-        return None  # a damaged chunk: skip it rather than return wrong frames
-    return data
+def _checked(f, refs: list[ChunkRef], file_size: int) -> Iterator[ChunkRecords]:
+    def body(ref: ChunkRef) -> bytes:
+        f.seek(ref.body_offset)
+        return f.read(min(ref.length, max(file_size - ref.body_offset, 0)))
 
-
-def _chunks_data(f, refs: list[_ChunkRef], path: Path):
-    """Records of each chunk in order; two threads decompress up to _LOOKAHEAD ahead."""
     if len(refs) < 2:
         for ref in refs:
-            yield _chunk_records(f, ref, path)
+            yield check_chunk(ref, body(ref))
         return
-    with ThreadPoolExecutor(max_workers=2) as pool:
+    with ThreadPoolExecutor(max_workers=2) as pool:  # zstd, lz4 and crc32 release the GIL
         pending: deque = deque()
         for ref in refs:
-            pending.append(pool.submit(_unpack_chunk, _read_chunk(f, ref), path))
+            pending.append(pool.submit(check_chunk, ref, body(ref)))
             if len(pending) >= _LOOKAHEAD:
                 yield pending.popleft().result()
         while pending:
             yield pending.popleft().result()
 
 
+def _note_damage(index: RecordingIndex, records: ChunkRecords) -> None:
+    """List a damaged chunk (or raise): its salvaged raw blocks must parse, the rest go."""
+    raw = set(index.raw_channels())
+    starts, cids, _, sizes = records.messages()
+    for start, cid, size in zip(starts.tolist(), cids.tolist(), sizes.tolist(), strict=True):
+        if cid in raw:
+            try:
+                DecodedBlock(_payload(records.data, start, size))
+            except RigvalError:
+                records.keep_before(start)
+                break
+    cids, counts = np.unique(records.messages()[1], return_counts=True)
+    damaged = DamagedChunk(records.ref, records.damage,
+                           dict(zip(cids.tolist(), counts.tolist(), strict=True)))
+    if not index.skip_damaged:
+        raise RigvalError(damage_message(index.path, [damage_entry(index, damaged)]))
+    index.damaged[records.ref.number] = damaged
+
+
+def _payload(data: bytes, start: int, size: int) -> memoryview:
+    return memoryview(data)[start + MESSAGE_HEADER_BYTES:start + size]
+
+
 def iter_chunk_messages(index: RecordingIndex, channel_ids: set[int]):
     """Yield (channel id, log_time, payload memoryview) of the wanted channels, file order."""
-    unknown_layout = bool(index.chunks) and not any(c.channels for c in index.chunks)
-    refs = [ref for ref in index.chunks
-            if unknown_layout or not ref.channels or ref.channels.keys() & channel_ids]
-    with open(index.path, "rb") as f:
-        for data in _chunks_data(f, refs, index.path):
-            if data is None:
-                continue
-            view = memoryview(data)
-            pos, end = 0, len(data)
-            while pos + 9 <= end:
-                opcode, length = struct.unpack_from("<BQ", data, pos)
-                body = pos + 9
-                if opcode == Opcode.MESSAGE:
-                    cid = struct.unpack_from("<H", data, body)[0]
-                    if cid in channel_ids:
-                        log_time = struct.unpack_from("<Q", data, body + 6)[0]
-                        yield cid, log_time, view[body + 22:body + length]
-                elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
-                    _register(index, opcode, bytes(view[body:body + length]))
-                pos = body + length
+    wanted = np.array(sorted(channel_ids), np.uint16)
+    for records in iter_chunks(index, channel_ids):
+        starts, cids, log_times, sizes = records.messages()
+        keep = np.isin(cids, wanted)
+        for start, cid, log_time, size in zip(starts[keep].tolist(), cids[keep].tolist(),
+                                              log_times[keep].tolist(), sizes[keep].tolist(),
+                                              strict=True):
+            yield cid, log_time, _payload(records.data, start, size)
 
 
 def _raw_channel_ids(index: RecordingIndex, bus) -> dict[int, str]:
@@ -225,31 +299,36 @@ def read_blocks(path: str | Path, bus: str | list[str] | None = None,
     index = index or scan(path)
     channels = _raw_channel_ids(index, bus)
     where = str(index.path)
-    return [DecodedBlock(bytes(payload), where)
-            for _, _, payload in iter_chunk_messages(index, set(channels))]
+    blocks = []
+    frames = dict.fromkeys(channels.values(), 0)
+    for cid, _, payload in iter_chunk_messages(index, set(channels)):
+        block = DecodedBlock(bytes(payload), where)
+        frames[channels[cid]] += block.length.size
+        blocks.append(block)
+    index.frames_read.update(frames)
+    return blocks
 
 
-def read_raw(path: str | Path, bus: str | list[str] | None = None) -> RawFrames:
+def read_raw(path: str | Path, bus: str | list[str] | None = None, *,
+             index: RecordingIndex | None = None) -> RawFrames:
     """All raw frames (of `bus`, if given) in time order, bus names in declaration order.
 
     Blocks are parsed straight into per-column byte lists (no numpy work per block), each
     column is joined once and viewed with `np.frombuffer`."""
-    index = scan(path)
+    index = index or scan(path)
     channels = _raw_channel_ids(index, bus)
     bus_names = _bus_order(index, set(channels.values()))
     lookup = {name: i for i, name in enumerate(bus_names)}
     where = str(index.path)
-    blocks = []
-    for _, _, payload in iter_chunk_messages(index, set(channels)):
+    blocks, bus_of_block = [], []
+    for cid, _, payload in iter_chunk_messages(index, set(channels)):
         block = parse_raw_block(payload, where)
-        n = block.frame_count
-        deltas = block.timestamp_delta_ns
-        if ((len(deltas) != 4 * n and len(deltas) != 8 * n) or len(block.arbitration_id) != 4 * n
-                or len(block.flags) != n or len(block.dlc) != n or len(block.length) != n
-                or (block.device_timestamp_ns and len(block.device_timestamp_ns) != 8 * n)):
-            raise RigvalError(f"{where}: raw block with inconsistent column sizes")
+        check_columns(block, where)
         blocks.append(block)
+        bus_of_block.append(lookup[channels[cid]])
     counts = np.array([b.frame_count for b in blocks], np.int64)
+    per_bus = np.bincount(np.array(bus_of_block, np.int64), counts, len(bus_names))
+    index.frames_read.update({name: int(n) for name, n in zip(bus_names, per_bus, strict=True)})
     length = _joined(blocks, "length", np.uint8)
     packed = _joined(blocks, "data", np.uint8)
     total = np.concatenate([[0], np.cumsum(length, dtype=np.int64)])
@@ -270,7 +349,7 @@ def read_raw(path: str | Path, bus: str | list[str] | None = None) -> RawFrames:
     columns = _Columns(
         counts=counts,
         first_ts=np.array([b.first_timestamp_ns for b in blocks], np.int64),
-        bus=np.array([lookup[b.bus] for b in blocks], np.uint16),
+        bus=np.array(bus_of_block, np.uint16),
         deltas=deltas, ids=_joined(blocks, "arbitration_id", "<u4"),
         flags=_joined(blocks, "flags", np.uint8), dlc=_joined(blocks, "dlc", np.uint8),
         length=length, packed=packed, dev=dev)

@@ -1,20 +1,23 @@
-"""Rebuild a recording whose writer died (no summary, torn tail) into a complete MCAP file.
+"""Rebuild a recording whose writer died (no summary, torn tail) or whose bytes were damaged
+into a complete MCAP file.
 
-Copies every record of the readable prefix (schemas, channels, metadata, attachments and
-the messages of every complete, CRC-valid chunk), adds bus statistics counted from the raw
-layer, and writes a full summary and footer.
+Copies every readable record (schemas, channels, metadata, attachments and the messages of
+every intact chunk, plus the intact records of a damaged chunk before its damage), adds bus
+statistics counted from the raw layer, writes a full summary and footer, and says what
+was lost. The input is only read.
 """
 
-import struct
-from dataclasses import dataclass
+import os
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from mcap.opcode import Opcode
 
+from rigval.acquisition.mcap_chunks import ChunkRecords
 from rigval.acquisition.mcap_records import McapRecordWriter
+from rigval.acquisition.recording_damage import damage_lines, damage_summary
 from rigval.acquisition.recording_format import BUS_STATS_PREFIX, PROFILE
-from rigval.acquisition.recording_reader import _chunk_records, raw_layer_stats, scan
+from rigval.acquisition.recording_reader import iter_chunks, raw_layer_stats, scan
 from rigval.acquisition.recording_writer import LIBRARY
 from rigval.base.errors import RigvalError
 
@@ -23,24 +26,27 @@ from rigval.base.errors import RigvalError
 class RecoverResult:
     frames: int  # raw CAN frames saved
     messages: int  # MCAP messages saved (raw blocks + decoded layer)
-    chunks: int
-    damaged_chunks: int
+    chunks: int  # intact chunks copied
+    damaged_chunks: int  # of which the intact records before the damage were copied
     was_complete: bool
     truncated_at: int | None
+    lost: list[str] = field(default_factory=list)  # what the damage cost, one line each
 
 
 def recover(src: str | Path, dst: str | Path) -> RecoverResult:
     """Write the readable content of `src` to a new, fully indexed `dst`."""
     src, dst = Path(src), Path(dst)
-    if src.resolve() == dst.resolve():
-        raise RigvalError("recover: output must be a different file than the input")
-    index = scan(src)
+    if src.resolve() == dst.resolve() or (src.exists() and dst.exists()
+                                          and os.path.samefile(src, dst)):
+        raise RigvalError(f"output {dst} is the input; write the recovered file "
+                          "elsewhere (the damaged input is kept as it is)")
+    index = scan(src, skip_damaged=True)
     stats = raw_layer_stats(src, index)
     try:
         out = open(dst, "wb")  # noqa: SIM115 - closed below
     except OSError as exc:
         raise RigvalError(f"cannot write {dst}: {exc.strerror}") from None
-    messages = damaged = 0
+    messages = 0
     with out:
         writer = McapRecordWriter(out, profile=PROFILE, library=f"{LIBRARY} (recovered)")
         for schema in index.schemas.values():
@@ -52,41 +58,27 @@ def recover(src: str | Path, dst: str | Path) -> RecoverResult:
                 writer.add_metadata(m.name, dict(m.metadata))
         for a in index.attachments:
             writer.add_attachment(a.name, a.media_type, bytes(a.data), a.log_time)
-        with open(src, "rb") as f:
-            for ref in index.chunks:
-                data = _chunk_records(f, ref, src)
-                if data is None:
-                    damaged += 1
-                    continue
-                messages += _copy_chunk(writer, data)
-                writer.close_chunks()
+        for records in iter_chunks(index):
+            messages += _copy_chunk(writer, records)
+            writer.close_chunks()
         for bus, s in stats.items():
             writer.add_metadata(f"{BUS_STATS_PREFIX}{bus}", {
                 "frames": str(s["frames"]), "error_frames": str(s["error_frames"]),
                 "lost_frames": str(s["sequence_gaps"]), "recovered": "true"})
         writer.finish()
     frames = int(sum(s["frames"] for s in stats.values()))
+    damaged = len(index.damaged)
     return RecoverResult(frames, messages, len(index.chunks) - damaged, damaged,
-                         index.complete, index.truncated_at)
+                         index.complete, index.truncated_at, damage_lines(damage_summary(index)))
 
 
-def _copy_chunk(writer: McapRecordWriter, data: bytes) -> int:
-    """Copy the Message records of one decompressed chunk; returns how many."""
-    cids, times, offsets = [], [], []
-    blob = bytearray()
-    pos, end = 0, len(data)
-    while pos + 9 <= end:
-        opcode, length = struct.unpack_from("<BQ", data, pos)
-        if pos + 9 + length > end:
-            break
-        if opcode == Opcode.MESSAGE:
-            cid, _, log_time = struct.unpack_from("<HIQ", data, pos + 9)
-            cids.append(cid)
-            times.append(log_time)
-            offsets.append(len(blob))
-            blob += data[pos:pos + 9 + length]
-        pos += 9 + length
-    if cids:
-        writer.add_records("copy", bytes(blob), np.array(cids, np.uint16),
-                           np.array(times, np.uint64), np.array(offsets, np.uint64))
-    return len(cids)
+def _copy_chunk(writer: McapRecordWriter, records: ChunkRecords) -> int:
+    """Copy the intact Message records of one checked chunk; returns how many."""
+    starts, channel_ids, log_times, sizes = records.messages()
+    if not starts.size:
+        return 0
+    offsets = np.cumsum(sizes) - sizes  # of each record in the copy
+    picks = np.repeat(starts - offsets, sizes) + np.arange(int(sizes.sum()), dtype=np.int64)
+    blob = np.frombuffer(records.data, np.uint8)[picks].tobytes()
+    writer.add_records("copy", blob, channel_ids, log_times, offsets)
+    return int(starts.size)

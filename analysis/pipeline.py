@@ -444,15 +444,19 @@ def _read_sim(sim: SimSource, metadata: dict, vehicle, warnings: list[str]):
     return frame, f"file:{path}"
 
 
-def read_rig_signals(path: str | Path, warnings: list[str]) -> tuple[Series, dict, dict]:
-    """Decode a recording into canonical rig series, its session metadata, and file facts."""
+def read_rig_signals(
+    path: str | Path, warnings: list[str], skip_damaged: bool = False
+) -> tuple[Series, dict, dict]:
+    """Decode a recording into canonical rig series, its session metadata, and file facts;
+    `skip_damaged`: use the intact rest of a damaged recording, the gaps go to `warnings`."""
     from rigval.acquisition import recording_reader as reader
+    from rigval.acquisition.recording_damage import damage_lines, damage_summary
     from rigval.analysis.decode import canonical_series, decode_recording, recording_dbcs
 
     p = Path(path)
     if not p.is_file():
         raise RigvalError(f"recording not found: {p}")
-    index = reader.scan(p)  # RigvalError for a file that is not a recording
+    index = reader.scan(p, skip_damaged)  # RigvalError for a file that is not a recording
     dbcs = recording_dbcs(index)
     if not dbcs:
         raise RigvalError(f"{p}: no DBC attached to any bus, nothing can be decoded")
@@ -470,6 +474,8 @@ def read_rig_signals(path: str | Path, warnings: list[str]) -> tuple[Series, dic
                 warnings.append(f"{name} decoded on several buses: using the first ({bus} ignored)")
                 continue
             series[name] = (t, y)
+    damage = damage_lines(damage_summary(index))
+    warnings += [f"damaged recording: skipped {line}" for line in damage]
     info = {
         "path": str(p),
         "decoded_frames": frames,
@@ -480,12 +486,16 @@ def read_rig_signals(path: str | Path, warnings: list[str]) -> tuple[Series, dic
 
 
 def analyze_recording(
-    path: str | Path, sim: SimSource = "auto", vehicle: str | Path | None = None
+    path: str | Path,
+    sim: SimSource = "auto",
+    vehicle: str | Path | None = None,
+    skip_damaged: bool = False,
 ) -> AnalysisResult:
     """Analyse one recording against a simulation ("auto": run the simulator on the
-    cycle/schedule in the recording's metadata; a parquet path; a DataFrame; or None)."""
+    cycle/schedule in the recording's metadata; a parquet path; a DataFrame; or None);
+    `skip_damaged`: analyse the intact rest of a damaged recording, gaps in the warnings."""
     warnings: list[str] = []
-    series, session, info = read_rig_signals(path, warnings)
+    series, session, info = read_rig_signals(path, warnings, skip_damaged)
     missing = [s for s in RATED_SIGNALS if s not in series]
     if missing:
         warnings.append(f"recording lacks {', '.join(missing)}")

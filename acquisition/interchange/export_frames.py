@@ -63,14 +63,14 @@ def write_frames(path: str | Path, frames: RawFrames, key: str) -> None:
 
 
 def export_raw(recording: str | Path, out: str | Path, to: str | None = None,
-               bus: str | None = None) -> tuple[Path, list[str]]:
+               bus: str | None = None, *, index=None) -> tuple[Path, list[str]]:
     """Export the raw frames of `recording` (one bus or all) to `out`; returns the path and
-    what the format could not keep."""
+    what the format could not keep. `index`: the recording scanned already (`scan`)."""
     out = Path(out)
     key = format_of(out, to)
     if not out.parent.is_dir():
         raise RigvalError(f"output directory does not exist: {out.parent}")
-    frames = read_raw(recording, bus)
+    frames = read_raw(recording, bus, index=index)
     if len(frames) == 0:
         raise RigvalError(f"{recording}: no raw frames to export")
     part = out.with_name(out.name + ".part" + FORMATS[key].suffix)

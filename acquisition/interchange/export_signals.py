@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from rigval.acquisition.recording_reader import read_bus_dbcs
+from rigval.acquisition.recording_reader import bus_dbcs, scan
 from rigval.analysis.align import resample_signal
 from rigval.analysis.decode import canonical_names, decode_recording
 from rigval.base.errors import RigvalError
@@ -30,12 +30,14 @@ def _kind(sig) -> str:
     return "float"
 
 
-def signal_series(recording: str | Path, names: str = "dbc", bus: str | None = None
-                  ) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, str]]:
-    """Column name -> (timestamp_ns, time_s, values, kind) of every decoded signal."""
+def signal_series(recording: str | Path, names: str = "dbc", bus: str | None = None, *,
+                  index=None) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, str]]:
+    """Column name -> (timestamp_ns, time_s, values, kind) of every decoded signal.
+    `index`: the recording scanned already (`scan`)."""
     if names not in ("dbc", "canonical"):
         raise RigvalError(f"names must be 'dbc' or 'canonical', got {names!r}")
-    dbcs = read_bus_dbcs(recording)
+    index = index or scan(recording)
+    dbcs = bus_dbcs(index)
     if not dbcs:
         raise RigvalError(f"{recording}: no DBC attached, nothing to decode (use rigval "
                           "import --dbc to add one)")
@@ -45,7 +47,7 @@ def signal_series(recording: str | Path, names: str = "dbc", bus: str | None = N
     for bus_name, db in dbcs.items():
         if bus is not None and bus_name != bus:
             continue
-        decoded = decode_recording(recording, bus=bus_name, db=db)
+        decoded = decode_recording(recording, bus=bus_name, db=db, index=index)
         canon = canonical_names(db) if names == "canonical" else {}
         prefix = f"{bus_name}." if len(dbcs) > 1 and bus is None else ""
         for message in db.messages:
@@ -85,14 +87,16 @@ def signals_wide(series, raster_s: float) -> pd.DataFrame:
 
 
 def export_signals(recording: str | Path, out: str | Path, raster_s: float | None = None,
-                   names: str = "dbc", bus: str | None = None) -> tuple[Path, pd.DataFrame]:
-    """Write the decoded signals of `recording` to `out` (.parquet or .csv), atomically."""
+                   names: str = "dbc", bus: str | None = None, *, index=None
+                   ) -> tuple[Path, pd.DataFrame]:
+    """Write the decoded signals of `recording` to `out` (.parquet or .csv), atomically.
+    `index`: the recording scanned already (`scan`)."""
     out = Path(out)
     if out.suffix.lower() not in SUFFIXES:
         raise RigvalError(f"{out}: signals export writes .parquet or .csv")
     if not out.parent.is_dir():
         raise RigvalError(f"output directory does not exist: {out.parent}")
-    series = signal_series(recording, names, bus)
+    series = signal_series(recording, names, bus, index=index)
     df = signals_long(series) if raster_s is None else signals_wide(series, raster_s)
     part = out.with_name(out.name + ".part")
     try:

@@ -25,6 +25,12 @@ def add_arguments(parser) -> None:
     )
     parser.add_argument("--junit", metavar="FILE.xml", help="also write the verdicts as JUnit XML")
     parser.add_argument("--json", action="store_true", help="print report.json to stdout")
+    parser.add_argument(
+        "--skip-damaged",
+        action="store_true",
+        help="analyse the intact rest of a recording with damaged chunks (the report's "
+        "warnings list the gaps); without it a damaged recording is an error",
+    )
 
 
 def run(args) -> int:
@@ -38,7 +44,9 @@ def run(args) -> int:
     sim = None if args.sim == "none" else args.sim
     criteria = load_criteria(args.criteria)  # a bad criteria file fails before the long work
     sys.stderr.write(f"analysing {args.file} (sim: {args.sim}) ...\n")
-    result = analyze_recording(args.file, sim=sim, vehicle=args.vehicle)
+    result = analyze_recording(
+        args.file, sim=sim, vehicle=args.vehicle, skip_damaged=args.skip_damaged
+    )
     out = Path(args.out) if args.out else Path(args.file).with_suffix("")
     paths = write_outputs(result, out)
     outcome = write_reports(result, out, criteria, junit_path=args.junit)

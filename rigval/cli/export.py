@@ -20,27 +20,37 @@ def add_arguments(parser) -> None:
     parser.add_argument("--names", choices=("dbc", "canonical"), default="dbc",
                         help="with --signals: Message.Signal (default) or canonical names")
     parser.add_argument("--bus", metavar="NAME", help="only this bus")
+    parser.add_argument("--skip-damaged", action="store_true",
+                        help="export the intact rest of a recording with damaged chunks (the "
+                        "skipped gaps are listed); without it a damaged recording is an error")
 
 
 def run(args) -> int:
     import sys
 
+    from rigval.acquisition.recording_damage import damage_lines, damage_summary
+    from rigval.acquisition.recording_reader import scan
     from rigval.base.errors import RigvalError
 
+    if args.raster is not None and not args.signals:
+        raise RigvalError("--raster applies to --signals only")
+    index = scan(args.recording, skip_damaged=args.skip_damaged)
     if args.signals:
         from rigval.acquisition.interchange.export_signals import export_signals
 
-        out, df = export_signals(args.recording, args.out, args.raster, args.names, args.bus)
+        out, df = export_signals(args.recording, args.out, args.raster, args.names, args.bus,
+                                 index=index)
         shape = (f"{len(df)} rows x {df.shape[1] - 1} signals" if args.raster
                  else f"{len(df)} samples of {df['signal'].nunique()} signals")
         sys.stderr.write(f"rigval export: {shape} -> {out}\n")
-        return 0
-    if args.raster is not None:
-        raise RigvalError("--raster applies to --signals only")
-    from rigval.acquisition.interchange.export_frames import export_raw
+        notes = []
+    else:
+        from rigval.acquisition.interchange.export_frames import export_raw
 
-    out, lost = export_raw(args.recording, args.out, args.to, args.bus)
-    sys.stderr.write(f"rigval export: raw frames -> {out}\n")
-    for item in lost:
-        sys.stderr.write(f"rigval export: note: {item} (format limit)\n")
+        out, lost = export_raw(args.recording, args.out, args.to, args.bus, index=index)
+        sys.stderr.write(f"rigval export: raw frames -> {out}\n")
+        notes = [f"{item} (format limit)" for item in lost]
+    notes += [f"skipped damaged {line}" for line in damage_lines(damage_summary(index))]
+    for note in notes:
+        sys.stderr.write(f"rigval export: note: {note}\n")
     return 0

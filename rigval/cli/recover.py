@@ -1,14 +1,14 @@
-"""`rigval recover`: rebuild the index of a recording whose logger died."""
+"""`rigval recover`: rebuild a recording whose logger died or whose bytes were damaged."""
 
 NAME = "recover"
-HELP = "rebuild a truncated MCAP recording (killed logger) into a complete file"
+HELP = "rebuild a truncated or damaged MCAP recording into a complete file (input kept)"
 ORDER = 40
 
 
 def add_arguments(parser) -> None:
     parser.add_argument("input", metavar="IN.mcap", help="truncated or damaged recording")
     parser.add_argument("-o", "--output", required=True, metavar="OUT.mcap",
-                        help="recovered recording to write")
+                        help="recovered recording to write (not the input)")
 
 
 def run(args) -> int:
@@ -17,7 +17,10 @@ def run(args) -> int:
     result = recover(args.input, args.output)
     state = ("was complete" if result.was_complete
              else f"torn tail at byte {result.truncated_at} dropped")
-    damaged = f", {result.damaged_chunks} damaged chunks skipped" if result.damaged_chunks else ""
+    damaged = (f", {result.damaged_chunks} damaged chunks cut to their intact records"
+               if result.damaged_chunks else "")
     print(f"recovered {result.frames} frames ({result.messages} messages in {result.chunks} "
-          f"chunks{damaged}) to {args.output}; input {state}")
+          f"intact chunks{damaged}) to {args.output}; input {state}")
+    for line in result.lost:
+        print(f"lost: {line}")
     return 0
