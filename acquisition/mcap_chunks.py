@@ -26,7 +26,7 @@ from rigval.acquisition.mcap_records import MESSAGE_HEADER_BYTES
 MAX_UNCOMPRESSED = 1 << 30  # a larger stated size is a damaged header, not a real chunk
 _HEADER = struct.Struct("<QQQII")  # start, end, uncompressed size, CRC, compression length
 _RECORD_HEAD = np.dtype([("op", "u1"), ("len", "<u8")])  # 9 bytes, unaligned
-_PIECE = 1 << 17  # bytes a salvaging stream decompression reads at a time
+_FEED = 1024  # compressed bytes a salvaging stream decompression takes at a time
 _NO_RECORDS = np.zeros(0, np.int64)
 _LOCAL = threading.local()  # a zstd decompressor per thread (instances are not thread-safe)
 
@@ -133,7 +133,7 @@ def _decompress(compression: str, packed: memoryview, size: int) -> tuple[bytes,
     if compression == "zstd":
         data, error = _zstd(packed, size)
     elif compression == "lz4":
-        data, error = _lz4(packed)
+        data, error = _lz4(packed, size)
     elif compression == "":
         data, error = bytes(packed), None
     else:
@@ -151,44 +151,44 @@ def _zstd(packed: memoryview, size: int) -> tuple[bytes, str | None]:
         framed = zstandard.frame_content_size(packed)
     except zstandard.ZstdError:
         framed = None
+    salvage = lambda: dctx.decompressobj().decompress  # noqa: E731
     if framed not in (-1, size):  # a damaged frame or chunk header: salvage what decodes
-        return _zstd_prefix(dctx, packed, size), "zstd frame header damaged"
+        return _stream_prefix(salvage, packed, size), "zstd frame header damaged"
     try:
         return dctx.decompress(packed, max_output_size=size), None
     except zstandard.ZstdError as exc:
-        return _zstd_prefix(dctx, packed, size), f"zstd: {_one_line(exc)}"
+        return _stream_prefix(salvage, packed, size), f"zstd: {_one_line(exc)}"
 
 
-def _zstd_prefix(dctx, packed: memoryview, size: int) -> bytes:
-    """The bytes a zstd stream yields before its error (at most `size`)."""
-    out = bytearray()
-    reader = dctx.stream_reader(BytesIO(packed), read_size=_PIECE)
-    try:
-        while len(out) < size:
-            piece = reader.read(min(_PIECE, size - len(out)))
-            if not piece:
-                break
-            out += piece
-    except zstandard.ZstdError:
-        pass
-    return bytes(out)
-
-
-def _lz4(packed: memoryview) -> tuple[bytes, str | None]:
+def _lz4(packed: memoryview, size: int) -> tuple[bytes, str | None]:
     try:
         return lz4.frame.decompress(packed), None
     except RuntimeError as exc:
-        error = f"lz4: {_one_line(exc)}"
-    out = bytearray()  # salvage: feed the stream piecewise, keep what came out before the error
-    dec = lz4.frame.LZ4FrameDecompressor()
-    try:
-        for at in range(0, len(packed), _PIECE):
-            out += dec.decompress(packed[at:at + _PIECE])
-            if dec.eof:
-                break
-    except RuntimeError:
-        pass
-    return bytes(out), error
+        salvage = lambda: lz4.frame.LZ4FrameDecompressor().decompress  # noqa: E731
+        return _stream_prefix(salvage, packed, size), f"lz4: {_one_line(exc)}"
+
+
+def _stream_prefix(decoder, packed: memoryview, size: int) -> bytes:
+    """What a stream decoder (`decoder()` -> decode(piece) -> output) yields before its
+    error, at most `size` bytes: fed _FEED bytes at a time, then the failing piece byte by
+    byte (a block's output comes out with its last input byte, so none is lost)."""
+
+    def feed(decode, start: int, end: int, step: int) -> tuple[bytearray, int | None]:
+        out = bytearray()
+        for at in range(start, end, step):
+            try:
+                out += decode(packed[at:min(at + step, end)])
+            except (zstandard.ZstdError, RuntimeError, EOFError):
+                return out, at
+        return out, None
+
+    out, failed = feed(decoder(), 0, len(packed), _FEED)
+    if failed is not None:
+        decode = decoder()
+        replay, again = feed(decode, 0, failed, max(failed, 1))  # what went well above
+        if again is None and len(replay) == len(out):
+            out += feed(decode, failed, min(failed + _FEED, len(packed)), 1)[0]
+    return bytes(out[:size])
 
 
 def _one_line(exc: Exception) -> str:
