@@ -254,3 +254,39 @@ def test_skip_damaged_analyses_the_rest_and_warns_of_the_gap(original, damaged, 
     assert len(gap) == 1 and f"chunk #{ref.number} at byte {ref.offset}" in gap[0]
     assert 0 < report["recording"]["decoded_frames"] < clean_report["recording"]["decoded_frames"]
     assert not any(w.startswith("damaged") for w in clean_report["warnings"])
+
+
+def test_without_a_summary_the_time_range_comes_from_the_chunk_header(original, damaged,
+                                                                      tmp_path, capsys):
+    data = damaged["bad_crc"].read_bytes()
+    torn = tmp_path / "torn.mcap"  # cut inside the last chunk: no summary, a torn tail
+    last = scan(original).chunks[-1]
+    torn.write_bytes(data[:last.offset + 100])
+    index = scan(torn)
+    assert not index.complete and index.truncated_at == last.offset
+    ref = _target(original)
+    assert main(["info", str(torn)]) == 2
+    _names_the_chunk(_one_line_error(capsys.readouterr().err, "info"), torn, ref,
+                     index.chunks[0].start_ns)
+
+
+def test_a_damaged_chunk_record_header_is_bridged_by_the_summary(original, tmp_path):
+    data = bytearray(original.read_bytes())
+    ref = _target(original)
+    struct.pack_into("<BQ", data, ref.offset, 0xEE, 1 << 50)  # opcode and length garbage
+    copy = tmp_path / "header.mcap"
+    copy.write_bytes(bytes(data))
+    assert_frames_equal(read_raw(copy), read_raw(original))  # the content checks out whole
+
+
+def test_a_damaged_summary_falls_back_to_walking_the_records(original, tmp_path):
+    data = bytearray(original.read_bytes())
+    footer_at = len(data) - 8 - 29
+    summary_start = struct.unpack_from("<Q", data, footer_at + 9)[0]
+    data[summary_start + 20] ^= 0xFF  # the summary CRC no longer matches
+    copy = tmp_path / "summary.mcap"
+    copy.write_bytes(bytes(data))
+    index = scan(copy)
+    assert index.complete and [c.offset for c in index.chunks] == [
+        c.offset for c in scan(original).chunks]
+    assert_frames_equal(read_raw(copy), read_raw(original))
