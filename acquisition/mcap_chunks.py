@@ -2,10 +2,11 @@
 
 A chunk is intact when it decompresses to its stated size, its CRC matches and its records
 frame exactly (only Schema, Channel and Message records, every length inside the chunk).
-A damaged chunk keeps the records before the point where the damage shows: the bytes a
-zstd/lz4 stream yields before its decompression error, or the records before a framing
-break. A CRC mismatch alone says nothing about where the damage is, so such a chunk keeps
-nothing.
+A damaged chunk keeps the records before the point where the damage shows: the whole
+records in what a zstd/lz4 stream yields before its decompression error, or the records
+before a framing break (less the last one, where no CRC vouches for the bytes: contiguous
+damage that breaks the framing at a record header may begin inside the record before it).
+A CRC mismatch alone says nothing about where the damage is, so such a chunk keeps nothing.
 """
 
 import struct
@@ -104,6 +105,8 @@ def check_chunk(ref: ChunkRef, body: bytes) -> ChunkRecords:
     data, error = _decompress(compression, packed, size)
     crc_bad = error is None and crc != 0 and zlib.crc32(data) != crc
     starts, schemas, channels, framing = frame_records(data)
+    if framing and error is None and (crc_bad or crc == 0):
+        starts = starts[:-1]  # bytes not vouched for: the damage may begin in the last record
     if crc_bad:
         error = "CRC mismatch" + (f", {framing}" if framing else "")
         if framing is None:  # nothing says where the damage is: keep nothing

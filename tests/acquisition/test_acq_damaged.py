@@ -290,3 +290,42 @@ def test_a_damaged_summary_falls_back_to_walking_the_records(original, tmp_path)
     assert index.complete and [c.offset for c in index.chunks] == [
         c.offset for c in scan(original).chunks]
     assert_frames_equal(read_raw(copy), read_raw(original))
+
+
+def _chunk_body(records: bytes, compression: str, packed: bytes) -> bytes:
+    head = struct.pack("<QQQII", 1, 2, len(records), zlib.crc32(records), len(compression))
+    return head + compression.encode() + struct.pack("<Q", len(packed)) + packed
+
+
+@pytest.mark.parametrize("compression", ["", "lz4", "zstd"])
+def test_a_chunk_damaged_from_mid_way_keeps_its_records_before(compression):
+    """Uncompressed, lz4 and zstd chunks zeroed from mid-way keep only whole, untouched
+    messages from before the damage (uncompressed: every one, not the one it begins in)."""
+    import lz4.frame
+
+    from rigval.acquisition.mcap_chunks import check_chunk
+    from rigval.acquisition.mcap_records import message_records
+
+    rng = np.random.default_rng(3)
+    n, width = 2000, 200
+    records = message_records(7, np.arange(n, dtype=np.uint64) * 1000,
+                              rng.integers(0, 256, (n, width), dtype=np.uint8))
+    pack = {"": bytes, "lz4": lz4.frame.compress,
+            "zstd": zstandard.ZstdCompressor(level=1).compress}[compression]
+    packed = bytearray(pack(records))
+    zeroed = len(packed) // 2 + 100  # inside a record (uncompressed: its header intact)
+    packed[zeroed:] = bytes(len(packed) - zeroed)
+    ref = ChunkRef(0, 0, 0)
+    got = check_chunk(ref, _chunk_body(records, compression, bytes(packed)))
+    assert got.damage is not None
+    starts, cids, log_times, sizes = got.messages()
+    stride = 31 + width
+    assert 0 < starts.size < n and (cids == 7).all()
+    np.testing.assert_array_equal(starts, np.arange(starts.size) * stride)
+    np.testing.assert_array_equal(log_times, np.arange(starts.size) * 1000)
+    assert got.data[:starts.size * stride] == records[:starts.size * stride]
+    if compression == "":
+        assert starts.size == zeroed // stride  # every record that ends before the zeros
+        assert got.damage.startswith("CRC mismatch, record opcode 0x00")
+    intact = check_chunk(ref, _chunk_body(records, compression, pack(records)))
+    assert intact.damage is None and intact.messages()[0].size == n
