@@ -271,10 +271,11 @@ def _payload(data: bytes, start: int, size: int) -> memoryview:
 
 def iter_chunk_messages(index: RecordingIndex, channel_ids: set[int]):
     """Yield (channel id, log_time, payload memoryview) of the wanted channels, file order."""
-    wanted = np.array(sorted(channel_ids), np.uint16)
+    wanted = np.zeros(1 << 16, bool)  # by channel id (uint16)
+    wanted[list(channel_ids)] = True
     for records in iter_chunks(index, channel_ids):
         starts, cids, log_times, sizes = records.messages()
-        keep = np.isin(cids, wanted)
+        keep = wanted[cids]
         for start, cid, log_time, size in zip(starts[keep].tolist(), cids[keep].tolist(),
                                               log_times[keep].tolist(), sizes[keep].tolist(),
                                               strict=True):
