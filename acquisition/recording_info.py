@@ -121,7 +121,8 @@ def format_summary(s: dict) -> str:
         lines.append("attachments: " + ", ".join(s["attachments"]))
     damage = damage_lines(s)
     if damage:
-        lines.append(f"DAMAGED: {len(s['damaged_chunks'])} chunks, "
-                     f"{len(s['damaged_records'])} records (`rigval recover` saves the rest):")
+        lines.append(f"DAMAGED: {len(s['damaged_chunks'])} chunk(s), "
+                     f"{len(s['damaged_records'])} unreadable record(s); `rigval recover` "
+                     "saves the rest:")
         lines += [f"    {line}" for line in damage]
     return "\n".join(lines)

@@ -188,7 +188,7 @@ def test_info_lists_the_damaged_chunk_and_the_rest(original, damaged, kind, caps
     assert len(summary["decoded_channels"]) == len(scan(original).channels) - 1
     assert main(["info", str(copy)]) == 2
     text = capsys.readouterr().out
-    assert "DAMAGED: 1 chunks" in text and f"chunk #{ref.number} at byte {ref.offset}" in text
+    assert "DAMAGED: 1 chunk(s)" in text and f"chunk #{ref.number} at byte {ref.offset}" in text
     assert f"bus rig: {total - lost} frames" in text
 
 
