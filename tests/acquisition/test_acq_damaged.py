@@ -20,7 +20,7 @@ from rigval.acquisition.recording_reader import (
     read_raw,
     scan,
 )
-from rigval.acquisition.recording_writer import RecordingWriter, _select
+from rigval.acquisition.recording_writer import RecordingWriter
 from rigval.cli.main import main
 from tests.acquisition.format_suite import assert_frames_equal
 
@@ -47,7 +47,7 @@ def original(tmp_path_factory) -> Path:
                   config=meta["bus.rig"])
         for second in range(SECONDS):
             rows = np.flatnonzero((ts >= t0 + second * 10**9) & (ts < t0 + (second + 1) * 10**9))
-            w.write_bus_frames("rig", _select(frames, rows, "rig"))
+            w.write_bus_frames("rig", frames.take(rows))
             written += rows.size
             if (second + 1) % CHUNK_S == 0:
                 w.close_chunk()
