@@ -14,8 +14,16 @@ import numpy as np
 import pandas as pd
 
 import rigval
-from rigval.analysis import align, drive_quality, range_estimate, shift_events, soc
-from rigval.analysis.metrics import error_metrics, iso18571
+from rigval.analysis import (
+    align,
+    drive_quality,
+    range_estimate,
+    range_test,
+    segments,
+    shift_events,
+    soc,
+)
+from rigval.analysis.metrics import error_metrics, grade, iso18571
 from rigval.analysis.operating_points import MODEL_SOURCE, OperatingPoints, operating_points
 from rigval.base.errors import RigvalError
 
@@ -43,9 +51,32 @@ class AnalysisResult:
     warnings: list[str] = field(default_factory=list)
 
 
-def signal_metrics(aligned: pd.DataFrame, warnings: list[str]) -> dict[str, dict]:
-    """Error metrics and ISO/TS 18571 per rated signal present as rig.S and sim.S."""
+def _iso18571_rating(t: np.ndarray, rig: np.ndarray, sim: np.ndarray) -> dict:
+    """ISO/TS 18571 of the finite samples as one raster (gaps closed up, not interpolated)."""
+    keep = np.isfinite(rig) & np.isfinite(sim)
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
+    tt = np.arange(int(keep.sum())) * dt
+    return iso18571(tt, rig[keep], sim[keep]).to_dict()
+
+
+ISO_SCORES = ("corridor", "phase", "magnitude", "slope", "overall")
+
+
+def _iso18571_mean(ratings: list[dict]) -> dict:
+    """Mean of each ISO/TS 18571 score over the repetitions, graded by the mean overall."""
+    mean = {k: float(np.mean([r[k] for r in ratings])) for k in ISO_SCORES}
+    return {**mean, "grade": grade(mean["overall"])}
+
+
+def signal_metrics(
+    aligned: pd.DataFrame, warnings: list[str], slices: list[slice] | None = None
+) -> tuple[dict[str, dict], list[dict[str, dict]]]:
+    """Error metrics over the whole trace and ISO/TS 18571 per repetition (`slices`, default
+    one: the whole trace) per rated signal present as rig.S and sim.S: the session's entries
+    (`iso18571` the worst repetition's, `iso18571_mean` the mean) and each repetition's."""
+    slices = slices or [slice(None)]
     out: dict[str, dict] = {}
+    per_rep: list[dict[str, dict]] = [{} for _ in slices]
     t = aligned["time_s"].to_numpy()
     for name in RATED_SIGNALS:
         rig_col, sim_col = f"rig.{name}", f"sim.{name}"
@@ -56,17 +87,21 @@ def signal_metrics(aligned: pd.DataFrame, warnings: list[str]) -> dict[str, dict
         rig = aligned[rig_col].to_numpy(dtype=np.float64)
         sim = aligned[sim_col].to_numpy(dtype=np.float64)
         entry = error_metrics(rig, sim)
-        keep = np.isfinite(rig) & np.isfinite(sim)
-        try:
-            # rate the finite samples as one raster (gaps are closed up, not interpolated)
-            dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
-            tt = np.arange(int(keep.sum())) * dt
-            entry["iso18571"] = iso18571(tt, rig[keep], sim[keep]).to_dict()
-        except ValueError as exc:
-            entry["iso18571"] = None
-            warnings.append(f"{name}: ISO/TS 18571 not rated ({exc})")
+        ratings = []
+        for k, sl in enumerate(slices):
+            rep = error_metrics(rig[sl], sim[sl]) if len(slices) > 1 else dict(entry)
+            try:
+                rep["iso18571"] = _iso18571_rating(t[sl], rig[sl], sim[sl])
+                ratings.append(rep["iso18571"])
+            except ValueError as exc:
+                rep["iso18571"] = None
+                where = f" in repetition {k + 1}" if len(slices) > 1 else ""
+                warnings.append(f"{name}: ISO/TS 18571 not rated{where} ({exc})")
+            per_rep[k][name] = rep
+        entry["iso18571"] = min(ratings, key=lambda r: r["overall"]) if ratings else None
+        entry["iso18571_mean"] = _iso18571_mean(ratings) if ratings else None
         out[name] = entry
-    return out
+    return out, per_rep
 
 
 def json_safe(value):
@@ -143,17 +178,25 @@ def _dc_power_kw(aligned: pd.DataFrame, side: str) -> np.ndarray | None:
     return None
 
 
-def _distance_km(aligned: pd.DataFrame, side: str) -> float | None:
-    """Distance of one side: its distance_km signal, else the integral of its speed."""
+def _distance_trace_km(aligned: pd.DataFrame, side: str) -> np.ndarray | None:
+    """Distance of one side from the trace's start, per sample: its distance_km signal (gaps
+    bridged linearly), else the integral of its speed."""
     t = aligned["time_s"].to_numpy()
     col = f"{side}.distance_km"
     if col in aligned and np.isfinite(aligned[col]).sum() > 1:
-        a, b = _end_values(t, aligned[col].to_numpy(dtype=float))
-        return b - a
+        d = aligned[col].to_numpy(dtype=float)
+        ok = np.isfinite(d)
+        return np.interp(t, t[ok], d[ok]) - d[ok][0]
     col = f"{side}.vehicle_speed_kmh"
     if col in aligned and np.isfinite(aligned[col]).any():
-        return float(soc.cumulative_integral(t, aligned[col].to_numpy(dtype=float))[-1] / 3600.0)
+        return soc.cumulative_integral(t, aligned[col].to_numpy(dtype=float)) / 3600.0
     return None
+
+
+def _distance_km(aligned: pd.DataFrame, side: str) -> float | None:
+    """Distance driven by one side over the whole frame."""
+    d = _distance_trace_km(aligned, side)
+    return float(d[-1]) if d is not None else None
 
 
 def _road_load(vehicle) -> dict:
@@ -233,10 +276,53 @@ def _aligned_frame(
     return aligned, section
 
 
-def _soc_section(aligned: pd.DataFrame, rating: soc.BatteryRating, warnings: list[str]) -> dict:
-    """The rig's SOC by coulomb and energy counting and from its controller, and which of
-    them the report's soc_start/end_pct take (controller, else coulomb, else energy)."""
+SOC_SOURCES = ("controller", "coulomb", "energy")  # the report's SOC: the first available
+
+
+def _soc_traces(
+    aligned: pd.DataFrame, rating: soc.BatteryRating, warnings: list[str] | None
+) -> dict[str, np.ndarray]:
+    """The rig's SOC by source: its controller's, and coulomb and energy counting from the
+    controller's first SOC (else 95 %); a count below 0 % is floored there, with a warning."""
     t = aligned["time_s"].to_numpy()
+    out: dict[str, np.ndarray] = {}
+    soc0 = soc.SOC_INITIAL_PCT
+    if "rig.soc_pct" in aligned and np.isfinite(aligned["rig.soc_pct"]).any():
+        out["controller"] = aligned["rig.soc_pct"].to_numpy(dtype=float)
+        soc0 = _end_values(t, out["controller"])[0]
+    if "rig.dc_current_a" in aligned and np.isfinite(aligned["rig.dc_current_a"]).any():
+        out["coulomb"] = soc.soc_from_current(
+            t,
+            aligned["rig.dc_current_a"].to_numpy(dtype=float),
+            soc0_pct=soc0,
+            capacity_ah=rating.capacity_ah,
+        )
+    power = _dc_power_kw(aligned, "rig")
+    if power is not None and np.isfinite(power).any():
+        out["energy"] = soc.soc_from_power(t, power, soc0_pct=soc0, energy_kwh=rating.energy_kwh)
+    for source in ("coulomb", "energy"):
+        if source in out:
+            out[source], empty_s = soc.clipped_at_empty(t, out[source])
+            if empty_s is not None and warnings is not None:
+                warnings.append(
+                    f"{source}-counted SOC falls below 0 % at {empty_s:.1f} s (capacity, energy "
+                    "or current sign wrong?): floored at 0 %"
+                )
+    return out
+
+
+def _soc_source(traces: dict[str, np.ndarray]) -> str | None:
+    return next((s for s in SOC_SOURCES if s in traces), None)
+
+
+def _soc_section(
+    aligned: pd.DataFrame, rating: soc.BatteryRating, warnings: list[str]
+) -> tuple[dict, np.ndarray | None]:
+    """The rig's SOC by coulomb and energy counting and from its controller, and which of
+    them the report's soc_start/end_pct take (controller, else coulomb, else energy); and
+    that source's trace."""
+    t = aligned["time_s"].to_numpy()
+    traces = _soc_traces(aligned, rating, warnings)
     out: dict = {
         "initial_pct": soc.SOC_INITIAL_PCT,
         "window_pct": [rating.soc_min_pct, rating.soc_max_pct],
@@ -246,43 +332,27 @@ def _soc_section(aligned: pd.DataFrame, rating: soc.BatteryRating, warnings: lis
         "energy": None,
         "controller": None,
     }
-    soc0 = soc.SOC_INITIAL_PCT
-    if "rig.soc_pct" in aligned and np.isfinite(aligned["rig.soc_pct"]).any():
-        soc0 = _end_values(t, aligned["rig.soc_pct"].to_numpy(dtype=float))[0]
-    coulomb = None
-    if "rig.dc_current_a" in aligned and np.isfinite(aligned["rig.dc_current_a"]).any():
-        coulomb = soc.soc_from_current(
-            t,
-            aligned["rig.dc_current_a"].to_numpy(dtype=float),
-            soc0_pct=soc0,
-            capacity_ah=rating.capacity_ah,
-        )
-        out["coulomb"] = {"start_pct": float(coulomb[0]), "end_pct": float(coulomb[-1])}
-    power = _dc_power_kw(aligned, "rig")
-    if power is not None and np.isfinite(power).any():
-        energy = soc.soc_from_power(t, power, soc0_pct=soc0, energy_kwh=rating.energy_kwh)
-        out["energy"] = {"start_pct": float(energy[0]), "end_pct": float(energy[-1])}
-    if "rig.soc_pct" in aligned and np.isfinite(aligned["rig.soc_pct"]).any():
-        ctrl = aligned["rig.soc_pct"].to_numpy(dtype=float)
+    for source in ("coulomb", "energy"):
+        if source in traces:
+            y = traces[source]
+            out[source] = {"start_pct": float(y[0]), "end_pct": float(y[-1])}
+    if "controller" in traces:
+        ctrl, coulomb = traces["controller"], traces.get("coulomb")
         a, b = _end_values(t, ctrl)
         diff = float(np.nanmax(np.abs(ctrl - coulomb))) if coulomb is not None else None
         out["controller"] = {"start_pct": a, "end_pct": b, "max_abs_diff_vs_coulomb_pct": diff}
-    for source in ("controller", "coulomb", "energy"):
-        if out[source] is not None:
-            out["source"] = source
-            break
-    else:
-        out["source"] = None
+    src = out["source"] = _soc_source(traces)
+    if src is None:
         warnings.append(
             "no soc_pct, dc_current_a or dc_power_kw in the rig trace: no SOC, no range"
         )
-    src = out["source"]
-    return {
+    section = {
         "soc": out,
         "soc_source": src,
         "soc_start_pct": out[src]["start_pct"] if src else None,
         "soc_end_pct": out[src]["end_pct"] if src else None,
     }
+    return section, traces.get(src) if src else None
 
 
 def _distances_km(aligned: pd.DataFrame, warnings: list[str]) -> dict[str, float | None]:
@@ -352,12 +422,15 @@ def _range_section(
     return out
 
 
-def _signals_section(aligned: pd.DataFrame, has_sim: bool, warnings: list[str]) -> dict:
-    """Rig-vs-simulation metrics per rated signal; empty without a simulation."""
+def _signals_section(
+    aligned: pd.DataFrame, has_sim: bool, slices: list[slice], warnings: list[str]
+) -> tuple[dict, list[dict]]:
+    """Rig-vs-simulation metrics per rated signal, for the session and per repetition;
+    empty without a simulation."""
     if has_sim:
-        return signal_metrics(aligned, warnings)
+        return signal_metrics(aligned, warnings, slices)
     warnings.append("no simulation: signals, shifts and alignment not compared")
-    return {}
+    return {}, [{} for _ in slices]
 
 
 def _shifts_section(
@@ -371,6 +444,22 @@ def _shifts_section(
     return pd.DataFrame(columns=shift_events.MATCH_COLUMNS), None
 
 
+def _speed_pair(aligned: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """(time_s, target, rig speed) where both speeds are finite; None with 10 samples or fewer."""
+    if "rig.vehicle_speed_kmh" not in aligned:
+        return None
+    target = aligned["target_speed_kmh"].to_numpy(dtype=float)
+    v = aligned["rig.vehicle_speed_kmh"].to_numpy(dtype=float)
+    ok = np.isfinite(v) & np.isfinite(target)
+    if ok.sum() <= 10:
+        return None
+    return aligned["time_s"].to_numpy()[ok], target[ok], v[ok]
+
+
+def _j2951(pair: tuple[np.ndarray, np.ndarray, np.ndarray], vehicle) -> dict:
+    return drive_quality.j2951(*pair, **_road_load(vehicle)).to_dict()
+
+
 def _drive_quality_section(aligned: pd.DataFrame, vehicle, warnings: list[str]) -> dict:
     """The rig's speed against the target: SAE J2951 (needs the vehicle's road load) and the
     speed-tolerance violations."""
@@ -379,16 +468,14 @@ def _drive_quality_section(aligned: pd.DataFrame, vehicle, warnings: list[str]) 
     if not np.isfinite(target).any() or "rig.vehicle_speed_kmh" not in aligned:
         warnings.append("no target speed or rig vehicle speed: drive quality not rated")
         return out
-    v = aligned["rig.vehicle_speed_kmh"].to_numpy(dtype=float)
-    ok = np.isfinite(v) & np.isfinite(target)
-    if ok.sum() <= 10:
+    pair = _speed_pair(aligned)
+    if pair is None:
         return out
-    t_ok = aligned["time_s"].to_numpy()[ok]
     if vehicle is not None:
-        out["j2951"] = drive_quality.j2951(t_ok, target[ok], v[ok], **_road_load(vehicle)).to_dict()
+        out["j2951"] = _j2951(pair, vehicle)
     else:
         warnings.append("no vehicle model: SAE J2951 (needs road load) not computed")
-    found = drive_quality.speed_tolerance_violations(t_ok, target[ok], v[ok])
+    found = drive_quality.speed_tolerance_violations(*pair)
     out["speed_violations"] = {
         "count": len(found),
         "total_s": float(sum(x["duration_s"] for x in found)),
@@ -411,6 +498,192 @@ def _operating_points_section(ops: OperatingPoints | None, vehicle) -> dict | No
     }
 
 
+def _cycle_template(metadata: dict, warnings: list[str]) -> segments.CycleTemplate | None:
+    """The template of the cycle the metadata names (None: repetitions not looked for)."""
+    name = metadata.get("cycle")
+    if not name:
+        return None
+    try:
+        from rigval.sims.cycles import load_cycle
+    except ImportError:
+        warnings.append("simulator not installed: cycle repetitions not looked for")
+        return None
+    try:
+        return segments.cycle_template(load_cycle(name))
+    except RigvalError as exc:
+        warnings.append(f"cycle {name!r} not loaded ({exc}): repetitions not looked for")
+        return None
+
+
+def _find_segments(
+    aligned: pd.DataFrame, metadata: dict, warnings: list[str]
+) -> list[segments.Segment]:
+    """The session's cycle repetitions from its target trace; one (the whole trace, no
+    phases) without a known cycle or a target."""
+    t = aligned["time_s"].to_numpy()
+    template = _cycle_template(metadata, warnings)
+    target = aligned["target_speed_kmh"].to_numpy(dtype=float)
+    if template is None or not np.isfinite(target).any():
+        end = float(t[-1]) if t.size else 0.0
+        return [segments.Segment(1, float(t[0]) if t.size else 0.0, end, 0.0, False)]
+    return segments.find_segments(t, target, template)
+
+
+def _span_figures(frame: pd.DataFrame, soc_trace: np.ndarray | None) -> dict:
+    """Distance, energy per km of each side and SOC at start and end of one span."""
+    distances = {side: _distance_km(frame, side) for side in ("rig", "sim")}
+    t = frame["time_s"].to_numpy()
+    soc_a, soc_b = _end_values(t, soc_trace) if soc_trace is not None else (None, None)
+    return {
+        "distance_km": distances["rig"],
+        "energy": _energy_section(frame, distances),
+        "soc_start_pct": soc_a,
+        "soc_end_pct": soc_b,
+    }
+
+
+def _within(times: np.ndarray, seg: segments.Segment, last: bool) -> np.ndarray:
+    """Events in [start_s, end_s) of a repetition ([start_s, end_s] for the last one)."""
+    t = np.asarray(times, dtype=float)
+    return (t >= seg.start_s) & ((t <= seg.end_s) if last else (t < seg.end_s))
+
+
+def _end_temperatures(frame: pd.DataFrame) -> dict:
+    out = {}
+    for part in ("battery", "motor"):
+        col = f"rig.{part}_temp_c"
+        a, b = (
+            _end_values(frame["time_s"].to_numpy(), frame[col].to_numpy(dtype=float))
+            if col in frame
+            else (None, None)
+        )
+        out |= {f"{part}_temp_start_c": a, f"{part}_temp_end_c": b}
+    return out
+
+
+def _segments_section(
+    aligned: pd.DataFrame,
+    segs: list[segments.Segment],
+    slices: list[slice],
+    rep_signals: list[dict],
+    soc_trace: np.ndarray | None,
+    drive: dict,
+    vehicle,
+) -> list[dict]:
+    """One report entry per repetition (figures on its span, its phases'), see
+    docs/report-schema.md; violations and gear shifts of the session counted where they start."""
+    violations = (drive["speed_violations"] or {}).get("violations")
+    t_all = aligned["time_s"].to_numpy()
+    gear_events = {
+        side: shift_events.detect_shifts(t_all, aligned[f"{side}.gear"].to_numpy())
+        for side in ("rig", "sim")
+        if f"{side}.gear" in aligned
+    }
+    out = []
+    for k, (seg, sl) in enumerate(zip(segs, slices, strict=True)):
+        last = k == len(segs) - 1
+        frame = aligned.iloc[sl]
+        trace = soc_trace[sl] if soc_trace is not None else None
+        entry: dict = {
+            "repetition": seg.repetition,
+            "start_s": seg.start_s,
+            "end_s": seg.end_s,
+            "cycle_start_s": seg.cycle_start_s,
+            "complete": seg.complete,
+            **_span_figures(frame, trace),
+            **_end_temperatures(frame),
+        }
+        pair = _speed_pair(frame)
+        entry["j2951"] = _j2951(pair, vehicle) if pair is not None and vehicle is not None else None
+        if violations is not None:
+            mine = [v for v in violations if _within(np.array([v["start_s"]]), seg, last)[0]]
+            entry["speed_violations"] = {
+                "count": len(mine),
+                "total_s": float(sum(v["duration_s"] for v in mine)),
+            }
+        else:
+            entry["speed_violations"] = None
+        entry["signals"] = rep_signals[k]
+        counts = {}
+        for side, events in gear_events.items():
+            kinds = events["kind"].to_numpy()[_within(events["time_s"].to_numpy(), seg, last)]
+            counts[side] = {"up": int((kinds == "up").sum()), "down": int((kinds == "down").sum())}
+        entry["shifts"] = {"counts": counts}
+        phases = []
+        for name, a, b in seg.phases:
+            t = frame["time_s"].to_numpy()
+            psl = slice(int(np.searchsorted(t, a - 1e-9)), int(np.searchsorted(t, b + 1e-9)))
+            ptrace = trace[psl] if trace is not None else None
+            phases.append(
+                {"name": name, "start_s": a, "end_s": b, **_span_figures(frame.iloc[psl], ptrace)}
+            )
+        entry["phases"] = phases
+        out.append(entry)
+    return out
+
+
+def _over_repetitions(entries: list[dict]) -> dict | None:
+    """Min, mean and max of each SAE J2951 rating over the repetitions rated."""
+    rated = [e["j2951"] for e in entries if e["j2951"]]
+    if not rated:
+        return None
+    keys = list(rated[0])
+    values = {k: np.array([r[k] for r in rated], dtype=float) for k in keys}
+    return {
+        stat: {k: float(fn(v)) for k, v in values.items()}
+        for stat, fn in (("min", np.min), ("mean", np.mean), ("max", np.max))
+    }
+
+
+def _test_end(aligned: pd.DataFrame, rating: soc.BatteryRating) -> range_test.EndOfTest:
+    """Where the test ends on the whole recording: the report's SOC source reaching the
+    vehicle's soc_min_pct, the rig losing the trace, else the last sample."""
+    traces = _soc_traces(aligned, rating, None)
+    src = _soc_source(traces)
+    speed = aligned.get("rig.vehicle_speed_kmh")
+    return range_test.end_of_test(
+        aligned["time_s"].to_numpy(),
+        traces[src] if src else None,
+        rating.soc_min_pct,
+        aligned["target_speed_kmh"].to_numpy(dtype=float),
+        speed.to_numpy(dtype=float) if speed is not None else None,
+    )
+
+
+def _up_to(aligned: pd.DataFrame, end: range_test.EndOfTest) -> pd.DataFrame:
+    """The aligned frame up to the end of test (itself when the test ran to the end)."""
+    if end.reason == "end_of_recording":
+        return aligned
+    t = aligned["time_s"].to_numpy()
+    return aligned.iloc[: int(np.searchsorted(t, end.time_s + 1e-9))].reset_index(drop=True)
+
+
+def _range_test_section(
+    aligned: pd.DataFrame, end: range_test.EndOfTest, ranges: dict, warnings: list[str]
+) -> dict:
+    """The end of test and the measured range (distance to it, when the test reached
+    depletion) beside the extrapolated and energy ranges."""
+    measured = None
+    if end.reason != "end_of_recording":
+        d = _distance_trace_km(aligned, "rig")
+        if d is not None:
+            measured = float(np.interp(end.time_s, aligned["time_s"].to_numpy(), d))
+        what = (
+            "the rig SOC reached soc_min_pct"
+            if end.reason == "soc_min"
+            else f"the rig lost the trace ({end.violation['duration_s']:.1f} s below the band)"
+        )
+        warnings.append(f"test ended at {end.time_s:.1f} s: {what}; figures are up to there")
+    return {
+        "end_reason": end.reason,
+        "end_time_s": end.time_s,
+        "measured_range_km": measured,
+        "extrapolated_range_km": ranges["range_km"],
+        "energy_range_km": ranges["range_energy_km"],
+        "end_violation": end.violation,
+    }
+
+
 def analyze_frames(
     rig: pd.DataFrame | Series,
     sim: pd.DataFrame | None = None,
@@ -421,23 +694,30 @@ def analyze_frames(
     report_extra: dict | None = None,
 ) -> AnalysisResult:
     """The whole analysis on canonical signals: `rig` as a DataFrame with time_s (rig time
-    base, s) or name -> (time_s, values); `sim` a simulator frame (SIM_RESULT_COLUMNS)."""
+    base, s) or name -> (time_s, values); `sim` a simulator frame (SIM_RESULT_COLUMNS).
+    Every figure is computed up to the end of test (range_test.end_time_s)."""
     warnings = list(warnings or [])
     metadata = dict(metadata or {})
     rig_series = _as_series(rig)
     if not rig_series:
         raise RigvalError("the rig trace holds no canonical signal")
     has_sim = sim is not None
-    aligned, alignment = _aligned_frame(rig_series, sim, warnings)
+    recorded, alignment = _aligned_frame(rig_series, sim, warnings)
     rating = soc.battery_rating(vehicle)
-    soc_report = _soc_section(aligned, rating, warnings)
+    end = _test_end(recorded, rating)
+    aligned = _up_to(recorded, end)
+    soc_report, soc_trace = _soc_section(aligned, rating, warnings)
     distances = _distances_km(aligned, warnings)
     energy = _energy_section(aligned, distances)
     ranges = _range_section(soc_report, distances["rig"], energy, rating, warnings)
-    signals = _signals_section(aligned, has_sim, warnings)
+    segs = _find_segments(aligned, metadata, warnings)
+    slices = segments.segment_slices(aligned["time_s"].to_numpy(), segs)
+    signals, rep_signals = _signals_section(aligned, has_sim, slices, warnings)
     shifts, shift_report = _shifts_section(aligned, has_sim, warnings)
     drive = _drive_quality_section(aligned, vehicle, warnings)
     ops = operating_points(aligned, vehicle)
+    reps = _segments_section(aligned, segs, slices, rep_signals, soc_trace, drive, vehicle)
+    range_report = _range_test_section(recorded, end, ranges, warnings)
 
     report = base_report()
     report.update(report_extra or {})
@@ -447,6 +727,9 @@ def analyze_frames(
     report.update(distance_km=distances["rig"], range_km=ranges["range_km"], energy=energy)
     report.update(range_energy_km=ranges["range_energy_km"], signals=signals, shifts=shift_report)
     report.update(drive)
+    report["j2951_repetitions"] = _over_repetitions(reps)
+    report["range_test"] = range_report
+    report["segments"] = reps
     report["operating_points"] = _operating_points_section(ops, vehicle)
     report["warnings"] = warnings
     return AnalysisResult(report, aligned, shifts, ops, warnings)

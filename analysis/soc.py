@@ -84,3 +84,13 @@ def soc_from_power(
 def dc_energy_kwh(time_s: np.ndarray, dc_power_kw: np.ndarray) -> float:
     """Net DC energy drawn over the trace (discharge positive), kWh."""
     return float(cumulative_integral(time_s, dc_power_kw)[-1] / 3600.0)
+
+
+def clipped_at_empty(time_s: np.ndarray, soc_pct: np.ndarray) -> tuple[np.ndarray, float | None]:
+    """A counted SOC floored at 0 % and the first time it fell below (None if never): a count
+    below empty means a wrong capacity, energy or current sign, which the caller reports."""
+    soc = np.asarray(soc_pct, dtype=np.float64)
+    below = np.flatnonzero(soc < 0.0)
+    if not below.size:
+        return soc, None
+    return np.maximum(soc, 0.0), float(np.asarray(time_s, dtype=np.float64)[below[0]])
