@@ -78,7 +78,12 @@ def write_reports(
         from .rrd_report import write_rrd
 
         paths["rrd"] = write_rrd(
-            out / "report.rrd", result.aligned, result.shifts, result.operating_points, markdown
+            out / "report.rrd",
+            result.aligned,
+            result.shifts,
+            result.operating_points,
+            markdown,
+            report.get("segments"),
         )
     if junit_path is not None:
         paths["junit"] = write_junit(junit_path, [SessionResults(name, results)])

@@ -55,6 +55,7 @@ class CriterionResult:
     measured: Any
     status: str
     message: str
+    failed_repetitions: tuple[int, ...] = ()  # the cycle repetitions that violate the limit
 
     def to_dict(self) -> dict[str, Any]:
         c = self.criterion
@@ -66,6 +67,7 @@ class CriterionResult:
             "status": self.status,
             "message": self.message,
             "description": c.description,
+            "failed_repetitions": list(self.failed_repetitions),
         }
 
 
@@ -167,8 +169,33 @@ def lookup(report: dict[str, Any], metric: str) -> Any:
 
 
 def evaluate(report: dict[str, Any], criteria: list[Criterion]) -> list[CriterionResult]:
-    """Judge every criterion against the report (see `judge`)."""
-    return [judge(report, c) for c in criteria]
+    """Judge every criterion against the report, and against each cycle repetition of a
+    session of several (`segments`) that carries the metric (see `judge_repetitions`)."""
+    return [judge_repetitions(report, judge(report, c)) for c in criteria]
+
+
+def judge_repetitions(report: dict[str, Any], session: CriterionResult) -> CriterionResult:
+    """The session's result, FAILed (with the repetitions named) when a repetition's own
+    value of the metric violates the limit; repetitions without the value are not judged."""
+    reps = report.get("segments") or []
+    if len(reps) < 2 or session.status == SKIP:
+        return session
+    c = session.criterion
+    failed = []
+    for rep in reps:
+        try:
+            lookup(rep, c.metric)
+        except KeyError:
+            continue
+        result = judge(rep, c)
+        if result.status == FAIL and result.measured is not None:
+            failed.append((int(rep.get("repetition", len(failed) + 1)), result.measured))
+    if not failed:
+        return session
+    named = ", ".join(f"{k} ({v:.4g})" if _is_number(v) else f"{k} ({v})" for k, v in failed)
+    word = "repetition" if len(failed) == 1 else "repetitions"
+    message = f"{session.message}; {word} {named} of {len(reps)} violate {c.limit_text()}"
+    return CriterionResult(c, session.measured, FAIL, message, tuple(k for k, _ in failed))
 
 
 def judge(report: dict[str, Any], c: Criterion) -> CriterionResult:

@@ -11,7 +11,8 @@ from . import tables
 from .criteria import CriterionResult
 from .escape import html_text
 from .markdown_report import session_name
-from .panels import PANELS
+from .panels import PANELS, TRENDS
+from .plots import trend_pngs
 
 _CSS = """
 body{font-family:system-ui,-apple-system,'Segoe UI',sans-serif;margin:0 auto;max-width:1100px;
@@ -78,6 +79,11 @@ def render_html(
         "operating_points": "Motor operating points over the efficiency map"
     }
     figures = "".join(_figure(pid, png, titles.get(pid, pid)) for pid, png in pngs.items())
+    trend_titles = {t.path: t.title for t in TRENDS}
+    trends = "".join(
+        _figure(pid, png, trend_titles[pid])
+        for pid, png in trend_pngs(report.get("segments") or []).items()
+    )
     warnings = report.get("warnings") or []
     warn_html = (
         "<h2>Warnings</h2><ul>"
@@ -105,6 +111,9 @@ scores with the rig as the measurement and the simulation as the comparison.</p>
 <h2>Drive quality (SAE J2951)</h2>{_table(tables.j2951_table(report), "j2951")}
 <h2>Speed-tolerance violations (40 CFR 600.109)</h2>{_table(tables.violations_table(report), "violations")}
 <h2>Shifts</h2>{_table(tables.shifts_table(report), "shifts")}
+<h2>Cycle repetitions</h2>{_table(tables.repetitions_table(report), "repetitions")}
+<details><summary>phases</summary>{_table(tables.phases_table(report), "phases")}</details>
+{trends}
 {warn_html}
 <h2>Plots</h2>
 {figures}

@@ -60,6 +60,9 @@ def render_markdown(report: dict[str, Any], results: list[CriterionResult], verd
     lines += ["## Speed-tolerance violations (40 CFR 600.109)", ""]
     lines += _md_table(violations) if violations[1] else ["None.", ""]
     lines += ["## Shifts", "", *_md_table(tables.shifts_table(report))]
+    if report.get("segments"):
+        lines += ["## Cycle repetitions", "", *_md_table(tables.repetitions_table(report))]
+        lines += _md_table(tables.phases_table(report))
     warnings = report.get("warnings") or []
     if warnings:
         lines += ["## Warnings", "", *[f"- {markdown_text(w)}" for w in warnings], ""]

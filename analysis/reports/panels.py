@@ -5,6 +5,8 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from .criteria import lookup
+
 
 @dataclass(frozen=True)
 class Panel:
@@ -66,3 +68,51 @@ def shift_events(shifts: pd.DataFrame | None, source: str, aligned: pd.DataFrame
     else:
         gear = np.full(t_event.size, np.nan)
     return pd.DataFrame({"time_s": t_event, "kind": s["kind"].astype(str).to_numpy(), "gear": gear})
+
+
+@dataclass(frozen=True)
+class Trend:
+    """One figure against the cycle repetition: per source ('rig'|'sim'), the dotted path of
+    its value in a report.json `segments` entry."""
+
+    path: str  # entity path in report.rrd, also the plot's id
+    title: str
+    series: tuple[tuple[str, str], ...]  # (source, dotted path)
+
+
+TRENDS: tuple[Trend, ...] = (
+    Trend(
+        "trends/wh_per_km",
+        "DC energy per km by repetition (Wh/km)",
+        (("rig", "energy.rig.wh_per_km"), ("sim", "energy.sim.wh_per_km")),
+    ),
+    Trend("trends/soc", "SOC at the end of each repetition (%)", (("rig", "soc_end_pct"),)),
+    Trend(
+        "trends/battery_temp",
+        "Battery temperature at the end of each repetition (°C)",
+        (("rig", "battery_temp_end_c"),),
+    ),
+    Trend(
+        "trends/motor_temp",
+        "Motor temperature at the end of each repetition (°C)",
+        (("rig", "motor_temp_end_c"),),
+    ),
+)
+
+
+def trend_values(segments: list[dict], trend: Trend) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """{source: (repetition numbers, values)} of the finite values of `trend`."""
+    out = {}
+    for src, path in trend.series:
+        reps, values = [], []
+        for seg in segments:
+            try:
+                value = lookup(seg, path)
+            except KeyError:
+                continue
+            if isinstance(value, int | float) and np.isfinite(value):
+                reps.append(seg["repetition"])
+                values.append(float(value))
+        if values:
+            out[src] = (np.array(reps, dtype=np.int64), np.array(values))
+    return out

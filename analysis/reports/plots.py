@@ -7,7 +7,17 @@ import pandas as pd
 
 from rigval.analysis.operating_points import OperatingPoints, drawn_map, point_cloud
 
-from .panels import COLORS, LABELS, PANELS, SOURCES, Panel, shift_events, traces
+from .panels import (
+    COLORS,
+    LABELS,
+    PANELS,
+    SOURCES,
+    TRENDS,
+    Panel,
+    shift_events,
+    traces,
+    trend_values,
+)
 
 _DPI = 100
 
@@ -136,4 +146,28 @@ def all_pngs(
     png = operating_points_png(aligned, op)
     if png is not None:
         out["operating_points"] = png
+    return out
+
+
+def trend_pngs(segments: list[dict]) -> dict[str, bytes]:
+    """{trend id: PNG} of each repetition trend with data (sessions of two or more)."""
+    out: dict[str, bytes] = {}
+    if len(segments) < 2:
+        return out
+    for trend in TRENDS:
+        series = trend_values(segments, trend)
+        if not series:
+            continue
+        fig = _figure(6, 2.6)
+        ax = fig.add_subplot()
+        for src, (reps, values) in series.items():
+            ax.plot(reps, values, marker="o", color=_rgb(src), label=LABELS[src])
+        from matplotlib.ticker import MaxNLocator
+
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+        ax.set_xlabel("repetition")
+        ax.set_title(trend.title, loc="left", fontsize=10)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        out[trend.path] = _png(fig)
     return out

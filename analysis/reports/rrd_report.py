@@ -15,10 +15,11 @@ import rerun.blueprint as rrb
 
 from rigval.analysis.operating_points import EfficiencyMap, drawn_map, point_cloud
 
-from .panels import COLORS, LABELS, PANELS, SOURCES, shift_events, traces
+from .panels import COLORS, LABELS, PANELS, SOURCES, TRENDS, shift_events, traces, trend_values
 
 APPLICATION_ID = "rigval_report"
 TIMELINE = "time"
+REPETITION_TIMELINE = "repetition"  # the trends' own axis; on `time` they sit at each end
 METRICS_ENTITY = "metrics"
 MAP_ENTITY = "operating_points"
 _MISSING_RGB = (40, 40, 40)
@@ -30,9 +31,11 @@ def write_rrd(
     shifts: pd.DataFrame | None,
     op: object,
     metrics_markdown: str,
+    segments: list[dict] | None = None,
 ) -> Path:
     """Write report.rrd at `path` (recording + blueprint) and return the path;
-    `metrics_markdown` is render_markdown's text, whose values are already escaped."""
+    `metrics_markdown` is render_markdown's text, whose values are already escaped;
+    `segments` (report.json's) add the per-repetition trends for sessions of two or more."""
     path = Path(path)
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=str(uuid.uuid4()), send_properties=False)
     rec.save(path)
@@ -48,7 +51,9 @@ def write_rrd(
         rr.TextDocument(metrics_markdown, media_type=rr.MediaType.MARKDOWN),
         static=True,
     )
-    rec.send_blueprint(blueprint(emap))
+    trends = _send_trends(rec, segments or [])
+    span = (float(t_s[0]), float(t_s[-1])) if t_s.size else (0.0, 0.0)
+    rec.send_blueprint(blueprint(emap, span, trends))
     rec.flush()
     rec.disconnect()
     return path
@@ -89,6 +94,31 @@ def _send_shifts(
                 indexes=[rr.TimeColumn(TIMELINE, duration=sel["time_s"].to_numpy())],
                 columns=rr.Scalars.columns(scalars=sel["gear"].to_numpy(dtype=np.float64)),
             )
+
+
+def _send_trends(rec: rr.RecordingStream, segments: list[dict]) -> list[str]:
+    """Each repetition trend on the `repetition` timeline and at the repetition's end on
+    `time`; returns the trend paths logged (none for a one-repetition session)."""
+    if len(segments) < 2:
+        return []
+    end_s = {seg["repetition"]: float(seg["end_s"]) for seg in segments}
+    logged = []
+    for trend in TRENDS:
+        series = trend_values(segments, trend)
+        for src, (reps, values) in series.items():
+            entity = f"{trend.path}/{src}"
+            rec.log(entity, rr.SeriesLines(names=LABELS[src], colors=COLORS[src]), static=True)
+            rec.send_columns(
+                entity,
+                indexes=[
+                    rr.TimeColumn(REPETITION_TIMELINE, sequence=reps),
+                    rr.TimeColumn(TIMELINE, duration=np.array([end_s[int(k)] for k in reps])),
+                ],
+                columns=rr.Scalars.columns(scalars=values),
+            )
+        if series:
+            logged.append(trend.path)
+    return logged
 
 
 def _pixels(emap: EfficiencyMap, xy: np.ndarray) -> np.ndarray:
@@ -177,21 +207,45 @@ def _send_operating_points(
         )
 
 
-def blueprint(emap: EfficiencyMap) -> rrb.Blueprint:
-    """Left: speed, motor and gear plots; middle: DC and SOC; right: the map and the metrics."""
-    views = {p.path: rrb.TimeSeriesView(origin=f"/{p.path}", name=p.title) for p in PANELS}
+def _whole_session(span: tuple[float, float]) -> dict:
+    """A time-series view's query and x-axis range over the whole recording (the viewer
+    would otherwise open on the last seconds)."""
+    start = rrb.TimeRangeBoundary.absolute(seconds=span[0])
+    end = rrb.TimeRangeBoundary.absolute(seconds=span[1])
+    return {
+        "time_ranges": rrb.VisibleTimeRange(TIMELINE, start=start, end=end),
+        "axis_x": rrb.TimeAxis(view_range=rr.TimeRange(start=start, end=end)),
+    }
+
+
+def blueprint(
+    emap: EfficiencyMap, span: tuple[float, float] = (0.0, 0.0), trends: list[str] | None = None
+) -> rrb.Blueprint:
+    """Left: speed, motor and gear plots; middle: DC and SOC; right: the map and the metrics;
+    with repetition trends, a fourth column of them. Every plot shows `span` (s) in full."""
+    views = {
+        p.path: rrb.TimeSeriesView(origin=f"/{p.path}", name=p.title, **_whole_session(span))
+        for p in PANELS
+    }
     map_name = f"Operating points over the efficiency map ({emap.source})"
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Vertical(
-                views["speed"], views["motor/speed"], views["motor/torque"], views["gear"]
-            ),
-            rrb.Vertical(views["dc/voltage"], views["dc/current"], views["dc/power"], views["soc"]),
-            rrb.Vertical(
-                rrb.Spatial2DView(origin=f"/{MAP_ENTITY}", name=map_name),
-                rrb.TextDocumentView(origin=f"/{METRICS_ENTITY}", name="Metrics and grades"),
-            ),
-            column_shares=[2, 2, 1.6],
+    columns = [
+        rrb.Vertical(views["speed"], views["motor/speed"], views["motor/torque"], views["gear"]),
+        rrb.Vertical(views["dc/voltage"], views["dc/current"], views["dc/power"], views["soc"]),
+        rrb.Vertical(
+            rrb.Spatial2DView(origin=f"/{MAP_ENTITY}", name=map_name),
+            rrb.TextDocumentView(origin=f"/{METRICS_ENTITY}", name="Metrics and grades"),
         ),
-        collapse_panels=True,
-    )
+    ]
+    shares = [2, 2, 1.6]
+    if trends:
+        titles = {t.path: t.title for t in TRENDS}
+        columns.append(
+            rrb.Vertical(
+                *[
+                    rrb.TimeSeriesView(origin=f"/{p}", name=titles[p], **_whole_session(span))
+                    for p in trends
+                ]
+            )
+        )
+        shares.append(1.4)
+    return rrb.Blueprint(rrb.Horizontal(*columns, column_shares=shares), collapse_panels=True)

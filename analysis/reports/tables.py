@@ -7,7 +7,7 @@ Each function takes the report.json dict (and criteria results) and returns
 import math
 from typing import Any
 
-from .criteria import CriterionResult
+from .criteria import CriterionResult, lookup
 
 Table = tuple[list[str], list[list[str]]]
 
@@ -42,6 +42,9 @@ SUMMARY_FIELDS: tuple[tuple[str, str], ...] = (
     ("soc_end_pct", "SOC end (%)"),
     ("range_km", "range, SOC extrapolated (km)"),
     ("range_energy_km", "range, SAE J1634 energy (km)"),
+    ("range_test.measured_range_km", "range, measured to depletion (km)"),
+    ("range_test.end_reason", "end of test"),
+    ("range_test.end_time_s", "end of test (s)"),
     ("time_offset_s", "rig-sim time offset (s)"),
     ("drift_ppm", "clock drift (ppm)"),
 )
@@ -70,15 +73,24 @@ def criteria_table(results: list[CriterionResult]) -> Table:
             fmt(r.measured),
             r.criterion.limit_text(),
             r.status,
-            r.message if r.measured is None or r.status == "SKIP" else "",
+            r.message if r.measured is None or r.status == "SKIP" or r.failed_repetitions else "",
         ]
         for r in results
     ]
     return header, rows
 
 
+def _at(report: dict[str, Any], path: str) -> tuple[bool, Any]:
+    """(present, value) at a dotted path of the report (criteria.lookup's reading)."""
+    try:
+        return True, lookup(report, path)
+    except KeyError:
+        return False, None
+
+
 def summary_table(report: dict[str, Any]) -> Table:
-    rows = [[title, fmt(report.get(key))] for key, title in SUMMARY_FIELDS if key in report]
+    found = [(title, _at(report, key)) for key, title in SUMMARY_FIELDS]
+    rows = [[title, fmt(value)] for title, (present, value) in found if present]
     rvs = report.get("range_vs_sim") or {}
     if rvs:
         rows += [
@@ -139,6 +151,56 @@ def violations_table(report: dict[str, Any]) -> Table:
         for v in items
     ]
     return ["start (s)", "end (s)", "duration (s)", "side", "max excess (km/h)"], rows
+
+
+# Per-repetition columns: (dotted path in a report.json `segments` entry, column title).
+REPETITION_COLUMNS: tuple[tuple[str, str], ...] = (
+    ("repetition", "rep."),
+    ("start_s", "start (s)"),
+    ("end_s", "end (s)"),
+    ("complete", "complete"),
+    ("distance_km", "distance (km)"),
+    ("energy.rig.wh_per_km", "rig Wh/km"),
+    ("energy.sim.wh_per_km", "sim Wh/km"),
+    ("soc_start_pct", "SOC start (%)"),
+    ("soc_end_pct", "SOC end (%)"),
+    ("battery_temp_start_c", "battery start (°C)"),
+    ("battery_temp_end_c", "battery end (°C)"),
+    ("j2951.rmsse_kmh", "RMSSE (km/h)"),
+    ("j2951.iwr_pct", "IWR (%)"),
+    ("speed_violations.count", "violations"),
+    ("signals.vehicle_speed_kmh.iso18571.overall", "ISO R speed"),
+    ("shifts.counts.rig.up", "rig up-shifts"),
+)
+PHASE_COLUMNS: tuple[tuple[str, str], ...] = (
+    ("name", "phase"),
+    ("start_s", "start (s)"),
+    ("end_s", "end (s)"),
+    ("distance_km", "distance (km)"),
+    ("energy.rig.wh_per_km", "rig Wh/km"),
+    ("energy.sim.wh_per_km", "sim Wh/km"),
+    ("soc_start_pct", "SOC start (%)"),
+    ("soc_end_pct", "SOC end (%)"),
+)
+
+
+def repetitions_table(report: dict[str, Any]) -> Table:
+    """One row per cycle repetition (report.json `segments`)."""
+    rows = [
+        [fmt(_at(seg, key)[1]) for key, _ in REPETITION_COLUMNS]
+        for seg in report.get("segments") or []
+    ]
+    return [t for _, t in REPETITION_COLUMNS], rows
+
+
+def phases_table(report: dict[str, Any]) -> Table:
+    """One row per phase of every repetition."""
+    rows = [
+        [fmt(seg.get("repetition")), *[fmt(_at(ph, key)[1]) for key, _ in PHASE_COLUMNS]]
+        for seg in report.get("segments") or []
+        for ph in seg.get("phases") or []
+    ]
+    return ["rep.", *[t for _, t in PHASE_COLUMNS]], rows
 
 
 def _flatten(d: dict[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
