@@ -13,6 +13,7 @@ import struct
 import threading
 import zlib
 from collections import deque
+from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from io import BytesIO
@@ -239,14 +240,21 @@ def _raw_channel_ids(index: RecordingIndex, bus) -> dict[int, str]:
     return {cid: name for cid, name in raw.items() if name in wanted}
 
 
-def read_blocks(path: str | Path, bus: str | list[str] | None = None,
-                index: RecordingIndex | None = None) -> list[DecodedBlock]:
-    """Every raw block (of `bus`, if given) in file order."""
+def iter_blocks(path: str | Path, bus: str | list[str] | None = None,
+                index: RecordingIndex | None = None) -> Iterator[DecodedBlock]:
+    """The raw blocks (of `bus`, if given) one at a time in file order: memory bounded by
+    the chunks decompressed ahead."""
     index = index or scan(path)
     channels = _raw_channel_ids(index, bus)
     where = str(index.path)
-    return [DecodedBlock(bytes(payload), where)
-            for _, _, payload in iter_chunk_messages(index, set(channels))]
+    for _, _, payload in iter_chunk_messages(index, set(channels)):
+        yield DecodedBlock(bytes(payload), where)
+
+
+def read_blocks(path: str | Path, bus: str | list[str] | None = None,
+                index: RecordingIndex | None = None) -> list[DecodedBlock]:
+    """Every raw block (of `bus`, if given) in file order."""
+    return list(iter_blocks(path, bus, index))
 
 
 def read_raw(path: str | Path | BinaryIO, bus: str | list[str] | None = None) -> RawFrames:

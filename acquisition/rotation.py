@@ -3,10 +3,14 @@
 Follows the `logging.handlers.BaseRotatingHandler` contract (`should_rollover`,
 `do_rollover`, `namer`). A block of frames always goes whole into one file and every bus's
 sequence numbers continue across files, so nothing is lost or duplicated at a boundary.
-File names sort in time order (UTC start time, then a 4-digit segment number).
+File names sort in time order (UTC start time, then a 4-digit segment number). Every file's
+session metadata names its `segment`, the file before it (`previous_file`) and the
+`session_id` all files of the session share: `rigval.acquisition.session_files` reads a
+session back from them.
 """
 
 import time
+import uuid
 from collections.abc import Callable, Mapping, Sequence
 from datetime import UTC, datetime
 from pathlib import Path
@@ -14,6 +18,11 @@ from pathlib import Path
 from rigval.acquisition.raw_frames import RawFrames
 from rigval.acquisition.recording_writer import RecordingWriter
 from rigval.base.errors import RigvalError
+
+# Session metadata keys the rotation writes into every file.
+SEGMENT_KEY = "segment"  # 1, 2, ...
+PREVIOUS_FILE_KEY = "previous_file"  # file name of the segment before (from segment 2 on)
+SESSION_ID_KEY = "session_id"  # the same in every segment of one session
 
 
 def make_namer(out: Path, rotating: bool, start: datetime | None = None) -> Callable[[int], Path]:
@@ -38,26 +47,36 @@ def make_namer(out: Path, rotating: bool, start: datetime | None = None) -> Call
 
 
 def rollover_due(rotate_bytes: int | None, rotate_s: float | None, bytes_written: int,
-                 opened_monotonic: float) -> bool:
-    """True when the current file reached the size or the duration bound (either unset)."""
+                 opened_s: float, now_s: float | None = None) -> bool:
+    """True when the current file reached the size or the duration bound (either unset);
+    times on one clock, `now_s` by default time.monotonic()."""
     if rotate_bytes and bytes_written >= rotate_bytes:
         return True
-    return bool(rotate_s and time.monotonic() - opened_monotonic >= rotate_s)
+    now_s = time.monotonic() if now_s is None else now_s
+    return bool(rotate_s and now_s - opened_s >= rotate_s)
 
 
 class RotatingRecording:
-    """The current RecordingWriter of a session, rolled over by size and/or duration."""
+    """The current RecordingWriter of a session, rolled over by size and/or duration.
+
+    `clock` (default time.monotonic) times the duration bound: the virtual rig's direct
+    path passes its rig time. `open_writer(path)` replaces the RecordingWriter (chunk_s and
+    fsync then unused)."""
 
     def __init__(self, namer: Callable[[int], Path], buses: Sequence[dict],
                  metadata: Mapping[str, str], *, rotate_bytes: int | None = None,
-                 rotate_s: float | None = None, chunk_s: float = 0.5, fsync: bool = False):
+                 rotate_s: float | None = None, chunk_s: float = 0.5, fsync: bool = False,
+                 clock: Callable[[], float] = time.monotonic,
+                 open_writer: Callable[[Path], RecordingWriter] | None = None):
         self.namer = namer
         self.buses = list(buses)  # dicts: name, dbcs, config, decode
         self.metadata = dict(metadata)
+        self.metadata.setdefault(SESSION_ID_KEY, uuid.uuid4().hex)
+        self._clock = clock
+        self._open_writer = open_writer or (
+            lambda path: RecordingWriter(path, chunk_s=chunk_s, fsync=fsync))
         self.rotate_bytes = rotate_bytes
         self.rotate_s = rotate_s
-        self.chunk_s = chunk_s
-        self.fsync = fsync
         self.files: list[Path] = []
         self.writer: RecordingWriter | None = None
         self._sequences: dict[str, int] = {b["name"]: 0 for b in self.buses}
@@ -67,12 +86,12 @@ class RotatingRecording:
     def _open_next(self) -> None:
         k = len(self.files) + 1
         path = self.namer(k)
-        writer = RecordingWriter(path, chunk_s=self.chunk_s, fsync=self.fsync)
+        writer = self._open_writer(path)
         try:
             meta = dict(self.metadata)
-            meta["segment"] = str(k)
+            meta[SEGMENT_KEY] = str(k)
             if self.files:
-                meta["previous_file"] = self.files[-1].name
+                meta[PREVIOUS_FILE_KEY] = self.files[-1].name
             writer.add_session_metadata(meta)
             for bus in self.buses:
                 writer.add_bus(bus["name"], dbcs=bus.get("dbcs", ()), config=bus.get("config"),
@@ -83,7 +102,7 @@ class RotatingRecording:
             raise
         self.writer = writer
         self.files.append(path)
-        self._opened = time.monotonic()
+        self._opened = self._clock()
 
     def write(self, bus: str, frames: RawFrames, first_sequence: int) -> None:
         self.writer.write_bus_frames(bus, frames, first_sequence)
@@ -98,7 +117,8 @@ class RotatingRecording:
         return self.writer.bytes_written if self.writer else 0
 
     def should_rollover(self) -> bool:
-        return rollover_due(self.rotate_bytes, self.rotate_s, self.bytes_written, self._opened)
+        return rollover_due(self.rotate_bytes, self.rotate_s, self.bytes_written, self._opened,
+                            self._clock())
 
     def do_rollover(self, stats: Mapping[str, Mapping[str, object]]) -> None:
         """Close the current file (with its bus statistics) and open the next one."""

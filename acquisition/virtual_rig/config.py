@@ -7,7 +7,14 @@ timing and the TCU's shift hysteresis, sensor noise, one logger clock with an of
 
 from dataclasses import asdict, dataclass, field
 
+from rigval.acquisition.recording_format import check_bus_name
 from rigval.base.errors import RigvalError
+
+ONE_BUS = "rig"  # the bus of every message that `message_buses` does not place elsewhere
+# A real rig's two buses: the car's powertrain CAN (MCU, TCU, VCU) and the test bed's
+# dyno/supply CAN (dynamometer and DC supply).
+TWO_BUSES = {"MCU_Status": "pt", "MCU_Power": "pt", "MCU_Temps": "pt", "TCU_Status": "pt",
+             "VCU_Driver": "pt", "VCU_Energy": "pt", "DYNO_Shaft": "dyno", "PSU_Status": "dyno"}
 
 # 1-sigma sensor noise per canonical signal, in the signal's unit (assumption: typical
 # resolver, shunt, LEM and torque-flange noise on a powertrain rig).
@@ -62,6 +69,16 @@ class RigConfig:
     lost_frame_probability: float = 2e-5
     noise: dict = field(default_factory=lambda: dict(DEFAULT_NOISE))
     plant_dt_s: float = 0.01
+    # DBC message -> bus it is sent on (empty: every message on one bus `rig`; TWO_BUSES)
+    message_buses: dict = field(default_factory=dict)
+
+    def bus_of(self, message: str) -> str:
+        """The bus a DBC message (and its frames) goes on."""
+        return self.message_buses.get(message, ONE_BUS)
+
+    def bus_names(self, messages: list[str]) -> list[str]:
+        """The buses `messages` go on, in the order of the messages."""
+        return list(dict.fromkeys(self.bus_of(m) for m in messages))
 
     def to_metadata(self) -> dict[str, str]:
         """Flat `rig.<name>` strings for the recording's session metadata."""
@@ -70,6 +87,9 @@ class RigConfig:
             if key == "noise":
                 for name, sigma in sorted(value.items()):
                     out[f"rig.noise.{name}"] = repr(float(sigma))
+            elif key == "message_buses":  # none on one bus: such recordings stay as they were
+                for message, bus in sorted(value.items()):
+                    out[f"rig.bus.{message}"] = bus
             else:
                 out[f"rig.{key}"] = repr(value) if isinstance(value, float) else str(value)
         return out
@@ -87,5 +107,7 @@ class RigConfig:
         if not 0.0 <= self.shift_hysteresis_kmh < 10.0:
             raise RigvalError(
                 f"shift_hysteresis_kmh must be within 0..10 km/h, got {self.shift_hysteresis_kmh}")
+        for bus in self.message_buses.values():
+            check_bus_name(str(bus))
         if not 10.0 <= self.soc0_pct <= 100.0:
             raise RigvalError(f"soc0_pct must be within 10..100 %, got {self.soc0_pct}")

@@ -1,11 +1,13 @@
 """A virtual-rig session: plant + traffic for a cycle/schedule, its metadata, and the
 direct path that records it into an MCAP file without a bus (fixtures, tests).
 
-The direct path is deterministic: with the same arguments and seed the file is
+The direct path (one file, or segments through the logger's rotation) is deterministic: with the same arguments and seed the file is
 byte-identical (no wall clock, no host name; chunks close by size, never by time).
 """
 
+import hashlib
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -14,14 +16,16 @@ import numpy as np
 
 import rigval
 from rigval.acquisition.dbc import load_dbc_text, read_dbc_text, rig_dbc_path
+from rigval.acquisition.raw_frames import FLAG_ERROR, RawFrames
 from rigval.acquisition.recording_writer import RecordingWriter
-from rigval.acquisition.virtual_rig.config import RigConfig
+from rigval.acquisition.rotation import SESSION_ID_KEY, RotatingRecording, make_namer
+from rigval.acquisition.virtual_rig.config import ONE_BUS, RigConfig
 from rigval.acquisition.virtual_rig.plant import Plant, run_plant
 from rigval.acquisition.virtual_rig.traffic import Traffic, generate_traffic
 from rigval.base.errors import RigvalError
 
-BUS_NAME = "rig"
-# The rig bus: CAN FD (PSU_Status is a 64-byte FD frame), 500 kbit/s arbitration, 2 Mbit/s data.
+BUS_NAME = ONE_BUS
+# Every rig bus: CAN FD (PSU_Status is a 64-byte FD frame), 500 kbit/s arbitration, 2 Mbit/s data.
 BUS_CONFIG = {"interface": "virtual-rig", "channel": "direct", "bitrate": "500000",
               "fd": "true", "data_bitrate": "2000000"}
 FIXTURE_START_NS = 1_767_261_600_000_000_000  # 2026-01-01T10:00:00Z: fixtures' fixed start
@@ -98,6 +102,39 @@ class _FixedTimeWriter(RecordingWriter):
                                                    self._attachment_time_ns))
 
 
+def _bus_specs(run: RigRun, decode: bool) -> list[dict]:
+    """Every bus of the run's traffic, each with rig.dbc attached (the same file, once)."""
+    return [{"name": name, "dbcs": [(run.dbc_name, run.dbc_text)], "config": BUS_CONFIG,
+             "decode": decode} for name in run.traffic.frames.bus_names]
+
+
+def _blocks(run: RigRun, block_s: float) -> Iterator[list[tuple[str, RawFrames]]]:
+    """The run's frames in periods of `block_s` rig seconds: per period, a block per bus."""
+    frames = run.traffic.frames
+    ts = frames.timestamp_ns
+    step = int(block_s * 1e9)
+    edges = np.searchsorted(ts, np.arange(int(ts[0]), int(ts[-1]) + step, step))
+    edges = np.append(edges, len(frames))
+    names = frames.bus_names
+    for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+        if hi <= lo:
+            continue
+        part = frames.take(slice(lo, hi))
+        if len(names) == 1:
+            yield [(names[0], part)]
+            continue
+        yield [(name, part.take(part.bus == i)) for i, name in enumerate(names)
+               if np.any(part.bus == i)]
+
+
+def _file_stats(blocks: list[tuple[str, RawFrames]], into: dict[str, dict]) -> None:
+    """Add blocks to per-bus `bus_stats` values (the rig's lost frames never reach a file)."""
+    for bus, frames in blocks:
+        s = into.setdefault(bus, {"frames": 0, "error_frames": 0, "lost_frames": 0})
+        s["frames"] += len(frames)
+        s["error_frames"] += int(np.count_nonzero(frames.flags & FLAG_ERROR))
+
+
 def record_direct(path: str | Path, run: RigRun, *, decode: bool = True,
                   block_s: float = 1.0) -> Path:
     """Write `run` as a rigval recording (blocks of `block_s` rig seconds) into `path`.
@@ -107,19 +144,50 @@ def record_direct(path: str | Path, run: RigRun, *, decode: bool = True,
     path = Path(path)
     if not path.parent.is_dir():
         raise RigvalError(f"output directory does not exist: {path.parent}")
-    frames = run.traffic.frames
+    stats: dict[str, dict] = {}
     with _FixedTimeWriter(path, run.traffic.start_ns, chunk_s=math.inf) as writer:
         writer.add_session_metadata(session_metadata(run))
-        writer.add_bus(BUS_NAME, dbcs=[(run.dbc_name, run.dbc_text)], config=BUS_CONFIG,
-                       decode=decode)
-        ts = frames.timestamp_ns
-        step = int(block_s * 1e9)
-        edges = np.searchsorted(ts, np.arange(int(ts[0]), int(ts[-1]) + step, step))
-        edges = np.append(edges, len(frames))
-        for lo, hi in zip(edges[:-1], edges[1:], strict=True):
-            if hi > lo:
-                writer.write_bus_frames(BUS_NAME, frames.take(slice(lo, hi)))
-        writer.write_bus_stats(BUS_NAME, {"frames": len(frames),
-                                          "error_frames": run.traffic.stats["error_frames"],
-                                          "lost_frames": 0})
+        for spec in _bus_specs(run, decode):
+            writer.add_bus(spec["name"], dbcs=spec["dbcs"], config=spec["config"],
+                           decode=decode)
+        for blocks in _blocks(run, block_s):
+            for bus, frames in blocks:
+                writer.write_bus_frames(bus, frames)
+            _file_stats(blocks, stats)
+        for bus, values in stats.items():
+            writer.write_bus_stats(bus, values)
     return path
+
+
+def record_rotated(out: str | Path, run: RigRun, rotate_s: float, *, decode: bool = True,
+                   block_s: float = 1.0) -> list[Path]:
+    """Write `run` into segments of `rotate_s` rig seconds through the logger's rotation
+    (`RotatingRecording`: names, segment metadata, sequences), deterministically as
+    `record_direct`; `out` a directory or FILE.mcap (then FILE-NNNN.mcap)."""
+    if not (math.isfinite(rotate_s) and rotate_s > 0):
+        raise RigvalError(f"--rotate-s must be > 0, got {rotate_s}")
+    start_ns = run.traffic.start_ns
+    meta = session_metadata(run)
+    meta[SESSION_ID_KEY] = hashlib.sha256(repr(sorted(meta.items())).encode()).hexdigest()[:32]
+    now = {"ns": start_ns}
+    recording = RotatingRecording(
+        make_namer(Path(out), True, datetime.fromtimestamp(start_ns / 1e9, UTC)),
+        _bus_specs(run, decode), meta, rotate_s=rotate_s, clock=lambda: now["ns"] / 1e9,
+        open_writer=lambda path: _FixedTimeWriter(path, start_ns, chunk_s=math.inf))
+    sequences: dict[str, int] = {}
+    stats: dict[str, dict] = {}
+    try:
+        for blocks in _blocks(run, block_s):
+            now["ns"] = int(blocks[0][1].timestamp_ns[0])
+            if recording.should_rollover():
+                recording.do_rollover(stats)
+                stats = {}
+            for bus, frames in blocks:
+                recording.write(bus, frames, sequences.get(bus, 0))
+                sequences[bus] = sequences.get(bus, 0) + len(frames)
+            _file_stats(blocks, stats)
+    except BaseException:
+        recording.abandon()
+        raise
+    recording.close(stats)
+    return recording.files

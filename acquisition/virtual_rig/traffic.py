@@ -23,6 +23,7 @@ from rigval.acquisition.virtual_rig.config import RigConfig
 from rigval.acquisition.virtual_rig.encode import encode_columns
 from rigval.acquisition.virtual_rig.plant import Plant
 from rigval.base.constants import RPM_PER_RAD_S
+from rigval.base.errors import RigvalError
 
 # DBC signal -> the plant column it measures; the other signals are computed below.
 SOURCES = {
@@ -69,15 +70,24 @@ def rig_duration_s(plant: Plant, config: RigConfig) -> float:
 
 def generate_traffic(plant: Plant, db: Database, config: RigConfig, start_ns: int,
                      duration_s: float | None = None, bus_name: str = "rig") -> Traffic:
-    """Frames of every cyclic message of `db` over `duration_s` of rig clock from start_ns."""
+    """Frames of every cyclic message of `db` over `duration_s` of rig clock from start_ns,
+    each on its bus (`config.message_buses`; without one, all on `bus_name`)."""
     total_s = rig_duration_s(plant, config) if duration_s is None else float(duration_s)
     rng = np.random.default_rng(config.seed)
-    parts = []
-    for message in sorted(db.messages, key=lambda m: m.frame_id):
-        if not message.cycle_time:
-            continue
-        parts.append(_message_frames(message, plant, config, total_s, rng))
+    messages = [m for m in sorted(db.messages, key=lambda m: m.frame_id) if m.cycle_time]
+    unknown = sorted(set(config.message_buses) - {m.name for m in db.messages})
+    if unknown:
+        raise RigvalError(f"message_buses: no message {unknown[0]!r} in the DBC")
+    bus_names = (config.bus_names([m.name for m in messages]) if config.message_buses
+                 else [bus_name])
+    parts = [_message_frames(m, plant, config, total_s, rng) for m in messages]
     parts.append(_error_frames(config, total_s, rng))
+    # each message's frames on its bus; error frames taken in turn by the buses
+    bus_of_part = [bus_names.index(config.bus_of(m.name)) if config.message_buses else 0
+                   for m in messages]
+    buses = np.concatenate([np.full(p[0].size, b, np.uint16)
+                            for p, b in zip(parts[:-1], bus_of_part, strict=True)]
+                           + [np.arange(parts[-1][0].size, dtype=np.uint16) % len(bus_names)])
     taus = np.concatenate([p[0] for p in parts])
     width = max(p[4].shape[1] for p in parts)
     data = np.concatenate([np.pad(p[4], ((0, 0), (0, width - p[4].shape[1]))) for p in parts])
@@ -93,7 +103,7 @@ def generate_traffic(plant: Plant, db: Database, config: RigConfig, start_ns: in
     frames = RawFrames(
         timestamp_ns=ts[order], arbitration_id=ids[keep][order], flags=flags[keep][order],
         dlc=np.searchsorted(FD_DLC_TO_LEN, lengths).astype(np.uint8), length=lengths,
-        data=data[keep][order], bus=np.zeros(int(keep.sum()), np.uint16), bus_names=[bus_name])
+        data=data[keep][order], bus=buses[keep][order], bus_names=bus_names)
     errors = int(np.count_nonzero(frames.flags & FLAG_ERROR))
     stats = {"frames": len(frames), "error_frames": errors, "lost_frames": int(lost.sum())}
     return Traffic(frames, int(start_ns), total_s, stats)

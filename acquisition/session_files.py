@@ -1,0 +1,212 @@
+"""Sessions of several recording files: the rotated segments of one logging session.
+
+Paths (files, directories) -> sessions: the files grouped by the `session_id` the rotation
+writes (`rigval.acquisition.rotation`), each session's segments ordered by their `segment`
+number and checked for continuity (a missing segment is named by the `previous_file` of the
+one after it). A session is then read segment after segment with the reader's own functions:
+`iter_blocks` holds a few chunks at a time, `iter_frames` one segment.
+"""
+
+import re
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from cantools.database.can import Database
+
+from rigval.acquisition import recording_reader as reader
+from rigval.acquisition.raw_frames import RawFrames
+from rigval.acquisition.recording_format import SESSION_METADATA, DecodedBlock
+from rigval.acquisition.rotation import PREVIOUS_FILE_KEY, SEGMENT_KEY, SESSION_ID_KEY
+from rigval.base.errors import RigvalError
+
+RECORDING_SUFFIX = ".mcap"
+_NUMBERED = re.compile(r"(?P<stem>.*-)(?P<k>\d{4,})(?P<suffix>\.[^.]+)")
+
+
+@dataclass
+class Segment:
+    """One file of a session: its scan, session metadata and place in the session."""
+
+    path: Path
+    index: reader.RecordingIndex | None  # None: not readable (kept for a batch to report)
+    metadata: dict[str, str]  # the file's `session` record
+    number: int | None  # `segment` (None: a file the rotation did not write)
+    previous_file: str | None
+
+    @classmethod
+    def open(cls, path: str | Path) -> "Segment":
+        return cls.of(reader.scan(path))  # RigvalError for a file that is not a recording
+
+    @classmethod
+    def of(cls, index: reader.RecordingIndex) -> "Segment":
+        """The segment of a scanned file."""
+        meta = next((dict(m.metadata) for m in index.metadata if m.name == SESSION_METADATA),
+                    {})
+        number = meta.get(SEGMENT_KEY)
+        if number is not None and not number.isdigit():
+            raise RigvalError(f"{index.path}: session metadata segment={number!r} is not a "
+                              "number")
+        return cls(index.path, index, meta, int(number) if number is not None else None,
+                   meta.get(PREVIOUS_FILE_KEY))
+
+    def session_key(self) -> tuple:
+        """What the segments of one session share: the session id (files from before it:
+        start time and host); a file without a segment number is a session of its own."""
+        if self.number is None:
+            return ("file", str(self.path.resolve()))
+        if SESSION_ID_KEY in self.metadata:
+            return ("id", self.metadata[SESSION_ID_KEY])
+        return ("start", self.metadata.get("start_time"), self.metadata.get("host"))
+
+
+@dataclass
+class SessionFiles:
+    """The segments of one session in order, and the names of the missing ones."""
+
+    segments: list[Segment]
+    missing: list[str] = field(default_factory=list)
+
+    @property
+    def paths(self) -> list[Path]:
+        return [s.path for s in self.segments]
+
+    @property
+    def label(self) -> str:
+        return session_label(self.paths)
+
+    @property
+    def stem(self) -> str:
+        return session_stem(self.paths)
+
+    @property
+    def complete(self) -> bool:
+        """Every segment was closed properly."""
+        return all(s.index.complete for s in self.segments)
+
+    def metadata(self) -> dict[str, str]:
+        """The session's metadata (its first segment's, without the per-file keys)."""
+        meta = dict(self.segments[0].metadata)
+        for key in (SEGMENT_KEY, PREVIOUS_FILE_KEY):
+            meta.pop(key, None)
+        return meta
+
+    def gap_warnings(self) -> list[str]:
+        """One line per missing segment, for a report's warnings."""
+        return [f"segment file {name} is missing: the session has a gap there"
+                for name in self.missing]
+
+    def bus_dbcs(self) -> dict[str, Database]:
+        """Bus name -> DBC, from the first segment (every segment attaches the same)."""
+        return reader.bus_dbcs(self.segments[0].index)
+
+    def buses(self) -> list[str]:
+        """Raw-layer bus names in the order the segments declare them."""
+        return list(dict.fromkeys(name for s in self.segments
+                                  for name in s.index.raw_channels().values()))
+
+    def iter_blocks(self, bus: str | list[str] | None = None) -> Iterator[DecodedBlock]:
+        """The raw blocks of the whole session (of `bus`, if given), segment after segment."""
+        for s in self.segments:
+            yield from reader.iter_blocks(s.path, bus, s.index)
+
+    def iter_frames(self, bus: str | list[str] | None = None) -> Iterator[RawFrames]:
+        """The raw frames of each segment in turn (time-sorted within it; a block never
+        spans two files, so the parts follow each other in time)."""
+        for s in self.segments:
+            yield reader.read_raw(s.path, bus)
+
+
+def session_label(paths: Sequence[Path]) -> str:
+    """A session in messages: its one file, else its first file and how many follow."""
+    return str(paths[0]) if len(paths) == 1 else f"{paths[0]} (+{len(paths) - 1} segments)"
+
+
+def session_stem(paths: Sequence[Path]) -> str:
+    """A session's name: its file's stem; of several segments, the first one's stem without
+    its segment number."""
+    stem = Path(paths[0]).stem
+    m = _NUMBERED.fullmatch(Path(paths[0]).name)
+    return m["stem"].rstrip("-") if len(paths) > 1 and m else stem
+
+
+def find_recordings(paths: Sequence[str | Path]) -> list[Path]:
+    """Files as given, directories expanded to their *.mcap files (recursively, sorted), all
+    made absolute (a remote worker resolves relative paths from its own cwd), no repeats."""
+    out: list[Path] = []
+    for raw in paths:
+        p = Path(raw)
+        if p.is_dir():
+            found = sorted(f.absolute() for f in p.rglob(f"*{RECORDING_SUFFIX}") if f.is_file())
+            if not found:
+                raise RigvalError(f"no {RECORDING_SUFFIX} recordings in directory {p}")
+            out.extend(found)
+        elif p.is_file():
+            out.append(p.absolute())
+        else:
+            raise RigvalError(f"recording not found: {p}")
+    seen: set[Path] = set()
+    return [p for p in out if not (p.resolve() in seen or seen.add(p.resolve()))]
+
+
+def group_sessions(paths: Sequence[str | Path], allow_gaps: bool = False,
+                   keep_unreadable: bool = False) -> list[SessionFiles]:
+    """Every session among `paths` (files and directories), in the order of their first file;
+    a missing segment is a RigvalError naming its file unless `allow_gaps`. With
+    `keep_unreadable`, a file that is no recording is a session of its own (no scan)."""
+    groups: dict[tuple, list[Segment]] = {}
+    for path in find_recordings(paths):
+        try:
+            segment = Segment.open(path)
+        except RigvalError:
+            if not keep_unreadable:
+                raise
+            segment = Segment(path, None, {}, None, None)
+        groups.setdefault(segment.session_key(), []).append(segment)
+    return [_ordered(segments, allow_gaps) for segments in groups.values()]
+
+
+def open_session(paths: Sequence[str | Path] | str | Path, allow_gaps: bool = False
+                 ) -> SessionFiles:
+    """The one session that `paths` form: one file alone (read as it is, even a single
+    segment), or a directory / several files holding the segments of one session."""
+    paths = [paths] if isinstance(paths, str | Path) else list(paths)
+    if len(paths) == 1 and Path(paths[0]).is_file():
+        return SessionFiles([Segment.open(Path(paths[0]))])
+    sessions = group_sessions(paths, allow_gaps)
+    if len(sessions) > 1:
+        names = ", ".join(s.segments[0].path.name for s in sessions[:3])
+        raise RigvalError(f"{', '.join(map(str, paths))}: {len(sessions)} sessions, not one "
+                          f"(first files {names}{', ...' if len(sessions) > 3 else ''}): "
+                          "give one session's files, or use rigval batch")
+    return sessions[0]
+
+
+def _ordered(segments: list[Segment], allow_gaps: bool) -> SessionFiles:
+    """The segments by number, checked: no number twice, none missing from 1 on."""
+    if len(segments) == 1 and segments[0].number is None:
+        return SessionFiles(segments)
+    segments = sorted(segments, key=lambda s: s.number)
+    missing: list[str] = []
+    expected = 1
+    for i, s in enumerate(segments):
+        if i and s.number == segments[i - 1].number:
+            raise RigvalError(f"{s.path}: segment {s.number} of the session twice "
+                              f"(also {segments[i - 1].path.name})")
+        for k in range(expected, s.number):
+            missing.append(_segment_name(s, k))
+        expected = s.number + 1
+    if missing and not allow_gaps:
+        more = f" and {len(missing) - 1} more" if len(missing) > 1 else ""
+        raise RigvalError(f"segment file {missing[0]}{more} missing from the session in "
+                          f"{segments[0].path.parent} (--allow-gaps analyses the rest)")
+    return SessionFiles(segments, missing)
+
+
+def _segment_name(after: Segment, k: int) -> str:
+    """The file name of missing segment k, told by the segment after the gap: its
+    `previous_file` for k = number - 1, else its own name renumbered."""
+    if k == after.number - 1 and after.previous_file:
+        return after.previous_file
+    m = _NUMBERED.fullmatch(after.path.name)
+    return f"{m['stem']}{k:04d}{m['suffix']}" if m else f"segment {k}"
