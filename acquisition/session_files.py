@@ -210,3 +210,41 @@ def _segment_name(after: Segment, k: int) -> str:
         return after.previous_file
     m = _NUMBERED.fullmatch(after.path.name)
     return f"{m['stem']}{k:04d}{m['suffix']}" if m else f"segment {k}"
+
+
+def summarize_session(session: SessionFiles, max_gaps: int = 10) -> dict:
+    """`rigval info` of a session: its files, missing segments, time span and per-bus totals,
+    and each segment's own summary (`recording_info.summarize`)."""
+    from rigval.acquisition.recording_info import summarize
+
+    parts = [summarize(p, max_gaps) for p in session.paths]
+    starts = [s["start_ns"] for s in parts if s["start_ns"] is not None]
+    ends = [s["end_ns"] for s in parts if s["end_ns"] is not None]
+    totals: dict[str, dict[str, int]] = {}
+    for s in parts:
+        for bus, b in s["buses"].items():
+            t = totals.setdefault(bus, {"frames": 0, "error_frames": 0, "lost_frames": 0})
+            for key in t:
+                t[key] += int(b[key])
+    return {
+        "session": session.label, "files": [str(p) for p in session.paths],
+        "missing_files": list(session.missing), "closed_cleanly": session.complete,
+        "start_ns": min(starts, default=None), "end_ns": max(ends, default=None),
+        "duration_s": (max(ends) - min(starts)) / 1e9 if starts else None,
+        "buses": totals, "metadata": session.metadata(), "segments": parts,
+    }
+
+
+def format_session_summary(s: dict) -> str:
+    """Human-readable form of `summarize_session()`: the session, then every segment."""
+    from rigval.acquisition.recording_info import format_summary
+
+    lines = [f"session of {len(s['files'])} files ({s['session']}), "
+             + ("closed cleanly" if s["closed_cleanly"] else "NOT all closed cleanly")
+             + ("" if s["duration_s"] is None else f", duration {s['duration_s']:.3f} s")]
+    lines += [f"missing segment file: {name}" for name in s["missing_files"]]
+    lines += [f"bus {bus}: {t['frames']} frames, {t['error_frames']} error frames, "
+              f"{t['lost_frames']} lost (all segments)" for bus, t in s["buses"].items()]
+    for part in s["segments"]:
+        lines += ["", format_summary(part)]
+    return "\n".join(lines)

@@ -1,6 +1,6 @@
 """Batch validation: analyse many recordings in parallel on Dask, one report folder each.
 
-Each task analyses one recording and writes its reports inside the worker, returning only a
+Each task analyses one session (a recording, or the rotated segments of one) and writes its reports inside the worker, returning only a
 small summary row, so nothing large crosses the network. A recording that fails to analyse
 becomes an ERROR row; it never stops the batch. Paths go to the workers absolute (criteria
 are read here); with a remote `--scheduler`, the recordings and OUT must be on a file system
@@ -25,9 +25,9 @@ from rigval.analysis.reports.criteria import FAIL, Criterion, CriterionResult, l
 from rigval.base.errors import RigvalError
 
 ERROR = "ERROR"
-RECORDING_SUFFIX = ".mcap"
 
-AnalyzeFn = Callable[[Path], Any]
+Session = Path | tuple[Path, ...]  # one recording file, or the segments of one session
+AnalyzeFn = Callable[[Session], Any]
 
 
 @dataclass
@@ -52,31 +52,31 @@ class BatchOutcome:
         return 1 if any(s.row["status"] in (FAIL, ERROR) for s in self.sessions) else 0
 
 
-def expand_paths(paths: Sequence[str | Path]) -> list[Path]:
-    """Files as given, directories expanded to their *.mcap files (recursively, sorted), all
-    made absolute: the workers of a remote cluster resolve relative paths from their own cwd."""
-    out: list[Path] = []
-    for raw in paths:
-        p = Path(raw)
-        if p.is_dir():
-            found = sorted(f.absolute() for f in p.rglob(f"*{RECORDING_SUFFIX}") if f.is_file())
-            if not found:
-                raise RigvalError(f"no {RECORDING_SUFFIX} recordings in directory {p}")
-            out.extend(found)
-        elif p.is_file():
-            out.append(p.absolute())
-        else:
-            raise RigvalError(f"recording not found: {p}")
-    seen: set[Path] = set()
-    return [p for p in out if not (p.resolve() in seen or seen.add(p.resolve()))]
+def expand_paths(paths: Sequence[str | Path]) -> list[Session]:
+    """The sessions among files and directories (searched recursively for *.mcap), paths
+    absolute (remote workers resolve relative ones from their own cwd): a recording file as
+    its Path, the rotated segments of one session together as a tuple of Paths."""
+    from rigval.acquisition.session_files import group_sessions
+
+    # gaps and unreadable files become that session's ERROR row, in its worker
+    sessions = group_sessions(paths, allow_gaps=True, keep_unreadable=True)
+    return [s.paths[0] if len(s.paths) == 1 and not s.missing else tuple(s.paths)
+            for s in sessions]
 
 
-def session_names(paths: Sequence[Path]) -> list[str]:
-    """A unique, file-system-safe folder name per recording: its stem, -2, -3 on clashes."""
+def _files(session: Session) -> list[Path]:
+    return [session] if isinstance(session, Path) else list(session)
+
+
+def session_names(paths: Sequence[Session]) -> list[str]:
+    """A unique, file-system-safe folder name per session: its stem (of a rotated session,
+    without the segment number), -2, -3 on clashes."""
+    from rigval.acquisition.session_files import session_stem
+
     names: list[str] = []
     used: set[str] = set()
     for p in paths:
-        base = re.sub(r"[^A-Za-z0-9._-]+", "_", p.stem) or "session"
+        base = re.sub(r"[^A-Za-z0-9._-]+", "_", session_stem(_files(p))) or "session"
         name, i = base, 1
         while name in used:
             i += 1
@@ -86,32 +86,32 @@ def session_names(paths: Sequence[Path]) -> list[str]:
     return names
 
 
-def longest_first(paths: Sequence[Path], names: Sequence[str]) -> list[tuple[Path, str]]:
-    """(path, name) pairs, largest file first: the order to start the analyses in.
+def longest_first(paths: Sequence[Session], names: Sequence[str]) -> list[tuple[Session, str]]:
+    """(session, name) pairs, largest first (all its files): the order to start them in.
 
     Analysis time grows with a recording's length, and so does its size; starting the longest
     first leaves the short ones to fill the workers at the end (longest-processing-time-first
     scheduling) instead of one long analysis running on alone after the others finished.
     """
     pairs = list(zip(paths, names, strict=True))
-    return sorted(pairs, key=lambda pn: -pn[0].stat().st_size)
+    return sorted(pairs, key=lambda pn: -sum(f.stat().st_size for f in _files(pn[0])))
 
 
-def _default_analyze(path: Path) -> Any:
+def _default_analyze(session: Session) -> Any:
     from rigval.analysis.pipeline import analyze_recording
 
-    return analyze_recording(path, sim="auto")
+    return analyze_recording(_files(session), sim="auto")
 
 
 def summary_row(
-    name: str, path: Path, report: dict[str, Any], verdict: str, failed: list[str]
+    name: str, path: Session, report: dict[str, Any], verdict: str, failed: list[str]
 ) -> dict[str, Any]:
     """The summary table's columns for one analysed session (report = written report.json)."""
     energy = report.get("energy") or {}
     j2951 = report.get("j2951") or {}
     row: dict[str, Any] = {
         "session": name,
-        "recording": str(path),
+        "recording": _label(path),
         "status": verdict,
         "cycle": report.get("cycle") or (report.get("metadata") or {}).get("cycle"),
         "schedule": report.get("schedule") or (report.get("metadata") or {}).get("schedule"),
@@ -136,13 +136,13 @@ def summary_row(
 
 
 def process_recording(
-    path: Path,
+    path: Session,
     name: str,
     out_dir: Path,
     criteria: list[Criterion],
     analyze: AnalyzeFn | None = None,
 ) -> SessionOutcome:
-    """Analyse one recording and write its reports into out_dir/name (runs on a worker).
+    """Analyse one session and write its reports into out_dir/name (runs on a worker).
 
     Any exception becomes an ERROR outcome carrying its message.
     """
@@ -151,7 +151,7 @@ def process_recording(
     start = time.perf_counter()
     session_dir = Path(out_dir) / name
     try:
-        result = (analyze or _default_analyze)(Path(path))
+        result = (analyze or _default_analyze)(path)
         outcome = write_reports(result, session_dir, criteria)
         row = summary_row(name, path, outcome.report, outcome.verdict, outcome.failed)
         row["elapsed_s"] = time.perf_counter() - start
@@ -164,16 +164,23 @@ def process_recording(
         return error_outcome(name, path, message, time.perf_counter() - start)
 
 
-def error_outcome(name: str, path: Path, message: str, elapsed_s: float = 0.0) -> SessionOutcome:
+def error_outcome(name: str, path: Session, message: str, elapsed_s: float = 0.0
+                  ) -> SessionOutcome:
     row = {
         "session": name,
-        "recording": str(path),
+        "recording": _label(path),
         "status": ERROR,
         "error": message,
         "elapsed_s": elapsed_s,
         "report_dir": name,
     }
     return SessionOutcome(row, [], message)
+
+
+def _label(session: Session) -> str:
+    from rigval.acquisition.session_files import session_label
+
+    return session_label(_files(session))
 
 
 def _client(workers: int, scheduler: str | None):
@@ -273,7 +280,7 @@ def run_batch(
         # while another one idles at the end of the batch (work stealing moves them late).
         todo = deque(longest_first(recordings, names))
         running = as_completed()
-        futures: dict[Any, tuple[Path, str]] = {}
+        futures: dict[Any, tuple[Session, str]] = {}
 
         def start_next() -> None:
             for _ in range(min(_threads(client) - running.count(), len(todo))):

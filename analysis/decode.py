@@ -6,8 +6,6 @@ A signal absent from a frame (another multiplexer page, or a frame too short to 
 NaN in a float column and <NA> in an integer one; value tables stay integer codes.
 """
 
-from pathlib import Path
-
 import numpy as np
 import pandas as pd
 from cantools.database.can import Database
@@ -55,23 +53,28 @@ def decode_frames(
 
 
 def decode_recording(
-    path: str | Path, *, bus: str | None = None, db: Database | None = None, index=None
+    path, *, bus: str | None = None, db: Database | None = None, index=None
 ) -> dict[str, pd.DataFrame]:
-    """Decode a rigval recording (a truncated one too) with the DBC embedded for each bus
-    (or `db`). Keys are message names; with several decoded buses, "bus/message"."""
-    from rigval.acquisition import recording_reader as reader
+    """Decode a rigval recording (a truncated one too) - a file, or the segments of one
+    session (`rigval.acquisition.session_files.SessionFiles`) on one time base - with the DBC
+    embedded for each bus (or `db`). Keys are message names; with several decoded buses,
+    "bus/message"."""
+    from rigval.acquisition.session_files import Segment, SessionFiles, open_session
 
-    index = index or reader.scan(path)
+    if isinstance(path, SessionFiles):
+        session = path
+    else:
+        session = SessionFiles([Segment.of(index)]) if index is not None else open_session(path)
     if db is not None:
-        buses = [bus] if bus is not None else list(dict.fromkeys(index.raw_channels().values()))
+        buses = [bus] if bus is not None else session.buses()
         dbcs = dict.fromkeys(buses, db)
     else:
-        dbcs = reader.bus_dbcs(index)
+        dbcs = session.bus_dbcs()
         if bus is not None:
             if bus not in dbcs:
-                raise RigvalError(f"{path}: no DBC for bus {bus!r}")
+                raise RigvalError(f"{session.label}: no DBC for bus {bus!r}")
             dbcs = {bus: dbcs[bus]}
-    blocks = reader.read_blocks(path, None, index)
+    blocks = list(session.iter_blocks())  # the whole session: decode_blocks joins a bus's
     t0_ns = min((int(b.timestamp_ns[0]) for b in blocks if b.length.size), default=0)
     out: dict[str, pd.DataFrame] = {}
     for name, bus_db in dbcs.items():

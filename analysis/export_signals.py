@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from rigval.acquisition.dbc import canonical_names
-from rigval.acquisition.recording_reader import read_bus_dbcs
+from rigval.acquisition.session_files import open_session
 from rigval.acquisition.signal_decoder import signal_kind
 from rigval.analysis.align import resample_signal
 from rigval.analysis.decode import decode_recording
@@ -24,22 +24,24 @@ from rigval.base.errors import RigvalError
 SUFFIXES = (".parquet", ".csv")
 
 
-def signal_series(recording: str | Path, names: str = "dbc", bus: str | None = None
+def signal_series(recording, names: str = "dbc", bus: str | None = None
                   ) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, str]]:
-    """Column name -> (timestamp_ns, time_s, values, kind) of every decoded signal."""
+    """Column name -> (timestamp_ns, time_s, values, kind) of every decoded signal of a
+    recording (a file, or a directory / the files of one session)."""
     if names not in ("dbc", "canonical"):
         raise RigvalError(f"names must be 'dbc' or 'canonical', got {names!r}")
-    dbcs = read_bus_dbcs(recording)
+    session = open_session(recording)
+    dbcs = session.bus_dbcs()
     if not dbcs:
-        raise RigvalError(f"{recording}: no DBC attached, nothing to decode (use rigval "
+        raise RigvalError(f"{session.label}: no DBC attached, nothing to decode (use rigval "
                           "import --dbc to add one)")
     if bus is not None and bus not in dbcs:
-        raise RigvalError(f"{recording}: no DBC for bus {bus!r} (buses: {', '.join(dbcs)})")
+        raise RigvalError(f"{session.label}: no DBC for bus {bus!r} (buses: {', '.join(dbcs)})")
     out = {}
     for bus_name, db in dbcs.items():
         if bus is not None and bus_name != bus:
             continue
-        decoded = decode_recording(recording, bus=bus_name, db=db)
+        decoded = decode_recording(session, bus=bus_name, db=db)
         canon = canonical_names(db) if names == "canonical" else {}
         prefix = f"{bus_name}." if len(dbcs) > 1 and bus is None else ""
         for message in db.messages:
@@ -53,7 +55,7 @@ def signal_series(recording: str | Path, names: str = "dbc", bus: str | None = N
                 out[prefix + name] = (df["timestamp_ns"].to_numpy()[ok],
                                       df["time_s"].to_numpy()[ok], y[ok], signal_kind(sig))
     if not out:
-        raise RigvalError(f"{recording}: no frame matches the attached DBC")
+        raise RigvalError(f"{session.label}: no frame matches the attached DBC")
     return out
 
 

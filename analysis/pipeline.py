@@ -504,26 +504,29 @@ def _read_sim(sim: SimSource, metadata: dict, vehicle, warnings: list[str]):
     return frame, f"file:{path}"
 
 
-def read_rig_signals(path: str | Path, warnings: list[str]) -> tuple[Series, dict, dict]:
-    """Decode a recording into canonical rig series, its session metadata, and file facts."""
-    from rigval.acquisition import recording_reader as reader
+def read_rig_signals(path, warnings: list[str], allow_gaps: bool = False
+                     ) -> tuple[Series, dict, dict]:
+    """Decode a recording - a file, a directory or the files of one session (its rotated
+    segments, continuity checked; `allow_gaps` reads past a missing one and warns) - into
+    canonical rig series, its session metadata, and file facts. Each canonical signal is
+    taken from the bus that carries it (the first such bus)."""
+    from rigval.acquisition.session_files import open_session
     from rigval.analysis.decode import canonical_series, decode_recording
 
-    p = Path(path)
-    if not p.is_file():
-        raise RigvalError(f"recording not found: {p}")
-    index = reader.scan(p)  # RigvalError for a file that is not a recording
-    dbcs = reader.bus_dbcs(index)
+    files = open_session(path, allow_gaps)  # RigvalError for a file that is not a recording
+    warnings.extend(files.gap_warnings())
+    dbcs = files.bus_dbcs()
     if not dbcs:
-        raise RigvalError(f"{p}: no DBC attached to any bus, nothing can be decoded")
-    meta = {m.name: dict(m.metadata) for m in index.metadata}
-    session = meta.get("session", {})
+        raise RigvalError(f"{files.label}: no DBC attached to any bus, nothing can be decoded")
+    session = files.metadata()
     if not session:
         warnings.append("recording has no session metadata: cycle, schedule and vehicle unknown")
+    decoded_all = decode_recording(files)  # "bus/message" keys when several buses
     series: Series = {}
     frames = 0
     for bus, db in dbcs.items():
-        decoded = decode_recording(p, bus=bus, db=db, index=index)
+        decoded = ({k.removeprefix(f"{bus}/"): v for k, v in decoded_all.items()
+                    if k.startswith(f"{bus}/")} if len(dbcs) > 1 else decoded_all)
         frames += sum(len(df) for df in decoded.values())
         for name, (t, y) in canonical_series(decoded, db).items():
             if name in series:
@@ -531,21 +534,25 @@ def read_rig_signals(path: str | Path, warnings: list[str]) -> tuple[Series, dic
                 continue
             series[name] = (t, y)
     info = {
-        "path": str(p),
+        "path": str(files.paths[0]),
         "decoded_frames": frames,
         "buses": list(dbcs),
-        "truncated": not index.complete,
+        "truncated": not files.complete,
     }
+    if len(files.paths) > 1 or files.missing:
+        info.update(files=[str(p) for p in files.paths], missing_files=files.missing)
     return series, session, info
 
 
 def analyze_recording(
-    path: str | Path, sim: SimSource = "auto", vehicle: str | Path | None = None
+    path, sim: SimSource = "auto", vehicle: str | Path | None = None, *,
+    allow_gaps: bool = False,
 ) -> AnalysisResult:
-    """Analyse one recording against a simulation ("auto": run the simulator on the
-    cycle/schedule in the recording's metadata; a parquet path; a DataFrame; or None)."""
+    """Analyse one recording (a file, or a directory / the files of one rotated session)
+    against a simulation ("auto": run the simulator on the cycle/schedule in the recording's
+    metadata; a parquet path; a DataFrame; or None)."""
     warnings: list[str] = []
-    series, session, info = read_rig_signals(path, warnings)
+    series, session, info = read_rig_signals(path, warnings, allow_gaps)
     missing = [s for s in RATED_SIGNALS if s not in series]
     if missing:
         warnings.append(f"recording lacks {', '.join(missing)}")

@@ -1,7 +1,10 @@
 """`rigval export --to FMT`: a recording's raw frames into another tool's CAN log format
 (python-can writers; MF4 through asammdf), written to a temporary file and renamed."""
 
+import itertools
 import os
+from collections.abc import Iterable
+from dataclasses import replace
 from pathlib import Path
 
 import can
@@ -10,7 +13,7 @@ from rigval.acquisition.interchange.formats import FORMATS, format_of, losses
 from rigval.acquisition.interchange.messages import quiet_python_can, to_messages
 from rigval.acquisition.interchange.mf4_frames import write_mf4
 from rigval.acquisition.raw_frames import FLAG_ERROR, FLAG_FD, FLAG_REMOTE, RawFrames
-from rigval.acquisition.recording_reader import read_raw
+from rigval.acquisition.session_files import open_session
 from rigval.base.errors import RigvalError
 
 BLOCK = 65536  # Messages built at a time
@@ -36,40 +39,53 @@ def _writer(path: Path, key: str):
     return can.TRCWriter(str(path))
 
 
-def write_frames(path: str | Path, frames: RawFrames, key: str) -> None:
-    """Write `frames` to `path` in format `key` (what the format cannot hold: `losses`)."""
+def write_frames(path: str | Path, frames: RawFrames | Iterable[RawFrames], key: str) -> None:
+    """Write `frames` (or its parts one after another, e.g. a session's segments) to `path`
+    in format `key` (what the format cannot hold: `losses`). MF4 joins the parts first."""
     path = Path(path)
+    parts = [frames] if isinstance(frames, RawFrames) else frames
     if key == "mf4":
-        write_mf4(path, frames)
+        write_mf4(path, RawFrames.concat(list(parts)))
         return
-    if key == "trc":  # the TRC writer cannot write FD, error or remote frames
-        frames = frames.take((frames.flags & (FLAG_FD | FLAG_ERROR | FLAG_REMOTE)) == 0)
     writer = _writer(path, key)
     try:
         with quiet_python_can():
-            for lo in range(0, len(frames), BLOCK):
-                for msg in to_messages(frames.take(slice(lo, lo + BLOCK))):
-                    writer.on_message_received(msg)
+            for part in parts:
+                if key == "trc":  # the TRC writer cannot write FD, error or remote frames
+                    part = part.take((part.flags & (FLAG_FD | FLAG_ERROR | FLAG_REMOTE)) == 0)
+                for lo in range(0, len(part), BLOCK):
+                    for msg in to_messages(part.take(slice(lo, lo + BLOCK))):
+                        writer.on_message_received(msg)
     finally:
         writer.stop()
 
 
-def export_raw(recording: str | Path, out: str | Path, to: str | None = None,
+def export_raw(recording, out: str | Path, to: str | None = None,
                bus: str | None = None) -> tuple[Path, list[str]]:
-    """Export the raw frames of `recording` (one bus or all) to `out`; returns the path and
+    """Export the raw frames (one bus or all) of `recording` - a file, or a directory / the
+    files of one session, written segment after segment - to `out`; returns the path and
     what the format could not keep."""
     out = Path(out)
     key = format_of(out, to)
     if not out.parent.is_dir():
         raise RigvalError(f"output directory does not exist: {out.parent}")
-    frames = read_raw(recording, bus)
-    if len(frames) == 0:
-        raise RigvalError(f"{recording}: no raw frames to export")
+    session = open_session(recording)
+    segments = session.iter_frames(bus)
+    first = next((f for f in segments if len(f)), None)
+    if first is None:
+        raise RigvalError(f"{session.label}: no raw frames to export")
+    counted: list[RawFrames] = []  # every part without its payload bytes: what losses counts
+
+    def parts():
+        for frames in itertools.chain([first], segments):
+            counted.append(replace(frames, data=frames.data[:, :0]))
+            yield frames
+
     part = out.with_name(out.name + ".part" + FORMATS[key].suffix)
     try:
-        write_frames(part, frames, key)
+        write_frames(part, parts(), key)
         os.replace(part, out)
     except BaseException:
         part.unlink(missing_ok=True)
         raise
-    return out, losses(frames, key)
+    return out, losses(RawFrames.concat(counted), key)

@@ -6,7 +6,10 @@ ORDER = 40
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("file", metavar="FILE.mcap", help="recording")
+    parser.add_argument("paths", nargs="+", metavar="PATH",
+                        help="recording, or a directory / the files of one rotated session")
+    parser.add_argument("--allow-gaps", action="store_true",
+                        help="analyse a session with a missing segment (gap in the warnings)")
     parser.add_argument(
         "--sim",
         default="auto",
@@ -16,7 +19,8 @@ def add_arguments(parser) -> None:
     )
     parser.add_argument("--vehicle", metavar="FILE", help="vehicle TOML (default: shipped C70GB)")
     parser.add_argument(
-        "--out", metavar="DIR", help="output directory (default: FILE without .mcap)"
+        "--out", metavar="DIR", help="output directory (default: FILE without .mcap; for a "
+        "session, its first file's name without the segment number)"
     )
     parser.add_argument(
         "--criteria",
@@ -32,14 +36,18 @@ def run(args) -> int:
     import sys
     from pathlib import Path
 
+    from rigval.acquisition.session_files import session_stem
     from rigval.analysis.pipeline import analyze_recording, json_safe, write_aligned
     from rigval.analysis.reports import load_criteria, write_reports
 
     sim = None if args.sim == "none" else args.sim
     criteria = load_criteria(args.criteria)  # a bad criteria file fails before the long work
-    sys.stderr.write(f"analysing {args.file} (sim: {args.sim}) ...\n")
-    result = analyze_recording(args.file, sim=sim, vehicle=args.vehicle)
-    out = Path(args.out) if args.out else Path(args.file).with_suffix("")
+    sys.stderr.write(f"analysing {' '.join(args.paths)} (sim: {args.sim}) ...\n")
+    result = analyze_recording(args.paths, sim=sim, vehicle=args.vehicle,
+                               allow_gaps=args.allow_gaps)
+    recording = result.report["recording"]
+    files = [Path(p) for p in recording.get("files", [recording["path"]])]
+    out = Path(args.out) if args.out else files[0].parent / session_stem(files)
     outcome = write_reports(result, out, criteria, junit_path=args.junit)
     paths = [*outcome.paths.values(), write_aligned(result, out)]
     for warning in result.warnings:

@@ -6,7 +6,8 @@ ORDER = 41
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("recording", metavar="FILE.mcap")
+    parser.add_argument("recording", nargs="+", metavar="PATH",
+                        help="recording, or a directory / the files of one rotated session")
     parser.add_argument("-o", "--out", required=True, metavar="OUT",
                         help="output file (format from --to or the suffix)")
     what = parser.add_mutually_exclusive_group()

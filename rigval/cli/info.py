@@ -1,4 +1,4 @@
-"""`rigval info`: what a recording holds."""
+"""`rigval info`: what a recording (or the segments of one session) holds."""
 
 NAME = "info"
 HELP = "show a recording's buses, frames per bus and ID, decoded channels, metadata, gaps"
@@ -6,7 +6,9 @@ ORDER = 40
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("file", metavar="FILE.mcap", help="recording")
+    parser.add_argument("paths", nargs="+", metavar="PATH",
+                        help="recording, or a directory / the files of one rotated session "
+                        "(missing segments are listed)")
     parser.add_argument("--json", action="store_true", help="print JSON")
 
 
@@ -14,7 +16,16 @@ def run(args) -> int:
     import json
 
     from rigval.acquisition.recording_info import format_summary, summarize
+    from rigval.acquisition.session_files import (
+        format_session_summary,
+        open_session,
+        summarize_session,
+    )
 
-    summary = summarize(args.file)
-    print(json.dumps(summary, indent=2) if args.json else format_summary(summary))
+    session = open_session(args.paths, allow_gaps=True)  # shows the missing ones
+    if len(session.paths) == 1 and not session.missing:
+        summary, text = summarize(session.paths[0]), format_summary
+    else:
+        summary, text = summarize_session(session), format_session_summary
+    print(json.dumps(summary, indent=2) if args.json else text(summary))
     return 0

@@ -22,8 +22,13 @@ def add_arguments(parser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     parser.add_argument("--duration", type=float, metavar="S",
                         help="stop after S s of rig time (default: the whole cycle)")
-    parser.add_argument("--out", metavar="FILE.mcap",
+    parser.add_argument("--out", metavar="FILE.mcap|DIR/",
                         help="record directly into this file (no bus, deterministic)")
+    parser.add_argument("--rotate-s", type=float, metavar="S",
+                        help="with --out: segments of S s of rig time, by the logger's rotation")
+    parser.add_argument("--two-buses", action="store_true",
+                        help="powertrain messages on bus pt, dyno and supply on bus dyno "
+                        "(live: channels CHANNEL-pt and CHANNEL-dyno, virtual interface)")
     parser.add_argument("--decoded", action="store_true",
                         help="with --out: also write the decoded layer")
     parser.add_argument("--error-rate", type=float, metavar="PER_S",
@@ -42,7 +47,9 @@ def rig_config(args):
 
     from rigval.acquisition.virtual_rig import RigConfig
 
-    changes = {"seed": args.seed}
+    from rigval.acquisition.virtual_rig import TWO_BUSES
+
+    changes = {"seed": args.seed, "message_buses": dict(TWO_BUSES) if args.two_buses else {}}
     for flag, key in (("error_rate", "error_frames_per_s"), ("loss_rate", "lost_frame_probability"),
                       ("drift_ppm", "clock_drift_ppm"), ("offset", "clock_offset_s")):
         value = getattr(args, flag)
@@ -60,31 +67,60 @@ def run(args) -> int:
     import time
     from pathlib import Path
 
-    from rigval.acquisition.replay import needs_fd, open_send_bus, send_frames
-    from rigval.acquisition.virtual_rig import FIXTURE_START_NS, build_run, record_direct
+    from rigval.acquisition.replay import SendStats, needs_fd, open_send_bus, send_frames
+    from rigval.acquisition.virtual_rig import (
+        FIXTURE_START_NS,
+        build_run,
+        record_direct,
+        record_rotated,
+    )
+    from rigval.base.errors import RigvalError
 
     config = rig_config(args)
     start_ns = FIXTURE_START_NS if args.out else time.time_ns()
     run_ = build_run(args.cycle, args.schedule, args.vehicle, config, start_ns, args.duration)
     stats = run_.traffic.stats
+    if args.rotate_s is not None and not args.out:
+        raise RigvalError("--rotate-s needs --out")
     if args.out:
-        path = record_direct(Path(args.out), run_, decode=args.decoded)
+        if args.rotate_s is not None:
+            files = record_rotated(Path(args.out), run_, args.rotate_s, decode=args.decoded)
+            where = f"{len(files)} segments in {files[0].parent}"
+        else:
+            where = str(record_direct(Path(args.out), run_, decode=args.decoded))
         sys.stderr.write(f"rigval rig: {stats['frames']} frames ({stats['error_frames']} error "
-                         f"frames, {stats['lost_frames']} lost) written to {path}\n")
+                         f"frames, {stats['lost_frames']} lost) written to {where}\n")
         return 0
     frames = run_.traffic.frames
-    bus = open_send_bus(args.interface, args.channel, fd=needs_fd(frames),
-                        preserve_timestamps=True)
+    names = frames.bus_names
+    if len(names) > 1 and args.interface != "virtual":
+        raise RigvalError("--two-buses live needs --interface virtual (a channel per bus)")
+    channels = [args.channel] if len(names) == 1 else [f"{args.channel}-{n}" for n in names]
+    buses = [open_send_bus(args.interface, ch, fd=needs_fd(frames), preserve_timestamps=True)
+             for ch in channels]
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    results = {}
+
+    def send(i: int) -> None:  # one paced sender per bus; frames keep their rig-time stamps
+        part = frames if len(names) == 1 else frames.take(frames.bus == i)
+        results[i] = send_frames(buses[i], part, speed=args.speed, stop=stop,
+                                 status=not args.quiet and i == 0, label="rigval rig")
+
+    threads = [threading.Thread(target=send, args=(i,)) for i in range(len(buses))]
     try:
-        sent = send_frames(bus, frames, speed=args.speed, stop=stop, status=not args.quiet,
-                           label="rigval rig")
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
     finally:
-        bus.shutdown()
+        for bus in buses:
+            bus.shutdown()
+    sent = SendStats(sent=sum(r.sent for r in results.values()),
+                     skipped=sum(r.skipped for r in results.values()))
     sys.stderr.write(f"rigval rig: {sent.sent} frames sent on {args.interface} "
-                     f"{args.channel} ({run_.plant.cycle.name}, {run_.plant.schedule.name}, "
+                     f"{', '.join(channels)} ({run_.plant.cycle.name}, {run_.plant.schedule.name}, "
                      f"seed {config.seed}, x{args.speed:g}); {stats['lost_frames']} frames "
                      f"dropped as lost, {sent.skipped} refused by the interface\n")
     return 0

@@ -74,6 +74,17 @@ def test_regenerated_fixture_is_byte_identical(tmp_path):
 
 
 @pytest.mark.slow
+def test_regenerated_session_fixture_is_byte_identical(tmp_path):
+    """The rotated two-bus session: the same segment files, byte for byte."""
+    folder = _make_fixtures_module().make("ece3-pt-dyno", tmp_path)
+    stored = RECORDINGS / "ece3-pt-dyno"
+    fresh = {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in folder.glob("*.mcap")}
+    assert len(fresh) == 4
+    assert fresh == {p.name: hashlib.sha256(p.read_bytes()).hexdigest()
+                     for p in stored.glob("*.mcap")}, "regenerate: python recordings/make_fixtures.py"
+
+
+@pytest.mark.slow
 def test_analysis_runs_on_a_fixture():
     from rigval.analysis.pipeline import analyze_recording
 
