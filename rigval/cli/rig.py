@@ -45,9 +45,7 @@ def rig_config(args):
     """RigConfig from the command line (only the options given change the defaults)."""
     from dataclasses import replace
 
-    from rigval.acquisition.virtual_rig import RigConfig
-
-    from rigval.acquisition.virtual_rig import TWO_BUSES
+    from rigval.acquisition.virtual_rig import TWO_BUSES, RigConfig
 
     changes = {"seed": args.seed, "message_buses": dict(TWO_BUSES) if args.two_buses else {}}
     for flag, key in (("error_rate", "error_frames_per_s"), ("loss_rate", "lost_frame_probability"),
