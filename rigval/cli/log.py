@@ -64,8 +64,8 @@ def _positive(value, flag: str):
 def _live_view(target: str, buses):
     """A rigval.acquisition.live_view.RerunLiveSink for the buses that have a DBC."""
     from rigval.acquisition.dbc import load_dbc_texts
-    from rigval.acquisition.live_view import RerunLiveSink
     from rigval.base.errors import RigvalError
+    from rigval.acquisition.live_view import RerunLiveSink
 
     dbs = {}
     for bus in buses:
