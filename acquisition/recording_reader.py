@@ -316,20 +316,24 @@ def _raw_channel_ids(index: RecordingIndex, bus) -> dict[int, str]:
     return {cid: name for cid, name in raw.items() if name in wanted}
 
 
-def read_blocks(path: str | Path, bus: str | list[str] | None = None,
-                index: RecordingIndex | None = None) -> list[DecodedBlock]:
-    """Every raw block (of `bus`, if given) in file order."""
+def iter_blocks(path: str | Path, bus: str | list[str] | None = None,
+                index: RecordingIndex | None = None) -> Iterator[DecodedBlock]:
+    """The raw blocks (of `bus`, if given) one at a time in file order: memory bounded by
+    the chunks decompressed ahead."""
     index = index or scan(path)
     channels = _raw_channel_ids(index, bus)
     where = str(index.path)
-    blocks = []
-    frames = dict.fromkeys(channels.values(), 0)
+    index.frames_read.update(dict.fromkeys(channels.values(), 0))
     for cid, _, payload in iter_chunk_messages(index, set(channels)):
         block = DecodedBlock(bytes(payload), where)
-        frames[channels[cid]] += block.length.size
-        blocks.append(block)
-    index.frames_read.update(frames)
-    return blocks
+        index.frames_read[channels[cid]] += block.length.size
+        yield block
+
+
+def read_blocks(path: str | Path, bus: str | list[str] | None = None,
+                index: RecordingIndex | None = None) -> list[DecodedBlock]:
+    """Every raw block (of `bus`, if given) in file order."""
+    return list(iter_blocks(path, bus, index))
 
 
 def read_raw(path: str | Path | BinaryIO, bus: str | list[str] | None = None, *,

@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from rigval.acquisition.dbc import canonical_names
-from rigval.acquisition.recording_reader import bus_dbcs, scan
+from rigval.acquisition.session_files import open_session
 from rigval.acquisition.signal_decoder import signal_kind
 from rigval.analysis.align import resample_signal
 from rigval.analysis.decode import decode_recording
@@ -24,24 +24,24 @@ from rigval.base.errors import RigvalError
 SUFFIXES = (".parquet", ".csv")
 
 
-def signal_series(recording: str | Path, names: str = "dbc", bus: str | None = None, *,
-                  index=None) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, str]]:
-    """Column name -> (timestamp_ns, time_s, values, kind) of every decoded signal.
-    `index`: the recording scanned already (`scan`)."""
+def signal_series(recording, names: str = "dbc", bus: str | None = None
+                  ) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, str]]:
+    """Column name -> (timestamp_ns, time_s, values, kind) of every decoded signal of a
+    recording (a file, a directory / the files of one session, or an opened SessionFiles)."""
     if names not in ("dbc", "canonical"):
         raise RigvalError(f"names must be 'dbc' or 'canonical', got {names!r}")
-    index = index or scan(recording)
-    dbcs = bus_dbcs(index)
+    session = open_session(recording)
+    dbcs = session.bus_dbcs()
     if not dbcs:
-        raise RigvalError(f"{recording}: no DBC attached, nothing to decode (use rigval "
+        raise RigvalError(f"{session.label}: no DBC attached, nothing to decode (use rigval "
                           "import --dbc to add one)")
     if bus is not None and bus not in dbcs:
-        raise RigvalError(f"{recording}: no DBC for bus {bus!r} (buses: {', '.join(dbcs)})")
+        raise RigvalError(f"{session.label}: no DBC for bus {bus!r} (buses: {', '.join(dbcs)})")
     out = {}
     for bus_name, db in dbcs.items():
         if bus is not None and bus_name != bus:
             continue
-        decoded = decode_recording(recording, bus=bus_name, db=db, index=index)
+        decoded = decode_recording(session, bus=bus_name, db=db)
         canon = canonical_names(db) if names == "canonical" else {}
         prefix = f"{bus_name}." if len(dbcs) > 1 and bus is None else ""
         for message in db.messages:
@@ -55,7 +55,7 @@ def signal_series(recording: str | Path, names: str = "dbc", bus: str | None = N
                 out[prefix + name] = (df["timestamp_ns"].to_numpy()[ok],
                                       df["time_s"].to_numpy()[ok], y[ok], signal_kind(sig))
     if not out:
-        raise RigvalError(f"{recording}: no frame matches the attached DBC")
+        raise RigvalError(f"{session.label}: no frame matches the attached DBC")
     return out
 
 
@@ -80,17 +80,16 @@ def signals_wide(series, raster_s: float) -> pd.DataFrame:
     return pd.DataFrame(columns)
 
 
-def export_signals(recording: str | Path, out: str | Path, raster_s: float | None = None,
-                   names: str = "dbc", bus: str | None = None, *, index=None
-                   ) -> tuple[Path, pd.DataFrame]:
-    """Write the decoded signals of `recording` to `out` (.parquet or .csv), atomically.
-    `index`: the recording scanned already (`scan`)."""
+def export_signals(recording, out: str | Path, raster_s: float | None = None,
+                   names: str = "dbc", bus: str | None = None) -> tuple[Path, pd.DataFrame]:
+    """Write the decoded signals of `recording` (as `signal_series` takes it) to `out`
+    (.parquet or .csv), atomically."""
     out = Path(out)
     if out.suffix.lower() not in SUFFIXES:
         raise RigvalError(f"{out}: signals export writes .parquet or .csv")
     if not out.parent.is_dir():
         raise RigvalError(f"output directory does not exist: {out.parent}")
-    series = signal_series(recording, names, bus, index=index)
+    series = signal_series(recording, names, bus)
     df = signals_long(series) if raster_s is None else signals_wide(series, raster_s)
     part = out.with_name(out.name + ".part")
     try:

@@ -6,7 +6,8 @@ ORDER = 41
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("recording", metavar="FILE.mcap")
+    parser.add_argument("recording", nargs="+", metavar="PATH",
+                        help="recording, or a directory / the files of one rotated session")
     parser.add_argument("-o", "--out", required=True, metavar="OUT",
                         help="output file (format from --to or the suffix)")
     what = parser.add_mutually_exclusive_group()
@@ -28,18 +29,16 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     import sys
 
-    from rigval.acquisition.recording_damage import damage_lines, damage_summary
-    from rigval.acquisition.recording_reader import scan
+    from rigval.acquisition.session_files import open_session
     from rigval.base.errors import RigvalError
 
     if args.raster is not None and not args.signals:
         raise RigvalError("--raster applies to --signals only")
-    index = scan(args.recording, skip_damaged=args.skip_damaged)
+    session = open_session(args.recording, skip_damaged=args.skip_damaged)
     if args.signals:
         from rigval.analysis.export_signals import export_signals
 
-        out, df = export_signals(args.recording, args.out, args.raster, args.names, args.bus,
-                                 index=index)
+        out, df = export_signals(session, args.out, args.raster, args.names, args.bus)
         shape = (f"{len(df)} rows x {df.shape[1] - 1} signals" if args.raster
                  else f"{len(df)} samples of {df['signal'].nunique()} signals")
         sys.stderr.write(f"rigval export: {shape} -> {out}\n")
@@ -47,10 +46,10 @@ def run(args) -> int:
     else:
         from rigval.acquisition.interchange.export_frames import export_raw
 
-        out, lost = export_raw(args.recording, args.out, args.to, args.bus, index=index)
+        out, lost = export_raw(session, args.out, args.to, args.bus)
         sys.stderr.write(f"rigval export: raw frames -> {out}\n")
         notes = [f"{item} (format limit)" for item in lost]
-    notes += [f"skipped damaged {line}" for line in damage_lines(damage_summary(index))]
+    notes += [f"skipped damaged {line}" for line in session.damage_lines()]
     for note in notes:
         sys.stderr.write(f"rigval export: note: {note}\n")
     return 0
