@@ -53,18 +53,15 @@ def decode_frames(
 
 
 def decode_recording(
-    path, *, bus: str | None = None, db: Database | None = None, index=None
+    path, *, bus: str | None = None, db: Database | None = None
 ) -> dict[str, pd.DataFrame]:
     """Decode a rigval recording (a truncated one too) - a file, or the segments of one
     session (`rigval.acquisition.session_files.SessionFiles`) on one time base - with the DBC
     embedded for each bus (or `db`). Keys are message names; with several decoded buses,
     "bus/message"."""
-    from rigval.acquisition.session_files import Segment, SessionFiles, open_session
+    from rigval.acquisition.session_files import open_session
 
-    if isinstance(path, SessionFiles):
-        session = path
-    else:
-        session = SessionFiles([Segment.of(index)]) if index is not None else open_session(path)
+    session = open_session(path)
     if db is not None:
         buses = [bus] if bus is not None else session.buses()
         dbcs = dict.fromkeys(buses, db)
