@@ -70,18 +70,10 @@ def paper_schedules(vehicle: Vehicle, general_upshift_kmh: float | None = None) 
             "general": general_schedule(vehicle, general_upshift_kmh)}
 
 
-def repeat_cycle(cycle: Cycle, times: int) -> Cycle:
-    """`cycle` driven `times` times back to back (shared end/start point kept once)."""
-    t, v = cycle.time_s - cycle.time_s[0], cycle.speed_mps
-    span = t[-1]
-    ts = np.concatenate([t[:-1] + k * span for k in range(times)] + [t[-1:] + (times - 1) * span])
-    vs = np.concatenate([v[:-1]] * times + [v[-1:]])
-    return Cycle(f"{cycle.name}x{times}", ts, vs)
-
-
 def depletion_range_km(vehicle: Vehicle, cycle: Cycle, schedule: ShiftSchedule,
                        dt_s: float = RANGE_DT_S, braking: ShiftSchedule | None = None) -> float:
-    """Distance driven repeating `cycle` from SOC max until SOC falls to the lower limit."""
+    """Distance driven repeating `cycle` from SOC max until SOC falls to the lower limit
+    (where the simulation ends by itself)."""
     ba = vehicle.battery
     one = simulate(vehicle, cycle, schedule, dt_s=dt_s, soc0_pct=ba.soc_max_pct,
                    braking_schedule=braking)
@@ -90,16 +82,10 @@ def depletion_range_km(vehicle: Vehicle, cycle: Cycle, schedule: ShiftSchedule,
         raise RigvalError(f"{cycle.name}: the pack does not discharge over one cycle")
     times = int(math.ceil(1.15 * estimate / one.summary["distance_km"])) + 1
     for _ in range(3):
-        run = simulate(vehicle, repeat_cycle(cycle, times), schedule, dt_s=dt_s, output_dt_s=1.0,
+        run = simulate(vehicle, cycle.repeated(times), schedule, dt_s=dt_s, output_dt_s=1.0,
                        soc0_pct=ba.soc_max_pct, braking_schedule=braking)
-        soc, dist = run.frame["soc_pct"].to_numpy(), run.frame["distance_km"].to_numpy()
-        below = np.flatnonzero(soc <= ba.soc_min_pct + 1e-9)
-        if below.size:
-            k = below[0]
-            if k == 0:
-                return 0.0
-            frac = (soc[k - 1] - ba.soc_min_pct) / (soc[k - 1] - soc[k])
-            return float(dist[k - 1] + frac * (dist[k] - dist[k - 1]))
+        if run.summary["soc_floor_reached"]:
+            return run.summary["soc_floor_distance_km"]
         times *= 2
     raise RigvalError(f"{cycle.name}: SOC never reached {ba.soc_min_pct} %")
 

@@ -150,6 +150,7 @@ def _summary(vehicle: Vehicle, cycle: Cycle, schedule: ShiftSchedule, s: dict, s
     energy_kwh = s["dc_energy_j"] / 3.6e6
     dsoc = soc0_pct - s["soc_end"]
     window = ba.soc_max_pct - ba.soc_min_pct
+    floor = not math.isnan(s["t_soc_floor_s"])
     return {
         "cycle": cycle.name,
         "schedule": schedule.name,
@@ -165,8 +166,11 @@ def _summary(vehicle: Vehicle, cycle: Cycle, schedule: ShiftSchedule, s: dict, s
         "consumption_wh_per_km": energy_kwh * 1000.0 / distance_km if distance_km > 0 else None,
         "soc_start_pct": soc0_pct,
         "soc_end_pct": s["soc_end"],
-        "range_km": distance_km * window / dsoc if dsoc > 0 else None,
-        "soc_floor_reached": bool(s["soc_end"] <= ba.soc_min_pct + 1e-9),
+        # at the floor the run ended: the range is the distance driven; else extrapolated
+        "range_km": distance_km if floor else (distance_km * window / dsoc if dsoc > 0 else None),
+        "soc_floor_reached": floor,
+        "soc_floor_time_s": cycle.time_s[0] + s["t_soc_floor_s"] if floor else None,
+        "soc_floor_distance_km": distance_km if floor else None,
         "upshifts": int(s["upshifts"]),
         "downshifts": int(s["downshifts"]),
         "rmsse_kmh": math.sqrt(s["sq_err_sum"] / max(s["steps"], 1)) * KMH_PER_MPS,

@@ -91,7 +91,7 @@ OUT_DISTANCE = SIM_RESULT_COLUMNS.index("distance_km")
 SUMMARY_NAMES = (
     "steps", "distance_m", "dc_energy_j", "dc_discharge_j", "dc_charge_j", "regen_wheel_j",
     "friction_brake_j", "sq_err_sum", "max_abs_err_mps", "upshifts", "downshifts", "soc_end",
-    "temp_end", "t_stop_s", "motor_loss_j", "driveline_loss_j",
+    "temp_end", "t_stop_s", "motor_loss_j", "driveline_loss_j", "t_soc_floor_s",
 )
 S_STEPS = SUMMARY_NAMES.index("steps")
 S_DISTANCE = SUMMARY_NAMES.index("distance_m")
@@ -109,6 +109,7 @@ S_TEMP_END = SUMMARY_NAMES.index("temp_end")
 S_T_STOP = SUMMARY_NAMES.index("t_stop_s")
 S_MOTOR_LOSS = SUMMARY_NAMES.index("motor_loss_j")
 S_DRIVELINE_LOSS = SUMMARY_NAMES.index("driveline_loss_j")
+S_T_SOC_FLOOR = SUMMARY_NAMES.index("t_soc_floor_s")
 
 
 @njit(cache=True)
@@ -320,6 +321,7 @@ def run_loop(prm, v_tgt, a_ff, grade_rad, ratios, deltas, coef, map_n, map_t, ma
     full = prm.full_throttle
     s = np.zeros(len(SUMMARY_NAMES))
     s[S_T_STOP] = np.nan
+    s[S_T_SOC_FLOOR] = np.nan
 
     v = prm.v0_mps
     soc = prm.soc0_pct
@@ -411,6 +413,10 @@ def run_loop(prm, v_tgt, a_ff, grade_rad, ratios, deltas, coef, map_n, map_t, ma
         dist += 0.5 * (v + v_new) * dt
         v = v_new
         soc, temp = _battery_step(prm, soc, temp, current, r_cell)
+        if soc <= prm.soc_min_pct and current > 0.0:
+            # the pack's window is used up: the run ends here, it never draws what it lacks
+            s[S_T_SOC_FLOOR] = t + dt
+            break
         since_shift_s += dt
         if shift_left_s > 0.0:
             shift_left_s -= dt

@@ -35,14 +35,17 @@ BUILTIN = {
 }
 
 
-def load_cycle(name_or_path: str | Path) -> Cycle:
-    """A built-in cycle by name (nedc, udds, hwfet) or a user CSV by path."""
+def load_cycle(name_or_path: str | Path, repeats: int = 1) -> Cycle:
+    """A built-in cycle by name (nedc, udds, hwfet) or a user CSV by path, driven `repeats`
+    times back to back (a range test)."""
+    if isinstance(repeats, bool) or not isinstance(repeats, int) or repeats < 1:
+        raise RigvalError(f"cycle repeats must be a whole number >= 1, got {repeats!r}")
     key = str(name_or_path).lower()
     if key in BUILTIN:
-        return BUILTIN[key]()
+        return BUILTIN[key]().repeated(repeats)
     path = Path(name_or_path)
     if path.suffix.lower() != ".csv" and not path.exists():
         raise RigvalError(
             f"unknown cycle {str(name_or_path)!r}: choose {', '.join(BUILTIN)} or a CSV file"
         )
-    return read_cycle_csv(path)
+    return read_cycle_csv(path).repeated(repeats)

@@ -31,6 +31,21 @@ class Cycle:
             return np.zeros_like(np.asarray(t_s, float))
         return np.interp(t_s, self.time_s, self.grade_pct)
 
+    def repeated(self, times: int) -> Cycle:
+        """This cycle driven `times` times back to back (the shared end/start point kept
+        once), grade and phases repeated with it."""
+        if times == 1:
+            return self
+        t, span = self.time_s - self.time_s[0], self.duration_s
+        ts = np.concatenate([t[:-1] + k * span for k in range(times)]
+                            + [t[-1:] + (times - 1) * span]) + self.time_s[0]
+
+        def tile(a):
+            return None if a is None else np.concatenate([a[:-1]] * times + [a[-1:]])
+
+        return Cycle(f"{self.name}x{times}", ts, tile(self.speed_mps), tile(self.grade_pct),
+                     tile(self.phase))
+
     @property
     def speed_kmh(self) -> np.ndarray:
         return self.speed_mps * KMH_PER_MPS

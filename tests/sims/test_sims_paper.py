@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from rigval.sims.cycles import load_cycle
-from rigval.sims.paper import KNOWN_UNREACHABLE, PAPER_ACCEL_S, PAPER_RANGE_KM, repeat_cycle
+from rigval.sims.paper import KNOWN_UNREACHABLE, PAPER_ACCEL_S, PAPER_RANGE_KM
 
 RIGVAL = Path(sys.executable).with_name("rigval")
 
@@ -54,7 +54,8 @@ def test_braking_schedule_is_reported_and_never_costs_range(paper):
 
 def test_repeat_cycle_keeps_the_shape_and_multiplies_distance():
     c = load_cycle("nedc")
-    r = repeat_cycle(c, 3)
+    r = c.repeated(3)
+    assert load_cycle("nedc", repeats=3).speed_mps.tolist() == r.speed_mps.tolist()
     assert r.duration_s == pytest.approx(3 * c.duration_s)
     assert r.distance_km == pytest.approx(3 * c.distance_km, rel=1e-12)
     np.testing.assert_array_equal(r.speed_at(c.time_s + 2 * c.duration_s), c.speed_mps)
