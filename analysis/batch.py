@@ -16,26 +16,21 @@ import traceback
 import uuid
 from collections import deque
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from rigval.analysis.reports.criteria import FAIL, Criterion, CriterionResult, load_criteria
+import rigval
+from rigval.analysis import campaign_catalog as catalog
+from rigval.analysis.batch_summary import SessionOutcome
+from rigval.analysis.campaign_stats import DEFAULT_GROUP_BY
+from rigval.analysis.reports.criteria import FAIL, Criterion, evaluate, load_criteria
 from rigval.base.errors import RigvalError
 
 ERROR = "ERROR"
 RECORDING_SUFFIX = ".mcap"
 
 AnalyzeFn = Callable[[Path], Any]
-
-
-@dataclass
-class SessionOutcome:
-    """One recording's summary row, its criteria results, and its error if it failed."""
-
-    row: dict[str, Any]
-    results: list[CriterionResult] = field(default_factory=list)
-    error: str | None = None
 
 
 @dataclass
@@ -49,6 +44,16 @@ class BatchOutcome:
     def exit_code(self) -> int:
         """1 when any session failed a criterion or could not be analysed, else 0."""
         return 1 if any(s.row["status"] in (FAIL, ERROR) for s in self.sessions) else 0
+
+    @property
+    def reused(self) -> int:
+        """Sessions whose catalogued reports were kept (unchanged since the last run)."""
+        return sum(s.reused for s in self.sessions)
+
+    @property
+    def analysed(self) -> int:
+        """Sessions analysed in this run."""
+        return len(self.sessions) - self.reused
 
 
 def expand_paths(paths: Sequence[str | Path]) -> list[Path]:
@@ -93,6 +98,12 @@ def longest_first(paths: Sequence[Path], names: Sequence[str]) -> list[tuple[Pat
     """
     pairs = list(zip(paths, names, strict=True))
     return sorted(pairs, key=lambda pn: -pn[0].stat().st_size)
+
+
+def _analysis_name(analyze: AnalyzeFn | None) -> str:
+    """The analysis function's qualified name: part of the catalogue's reuse key."""
+    fn = analyze or _default_analyze
+    return f"{fn.__module__}.{fn.__qualname__}"
 
 
 def _default_analyze(path: Path) -> Any:
@@ -154,7 +165,7 @@ def process_recording(
         row = summary_row(name, path, outcome.report, outcome.verdict, outcome.failed)
         row["elapsed_s"] = time.perf_counter() - start
         row["report_dir"] = name
-        return SessionOutcome(row, outcome.results)
+        return SessionOutcome(row, outcome.results, metadata=outcome.report.get("metadata") or {})
     except Exception as exc:  # a bad recording must not stop the batch
         message = f"{type(exc).__name__}: {exc}" if not isinstance(exc, RigvalError) else str(exc)
         session_dir.mkdir(parents=True, exist_ok=True)
@@ -246,11 +257,15 @@ def run_batch(
     junit_path: str | Path | None = None,
     analyze: AnalyzeFn | None = None,
     progress: bool = True,
+    force: bool = False,
+    group_by: Sequence[str] = DEFAULT_GROUP_BY,
 ) -> BatchOutcome:
     """Analyse every recording on Dask, write OUT/<session>/report.* and the summary files.
 
     `analyze(path) -> AnalysisResult` replaces rigval.analysis.pipeline.analyze_recording (it must be
-    importable by the workers: a module-level function).
+    importable by the workers: a module-level function). Sessions OUT/catalog.parquet lists
+    with an unchanged recording, rigval version and criteria are reused unless `force`; the
+    campaign statistics group the sessions by the `group_by` keys (docs/reports.md).
     """
     from distributed import as_completed
     from tqdm import tqdm
@@ -262,19 +277,23 @@ def run_batch(
     crit = criteria if isinstance(criteria, list) else load_criteria(criteria)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    client, cluster = _client(workers, scheduler)
-    outcomes: dict[str, SessionOutcome] = {}
+    keys = catalog.session_keys(
+        recordings, names, rigval.__version__, catalog.criteria_hash(crit, _analysis_name(analyze))
+    )
+    outcomes = {} if force else _reused(catalog.load_catalog(out), keys, out, crit)
+    pending = [(p, n) for p, n in zip(recordings, names, strict=True) if n not in outcomes]
+    client, cluster = _client(workers, scheduler) if pending else (None, None)
     batch_id = uuid.uuid4().hex[:8]  # task keys unique on a shared scheduler
     try:
         # Each worker thread is handed the next recording when it finishes one, longest first:
         # Dask would otherwise place every task at once, queueing some behind a busy worker
         # while another one idles at the end of the batch (work stealing moves them late).
-        todo = deque(longest_first(recordings, names))
+        todo = deque(longest_first(*zip(*pending, strict=True)) if pending else [])
         running = as_completed()
         futures: dict[Any, tuple[Path, str]] = {}
 
         def start_next() -> None:
-            for _ in range(min(_threads(client) - running.count(), len(todo))):
+            for _ in range(min(_threads(client) - running.count(), len(todo)) if todo else 0):
                 p, n = todo.popleft()
                 future = client.submit(
                     process_recording,
@@ -291,7 +310,7 @@ def run_batch(
 
         start_next()
         with tqdm(
-            total=len(recordings),
+            total=len(pending),
             desc="rigval batch",
             unit="rec",
             file=sys.stderr,
@@ -307,8 +326,21 @@ def run_batch(
                 bar.update(1)
                 bar.set_postfix_str(f"{n}: {outcomes[n].row['status']}")
     finally:
-        client.close()
+        if client is not None:
+            client.close()
         if cluster is not None:
             _close_quietly(cluster)
     sessions = [outcomes[n] for n in names]
-    return BatchOutcome(sessions, write_summary(sessions, out, junit_path))
+    catalog.write_catalog([s.row for s in sessions], [s.metadata for s in sessions], keys, out)
+    return BatchOutcome(sessions, write_summary(sessions, out, junit_path, group_by=group_by))
+
+
+def _reused(
+    known, keys: list[catalog.SessionKey], out: Path, crit: list[Criterion]
+) -> dict[str, SessionOutcome]:
+    """The catalogued sessions that need no new analysis, their criteria judged again on
+    their report.json (the same criteria: the key holds their hash) for the JUnit file."""
+    return {
+        name: SessionOutcome(r.row, evaluate(r.report, crit), metadata=r.metadata, reused=True)
+        for name, r in catalog.reusable(known, keys, out).items()
+    }

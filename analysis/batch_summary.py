@@ -1,20 +1,44 @@
-"""The batch's summary across sessions: summary.csv, a self-contained summary.html, JUnit XML.
+"""The batch's summary across sessions: summary.csv, summary.json, a self-contained
+summary.html, summary.md, summary.rrd and JUnit XML.
 
-Cells come from recordings (cycle, schedule, signal names, error messages) and are escaped
-(`rigval.analysis.reports.escape`) like report.html.
+The campaign tables (groups, the paper's comparison, trends, outliers) come from
+`rigval.analysis.campaign_stats`. Cells come from recordings (cycle, schedule, signal names,
+metadata, error messages) and are escaped (`rigval.analysis.reports.escape`) like report.html.
 """
 
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Any
 
 import pandas as pd
 
-from rigval.analysis.reports.escape import html_href, html_text
+import rigval
+from rigval.analysis.campaign_stats import DEFAULT_GROUP_BY, Campaign, analyse_campaign
+from rigval.analysis.pipeline import json_safe
+from rigval.analysis.reports import campaign_tables as ct
+from rigval.analysis.reports.criteria import CriterionResult
+from rigval.analysis.reports.escape import html_href, html_text, markdown_text
+from rigval.analysis.reports.html_report import html_figure, html_table
 from rigval.analysis.reports.junit_report import SessionResults, write_junit
+from rigval.analysis.reports.markdown_report import md_table
 from rigval.analysis.reports.tables import fmt
 
-if TYPE_CHECKING:
-    from rigval.analysis.batch import SessionOutcome
+SUMMARY_SCHEMA_VERSION = 1
+
+
+@dataclass
+class SessionOutcome:
+    """One recording's summary row, its criteria results, its error if it failed, its
+    session metadata, and whether its catalogued reports were reused instead of analysed."""
+
+    row: dict[str, Any]
+    results: list[CriterionResult] = field(default_factory=list)
+    error: str | None = None
+    metadata: dict[str, Any] = field(default_factory=dict)
+    reused: bool = False
+
 
 # Leading columns of the summary, in order; per-signal grade columns follow, then the rest.
 LEAD_COLUMNS = (
@@ -40,11 +64,12 @@ table{border-collapse:collapse;font-size:.85em} th,td{border:1px solid #ccc;padd
 th{background:#f3f3f3;text-align:left} td.num{text-align:right;font-variant-numeric:tabular-nums}
 td.PASS{color:#1d6b1d;font-weight:700} td.FAIL{color:#a11;font-weight:700}
 td.ERROR{color:#fff;background:#a11;font-weight:700}
-.verdict{font-size:1.6em;font-weight:700}
+.verdict{font-size:1.6em;font-weight:700} h2{font-size:1.15em;margin-top:1.6em}
+.warn{color:#8a5a00} figure{margin:1em 0} figure img{max-width:100%;border:1px solid #eee}
 """
 
 
-def summary_frame(sessions: list["SessionOutcome"]) -> pd.DataFrame:
+def summary_frame(sessions: list[SessionOutcome]) -> pd.DataFrame:
     """One row per session, LEAD_COLUMNS first, grade.* next, TAIL_COLUMNS last."""
     frame = pd.DataFrame([s.row for s in sessions])
     grades = sorted(c for c in frame.columns if c.startswith("grade."))
@@ -54,8 +79,11 @@ def summary_frame(sessions: list["SessionOutcome"]) -> pd.DataFrame:
     return frame[ordered]
 
 
-def render_summary_html(frame: pd.DataFrame) -> str:
-    """The summary table as one page; each session links to its report.html."""
+def render_summary_html(
+    frame: pd.DataFrame, campaign: Campaign, pngs: dict[str, tuple[bytes, str]]
+) -> str:
+    """The summary table as one page, each session linking to its report.html; then the
+    campaign's comparison, groups, outliers, trends and figures ({id: (PNG, caption)})."""
     counts = frame["status"].value_counts().to_dict()
     overall = "PASS" if set(counts) <= {"PASS"} else "FAIL"
     head = "".join(f"<th>{html_text(c)}</th>" for c in frame.columns)
@@ -76,18 +104,95 @@ def render_summary_html(frame: pd.DataFrame) -> str:
 <body><div id="verdict" class="verdict">Batch: {overall}</div>
 <p>{len(frame)} sessions: {html_text(tally)}</p>
 <table id="summary"><thead><tr>{head}</tr></thead><tbody>{"".join(rows)}</tbody></table>
+{_campaign_html(campaign, pngs)}
 </body></html>
 """
 
 
+def _campaign_html(campaign: Campaign, pngs: dict[str, tuple[bytes, str]]) -> str:
+    by = campaign.by
+    figures = "".join(html_figure(pid, png, caption) for pid, (png, caption) in pngs.items())
+    warnings = "".join(f'<p class="warn">{html_text(w)}</p>' for w in campaign.warnings)
+    return f"""{warnings}
+<h2>Range gain over the dynamic schedule (the paper's comparison)</h2>
+<p>Mean of the repeats; 95 % interval of the difference of means (Welch-Satterthwaite) in % of
+the dynamic schedule's mean; p: Welch's t-test. Paper: its simulated Table 2.</p>
+{html_table(ct.comparison_table(campaign.comparison), "comparison")}
+<h2>Groups by {html_text(", ".join(by))}</h2>
+{html_table(ct.groups_table(campaign.groups, by), "groups")}
+<h2>Outliers (robust z &gt; 3.5 within the group)</h2>
+{html_table(ct.outliers_table(campaign.outliers, by), "outliers")}
+<h2>Trends over the sessions (start-time order)</h2>
+{html_table(ct.trends_table(campaign.trends, by), "trends")}
+<h2>Plots</h2>
+{figures}"""
+
+
+def render_summary_markdown(campaign: Campaign, counts: dict[str, int]) -> str:
+    """summary.md: the tally, the paper's comparison, the groups and the outliers."""
+    tally = ", ".join(f"{n} {k}" for k, n in counts.items())
+    lines = ["# rigval batch summary", "", markdown_text(tally), ""]
+    lines += [markdown_text(w) for w in campaign.warnings]
+    lines += ["## Range gain over the dynamic schedule", ""]
+    lines += md_table(ct.comparison_table(campaign.comparison)) or ["None.", ""]
+    lines += [f"## Groups by {markdown_text(', '.join(campaign.by))}", ""]
+    lines += md_table(ct.groups_table(campaign.groups, campaign.by)) or ["None.", ""]
+    lines += ["## Outliers (robust z > 3.5)", ""]
+    lines += md_table(ct.outliers_table(campaign.outliers, campaign.by)) or ["None.", ""]
+    return "\n".join(lines)
+
+
+def summary_json(
+    sessions: list[SessionOutcome], campaign: Campaign, counts: dict[str, int]
+) -> dict[str, Any]:
+    """summary.json: the tally (with `analysed` and `reused`) and every campaign table."""
+
+    def records(frame: pd.DataFrame) -> list[dict[str, Any]]:
+        return json_safe(frame.to_dict("records"))
+
+    return {
+        "schema_version": SUMMARY_SCHEMA_VERSION,
+        "rigval_version": rigval.__version__,
+        "sessions": len(sessions),
+        "analysed": sum(not s.reused for s in sessions),
+        "reused": sum(s.reused for s in sessions),
+        "status": counts,
+        "verdict": "PASS" if counts.get("PASS", 0) == len(sessions) else "FAIL",
+        "group_by": campaign.by,
+        "comparison": records(campaign.comparison),
+        "gains": records(campaign.gains),
+        "groups": records(campaign.groups),
+        "trends": records(campaign.trends),
+        "outliers": records(campaign.outliers),
+        "warnings": campaign.warnings,
+    }
+
+
 def write_summary(
-    sessions: list["SessionOutcome"], out_dir: Path, junit_path: str | Path | None = None
+    sessions: list[SessionOutcome],
+    out_dir: Path,
+    junit_path: str | Path | None = None,
+    *,
+    group_by: Sequence[str] = DEFAULT_GROUP_BY,
 ) -> dict[str, Path]:
-    """Write summary.csv and summary.html (and JUnit, one testsuite per session); return paths."""
+    """Write summary.csv, .json, .html, .md, .rrd (and JUnit, one testsuite per session)
+    with the campaign grouped by `group_by`; return the paths."""
+    from rigval.analysis.reports.campaign_plots import campaign_pngs
+    from rigval.analysis.reports.campaign_rrd import write_campaign_rrd
+
+    out_dir = Path(out_dir)
     frame = summary_frame(sessions)
-    paths = {"csv": out_dir / "summary.csv", "html": out_dir / "summary.html"}
+    campaign = analyse_campaign(frame, [s.metadata for s in sessions], group_by)
+    counts = {k: int((frame["status"] == k).sum()) for k in ("PASS", "FAIL", "ERROR")}
+    paths = {kind: out_dir / f"summary.{kind}" for kind in ("csv", "json", "html", "md", "rrd")}
     frame.to_csv(paths["csv"], index=False)
-    paths["html"].write_text(render_summary_html(frame), encoding="utf-8")
+    doc = summary_json(sessions, campaign, counts)
+    paths["json"].write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+    html = render_summary_html(frame, campaign, campaign_pngs(campaign))
+    paths["html"].write_text(html, encoding="utf-8")
+    markdown = render_summary_markdown(campaign, counts)
+    paths["md"].write_text(markdown, encoding="utf-8")
+    write_campaign_rrd(paths["rrd"], campaign, markdown)
     if junit_path is not None:
         suites = [
             SessionResults(

@@ -15,6 +15,7 @@ repeats). Every figure is computed per group with pandas/scipy, no loop over ses
 """
 
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
@@ -202,3 +203,56 @@ def outliers(frame: pd.DataFrame, by: Sequence[str], kpis: Sequence[str] = KPIS)
     """The sessions whose |robust z| > OUTLIER_Z in their group, per KPI."""
     z = robust_z(frame, by, kpis)
     return z[z["outlier"]].drop(columns="outlier").reset_index(drop=True)
+
+
+@dataclass
+class Campaign:
+    """Every campaign table of one batch (DataFrames as returned by the functions above)."""
+
+    by: list[str]
+    sessions: pd.DataFrame  # analysed sessions, start-time order, with the group and KPI columns
+    groups: pd.DataFrame
+    gains: pd.DataFrame
+    comparison: pd.DataFrame
+    trends: pd.DataFrame
+    outliers: pd.DataFrame
+    warnings: list[str] = field(default_factory=list)
+
+
+def analyse_campaign(
+    summary: pd.DataFrame, metadata: Sequence[dict], by: Sequence[str] = DEFAULT_GROUP_BY
+) -> Campaign:
+    """The campaign tables of a batch: `summary` has one row per session (summary_frame),
+    `metadata` each session's metadata. A group key is the summary column of that name, else
+    the metadata key; sessions that could not be analysed (ERROR) are left out."""
+    by = list(by)
+    frame = with_kpis(summary)
+    warnings = []
+    for key in by:
+        if key not in frame:
+            frame[key] = [(m or {}).get(key) for m in metadata]
+        if frame[key].isna().all():
+            warnings.append(f"--group-by {key}: no session has this metadata key")
+        frame[key] = frame[key].map(lambda v: None if pd.isna(v) else str(v))
+    start = pd.to_datetime(
+        pd.Series([(m or {}).get("start_time") for m in metadata], index=frame.index),
+        errors="coerce",
+        utc=True,
+    )
+    frame = frame.assign(start_time=start)
+    if "status" in frame:
+        frame = frame[frame["status"] != "ERROR"]
+    frame = frame.sort_values("start_time", kind="stable", na_position="last")
+    frame = frame.reset_index(drop=True)
+    groups = group_stats(frame, by)
+    gain_table = gains(groups, by)
+    return Campaign(
+        by,
+        frame,
+        groups,
+        gain_table,
+        paper_comparison(gain_table),
+        trends(frame, by),
+        outliers(frame, by),
+        warnings,
+    )

@@ -29,7 +29,8 @@ figure{margin:1em 0} figure img{max-width:100%;border:1px solid #eee}
 """
 
 
-def _table(table: tables.Table, css_id: str, status_col: int | None = None) -> str:
+def html_table(table: tables.Table, css_id: str, status_col: int | None = None) -> str:
+    """A Table as an escaped HTML table (id `css_id`); `status_col` cells get their value as class."""
     header, rows = table
     if not rows:
         return "<p>None.</p>"
@@ -55,7 +56,8 @@ def _numeric(text: str) -> bool:
     return True
 
 
-def _figure(plot_id: str, png: bytes, caption: str) -> str:
+def html_figure(plot_id: str, png: bytes, caption: str) -> str:
+    """A PNG as a <figure> with a data: URI (the page stays self-contained)."""
     data = base64.b64encode(png).decode("ascii")
     alt = html_text(caption)
     return (
@@ -77,7 +79,7 @@ def render_html(
     titles = {p.path: p.title for p in PANELS} | {
         "operating_points": "Motor operating points over the efficiency map"
     }
-    figures = "".join(_figure(pid, png, titles.get(pid, pid)) for pid, png in pngs.items())
+    figures = "".join(html_figure(pid, png, titles.get(pid, pid)) for pid, png in pngs.items())
     warnings = report.get("warnings") or []
     warn_html = (
         "<h2>Warnings</h2><ul>"
@@ -95,21 +97,21 @@ def render_html(
 <div id="verdict" class="verdict {verdict}">{verdict}</div>
 <h1>rigval report: {name}</h1>
 <p class="meta">{meta}{" · " if meta else ""}{summary}</p>
-<h2>Acceptance criteria</h2>{_table(tables.criteria_table(results), "criteria", status_col=4)}
-<h2>Range and energy</h2>{_table(tables.summary_table(report), "summary")}
-{_table(tables.energy_table(report), "energy")}
+<h2>Acceptance criteria</h2>{html_table(tables.criteria_table(results), "criteria", status_col=4)}
+<h2>Range and energy</h2>{html_table(tables.summary_table(report), "summary")}
+{html_table(tables.energy_table(report), "energy")}
 <h2>Rig vs simulation, per signal</h2>
 <p>Errors are simulation - rig in the signal's unit; Z, EP, EM, ES, R and the grade are ISO/TS 18571
 scores with the rig as the measurement and the simulation as the comparison.</p>
-{_table(tables.signals_table(report), "signals")}
-<h2>Drive quality (SAE J2951)</h2>{_table(tables.j2951_table(report), "j2951")}
-<h2>Speed-tolerance violations (40 CFR 600.109)</h2>{_table(tables.violations_table(report), "violations")}
-<h2>Shifts</h2>{_table(tables.shifts_table(report), "shifts")}
+{html_table(tables.signals_table(report), "signals")}
+<h2>Drive quality (SAE J2951)</h2>{html_table(tables.j2951_table(report), "j2951")}
+<h2>Speed-tolerance violations (40 CFR 600.109)</h2>{html_table(tables.violations_table(report), "violations")}
+<h2>Shifts</h2>{html_table(tables.shifts_table(report), "shifts")}
 {warn_html}
 <h2>Plots</h2>
 {figures}
 <h2>Session</h2>
 <details><summary>{len(tables.metadata_table(report)[1])} metadata fields</summary>
-{_table(tables.metadata_table(report), "metadata")}</details>
+{html_table(tables.metadata_table(report), "metadata")}</details>
 </body></html>
 """

@@ -12,7 +12,8 @@ from .criteria import CriterionResult
 from .escape import markdown_text
 
 
-def _md_table(table: tables.Table) -> list[str]:
+def md_table(table: tables.Table) -> list[str]:
+    """A Table as Markdown lines (cells escaped), then a blank line; [] without rows."""
     header, rows = table
     if not rows:
         return []
@@ -38,13 +39,13 @@ def render_markdown(report: dict[str, Any], results: list[CriterionResult], verd
     lines = [f"# rigval report: {title}", "", f"## Verdict: **{verdict}**", ""]
     if failed:
         lines += [f"Failed criteria: {', '.join(failed)}.", ""]
-    lines += ["## Acceptance criteria", "", *_md_table(tables.criteria_table(results))]
-    lines += ["## Session", "", *_md_table(tables.metadata_table(report))]
+    lines += ["## Acceptance criteria", "", *md_table(tables.criteria_table(results))]
+    lines += ["## Session", "", *md_table(tables.metadata_table(report))]
     lines += [
         "## Range and energy",
         "",
-        *_md_table(tables.summary_table(report)),
-        *_md_table(tables.energy_table(report)),
+        *md_table(tables.summary_table(report)),
+        *md_table(tables.energy_table(report)),
     ]
     lines += [
         "## Rig vs simulation, per signal",
@@ -53,13 +54,13 @@ def render_markdown(report: dict[str, Any], results: list[CriterionResult], verd
         "are ISO/TS 18571 scores with the rig as the measurement (reference) and the "
         "simulation as the comparison.",
         "",
-        *_md_table(tables.signals_table(report)),
+        *md_table(tables.signals_table(report)),
     ]
-    lines += ["## Drive quality (SAE J2951)", "", *_md_table(tables.j2951_table(report))]
+    lines += ["## Drive quality (SAE J2951)", "", *md_table(tables.j2951_table(report))]
     violations = tables.violations_table(report)
     lines += ["## Speed-tolerance violations (40 CFR 600.109)", ""]
-    lines += _md_table(violations) if violations[1] else ["None.", ""]
-    lines += ["## Shifts", "", *_md_table(tables.shifts_table(report))]
+    lines += md_table(violations) if violations[1] else ["None.", ""]
+    lines += ["## Shifts", "", *md_table(tables.shifts_table(report))]
     warnings = report.get("warnings") or []
     if warnings:
         lines += ["## Warnings", "", *[f"- {markdown_text(w)}" for w in warnings], ""]

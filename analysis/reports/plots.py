@@ -11,17 +11,20 @@ from .panels import COLORS, LABELS, PANELS, SOURCES, Panel, shift_events, traces
 _DPI = 100
 
 
-def _rgb(key: str) -> tuple[float, float, float]:
+def rgb(key: str) -> tuple[float, float, float]:
+    """The panel colour of `key` (rig, sim, target) as matplotlib's 0..1 RGB."""
     return tuple(c / 255 for c in COLORS[key])
 
 
-def _png(fig) -> bytes:
+def png_bytes(fig) -> bytes:
+    """A matplotlib figure rendered as PNG bytes (for data: URIs)."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=_DPI)  # constrained layout already fits the labels
     return buf.getvalue()
 
 
-def _figure(width_in: float, height_in: float):
+def new_figure(width_in: float, height_in: float):
+    """A constrained-layout figure of that size (inches), not registered with pyplot."""
     # The object-oriented API with no pyplot: no global state, safe in worker processes.
     from matplotlib.figure import Figure
 
@@ -36,7 +39,7 @@ def time_series_png(
     if not series:
         return None
     t = aligned["time_s"].to_numpy(dtype=np.float64)
-    fig = _figure(10, 2.6)
+    fig = new_figure(10, 2.6)
     ax = fig.add_subplot()
     for key, values in series.items():
         draw = ax.step if panel.signal == "gear" else ax.plot
@@ -44,7 +47,7 @@ def time_series_png(
         draw(
             t,
             values,
-            color=_rgb(key),
+            color=rgb(key),
             lw=0.9 if key != "target" else 1.4,
             label=LABELS[key],
             **kwargs,
@@ -64,8 +67,8 @@ def time_series_png(
                         sel["time_s"],
                         sel["gear"],
                         marker=marker,
-                        facecolors="none" if hollow else _rgb(src),
-                        edgecolors=_rgb(src),
+                        facecolors="none" if hollow else rgb(src),
+                        edgecolors=rgb(src),
                         s=70 if hollow else 24,
                         zorder=3,
                         label=f"{LABELS[src]} {kind}-shift",
@@ -75,7 +78,7 @@ def time_series_png(
     ax.grid(alpha=0.3)
     fig.legend(loc="outside upper right", fontsize=8, ncols=6, frameon=False)
     ax.set_xlim(t[0], t[-1])
-    return _png(fig)
+    return png_bytes(fig)
 
 
 def operating_points_png(aligned: pd.DataFrame, op: object = None) -> bytes | None:
@@ -84,7 +87,7 @@ def operating_points_png(aligned: pd.DataFrame, op: object = None) -> bytes | No
     if not any(c.size for c in clouds.values()):
         return None
     emap = efficiency_map(aligned, op)
-    fig = _figure(7, 4.6)
+    fig = new_figure(7, 4.6)
     ax = fig.add_subplot()
     if emap.efficiency is not None and np.isfinite(emap.efficiency).any():
         sc = (emap.speed_edges_rpm[:-1] + emap.speed_edges_rpm[1:]) / 2
@@ -109,7 +112,7 @@ def operating_points_png(aligned: pd.DataFrame, op: object = None) -> bytes | No
                 pts[:, 0],
                 pts[:, 1],
                 s=3,
-                color=_rgb(src),
+                color=rgb(src),
                 alpha=0.35,
                 label=LABELS[src],
                 edgecolors="none",
@@ -119,7 +122,7 @@ def operating_points_png(aligned: pd.DataFrame, op: object = None) -> bytes | No
     ax.set_ylabel("motor torque (N·m)")
     ax.set_title("Motor operating points over the efficiency map", loc="left", fontsize=10)
     ax.legend(loc="upper right", fontsize=8, markerscale=4)
-    return _png(fig)
+    return png_bytes(fig)
 
 
 def all_pngs(

@@ -38,7 +38,7 @@ def write_rrd(
     t_s = aligned["time_s"].to_numpy(dtype=np.float64)
     for panel in PANELS:
         for key, values in traces(aligned, panel).items():
-            _send_series(rec, f"{panel.path}/{key}", t_s, values, key)
+            send_series(rec, f"{panel.path}/{key}", t_s, values, LABELS[key], COLORS[key])
     _send_shifts(rec, aligned, shifts)
     emap = efficiency_map(aligned, op)
     _send_operating_points(rec, aligned, emap)
@@ -53,16 +53,25 @@ def write_rrd(
     return path
 
 
-def _send_series(
-    rec: rr.RecordingStream, entity: str, t_s: np.ndarray, values: np.ndarray, key: str
+def send_series(
+    rec: rr.RecordingStream,
+    entity: str,
+    times: np.ndarray,
+    values: np.ndarray,
+    name: str,
+    color: tuple[int, int, int],
+    timeline: str = TIMELINE,
 ) -> None:
+    """One named line of finite values, column-wise: on the `time` timeline in seconds, or
+    on another timeline as sequence numbers."""
     ok = np.isfinite(values)
-    rec.log(entity, rr.SeriesLines(names=LABELS[key], colors=COLORS[key]), static=True)
-    rec.send_columns(
-        entity,
-        indexes=[rr.TimeColumn(TIMELINE, duration=t_s[ok])],
-        columns=rr.Scalars.columns(scalars=values[ok]),
+    rec.log(entity, rr.SeriesLines(names=name, colors=color), static=True)
+    index = (
+        rr.TimeColumn(timeline, duration=times[ok])
+        if timeline == TIMELINE
+        else rr.TimeColumn(timeline, sequence=np.asarray(times)[ok].astype(np.int64))
     )
+    rec.send_columns(entity, indexes=[index], columns=rr.Scalars.columns(scalars=values[ok]))
 
 
 def _send_shifts(

@@ -40,6 +40,18 @@ def add_arguments(parser) -> None:
     parser.add_argument(
         "--junit", metavar="FILE.xml", help="write JUnit XML, one testsuite per session"
     )
+    parser.add_argument(
+        "--group-by",
+        default="cycle,schedule",
+        metavar="KEYS",
+        help="comma-separated metadata keys (or summary columns) whose values group the "
+        "sessions for the campaign statistics (default cycle,schedule)",
+    )
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="analyse every recording again, even those OUT/catalog.parquet lists unchanged",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -47,7 +59,11 @@ def run(args) -> int:
     import sys
 
     from rigval.analysis.batch import run_batch
+    from rigval.base.errors import RigvalError
 
+    group_by = [k.strip() for k in args.group_by.split(",") if k.strip()]
+    if not group_by:
+        raise RigvalError("--group-by needs at least one key, e.g. cycle,schedule")
     outcome = run_batch(
         args.paths,
         args.out,
@@ -56,6 +72,8 @@ def run(args) -> int:
         criteria=args.criteria,
         junit_path=args.junit,
         progress=not args.quiet,
+        force=args.force,
+        group_by=group_by,
     )
     for s in outcome.sessions:
         row = s.row
@@ -64,7 +82,11 @@ def run(args) -> int:
     counts = {
         k: sum(s.row["status"] == k for s in outcome.sessions) for k in ("PASS", "FAIL", "ERROR")
     }
-    print(f"{len(outcome.sessions)} sessions: " + ", ".join(f"{n} {k}" for k, n in counts.items()))
     for kind, path in outcome.paths.items():
-        print(f"{kind}: {path}", file=sys.stderr if kind == "csv" else sys.stdout)
+        print(f"{kind}: {path}", file=sys.stdout if kind == "html" else sys.stderr)
+    tally = ", ".join(f"{n} {k}" for k, n in counts.items())
+    print(
+        f"{len(outcome.sessions)} sessions: {tally}; "
+        f"analysed {outcome.analysed}, reused {outcome.reused}"
+    )
     return outcome.exit_code

@@ -1,0 +1,110 @@
+"""The campaign's tables as rows of strings, for summary.html, summary.md and summary.rrd.
+
+Each function takes a table of `rigval.analysis.campaign_stats` and returns `(header, rows)`
+like `tables`; the renderers escape the cells (group values come from recordings).
+"""
+
+from collections.abc import Sequence
+
+import pandas as pd
+
+from .tables import Table, fmt
+
+KPI_TITLES = {
+    "rig_range_km": "rig range (km)",
+    "sim_range_km": "sim range (km)",
+    "rig_wh_per_km": "rig DC energy (Wh/km)",
+    "sim_wh_per_km": "sim DC energy (Wh/km)",
+    "energy_diff_pct": "DC energy, (sim - rig) / rig (%)",
+}
+
+
+def _cell(value) -> str:
+    return fmt(None if value is None or pd.isna(value) else value)
+
+
+def _interval(low, high) -> str:
+    return "-" if pd.isna(low) or pd.isna(high) else f"{fmt(float(low))} ... {fmt(float(high))}"
+
+
+def group_label(values: Sequence) -> str:
+    """A group's name: its key values joined by ' / ' ('-' for a missing one)."""
+    return " / ".join("-" if v is None or pd.isna(v) else str(v) for v in values)
+
+
+def comparison_table(comparison: pd.DataFrame) -> Table:
+    """The paper's comparison: per cycle and schedule the rig's and the simulation's range
+    gain over the dynamic schedule with its 95 % interval and p-value, beside the paper's."""
+    header = [
+        "cycle", "schedule", "n", "rig range (km)", "rig gain (%)", "95 % CI (%)", "p",
+        "sim range (km)", "sim gain (%)", "95 % CI (%)", "p", "paper gain (%)",
+    ]  # fmt: skip
+    rows = [
+        [
+            _cell(r["cycle"]),
+            _cell(r["schedule"]),
+            _cell(r.get("rig_n")),
+            _cell(r.get("rig_mean")),
+            _cell(r.get("rig_gain_pct")),
+            _interval(r.get("rig_gain_ci_low_pct"), r.get("rig_gain_ci_high_pct")),
+            _cell(r.get("rig_p_value")),
+            _cell(r.get("sim_mean")),
+            _cell(r.get("sim_gain_pct")),
+            _interval(r.get("sim_gain_ci_low_pct"), r.get("sim_gain_ci_high_pct")),
+            _cell(r.get("sim_p_value")),
+            _cell(r.get("paper_gain_pct")),
+        ]
+        for r in comparison.to_dict("records")
+    ]
+    return header, rows
+
+
+def groups_table(groups: pd.DataFrame, by: Sequence[str]) -> Table:
+    """One row per group and KPI: n, mean, standard deviation, Student-t 95 % interval."""
+    header = [*by, "figure", "n", "mean", "std", "95 % CI"]
+    rows = [
+        [
+            *[_cell(r[k]) for k in by],
+            KPI_TITLES.get(r["kpi"], r["kpi"]),
+            _cell(r["n"]),
+            _cell(r["mean"]),
+            _cell(r["std"]),
+            _interval(r["ci_low"], r["ci_high"]),
+        ]
+        for r in groups.to_dict("records")
+    ]
+    return header, rows
+
+
+def outliers_table(outliers: pd.DataFrame, by: Sequence[str]) -> Table:
+    """The flagged sessions: group, figure, value, group median, robust z."""
+    header = ["session", *by, "figure", "value", "group median", "robust z"]
+    rows = [
+        [
+            _cell(r["session"]),
+            *[_cell(r[k]) for k in by],
+            KPI_TITLES.get(r["kpi"], r["kpi"]),
+            _cell(r["value"]),
+            _cell(r["median"]),
+            _cell(r["robust_z"]),
+        ]
+        for r in outliers.to_dict("records")
+    ]
+    return header, rows
+
+
+def trends_table(trends: pd.DataFrame, by: Sequence[str]) -> Table:
+    """Per group and figure: sessions, slope per session (start-time order), r, p-value."""
+    header = [*by, "figure", "n", "slope per session", "r", "p"]
+    rows = [
+        [
+            *[_cell(r[k]) for k in by],
+            KPI_TITLES.get(r["kpi"], r["kpi"]),
+            _cell(r["n"]),
+            _cell(r["slope_per_session"]),
+            _cell(r["r"]),
+            _cell(r["p_value"]),
+        ]
+        for r in trends.to_dict("records")
+    ]
+    return header, rows
