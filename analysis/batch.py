@@ -267,9 +267,6 @@ def run_batch(
     with an unchanged recording, rigval version and criteria are reused unless `force`; the
     campaign statistics group the sessions by the `group_by` keys (docs/reports.md).
     """
-    from distributed import as_completed
-    from tqdm import tqdm
-
     from rigval.analysis.batch_summary import write_summary
 
     recordings = expand_paths(paths)
@@ -282,18 +279,50 @@ def run_batch(
     )
     outcomes = {} if force else _reused(catalog.load_catalog(out), keys, out, crit)
     pending = [(p, n) for p, n in zip(recordings, names, strict=True) if n not in outcomes]
-    client, cluster = _client(workers, scheduler) if pending else (None, None)
+    if pending:  # nothing new: no cluster to start
+        outcomes |= _analyse(pending, out, crit, analyze, workers, scheduler, progress)
+    sessions = [outcomes[n] for n in names]
+    catalog.write_catalog([s.row for s in sessions], [s.metadata for s in sessions], keys, out)
+    return BatchOutcome(sessions, write_summary(sessions, out, junit_path, group_by=group_by))
+
+
+def _reused(
+    known, keys: list[catalog.SessionKey], out: Path, crit: list[Criterion]
+) -> dict[str, SessionOutcome]:
+    """The catalogued sessions that need no new analysis, their criteria judged again on
+    their report.json (the same criteria: the key holds their hash) for the JUnit file."""
+    return {
+        name: SessionOutcome(r.row, evaluate(r.report, crit), metadata=r.metadata, reused=True)
+        for name, r in catalog.reusable(known, keys, out).items()
+    }
+
+
+def _analyse(
+    pending: list[tuple[Path, str]],
+    out: Path,
+    crit: list[Criterion],
+    analyze: AnalyzeFn | None,
+    workers: int,
+    scheduler: str | None,
+    progress: bool,
+) -> dict[str, SessionOutcome]:
+    """Analyse the (path, name) pairs on Dask: session name -> outcome."""
+    from distributed import as_completed
+    from tqdm import tqdm
+
+    client, cluster = _client(workers, scheduler)
+    outcomes: dict[str, SessionOutcome] = {}
     batch_id = uuid.uuid4().hex[:8]  # task keys unique on a shared scheduler
     try:
         # Each worker thread is handed the next recording when it finishes one, longest first:
         # Dask would otherwise place every task at once, queueing some behind a busy worker
         # while another one idles at the end of the batch (work stealing moves them late).
-        todo = deque(longest_first(*zip(*pending, strict=True)) if pending else [])
+        todo = deque(longest_first(*zip(*pending, strict=True)))
         running = as_completed()
         futures: dict[Any, tuple[Path, str]] = {}
 
         def start_next() -> None:
-            for _ in range(min(_threads(client) - running.count(), len(todo)) if todo else 0):
+            for _ in range(min(_threads(client) - running.count(), len(todo))):
                 p, n = todo.popleft()
                 future = client.submit(
                     process_recording,
@@ -326,21 +355,7 @@ def run_batch(
                 bar.update(1)
                 bar.set_postfix_str(f"{n}: {outcomes[n].row['status']}")
     finally:
-        if client is not None:
-            client.close()
+        client.close()
         if cluster is not None:
             _close_quietly(cluster)
-    sessions = [outcomes[n] for n in names]
-    catalog.write_catalog([s.row for s in sessions], [s.metadata for s in sessions], keys, out)
-    return BatchOutcome(sessions, write_summary(sessions, out, junit_path, group_by=group_by))
-
-
-def _reused(
-    known, keys: list[catalog.SessionKey], out: Path, crit: list[Criterion]
-) -> dict[str, SessionOutcome]:
-    """The catalogued sessions that need no new analysis, their criteria judged again on
-    their report.json (the same criteria: the key holds their hash) for the JUnit file."""
-    return {
-        name: SessionOutcome(r.row, evaluate(r.report, crit), metadata=r.metadata, reused=True)
-        for name, r in catalog.reusable(known, keys, out).items()
-    }
+    return outcomes

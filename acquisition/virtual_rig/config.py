@@ -39,6 +39,8 @@ class RigConfig:
     lv_from_supply: bool = False  # the rig's 12 V loads have their own supply (paper Fig 14)
     # the controller's simulated SOC (paper sec 6): coulomb counting of the DC current
     soc0_pct: float = 95.0
+    # the lab: coolant of the motor and inverter, air around the (simulated) pack
+    ambient_temp_c: float = 25.0
     # VCU driver: PI without acceleration feed-forward (paper sec 6: a different control
     # strategy, higher torque peaks at high torque / low speed than the calibrated PID)
     driver_kp_per_s: float = 4.0
@@ -80,5 +82,7 @@ class RigConfig:
             raise RigvalError("error_frames_per_s must be >= 0")
         if self.clock_offset_s < 0 or self.post_roll_s < 0:
             raise RigvalError("clock_offset_s and post_roll_s must be >= 0")
+        if not -40.0 <= self.ambient_temp_c <= 60.0:
+            raise RigvalError(f"ambient_temp_c must be within -40..60 degC, got {self.ambient_temp_c}")
         if not 10.0 <= self.soc0_pct <= 100.0:
             raise RigvalError(f"soc0_pct must be within 10..100 %, got {self.soc0_pct}")

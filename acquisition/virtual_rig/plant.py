@@ -19,8 +19,8 @@ from rigval.sims.vehicle import Vehicle, load_vehicle
 
 RPM_PER_RAD_S = 60.0 / (2.0 * np.pi)
 NO_FEEDFORWARD_PREVIEW_S = 1e6  # the sim's feed-forward slope over 1e6 s is ~0: PI only
-# Thermal models of the rig's machines (assumption: first-order, water-cooled at 25 degC).
-COOLANT_C = 25.0
+# Thermal models of the rig's machines (assumption: first-order, water-cooled at the lab's
+# ambient temperature, RigConfig.ambient_temp_c).
 MOTOR_THERMAL = (0.015, 900.0)  # K/W, s: +6 K at 400 W of motor loss
 INVERTER_THERMAL = (0.04, 120.0)
 INVERTER_LOSS_SHARE = 0.3  # assumption: share of the DC -> shaft loss in the inverter
@@ -46,7 +46,9 @@ def rig_vehicle(vehicle: Vehicle, config: RigConfig) -> Vehicle:
         driver = replace(driver, preview_s=NO_FEEDFORWARD_PREVIEW_S)
     transmission = replace(vehicle.transmission, shift_duration_s=config.shift_duration_s,
                            min_time_between_shifts_s=config.min_time_between_shifts_s)
-    battery = vehicle.battery
+    battery = replace(vehicle.battery, thermal=replace(
+        vehicle.battery.thermal, ambient_temp_c=config.ambient_temp_c,
+        initial_temp_c=config.ambient_temp_c))
     if not config.lv_from_supply:
         battery = replace(battery, aux_power_w=0.0)
     return replace(vehicle, driver=driver, transmission=transmission, battery=battery)
@@ -78,7 +80,7 @@ def run_plant(cycle: Cycle | str, schedule: ShiftSchedule | str = "general",
     })
     _add_transmission(out, rig)
     _add_electrics(out, config, rig, f, dt)
-    _add_temperatures(out, dt)
+    _add_temperatures(out, dt, config.ambient_temp_c)
     return Plant(out, cycle, schedule, vehicle, rig)
 
 
@@ -166,11 +168,11 @@ def _first_order(loss_w: np.ndarray, dt: float, k_per_w: float, tau_s: float) ->
     return lfilter([k_per_w * (1.0 - a)], [1.0, -a], loss_w)
 
 
-def _add_temperatures(out: pd.DataFrame, dt: float) -> None:
+def _add_temperatures(out: pd.DataFrame, dt: float, coolant_c: float) -> None:
     loss = out["drive_loss_w"].to_numpy()
-    out["motor_temp_c"] = COOLANT_C + _first_order(loss * (1 - INVERTER_LOSS_SHARE), dt,
+    out["motor_temp_c"] = coolant_c + _first_order(loss * (1 - INVERTER_LOSS_SHARE), dt,
                                                    *MOTOR_THERMAL)
-    out["inverter_temp_c"] = COOLANT_C + _first_order(loss * INVERTER_LOSS_SHARE, dt,
+    out["inverter_temp_c"] = coolant_c + _first_order(loss * INVERTER_LOSS_SHARE, dt,
                                                       *INVERTER_THERMAL)
     out["supply_temp_c"] = SUPPLY_TEMP[0] + SUPPLY_TEMP[1] * np.abs(
         out["supply_power_kw"].to_numpy() * 1e3)

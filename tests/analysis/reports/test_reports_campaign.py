@@ -1,0 +1,125 @@
+"""The batch's catalogue (incremental re-runs) and campaign summary files, with the fake
+analysis on a real one-worker Dask cluster."""
+
+import hashlib
+import json
+import xml.etree.ElementTree as ET
+
+import pandas as pd
+import pytest
+from rerun.chunk import RrdReader
+
+from rigval.analysis.batch import run_batch
+from rigval.analysis.campaign_catalog import CATALOG_FILE, fingerprint, load_catalog
+from rigval.analysis.reports.criteria import parse_criteria
+from rigval.base.errors import RigvalError
+
+from .fake_batch import fake_analyze, write_inputs
+from .test_reports_batch import CRITERIA
+
+
+def _analysed(folder) -> list[str]:
+    log = folder / "analysed.log"
+    return [line.split()[0] for line in log.read_text().splitlines()] if log.exists() else []
+
+
+def _batch(inputs, out, **kwargs):
+    return run_batch(
+        inputs, out, workers=1, criteria=CRITERIA, analyze=fake_analyze, progress=False, **kwargs
+    )
+
+
+@pytest.mark.slow
+def test_rerun_reuses_unchanged_sessions_and_analyses_new_ones(tmp_path):
+    folder = tmp_path / "in"
+    write_inputs(folder, {f"s{i}": {"duration_s": 60.0, "seed": i} for i in range(3)})
+    write_inputs(folder, {"bad": {"duration_s": 60.0, "rmsse_kmh": 1.7}})
+    out = tmp_path / "out"
+    first = _batch([folder], out)
+    assert (first.analysed, first.reused) == (4, 0)
+    catalog = load_catalog(out)
+    assert list(catalog["session"]) == ["bad", "s0", "s1", "s2"]
+    assert catalog.loc[1, "fingerprint"] == (
+        "sha256:" + hashlib.sha256((folder / "s0.mcap").read_bytes()).hexdigest()
+    )
+    assert json.loads(catalog.loc[1, "metadata_json"])["cycle"] == "NEDC"
+    assert sorted(_analysed(folder)) == ["bad.mcap", "s0.mcap", "s1.mcap", "s2.mcap"]
+
+    # nothing new: no analysis at all, the same rows, verdicts and JUnit file
+    (folder / "analysed.log").unlink()
+    again = _batch([folder], out, junit_path=out / "junit.xml")
+    assert (again.analysed, again.reused) == (0, 4)
+    assert _analysed(folder) == []
+    assert [s.row["status"] for s in again.sessions] == ["FAIL", "PASS", "PASS", "PASS"]
+    assert [s.row["range_km"] for s in again.sessions] == [
+        s.row["range_km"] for s in first.sessions
+    ]
+    assert again.exit_code == 1
+    root = ET.parse(out / "junit.xml").getroot()
+    assert root.get("tests") == "8" and root.get("failures") == "1"
+    summary = json.loads((out / "summary.json").read_text())
+    assert (summary["analysed"], summary["reused"], summary["sessions"]) == (0, 4, 4)
+
+    # one new session and one edited: exactly those two are analysed
+    write_inputs(folder, {"s3": {"duration_s": 60.0, "seed": 3}})
+    write_inputs(folder, {"s1": {"duration_s": 60.0, "seed": 11}})
+    third = _batch([folder], out)
+    assert sorted(_analysed(folder)) == ["s1.mcap", "s3.mcap"]
+    assert (third.analysed, third.reused) == (2, 3)
+    assert {s.row["session"] for s in third.sessions if not s.reused} == {"s1", "s3"}
+    assert len(load_catalog(out)) == 5
+
+    # other criteria, or --force: everything again
+    (folder / "analysed.log").unlink()
+    other = parse_criteria({"criterion": [{"name": "rmsse", "metric": "j2951.rmsse_kmh", "max": 2}]})
+    relaxed = run_batch([folder], out, workers=1, criteria=other, analyze=fake_analyze,
+                        progress=False)  # fmt: skip
+    assert relaxed.analysed == 5 and relaxed.exit_code == 0
+    (folder / "analysed.log").unlink()
+    forced = run_batch([folder], out, workers=1, criteria=other, analyze=fake_analyze,
+                       progress=False, force=True)  # fmt: skip
+    assert (forced.analysed, forced.reused) == (5, 0) and len(_analysed(folder)) == 5
+
+
+def test_a_damaged_catalogue_is_a_user_error(tmp_path):
+    inputs = write_inputs(tmp_path / "in", {"s0": {}})
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / CATALOG_FILE).write_bytes(b"not parquet")
+    with pytest.raises(RigvalError, match="cannot read the catalogue .*use --force"):
+        _batch(inputs, tmp_path / "out")
+
+
+def test_fingerprint_is_the_content(tmp_path):
+    a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
+    a.write_bytes(b"same bytes")
+    b.write_bytes(b"same bytes")
+    assert fingerprint(a) == fingerprint(b) == "sha256:" + hashlib.sha256(b"same bytes").hexdigest()
+    b.write_bytes(b"same byteS")
+    assert fingerprint(a) != fingerprint(b)
+
+
+@pytest.mark.slow
+def test_summary_files_of_a_fake_campaign(tmp_path):
+    specs = {}
+    for schedule, rmsse in (("dynamic", 0.5), ("economic", 0.6)):
+        for seed in range(3):
+            specs[f"{schedule}-{seed}"] = {"duration_s": 60.0, "seed": seed, "rmsse_kmh": rmsse}
+    inputs = write_inputs(tmp_path / "in", specs)
+    out = tmp_path / "out"
+    outcome = _batch(inputs, out, group_by=["cycle", "rmsse_kmh"])
+    assert outcome.analysed == 6
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["group_by"] == ["cycle", "rmsse_kmh"]
+    groups = pd.DataFrame(summary["groups"])
+    rig = groups[groups["kpi"] == "rig_range_km"]
+    assert sorted(rig["rmsse_kmh"]) == ["0.5", "0.6"] and list(rig["n"]) == [3, 3]
+    csv = pd.read_csv(out / "summary.csv")
+    expected = csv[csv["rmsse_kmh"] == 0.5]["range_km"].mean()
+    assert rig[rig["rmsse_kmh"] == "0.5"]["mean"].iloc[0] == pytest.approx(expected)
+    assert summary["comparison"] == []  # no schedule among the keys: nothing to compare
+    md = (out / "summary.md").read_text()
+    assert "## Groups by cycle, rmsse_kmh" in md and "| NEDC | 0.5 | rig range (km) | 3 |" in md
+    page = (out / "summary.html").read_text()
+    assert 'id="groups"' in page and "data:image/png;base64," in page
+    entities = {c.entity_path for c in RrdReader(out / "summary.rrd").stream()}
+    assert {"/kpis/rig_range_km/group0", "/kpis/rig_range_km/group1", "/summary"} <= entities
