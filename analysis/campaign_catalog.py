@@ -119,7 +119,7 @@ def write_catalog(
         for row, meta, key in zip(rows, metadata, keys, strict=True)
     ]
     frame = pd.DataFrame(records)
-    for col in frame.columns[frame.dtypes == object]:
+    for col in frame.select_dtypes(include="object").columns:
         values = frame[col].dropna()
         if not values.map(lambda v: isinstance(v, str)).all():  # mixed: keep as text
             frame[col] = frame[col].map(lambda v: None if v is None else str(v))

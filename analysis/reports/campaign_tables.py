@@ -59,52 +59,34 @@ def comparison_table(comparison: pd.DataFrame) -> Table:
     return header, rows
 
 
+def _kpi_rows(
+    frame: pd.DataFrame, by: Sequence[str], columns: Sequence, lead: Sequence[str] = ()
+) -> list[list[str]]:
+    """Per row of a long campaign table: the `lead` columns, the group keys, the figure's
+    title, then `columns` (a name: the cell; a (low, high) pair of names: the interval)."""
+    return [
+        [
+            *[_cell(r[k]) for k in (*lead, *by)],
+            KPI_TITLES.get(r["kpi"], r["kpi"]),
+            *[_interval(r[c[0]], r[c[1]]) if isinstance(c, tuple) else _cell(r[c]) for c in columns],
+        ]
+        for r in frame.to_dict("records")
+    ]
+
+
 def groups_table(groups: pd.DataFrame, by: Sequence[str]) -> Table:
     """One row per group and KPI: n, mean, standard deviation, Student-t 95 % interval."""
     header = [*by, "figure", "n", "mean", "std", "95 % CI"]
-    rows = [
-        [
-            *[_cell(r[k]) for k in by],
-            KPI_TITLES.get(r["kpi"], r["kpi"]),
-            _cell(r["n"]),
-            _cell(r["mean"]),
-            _cell(r["std"]),
-            _interval(r["ci_low"], r["ci_high"]),
-        ]
-        for r in groups.to_dict("records")
-    ]
-    return header, rows
+    return header, _kpi_rows(groups, by, ["n", "mean", "std", ("ci_low", "ci_high")])
 
 
 def outliers_table(outliers: pd.DataFrame, by: Sequence[str]) -> Table:
     """The flagged sessions: group, figure, value, group median, robust z."""
     header = ["session", *by, "figure", "value", "group median", "robust z"]
-    rows = [
-        [
-            _cell(r["session"]),
-            *[_cell(r[k]) for k in by],
-            KPI_TITLES.get(r["kpi"], r["kpi"]),
-            _cell(r["value"]),
-            _cell(r["median"]),
-            _cell(r["robust_z"]),
-        ]
-        for r in outliers.to_dict("records")
-    ]
-    return header, rows
+    return header, _kpi_rows(outliers, by, ["value", "median", "robust_z"], lead=["session"])
 
 
 def trends_table(trends: pd.DataFrame, by: Sequence[str]) -> Table:
     """Per group and figure: sessions, slope per session (start-time order), r, p-value."""
     header = [*by, "figure", "n", "slope per session", "r", "p"]
-    rows = [
-        [
-            *[_cell(r[k]) for k in by],
-            KPI_TITLES.get(r["kpi"], r["kpi"]),
-            _cell(r["n"]),
-            _cell(r["slope_per_session"]),
-            _cell(r["r"]),
-            _cell(r["p_value"]),
-        ]
-        for r in trends.to_dict("records")
-    ]
-    return header, rows
+    return header, _kpi_rows(trends, by, ["n", "slope_per_session", "r", "p_value"])
