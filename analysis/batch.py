@@ -277,7 +277,7 @@ def run_batch(
     keys = catalog.session_keys(
         recordings, names, rigval.__version__, catalog.criteria_hash(crit, _analysis_name(analyze))
     )
-    outcomes = {} if force else _reused(catalog.load_catalog(out), keys, out, crit)
+    outcomes = {} if force else _reused(out, keys, recordings, crit)
     pending = [(p, n) for p, n in zip(recordings, names, strict=True) if n not in outcomes]
     if pending:  # nothing new: no cluster to start
         outcomes |= _analyse(pending, out, crit, analyze, workers, scheduler, progress)
@@ -287,13 +287,21 @@ def run_batch(
 
 
 def _reused(
-    known, keys: list[catalog.SessionKey], out: Path, crit: list[Criterion]
+    out: Path, keys: list[catalog.SessionKey], recordings: list[Path], crit: list[Criterion]
 ) -> dict[str, SessionOutcome]:
-    """The catalogued sessions that need no new analysis, their criteria judged again on
-    their report.json (the same criteria: the key holds their hash) for the JUnit file."""
+    """The catalogued sessions that need no new analysis (their recording path as given
+    now), their criteria judged again on their report.json for the JUnit file (the same
+    criteria: the key holds their hash)."""
+    found = catalog.reusable(catalog.load_catalog(out), keys, out)
     return {
-        name: SessionOutcome(r.row, evaluate(r.report, crit), metadata=r.metadata, reused=True)
-        for name, r in catalog.reusable(known, keys, out).items()
+        key.session: SessionOutcome(
+            {**found[key.session].row, "recording": str(path)},
+            evaluate(found[key.session].report, crit),
+            metadata=found[key.session].metadata,
+            reused=True,
+        )
+        for key, path in zip(keys, recordings, strict=True)
+        if key.session in found
     }
 
 
@@ -317,7 +325,7 @@ def _analyse(
         # Each worker thread is handed the next recording when it finishes one, longest first:
         # Dask would otherwise place every task at once, queueing some behind a busy worker
         # while another one idles at the end of the batch (work stealing moves them late).
-        todo = deque(longest_first(*zip(*pending, strict=True)))
+        todo = deque(longest_first([p for p, _ in pending], [n for _, n in pending]))
         running = as_completed()
         futures: dict[Any, tuple[Path, str]] = {}
 

@@ -21,7 +21,10 @@ from rigval.base.errors import RigvalError
 
 CATALOG_FILE = "catalog.parquet"
 # Columns only the catalogue holds; the rest of a row is the session's summary row.
-KEY_COLUMNS = ("fingerprint", "size_bytes", "rigval_version", "criteria_hash", "metadata_json")
+KEY_COLUMNS = (
+    "recording_abs", "fingerprint", "size_bytes", "rigval_version", "criteria_hash",
+    "metadata_json",
+)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -29,7 +32,7 @@ class SessionKey:
     """What must be unchanged for a session's reports to be reused."""
 
     session: str
-    recording: str  # absolute path
+    recording_abs: str
     fingerprint: str
     size_bytes: int
     rigval_version: str
@@ -119,7 +122,7 @@ def write_catalog(
         for row, meta, key in zip(rows, metadata, keys, strict=True)
     ]
     frame = pd.DataFrame(records)
-    for col in frame.select_dtypes(include="object").columns:
+    for col in [c for c in frame.columns if pd.api.types.is_object_dtype(frame[c])]:
         values = frame[col].dropna()
         if not values.map(lambda v: isinstance(v, str)).all():  # mixed: keep as text
             frame[col] = frame[col].map(lambda v: None if v is None else str(v))

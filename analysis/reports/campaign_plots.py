@@ -60,7 +60,7 @@ def gains_png(campaign: Campaign) -> bytes | None:
     ax.set_ylabel("range gain over dynamic (%)")
     ax.set_title("Range gain over the dynamic schedule", loc="left", fontsize=10)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    fig.legend(loc="outside upper right", fontsize=8, ncols=3, frameon=False)
     return png_bytes(fig)
 
 
@@ -75,6 +75,9 @@ def trend_png(campaign: Campaign, kpi: str = "rig_range_km") -> bytes | None:
         key = key if isinstance(key, tuple) else (key,)
         ax.plot(np.arange(len(sel)), sel[kpi].to_numpy(dtype=float), "o-", ms=4, lw=1,
                 label=plain_text(group_label(key)))  # fmt: skip
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel("session of the group, in start-time order")
     ax.set_ylabel(KPI_TITLES.get(kpi, kpi))
     ax.set_title(f"{KPI_TITLES.get(kpi, kpi)} over the sessions", loc="left", fontsize=10)
