@@ -83,7 +83,7 @@ def run(args) -> int:
         k: sum(s.row["status"] == k for s in outcome.sessions) for k in ("PASS", "FAIL", "ERROR")
     }
     for kind, path in outcome.paths.items():
-        print(f"{kind}: {path}", file=sys.stdout if kind == "html" else sys.stderr)
+        print(f"{kind}: {path}", file=sys.stdout if kind in ("html", "junit") else sys.stderr)
     tally = ", ".join(f"{n} {k}" for k, n in counts.items())
     print(
         f"{len(outcome.sessions)} sessions: {tally}; "

@@ -88,3 +88,13 @@ def test_adding_a_session_analyses_only_it(campaign):
     summary = json.loads((out / "summary.json").read_text())
     assert (summary["sessions"], summary["analysed"], summary["reused"]) == (13, 1, 12)
     assert summary["status"]["ERROR"] == 0
+
+
+def test_campaign_bad_arguments_are_user_errors(tmp_path, capsys):
+    assert main(["campaign", "--out", str(tmp_path), "--seeds", "0"]) == 2
+    assert "--seeds must be >= 1, got 0" in capsys.readouterr().err
+    assert main(["campaign", "--out", str(tmp_path), "--cycles", " ,"]) == 2
+    assert "--cycles needs at least one value" in capsys.readouterr().err
+    assert main(["campaign", "--out", str(tmp_path), "--cycles", "mars", "--seeds", "1"]) == 2
+    assert "unknown cycle 'mars'" in capsys.readouterr().err
+    assert list(tmp_path.glob("*.mcap")) == []

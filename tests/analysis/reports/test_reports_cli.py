@@ -56,6 +56,11 @@ def test_batch_bad_criteria_is_a_user_error(tmp_path, capsys):
     assert "criterion[0].max" in err and str(bad) in err
 
 
+def test_batch_group_by_needs_a_key(tmp_path, capsys):
+    assert main(["batch", str(tmp_path), "--group-by", " , ", "--out", str(tmp_path / "o")]) == 2
+    assert "--group-by needs at least one key" in capsys.readouterr().err
+
+
 FIXTURE = Path(__file__).resolve().parents[3] / "recordings" / "nedc-economic.mcap"
 
 
