@@ -85,10 +85,10 @@ def load_catalog(out_dir: Path) -> pd.DataFrame:
 
 def reusable(catalog: pd.DataFrame, keys: Sequence[SessionKey], out_dir: Path) -> dict[str, Reusable]:
     """Session name -> its catalogued outcome, for the sessions whose key is unchanged."""
-    if catalog.empty:
-        return {}
     wanted = pd.DataFrame([asdict(k) for k in keys])
     match_on = list(wanted.columns)
+    if catalog.empty or not {*match_on, "status", "report_dir"} <= set(catalog.columns):
+        return {}  # none yet, or written by another layout: analyse everything
     hits = catalog[catalog["status"] != "ERROR"].merge(wanted, on=match_on, how="inner")
     found: dict[str, Reusable] = {}
     for record in hits.to_dict("records"):

@@ -4,13 +4,22 @@ analysis on a real one-worker Dask cluster."""
 import hashlib
 import json
 import xml.etree.ElementTree as ET
+from dataclasses import replace
 
 import pandas as pd
 import pytest
 from rerun.chunk import RrdReader
 
 from rigval.analysis.batch import run_batch
-from rigval.analysis.campaign_catalog import CATALOG_FILE, fingerprint, load_catalog
+from rigval.analysis.campaign_catalog import (
+    CATALOG_FILE,
+    criteria_hash,
+    fingerprint,
+    load_catalog,
+    reusable,
+    session_keys,
+    write_catalog,
+)
 from rigval.analysis.reports.criteria import parse_criteria
 from rigval.base.errors import RigvalError
 
@@ -123,3 +132,29 @@ def test_summary_files_of_a_fake_campaign(tmp_path):
     assert 'id="groups"' in page and "data:image/png;base64," in page
     entities = {c.entity_path for c in RrdReader(out / "summary.rrd").stream()}
     assert {"/kpis/rig_range_km/group0", "/kpis/rig_range_km/group1", "/summary"} <= entities
+
+
+def test_reuse_needs_the_same_key_a_report_and_no_error(tmp_path):
+    rec = tmp_path / "run.mcap"
+    rec.write_bytes(b"recording")
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "report.json").write_text('{"verdict": "PASS"}')
+    (key,) = session_keys([rec], ["run"], "1.0", criteria_hash(CRITERIA, "analyze"))
+    row = {"session": "run", "status": "PASS", "range_km": 120.5, "report_dir": "run"}
+    write_catalog([row], [{"cycle": "NEDC"}], [key], tmp_path)
+    found = reusable(load_catalog(tmp_path), [key], tmp_path)
+    assert found["run"].row == row and found["run"].metadata == {"cycle": "NEDC"}
+    assert found["run"].report == {"verdict": "PASS"}
+    for changed in (
+        replace(key, fingerprint="sha256:0"),
+        replace(key, rigval_version="1.1"),
+        replace(key, criteria_hash=criteria_hash(CRITERIA[:1], "analyze")),
+        replace(key, session="run-2"),
+    ):
+        assert reusable(load_catalog(tmp_path), [changed], tmp_path) == {}
+    assert reusable(load_catalog(tmp_path).drop(columns="recording_abs"), [key], tmp_path) == {}
+    write_catalog([{**row, "status": "ERROR"}], [{}], [key], tmp_path)
+    assert reusable(load_catalog(tmp_path), [key], tmp_path) == {}
+    write_catalog([row], [{}], [key], tmp_path)
+    (tmp_path / "run" / "report.json").unlink()
+    assert reusable(load_catalog(tmp_path), [key], tmp_path) == {}
