@@ -22,17 +22,20 @@ from .panels import (
 _DPI = 100
 
 
-def _rgb(key: str) -> tuple[float, float, float]:
+def rgb(key: str) -> tuple[float, float, float]:
+    """The panel colour of `key` (rig, sim, target) as matplotlib's 0..1 RGB."""
     return tuple(c / 255 for c in COLORS[key])
 
 
-def _png(fig) -> bytes:
+def png_bytes(fig) -> bytes:
+    """A matplotlib figure rendered as PNG bytes (for data: URIs)."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=_DPI)  # constrained layout already fits the labels
     return buf.getvalue()
 
 
-def _figure(width_in: float, height_in: float):
+def new_figure(width_in: float, height_in: float):
+    """A constrained-layout figure of that size (inches), not registered with pyplot."""
     # The object-oriented API with no pyplot: no global state, safe in worker processes.
     from matplotlib.figure import Figure
 
@@ -47,7 +50,7 @@ def time_series_png(
     if not series:
         return None
     t = aligned["time_s"].to_numpy(dtype=np.float64)
-    fig = _figure(10, 2.6)
+    fig = new_figure(10, 2.6)
     ax = fig.add_subplot()
     for key, values in series.items():
         draw = ax.step if panel.signal == "gear" else ax.plot
@@ -55,7 +58,7 @@ def time_series_png(
         draw(
             t,
             values,
-            color=_rgb(key),
+            color=rgb(key),
             lw=0.9 if key != "target" else 1.4,
             label=LABELS[key],
             **kwargs,
@@ -75,8 +78,8 @@ def time_series_png(
                         sel["time_s"],
                         sel["gear"],
                         marker=marker,
-                        facecolors="none" if hollow else _rgb(src),
-                        edgecolors=_rgb(src),
+                        facecolors="none" if hollow else rgb(src),
+                        edgecolors=rgb(src),
                         s=70 if hollow else 24,
                         zorder=3,
                         label=f"{LABELS[src]} {kind}-shift",
@@ -86,7 +89,7 @@ def time_series_png(
     ax.grid(alpha=0.3)
     fig.legend(loc="outside upper right", fontsize=8, ncols=6, frameon=False)
     ax.set_xlim(t[0], t[-1])
-    return _png(fig)
+    return png_bytes(fig)
 
 
 def operating_points_png(aligned: pd.DataFrame, op: OperatingPoints | None = None) -> bytes | None:
@@ -96,7 +99,7 @@ def operating_points_png(aligned: pd.DataFrame, op: OperatingPoints | None = Non
     if not any(c.size for c in clouds.values()):
         return None
     emap = drawn_map(op)
-    fig = _figure(7, 4.6)
+    fig = new_figure(7, 4.6)
     ax = fig.add_subplot()
     if emap.efficiency is not None and np.isfinite(emap.efficiency).any():
         sc = (emap.speed_edges_rpm[:-1] + emap.speed_edges_rpm[1:]) / 2
@@ -121,7 +124,7 @@ def operating_points_png(aligned: pd.DataFrame, op: OperatingPoints | None = Non
                 pts[:, 0],
                 pts[:, 1],
                 s=3,
-                color=_rgb(src),
+                color=rgb(src),
                 alpha=0.35,
                 label=LABELS[src],
                 edgecolors="none",
@@ -131,7 +134,7 @@ def operating_points_png(aligned: pd.DataFrame, op: OperatingPoints | None = Non
     ax.set_ylabel("motor torque (N·m)")
     ax.set_title("Motor operating points over the efficiency map", loc="left", fontsize=10)
     ax.legend(loc="upper right", fontsize=8, markerscale=4)
-    return _png(fig)
+    return png_bytes(fig)
 
 
 def all_pngs(
@@ -158,10 +161,10 @@ def trend_pngs(segments: list[dict]) -> dict[str, bytes]:
         series = trend_values(segments, trend)
         if not series:
             continue
-        fig = _figure(6, 2.6)
+        fig = new_figure(6, 2.6)
         ax = fig.add_subplot()
         for src, (reps, values) in series.items():
-            ax.plot(reps, values, marker="o", color=_rgb(src), label=LABELS[src])
+            ax.plot(reps, values, marker="o", color=rgb(src), label=LABELS[src])
         from matplotlib.ticker import MaxNLocator
 
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))
@@ -169,5 +172,5 @@ def trend_pngs(segments: list[dict]) -> dict[str, bytes]:
         ax.set_title(trend.title, loc="left", fontsize=10)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-        out[trend.path] = _png(fig)
+        out[trend.path] = png_bytes(fig)
     return out
