@@ -109,12 +109,12 @@ def render_html(
 <h2>Rig vs simulation, per signal</h2>
 <p>Errors are simulation - rig in the signal's unit; Z, EP, EM, ES, R and the grade are ISO/TS 18571
 scores with the rig as the measurement and the simulation as the comparison.</p>
-{html_table(tables.signalshtml_table(report), "signals")}
-<h2>Drive quality (SAE J2951)</h2>{html_table(tables.j2951html_table(report), "j2951")}
-<h2>Speed-tolerance violations (40 CFR 600.109)</h2>{html_table(tables.violationshtml_table(report), "violations")}
-<h2>Shifts</h2>{html_table(tables.shiftshtml_table(report), "shifts")}
-<h2>Cycle repetitions</h2>{html_table(tables.repetitionshtml_table(report), "repetitions")}
-<details><summary>phases</summary>{html_table(tables.phaseshtml_table(report), "phases")}</details>
+{html_table(tables.signals_table(report), "signals")}
+<h2>Drive quality (SAE J2951)</h2>{html_table(tables.j2951_table(report), "j2951")}
+<h2>Speed-tolerance violations (40 CFR 600.109)</h2>{html_table(tables.violations_table(report), "violations")}
+<h2>Shifts</h2>{html_table(tables.shifts_table(report), "shifts")}
+<h2>Cycle repetitions</h2>{html_table(tables.repetitions_table(report), "repetitions")}
+<details><summary>phases</summary>{html_table(tables.phases_table(report), "phases")}</details>
 {trends}
 {warn_html}
 <h2>Plots</h2>
