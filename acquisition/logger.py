@@ -22,6 +22,7 @@ import rigval
 from rigval.acquisition.bus_receiver import BusReceiver
 from rigval.acquisition.can_messages import frames_from_messages
 from rigval.acquisition.raw_frames import FLAG_ERROR, RawFrames
+from rigval.acquisition.recording_format import SessionFiles
 from rigval.acquisition.recording_process import RecordingProcess
 from rigval.acquisition.rig_profile import BusConfig
 from rigval.acquisition.rotation import RotatingRecording, make_namer
@@ -36,6 +37,7 @@ class SessionOptions:
     rotate_s: float | None = None
     decode: bool = True
     metadata: dict[str, str] = field(default_factory=dict)
+    files: SessionFiles = field(default_factory=dict)  # attached to every file (cycle, ...)
     chunk_s: float = 0.5
     block_period_s: float = 0.1
     max_queue: int = 2_000_000
@@ -88,9 +90,10 @@ class LoggingSession:
         try:  # before any receive thread starts: the recording process may be forked
             if options.recording_process:
                 self.recording = RecordingProcess(Path(options.out), rotating, start, specs,
-                                                  meta, **bounds)
+                                                  meta, files=options.files, **bounds)
             else:
-                self.recording = RotatingRecording(namer, specs, meta, **bounds)
+                self.recording = RotatingRecording(namer, specs, meta, files=options.files,
+                                                   **bounds)
         except Exception:
             for r in self.receivers:
                 r.stop(0.2)

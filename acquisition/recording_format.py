@@ -19,6 +19,15 @@ RAW_SCHEMA_NAME = "rigval.RawCanBlock"
 RAW_TOPIC_PREFIX = "/can/"  # raw layer: /can/<bus>/raw ; decoded: /can/<bus>/<Message>
 RAW_TOPIC_SUFFIX = "/raw"
 DBC_MEDIA_TYPE = "application/x-dbc"
+# The user files a session's simulation reads, attached by kind: the `session` record keeps
+# `<kind>` = the file's name and `<kind>_attachment` = the attachment's name.
+SESSION_FILE_MEDIA_TYPES = {
+    "cycle": "rigval/cycle",  # drive cycle CSV
+    "vehicle": "rigval/vehicle",  # vehicle TOML
+    "motor_map": "rigval/motor-map",  # the motor-map CSV the vehicle TOML references
+    "schedule": "rigval/schedule",  # shift schedule .toml or .csv
+}
+ATTACHMENT_KEY_SUFFIX = "_attachment"
 
 # Metadata record names (Metadata.name) and the keys rigval writes.
 SESSION_METADATA = "session"  # cycle, schedule, rig, operator, test, notes, host, ...
@@ -57,6 +66,24 @@ def raw_topic(bus: str) -> str:
 
 def decoded_topic(bus: str, message: str) -> str:
     return f"{RAW_TOPIC_PREFIX}{bus}/{message}"
+
+
+SessionFiles = dict[str, tuple[str, bytes]]  # kind -> (file name, content)
+
+
+def attached_session_files(session: dict[str, str], attachments: dict[str, bytes],
+                           where: str = "recording") -> SessionFiles:
+    """The session files a recording carries (kind -> its file name and content), from its
+    `session` record and attachments by name; a named but missing attachment is an error."""
+    out: SessionFiles = {}
+    for kind in SESSION_FILE_MEDIA_TYPES:
+        name = session.get(kind + ATTACHMENT_KEY_SUFFIX)
+        if not name:
+            continue
+        if name not in attachments:
+            raise RigvalError(f"{where}: {kind} attachment {name!r} is missing")
+        out[kind] = (session.get(kind) or name, attachments[name])
+    return out
 
 
 def check_bus_name(name: str) -> str:

@@ -24,13 +24,16 @@ from rigval.acquisition.decoded_layer import DecodedSchema, encode_pages, messag
 from rigval.acquisition.mcap_records import McapRecordWriter
 from rigval.acquisition.raw_frames import RawFrames
 from rigval.acquisition.recording_format import (
+    ATTACHMENT_KEY_SUFFIX,
     BUS_METADATA_PREFIX,
     BUS_STATS_PREFIX,
     DBC_MEDIA_TYPE,
     FORMAT_VERSION,
     PROFILE,
     RAW_SCHEMA_NAME,
+    SESSION_FILE_MEDIA_TYPES,
     SESSION_METADATA,
+    SessionFiles,
     check_bus_name,
     decoded_topic,
     encode_block,
@@ -76,7 +79,7 @@ class RecordingWriter:
         self.chunk_s = chunk_s
         self._broken = False
         self._closed = False
-        self._attached: dict[str, bytes] = {}
+        self._attached: dict[str, tuple[bytes, str]] = {}  # name -> content, media type
         self._buses: dict[str, _Bus] = {}
         self._raw_schema = 0
         self.frames_written = 0
@@ -117,7 +120,8 @@ class RecordingWriter:
         check_bus_name(name)
         if name in self._buses:
             raise RigvalError(f"bus {name!r} declared twice")
-        names = [self._attach_dbc(fname, text) for fname, text in dbcs]
+        names = [self.attach_file(fname, text.encode("utf-8"), DBC_MEDIA_TYPE)
+                 for fname, text in dbcs]
         meta = {k: str(v) for k, v in (config or {}).items()}
         meta["dbc"] = ",".join(names)
         meta["decoded"] = "true" if decode and names else "false"
@@ -156,26 +160,37 @@ class RecordingWriter:
 
                 bus.decoded[message.name] = (self._guard(add), schema)
 
-    def _attach_dbc(self, fname: str, text: str) -> str:
-        data = text.encode("utf-8")
+    def attach_file(self, fname: str, data: bytes, media_type: str) -> str:
+        """Attach a file's content under its file name (no directories) and return that
+        name: the same content of the same media type is attached once, a different one
+        with the same name becomes `name-2.ext`, ..."""
         name = Path(fname).name
-        if name in self._attached and self._attached[name] != data:
+        if name in self._attached and self._attached[name] != (data, media_type):
             stem, _, ext = name.rpartition(".")
             k = 2
-            while f"{stem}-{k}.{ext}" in self._attached and self._attached[f"{stem}-{k}.{ext}"] != data:
+            while (f"{stem}-{k}.{ext}" in self._attached
+                   and self._attached[f"{stem}-{k}.{ext}"] != (data, media_type)):
                 k += 1
             name = f"{stem}-{k}.{ext}"
         if name not in self._attached:
-            self._attached[name] = data
-            self.add_attachment(name, data, DBC_MEDIA_TYPE)
+            self._attached[name] = (data, media_type)
+            self.add_attachment(name, data, media_type)
         return name
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
         self._guard(lambda: self._w.add_metadata(name, {k: str(v) for k, v in data.items()}))
 
-    def add_session_metadata(self, data: Mapping[str, str]) -> None:
-        """The `session` metadata record (cycle, schedule, rig, operator, ...)."""
-        self.add_metadata(SESSION_METADATA, data)
+    def add_session_metadata(self, data: Mapping[str, str],
+                             files: SessionFiles | None = None) -> None:
+        """The `session` metadata record (cycle, schedule, rig, operator, ...), with the
+        session's own files attached (`files`: kind -> file name, content): the record then
+        names each by `<kind>` = file name and `<kind>_attachment` = attachment name."""
+        meta = dict(data)
+        for kind, (fname, content) in (files or {}).items():
+            meta[kind] = Path(fname).name
+            meta[kind + ATTACHMENT_KEY_SUFFIX] = self.attach_file(
+                fname, content, SESSION_FILE_MEDIA_TYPES[kind])
+        self.add_metadata(SESSION_METADATA, meta)
 
     def add_attachment(self, name: str, data: bytes, media_type: str) -> None:
         self._guard(lambda: self._w.add_attachment(name, media_type, data, time.time_ns()))

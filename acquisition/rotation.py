@@ -12,6 +12,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from rigval.acquisition.raw_frames import RawFrames
+from rigval.acquisition.recording_format import SessionFiles
 from rigval.acquisition.recording_writer import RecordingWriter
 from rigval.base.errors import RigvalError
 
@@ -50,10 +51,12 @@ class RotatingRecording:
 
     def __init__(self, namer: Callable[[int], Path], buses: Sequence[dict],
                  metadata: Mapping[str, str], *, rotate_bytes: int | None = None,
-                 rotate_s: float | None = None, chunk_s: float = 0.5, fsync: bool = False):
+                 rotate_s: float | None = None, chunk_s: float = 0.5, fsync: bool = False,
+                 files: SessionFiles | None = None):
         self.namer = namer
         self.buses = list(buses)  # dicts: name, dbcs, config, decode
         self.metadata = dict(metadata)
+        self.session_files = dict(files or {})  # attached to every file (cycle, vehicle, ...)
         self.rotate_bytes = rotate_bytes
         self.rotate_s = rotate_s
         self.chunk_s = chunk_s
@@ -73,7 +76,7 @@ class RotatingRecording:
             meta["segment"] = str(k)
             if self.files:
                 meta["previous_file"] = self.files[-1].name
-            writer.add_session_metadata(meta)
+            writer.add_session_metadata(meta, self.session_files)
             for bus in self.buses:
                 writer.add_bus(bus["name"], dbcs=bus.get("dbcs", ()), config=bus.get("config"),
                                decode=bus.get("decode", True),

@@ -7,7 +7,9 @@ Sign convention: torque > 0 motoring, < 0 generating; electrical power > 0 drawn
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import io
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -148,11 +150,13 @@ def save_motor_map(m: MotorMap, path: str | Path) -> None:
                 w.writerow((f"{n:g}", f"{t:g}", f"{m.efficiency[i, j]:.5f}"))
 
 
-def load_motor_map(path: str | Path) -> MotorMap:
-    """Read a long-format map CSV; every (speed, torque) node of the grid must be present."""
+def load_motor_map(path: str | Path, text: str | None = None) -> MotorMap:
+    """Read a long-format map CSV (or `text`, the content of a file named `path`); every
+    (speed, torque) node of the grid must be present."""
     path = Path(path)
     try:
-        with open(path, newline="", encoding="utf-8") as f:
+        with (open(path, newline="", encoding="utf-8") if text is None
+              else contextlib.nullcontext(io.StringIO(text, newline=""))) as f:
             rows = list(csv.reader(f))
     except OSError as exc:
         raise RigvalError(f"cannot read motor map {path}: {exc.strerror}") from None
@@ -193,7 +197,7 @@ def efficiency_map(motor: Motor) -> MotorMap | None:
     """The table map when the vehicle selects model = "table", else None (parametric)."""
     if motor.efficiency.model != "table":
         return None
-    return load_motor_map(motor.efficiency.table_path)
+    return load_motor_map(motor.efficiency.table_path, motor.efficiency.table_text)
 
 
 def efficiency(speed_rpm, torque_nm, motor: Motor, table: MotorMap | None = None) -> np.ndarray:

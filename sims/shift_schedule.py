@@ -13,8 +13,10 @@ car braking to a stop returns to gear 1 through the down-shift lines.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import importlib
+import io
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -237,8 +239,9 @@ def save_schedule(schedule: ShiftSchedule, path: str | Path) -> None:
     path.write_bytes(tomli_w.dumps(to_dict(schedule)).encode("utf-8"))
 
 
-def _read_csv(path: Path) -> ShiftSchedule:
-    with open(path, newline="", encoding="utf-8") as f:
+def _read_csv(path: Path, text: str | None = None) -> ShiftSchedule:
+    with (open(path, newline="", encoding="utf-8") if text is None
+          else contextlib.nullcontext(io.StringIO(text, newline=""))) as f:
         rows = list(csv.reader(f))
     if not rows or tuple(c.strip() for c in rows[0]) != CSV_COLUMNS:
         raise RigvalError(f"{path}: header must be {','.join(CSV_COLUMNS)}")
@@ -263,17 +266,18 @@ def _read_csv(path: Path) -> ShiftSchedule:
     return from_dict({"name": path.stem, "kind": "table", "notes": "", "pair": pairs}, str(path))
 
 
-def load_schedule(path: str | Path) -> ShiftSchedule:
-    """Read a schedule file (.toml or .csv), validated; RigvalError names file and key/line."""
+def load_schedule(path: str | Path, text: str | None = None) -> ShiftSchedule:
+    """Read a schedule file (.toml or .csv), validated; RigvalError names file and key/line.
+    With `text`, parse that as the content of a file named `path` (a recording's attachment)."""
     path = Path(path)
     if path.suffix.lower() == ".csv":
         try:
-            return _read_csv(path)
+            return _read_csv(path, text)
         except FileNotFoundError:
             raise RigvalError(f"schedule file not found: {path}") from None
         except (OSError, UnicodeDecodeError) as exc:
             raise RigvalError(f"cannot read schedule file {path}: {exc}") from None
-    return from_dict(read_toml(path, "schedule file"), str(path))
+    return from_dict(read_toml(path, "schedule file", text), str(path))
 
 
 # ---- named schedules -------------------------------------------------------------------------

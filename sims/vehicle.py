@@ -7,7 +7,7 @@ or bad key raises RigvalError naming the file and the dotted key.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from rigval.base.errors import RigvalError
@@ -40,6 +40,7 @@ class MotorEfficiency:
     best_efficiency: float
     parasitic_ratio: float
     speed_loss_exponent: float = 3.0  # k of C2 w^k: 3 = McDonald (windage-like), lower = iron-loss-like
+    table_text: str | None = field(default=None, repr=False)  # the table's content, if given
 
 
 @dataclass(frozen=True)
@@ -228,7 +229,7 @@ class _Section:
         return tuple(float(x) for x in value)
 
 
-def _motor(s: _Section) -> Motor:
+def _motor(s: _Section, table_text: str | None) -> Motor:
     e = s.sub("efficiency")
     model = e.text("model")
     if model not in EFFICIENCY_MODELS:
@@ -238,7 +239,7 @@ def _motor(s: _Section) -> Motor:
     table_path = None
     if model == "table" or "table" in e.data:
         table_path = (s.file.parent / e.text("table")).resolve()
-        if model == "table" and not table_path.is_file():
+        if model == "table" and table_text is None and not table_path.is_file():
             raise RigvalError(f"{e._where('table')}: no such file {table_path}")
     eff = MotorEfficiency(
         model=model,
@@ -249,6 +250,7 @@ def _motor(s: _Section) -> Motor:
         parasitic_ratio=e.num("parasitic_ratio", 0.0, 1.0),
         speed_loss_exponent=(e.num("speed_loss_exponent", 1.0, 3.0, lo_open=True)
                              if "speed_loss_exponent" in e.data else 3.0),
+        table_text=table_text,
     )
     motor = Motor(
         peak_power_kw=s.pos("peak_power_kw"),
@@ -317,10 +319,13 @@ def _battery(s: _Section) -> Battery:
     return battery
 
 
-def load_vehicle(path: str | Path | None = None) -> Vehicle:
-    """Load a vehicle TOML file (None = the shipped C70GB) into a validated `Vehicle`."""
+def load_vehicle(path: str | Path | None = None, text: str | None = None,
+                 motor_map_text: str | None = None) -> Vehicle:
+    """Load a vehicle TOML file (None = the shipped C70GB) into a validated `Vehicle`; with
+    `text` (and `motor_map_text`), parse those as the content of a file named `path` (and of
+    the motor map it references): a recording's attachments."""
     file = DEFAULT_VEHICLE if path is None else Path(path)
-    data = read_toml(file, "vehicle file")
+    data = read_toml(file, "vehicle file", text)
     root = _Section(data, "", file)
     names = ("vehicle", "road_load", "tyre", "motor", "transmission", "regen", "battery", "driver")
     sec = {k: root.sub(k) for k in names}
@@ -337,7 +342,7 @@ def load_vehicle(path: str | Path | None = None) -> Vehicle:
         raise RigvalError(f"{rg._where('fade_end_kmh')} must not exceed regen.fade_start_kmh")
     return Vehicle(
         name=v.text("name"),
-        path=file.resolve(),
+        path=file.resolve() if text is None else file,
         mass_kg=v.pos("mass_kg"),
         length_mm=v.pos("length_mm"),
         width_mm=v.pos("width_mm"),
@@ -352,7 +357,7 @@ def load_vehicle(path: str | Path | None = None) -> Vehicle:
         ),
         static_radius_m=ty.pos("static_radius_m"),
         rolling_radius_factor=ty.num("rolling_radius_factor", 0.5, 1.0),
-        motor=_motor(sec["motor"]),
+        motor=_motor(sec["motor"], motor_map_text),
         transmission=_transmission(sec["transmission"]),
         regen=regen,
         battery=_battery(sec["battery"]),

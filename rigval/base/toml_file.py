@@ -7,11 +7,12 @@ from typing import Any
 from rigval.base.errors import RigvalError
 
 
-def read_toml(path: str | Path, what: str) -> dict[str, Any]:
-    """Parse the TOML file at `path`; RigvalError names `what` and the file on any failure."""
+def read_toml(path: str | Path, what: str, text: str | None = None) -> dict[str, Any]:
+    """Parse the TOML file at `path` (or `text`, the content of a file of that name, e.g. a
+    recording's attachment); RigvalError names `what` and the file on any failure."""
     path = Path(path)
     try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
+        return tomllib.loads(path.read_text(encoding="utf-8") if text is None else text)
     except FileNotFoundError:
         raise RigvalError(f"{what} not found: {path}") from None
     except (OSError, UnicodeDecodeError) as exc:

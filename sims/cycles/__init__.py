@@ -6,6 +6,7 @@ inside; `Cycle.speed_at(t)` samples the piecewise-linear target at any time.
 
 from __future__ import annotations
 
+import io
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -87,11 +88,13 @@ def _column(df: pd.DataFrame, name: str, path: Path) -> np.ndarray:
     return values
 
 
-def read_cycle_csv(path: str | Path) -> Cycle:
-    """Read a user cycle: time_s and speed_kmh or speed_mps (optional grade_pct), validated."""
+def read_cycle_csv(path: str | Path, text: str | None = None) -> Cycle:
+    """Read a user cycle: time_s and speed_kmh or speed_mps (optional grade_pct), validated;
+    from `text` (the content of a file named `path`, e.g. a recording's attachment) if given."""
     path = Path(path)
     try:
-        df = pd.read_csv(path, dtype=str, skipinitialspace=True)
+        df = pd.read_csv(path if text is None else io.StringIO(text), dtype=str,
+                         skipinitialspace=True)
     except FileNotFoundError:
         raise RigvalError(f"cycle file not found: {path}") from None
     except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
