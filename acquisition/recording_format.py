@@ -71,6 +71,12 @@ def decoded_topic(bus: str, message: str) -> str:
 SessionFiles = dict[str, tuple[str, bytes]]  # kind -> (file name, content)
 
 
+def attachment_kind(media_type: str) -> str:
+    """What an attachment is, from its media type: dbc, cycle, vehicle, ... (else the type)."""
+    kinds = {DBC_MEDIA_TYPE: "dbc", **{v: k for k, v in SESSION_FILE_MEDIA_TYPES.items()}}
+    return kinds.get(media_type, media_type)
+
+
 def attached_session_files(session: dict[str, str], attachments: dict[str, bytes],
                            where: str = "recording") -> SessionFiles:
     """The session files a recording carries (kind -> its file name and content), from its

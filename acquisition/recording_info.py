@@ -1,6 +1,7 @@
 """Summary of a recording for `rigval info`: buses, frames per bus and ID, duration, bus
-load, decoded channels, metadata, lost frames and reception gaps."""
+load, decoded channels, metadata, attachments, lost frames and reception gaps."""
 
+import hashlib
 from pathlib import Path
 
 import numpy as np
@@ -11,9 +12,11 @@ from rigval.acquisition.recording_format import (
     BUS_METADATA_PREFIX,
     BUS_STATS_PREFIX,
     SESSION_METADATA,
+    attachment_kind,
 )
 from rigval.acquisition.recording_reader import frames_from_blocks, read_blocks, scan
 
+SHA256_PREFIX = 12  # hex digits of an attachment's SHA-256 shown (enough to tell files apart)
 GAP_MIN_S = 0.5  # a pause longer than this (and 10x the bus's median interval) is a gap
 
 
@@ -74,7 +77,10 @@ def summarize(path: str | Path, max_gaps: int = 10) -> dict:
         "buses": buses, "decoded_channels": decoded,
         "metadata": {k: v for k, v in metadata.items()
                      if not k.startswith((BUS_METADATA_PREFIX, BUS_STATS_PREFIX))},
-        "attachments": [a.name for a in index.attachments],
+        "attachments": [{"name": a.name, "kind": attachment_kind(a.media_type),
+                         "size_bytes": len(a.data),
+                         "sha256": hashlib.sha256(a.data).hexdigest()[:SHA256_PREFIX]}
+                        for a in index.attachments],
     }
 
 
@@ -116,5 +122,8 @@ def format_summary(s: dict) -> str:
         for topic, d in s["decoded_channels"].items():
             lines.append(f"    {topic}: {d['messages']} messages")
     if s["attachments"]:
-        lines.append("attachments: " + ", ".join(s["attachments"]))
+        lines.append(f"attachments ({len(s['attachments'])}):")
+        for a in s["attachments"]:
+            lines.append(f"    {a['name']}: {a['kind']}, {a['size_bytes']} bytes, "
+                         f"sha256 {a['sha256']}")
     return "\n".join(lines)

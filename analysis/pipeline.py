@@ -452,8 +452,29 @@ def analyze_frames(
     return AnalysisResult(report, aligned, shifts, ops, warnings)
 
 
-def _load_vehicle(vehicle, metadata: dict, warnings: list[str]):
-    """The vehicle model: the given file, else the shipped one (None without sims)."""
+AttachedFiles = dict[str, tuple[str, str]]  # kind -> (file name, text)
+
+
+def _attached_files(path: str | Path, session: dict) -> AttachedFiles:
+    """The cycle, vehicle, motor map and schedule files the recording carries, as text."""
+    from rigval.acquisition.recording_format import ATTACHMENT_KEY_SUFFIX, attached_session_files
+    from rigval.acquisition.recording_reader import read_attachments
+
+    if not any(key.endswith(ATTACHMENT_KEY_SUFFIX) for key in session):
+        return {}
+    out: AttachedFiles = {}
+    for kind, (name, data) in attached_session_files(
+            session, read_attachments(path), str(path)).items():
+        try:
+            out[kind] = (name, data.decode("utf-8"))
+        except UnicodeDecodeError:
+            raise RigvalError(f"{path}: {kind} attachment {name!r} is not UTF-8 text") from None
+    return out
+
+
+def _load_vehicle(vehicle, metadata: dict, warnings: list[str], attached: AttachedFiles):
+    """The vehicle model: the given file, else the attached one, else the file the metadata
+    names, else the shipped one (None without sims)."""
     try:
         from rigval.sims.vehicle import load_vehicle
     except ImportError:
@@ -461,6 +482,9 @@ def _load_vehicle(vehicle, metadata: dict, warnings: list[str]):
         return None
     if vehicle is not None:
         return load_vehicle(vehicle)
+    if "vehicle" in attached:
+        name, text = attached["vehicle"]
+        return load_vehicle(name, text, attached.get("motor_map", ("", None))[1])
     named = metadata.get("vehicle")
     if named and Path(named).is_file():
         return load_vehicle(named)
@@ -470,8 +494,10 @@ def _load_vehicle(vehicle, metadata: dict, warnings: list[str]):
     return v
 
 
-def _simulate(metadata: dict, vehicle, warnings: list[str]) -> pd.DataFrame | None:
-    """Run the simulator on the cycle and schedule the recording's metadata names."""
+def _simulate(metadata: dict, vehicle, warnings: list[str],
+              attached: AttachedFiles) -> pd.DataFrame | None:
+    """Run the simulator on the cycle and schedule the recording carries (attached files
+    first, so any machine gets the same result), else those its metadata names."""
     cycle = metadata.get("cycle")
     if not cycle:
         warnings.append("recording metadata names no cycle: --sim auto skipped, no simulation")
@@ -479,19 +505,27 @@ def _simulate(metadata: dict, vehicle, warnings: list[str]) -> pd.DataFrame | No
     schedule = metadata.get("schedule") or "general"
     if not metadata.get("schedule"):
         warnings.append("recording metadata names no schedule: simulating with 'general'")
+    from rigval.sims.cycles import read_cycle_csv
+    from rigval.sims.shift_schedule import load_schedule
     from rigval.sims.simulate import simulate
+
+    if "cycle" in attached:
+        cycle = read_cycle_csv(*attached["cycle"])
+    if "schedule" in attached:
+        schedule = load_schedule(*attached["schedule"])
 
     soc0 = float(metadata.get("soc0_pct", soc.SOC_INITIAL_PCT))
     return simulate(vehicle, cycle, schedule, dt=0.01, output_dt=0.1, soc0_pct=soc0).frame
 
 
-def _read_sim(sim: SimSource, metadata: dict, vehicle, warnings: list[str]):
+def _read_sim(sim: SimSource, metadata: dict, vehicle, warnings: list[str],
+              attached: AttachedFiles):
     if sim is None:
         return None, None
     if isinstance(sim, pd.DataFrame):
         return sim, "dataframe"
     if str(sim) == "auto":
-        return _simulate(metadata, vehicle, warnings), "auto"
+        return _simulate(metadata, vehicle, warnings, attached), "auto"
     path = Path(sim)
     if not path.is_file():
         raise RigvalError(f"simulation file not found: {path}")
@@ -543,14 +577,16 @@ def analyze_recording(
     path: str | Path, sim: SimSource = "auto", vehicle: str | Path | None = None
 ) -> AnalysisResult:
     """Analyse one recording against a simulation ("auto": run the simulator on the
-    cycle/schedule in the recording's metadata; a parquet path; a DataFrame; or None)."""
+    cycle/schedule the recording carries or names; a parquet path; a DataFrame; or None);
+    `vehicle` (a TOML file) replaces the recording's own."""
     warnings: list[str] = []
     series, session, info = read_rig_signals(path, warnings)
     missing = [s for s in RATED_SIGNALS if s not in series]
     if missing:
         warnings.append(f"recording lacks {', '.join(missing)}")
-    veh = _load_vehicle(vehicle, session, warnings)
-    sim_frame, source = _read_sim(sim, session, veh, warnings)
+    attached = _attached_files(path, session)
+    veh = _load_vehicle(vehicle, session, warnings, attached)
+    sim_frame, source = _read_sim(sim, session, veh, warnings, attached)
     return analyze_frames(
         series,
         sim_frame,

@@ -22,7 +22,8 @@ DRAIN_TIMEOUT_S = 10.0
 
 
 def log_virtual(send: Callable[[can.BusABC], SendStats], out: Path, channel: str, *,
-                metadata: dict[str, str] | None = None, decode: bool = True,
+                metadata: dict[str, str] | None = None,
+                files: dict[str, tuple[str, bytes]] | None = None, decode: bool = True,
                 bus_name: str = BUS_NAME, preserve_timestamps: bool = False,
                 dbc: Path | None = None, logger_failed: threading.Event | None = None
                 ) -> tuple[list[Path], SendStats, int]:
@@ -36,7 +37,8 @@ def log_virtual(send: Callable[[can.BusABC], SendStats], out: Path, channel: str
                        bitrate=500_000, data_bitrate=2_000_000, dbc=[dbc or rig_dbc_path()])
     receiver = BusReceiver(config, bus=can.Bus(interface="virtual", channel=channel))
     session = LoggingSession([config], SessionOptions(out=out, decode=decode,
-                                                      metadata=dict(metadata or {})),
+                                                      metadata=dict(metadata or {}),
+                                                      files=dict(files or {})),
                              receivers=[receiver], status=False)
     failed = logger_failed or threading.Event()
     crashed: list[BaseException] = []
@@ -81,4 +83,4 @@ def log_rig_run(run: RigRun, out: Path, channel: str, speed: float, *, decode: b
         lambda bus: send_frames(bus, run.traffic.frames, speed=speed, status=status,
                                 label="virtual rig", stop=stop),
         out, channel, metadata={**session_metadata(run), SPEED_KEY: repr(float(speed))},
-        decode=decode, preserve_timestamps=True, logger_failed=stop)
+        files=run.files, decode=decode, preserve_timestamps=True, logger_failed=stop)

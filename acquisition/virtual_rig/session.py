@@ -19,6 +19,7 @@ from rigval.acquisition.virtual_rig.config import RigConfig
 from rigval.acquisition.virtual_rig.plant import Plant, run_plant
 from rigval.acquisition.virtual_rig.traffic import Traffic, generate_traffic
 from rigval.base.errors import RigvalError
+from rigval.sims.input_files import input_files
 
 BUS_NAME = "rig"
 # The rig bus: CAN FD (PSU_Status is a 64-byte FD frame), 500 kbit/s arbitration, 2 Mbit/s data.
@@ -36,8 +37,7 @@ class RigRun:
     config: RigConfig
     dbc_name: str
     dbc_text: str
-    cycle_ref: str  # what the analysis passes to load_cycle: a built-in name or a file path
-    schedule_ref: str
+    files: dict[str, tuple[str, bytes]]  # the user's cycle/vehicle/schedule files, to attach
 
 
 def build_run(cycle, schedule="general", vehicle=None, config: RigConfig | None = None,
@@ -52,24 +52,19 @@ def build_run(cycle, schedule="general", vehicle=None, config: RigConfig | None 
     db = load_dbc_text(text, str(path))
     plant = run_plant(cycle, schedule, vehicle, config)
     traffic = generate_traffic(plant, db, config, start_ns, duration_s, BUS_NAME)
-    return RigRun(plant, traffic, config, path.name, text, _ref(cycle, plant.cycle.name),
-                  _ref(schedule, plant.schedule.name))
-
-
-def _ref(given, name: str) -> str:
-    """A built-in name as is; a file as its absolute path (so the analysis can reload it)."""
-    path = Path(str(given))
-    return str(path.resolve()) if path.suffix and path.is_file() else name
+    files = input_files({"cycle": cycle, "vehicle": vehicle, "schedule": schedule})
+    return RigRun(plant, traffic, config, path.name, text, files)
 
 
 def session_metadata(run: RigRun) -> dict[str, str]:
-    """The `session` record: what the analysis reads (cycle, schedule, vehicle) and how the
-    rig was set up (seed, clock, faults), with the rig's ground truth of its faults."""
+    """The `session` record: what the analysis reads (cycle, schedule, vehicle: names; the
+    writer sets those of `run.files` to the attached files) and how the rig was set up
+    (seed, clock, faults), with the rig's ground truth of its faults."""
     plant, traffic, config = run.plant, run.traffic, run.config
     start = datetime.fromtimestamp(traffic.start_ns / 1e9, UTC)
     meta = {
-        "cycle": run.cycle_ref,
-        "schedule": run.schedule_ref,
+        "cycle": plant.cycle.name,
+        "schedule": plant.schedule.name,
         "vehicle": plant.vehicle.name,
         "rig": "virtual",
         "test": f"virtual rig, {plant.cycle.name}, {plant.schedule.name} schedule",
@@ -109,7 +104,7 @@ def record_direct(path: str | Path, run: RigRun, *, decode: bool = True,
         raise RigvalError(f"output directory does not exist: {path.parent}")
     frames = run.traffic.frames
     with _FixedTimeWriter(path, run.traffic.start_ns, chunk_s=math.inf) as writer:
-        writer.add_session_metadata(session_metadata(run))
+        writer.add_session_metadata(session_metadata(run), run.files)
         writer.add_bus(BUS_NAME, dbcs=[(run.dbc_name, run.dbc_text)], config=BUS_CONFIG,
                        decode=decode)
         ts = frames.timestamp_ns
