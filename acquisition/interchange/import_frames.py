@@ -4,6 +4,7 @@ decoded layer), read with python-can's readers (candump `-L` .log, .asc, .blf, .
 
 import math
 import os
+from collections.abc import Mapping
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -15,6 +16,7 @@ from rigval.acquisition.dbc import load_dbc_text, read_dbc_text, rig_dbc_path
 from rigval.acquisition.interchange.formats import FORMATS, format_of
 from rigval.acquisition.interchange.messages import from_messages, quiet_python_can
 from rigval.acquisition.raw_frames import FLAG_ERROR, FLAG_EXTENDED, FLAG_REMOTE, RawFrames
+from rigval.acquisition.recording_format import SessionFiles
 from rigval.acquisition.recording_writer import RecordingWriter
 from rigval.base.errors import RigvalError
 
@@ -78,8 +80,10 @@ def check_dbc_matches(frames: RawFrames, db, dbc_name: str, source: Path) -> Non
 
 def import_file(source: str | Path, out: str | Path, dbcs: list[str | Path] | None = None,
                 bus: str | None = None, start_time: datetime | None = None,
-                decode: bool = True) -> tuple[Path, RawFrames]:
-    """Convert `source` into the rigval recording `out` (default DBC: the shipped rig.dbc)."""
+                decode: bool = True, metadata: Mapping[str, str] | None = None,
+                files: SessionFiles | None = None) -> tuple[Path, RawFrames]:
+    """Convert `source` into the rigval recording `out` (default DBC: the shipped rig.dbc),
+    with extra session `metadata` and the session's `files` attached (cycle, vehicle, ...)."""
     source, out = Path(source), Path(out)
     if not out.parent.is_dir():
         raise RigvalError(f"output directory does not exist: {out.parent}")
@@ -93,11 +97,11 @@ def import_file(source: str | Path, out: str | Path, dbcs: list[str | Path] | No
     meta = {"source_file": source.name, "source_format": format_of(source),
             "imported_by": f"rigval {rigval.__version__}",
             "start_time": start.isoformat(timespec="microseconds"),
-            "rigval_version": rigval.__version__}
+            "rigval_version": rigval.__version__, **(metadata or {})}
     part = out.with_name(out.name + ".part")
     try:
         with RecordingWriter(part, chunk_s=math.inf) as writer:
-            writer.add_session_metadata(meta)
+            writer.add_session_metadata(meta, files)
             for name in frames.bus_names:
                 writer.add_bus(name, dbcs=texts, decode=decode,
                                config={"interface": f"import ({format_of(source)})",

@@ -1,5 +1,7 @@
 """`rigval import`: another tool's CAN log -> a rigval recording (DBC attached, decoded)."""
 
+from rigval.cli.log import add_session_file_options, session_files
+
 NAME = "import"
 HELP = "convert a CAN log (.log candump -L, .asc, .blf, .trc, .csv, .mf4) into a recording"
 ORDER = 41
@@ -18,6 +20,7 @@ def add_arguments(parser) -> None:
                         help="start of a log with relative timestamps, e.g. "
                         "2026-01-01T10:00:00+00:00 (default: the file's time)")
     parser.add_argument("--no-decode", action="store_true", help="raw layer only")
+    add_session_file_options(parser)
 
 
 def run(args) -> int:
@@ -37,8 +40,10 @@ def run(args) -> int:
                               ) from None
     if args.bus:
         check_bus_name(args.bus)
+    meta: dict[str, str] = {}
+    files = session_files(args, meta)
     out, frames = import_file(args.file, args.out, args.dbc or None, args.bus, start,
-                              decode=not args.no_decode)
+                              decode=not args.no_decode, metadata=meta, files=files)
     sys.stderr.write(f"rigval import: {len(frames)} frames on {', '.join(frames.bus_names)} "
                      f"-> {out}\n")
     return 0

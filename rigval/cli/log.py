@@ -24,10 +24,11 @@ def add_arguments(parser) -> None:
     parser.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
     parser.add_argument("--rotate-mb", type=float, metavar="N", help="new file every N MB")
     parser.add_argument("--rotate-s", type=float, metavar="S", help="new file every S seconds")
+    add_session_file_options(parser)
     parser.add_argument("--meta", action="append", default=[], metavar="KEY=VALUE",
                         help="session metadata (cycle, schedule, rig, operator, test, notes, "
                         "vehicle, speed=X for a sender running X times faster than real "
-                        "time, ...); repeatable")
+                        "time, ...; a cycle, vehicle or schedule file is attached); repeatable")
     parser.add_argument("--no-decode", action="store_true",
                         help="raw layer only (no decoded signal channels)")
     parser.add_argument("--chunk-s", type=float, default=0.5, metavar="S",
@@ -39,6 +40,26 @@ def add_arguments(parser) -> None:
                         help="live view of the decoded canonical signals: spawn a Rerun "
                         "viewer, or with FILE.rrd save the live stream there (the MCAP file "
                         "stays the lossless record; the view drops blocks when behind)")
+
+
+def add_session_file_options(parser) -> None:
+    """--cycle, --vehicle, --schedule: the session's simulation inputs (also for import)."""
+    group = parser.add_argument_group("simulation inputs: names, or files attached to the "
+                                      "recording so any machine can analyse it")
+    for key, metavar in (("cycle", "NAME|FILE.csv"), ("vehicle", "FILE.toml"),
+                         ("schedule", "NAME|FILE")):
+        group.add_argument(f"--{key}", metavar=metavar, help=f"session metadata {key}")
+
+
+def session_files(args, meta: dict[str, str]) -> dict[str, tuple[str, bytes]]:
+    """Set `meta`'s cycle/vehicle/schedule from the options; return the files it names,
+    checked and read (a vehicle's motor map too), for the recording to attach."""
+    from rigval.sims.input_files import FILE_KINDS, input_files
+
+    for key in FILE_KINDS:
+        if getattr(args, key):
+            meta[key] = getattr(args, key)
+    return input_files(meta)
 
 
 def parse_meta(items: list[str]) -> dict[str, str]:
@@ -101,12 +122,13 @@ def run(args) -> int:
         buses = buses_from_flags(args.interface, args.channel, args.bitrate, args.fd,
                                  args.data_bitrate, args.dbc, args.bus_name)
     meta.update(parse_meta(args.meta))
+    files = session_files(args, meta)
     options = SessionOptions(
         out=Path(args.out), duration_s=_positive(args.duration, "--duration"),
         rotate_bytes=int(_positive(args.rotate_mb, "--rotate-mb") * 1e6) if args.rotate_mb
         else None,
         rotate_s=_positive(args.rotate_s, "--rotate-s"), decode=not args.no_decode,
-        metadata=meta, chunk_s=_positive(args.chunk_s, "--chunk-s"), fsync=args.fsync)
+        metadata=meta, files=files, chunk_s=_positive(args.chunk_s, "--chunk-s"), fsync=args.fsync)
     live = _live_view(args.rerun, buses) if args.rerun is not None else None
     try:
         session = LoggingSession(buses, options, status=not args.quiet,
