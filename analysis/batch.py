@@ -4,7 +4,8 @@ Each task analyses one recording and writes its reports inside the worker, retur
 small summary row, so nothing large crosses the network. A recording that fails to analyse
 becomes an ERROR row; it never stops the batch. Paths go to the workers absolute (criteria
 are read here); with a remote `--scheduler`, the recordings and OUT must be on a file system
-every worker shares, at the same paths.
+every worker shares, at the same paths; a recording's own cycle, vehicle and schedule files
+travel inside it (attachments), so the workers need no copy of them.
 Recordings are handed out largest file first, one per worker thread at a time, so the
 scheduler only ever sees the ones in flight (an adaptive cluster needs a minimum size).
 """

@@ -12,9 +12,10 @@ def add_arguments(parser) -> None:
         default="auto",
         metavar="auto|FILE.parquet|none",
         help="simulation to compare with: 'auto' runs the simulator on the cycle and schedule "
-        "named in the recording's metadata (default), a parquet of a simulator run, or 'none'",
+        "the recording carries (attached files) or names (default), a parquet of a simulator "
+        "run, or 'none'",
     )
-    parser.add_argument("--vehicle", metavar="FILE", help="vehicle TOML (default: shipped C70GB)")
+    parser.add_argument("--vehicle", metavar="FILE", help="vehicle TOML (default: the recording's own, else the shipped C70GB)")
     parser.add_argument(
         "--out", metavar="DIR", help="output directory (default: FILE without .mcap)"
     )
