@@ -6,23 +6,32 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 
 from rigval.base.errors import RigvalError
-from rigval.sims.cycles import read_cycle_csv
-from rigval.sims.shift_schedule import load_schedule
-from rigval.sims.vehicle import load_vehicle
 
-# kind -> the suffixes that make a value a file (else a built-in name or a label) and its loader
-FILE_KINDS: dict[str, tuple[tuple[str, ...], Callable]] = {
-    "cycle": ((".csv",), read_cycle_csv),
-    "vehicle": ((".toml",), load_vehicle),
-    "schedule": ((".toml", ".csv"), load_schedule),
+# kind -> the suffixes that make a value a file (else a built-in name or a label)
+FILE_KINDS: dict[str, tuple[str, ...]] = {
+    "cycle": (".csv",),
+    "vehicle": (".toml",),
+    "schedule": (".toml", ".csv"),
 }
+
+
+def _loader(kind: str) -> Callable:
+    """The file loader of a kind, imported only when a file is named: a logger without
+    one starts without importing the simulator (numba)."""
+    if kind == "cycle":
+        from rigval.sims.cycles import read_cycle_csv as load
+    elif kind == "vehicle":
+        from rigval.sims.vehicle import load_vehicle as load
+    else:
+        from rigval.sims.shift_schedule import load_schedule as load
+    return load
 
 
 def names_file(kind: str, value: object) -> bool:
     """Whether a cycle/vehicle/schedule value names a file (by its suffix, as the loaders
     decide), rather than a built-in name such as "nedc" or a free label."""
     return (isinstance(value, str | os.PathLike)
-            and Path(value).suffix.lower() in FILE_KINDS[kind][0])
+            and Path(value).suffix.lower() in FILE_KINDS[kind])
 
 
 def _content(path: Path, kind: str) -> tuple[str, bytes]:
@@ -37,12 +46,12 @@ def input_files(refs: Mapping[str, object]) -> dict[str, tuple[str, bytes]]:
     schedule, each first loaded (a missing or bad file fails here, before any recording),
     plus `motor_map`, the motor-map CSV a vehicle file references, when it exists."""
     out: dict[str, tuple[str, bytes]] = {}
-    for kind, (_, load) in FILE_KINDS.items():
+    for kind in FILE_KINDS:
         value = refs.get(kind)
         if not names_file(kind, value):
             continue
         path = Path(value)
-        loaded = load(path)
+        loaded = _loader(kind)(path)
         out[kind] = _content(path, kind)
         if kind == "vehicle":
             table = loaded.motor.efficiency.table_path
