@@ -16,6 +16,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from rigval.acquisition.raw_frames import RawFrames
+from rigval.acquisition.recording_format import SessionFiles
 from rigval.acquisition.recording_writer import RecordingWriter
 from rigval.base.errors import RigvalError
 
@@ -67,11 +68,13 @@ class RotatingRecording:
                  metadata: Mapping[str, str], *, rotate_bytes: int | None = None,
                  rotate_s: float | None = None, chunk_s: float = 0.5, fsync: bool = False,
                  clock: Callable[[], float] = time.monotonic,
-                 open_writer: Callable[[Path], RecordingWriter] | None = None):
+                 open_writer: Callable[[Path], RecordingWriter] | None = None,
+                 files: SessionFiles | None = None):
         self.namer = namer
         self.buses = list(buses)  # dicts: name, dbcs, config, decode
         self.metadata = dict(metadata)
         self.metadata.setdefault(SESSION_ID_KEY, uuid.uuid4().hex)
+        self.session_files = dict(files or {})  # attached to every file (cycle, vehicle, ...)
         self._clock = clock
         self._open_writer = open_writer or (
             lambda path: RecordingWriter(path, chunk_s=chunk_s, fsync=fsync))
@@ -92,7 +95,7 @@ class RotatingRecording:
             meta[SEGMENT_KEY] = str(k)
             if self.files:
                 meta[PREVIOUS_FILE_KEY] = self.files[-1].name
-            writer.add_session_metadata(meta)
+            writer.add_session_metadata(meta, self.session_files)
             for bus in self.buses:
                 writer.add_bus(bus["name"], dbcs=bus.get("dbcs", ()), config=bus.get("config"),
                                decode=bus.get("decode", True),

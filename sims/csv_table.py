@@ -3,7 +3,9 @@ the CSV line (blank lines are skipped but counted) and the column."""
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import io
 from pathlib import Path
 
 import numpy as np
@@ -12,11 +14,14 @@ import pandas as pd
 from rigval.base.errors import RigvalError
 
 
-def read_rows(path: Path, what: str) -> tuple[list[str], list[list[str]], np.ndarray]:
-    """Header cells, data rows (cells stripped, blank rows dropped) and each row's CSV line."""
+def read_rows(path: Path, what: str, text: str | None = None
+              ) -> tuple[list[str], list[list[str]], np.ndarray]:
+    """Header cells, data rows (cells stripped, blank rows dropped) and each row's CSV line;
+    from `text` (the content of a file named `path`, e.g. a recording's attachment) if given."""
     rows, lines = [], []
     try:
-        with open(path, newline="", encoding="utf-8-sig") as f:
+        with (open(path, newline="", encoding="utf-8-sig") if text is None
+              else contextlib.nullcontext(io.StringIO(text.removeprefix("\ufeff"), newline=""))) as f:
             reader = csv.reader(f)
             for row in reader:
                 cells = [c.strip() for c in row]

@@ -148,10 +148,11 @@ def save_motor_map(m: MotorMap, path: str | Path) -> None:
                 w.writerow((f"{n:g}", f"{t:g}", f"{m.efficiency[i, j]:.5f}"))
 
 
-def load_motor_map(path: str | Path) -> MotorMap:
-    """Read a long-format map CSV; every (speed, torque) node of the grid must be present."""
+def load_motor_map(path: str | Path, text: str | None = None) -> MotorMap:
+    """Read a long-format map CSV (or `text`, the content of a file named `path`); every
+    (speed, torque) node of the grid must be present."""
     path = Path(path)
-    header, rows, lines = read_rows(path, "motor map")
+    header, rows, lines = read_rows(path, "motor map", text)
     if tuple(header) != TABLE_COLUMNS:
         raise RigvalError(f"{path}: header must be {','.join(TABLE_COLUMNS)}")
     cols = columns(header, rows, lines, path)
@@ -183,7 +184,7 @@ def efficiency_map(motor: Motor) -> MotorMap | None:
     """The table map when the vehicle selects model = "table", else None (parametric)."""
     if motor.efficiency.model != "table":
         return None
-    return load_motor_map(motor.efficiency.table_path)
+    return load_motor_map(motor.efficiency.table_path, motor.efficiency.table_text)
 
 
 def efficiency(speed_rpm, torque_nm, motor: Motor, table: MotorMap | None = None) -> np.ndarray:

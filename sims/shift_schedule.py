@@ -238,8 +238,8 @@ def save_schedule(schedule: ShiftSchedule, path: str | Path) -> None:
     path.write_bytes(tomli_w.dumps(to_dict(schedule)).encode("utf-8"))
 
 
-def _read_csv(path: Path) -> ShiftSchedule:
-    header, rows, line_numbers = read_rows(path, "schedule file")
+def _read_csv(path: Path, text: str | None = None) -> ShiftSchedule:
+    header, rows, line_numbers = read_rows(path, "schedule file", text)
     if tuple(header) != CSV_COLUMNS:
         raise RigvalError(f"{path}: header must be {','.join(CSV_COLUMNS)}")
     lines: dict[tuple[int, str], list] = {}
@@ -263,12 +263,13 @@ def _read_csv(path: Path) -> ShiftSchedule:
     return from_dict({"name": path.stem, "kind": "table", "notes": "", "pair": pairs}, str(path))
 
 
-def load_schedule(path: str | Path) -> ShiftSchedule:
-    """Read a schedule file (.toml or .csv), validated; RigvalError names file and key/line."""
+def load_schedule(path: str | Path, text: str | None = None) -> ShiftSchedule:
+    """Read a schedule file (.toml or .csv), validated; RigvalError names file and key/line.
+    With `text`, parse that as the content of a file named `path` (a recording's attachment)."""
     path = Path(path)
     if path.suffix.lower() == ".csv":
-        return _read_csv(path)
-    return from_dict(read_toml(path, "schedule file"), str(path))
+        return _read_csv(path, text)
+    return from_dict(read_toml(path, "schedule file", text), str(path))
 
 
 # ---- named schedules -------------------------------------------------------------------------

@@ -36,10 +36,11 @@ def _speed_column(header: list[str], path: Path) -> str:
     return given[0]
 
 
-def read_cycle_csv(path: str | Path, name: str | None = None) -> Cycle:
-    """A validated cycle from a CSV file, named `name` (default: the file's stem)."""
+def read_cycle_csv(path: str | Path, name: str | None = None, text: str | None = None) -> Cycle:
+    """A validated cycle from a CSV file, named `name` (default: the file's stem); from
+    `text` (the content of a file named `path`) if given."""
     path = Path(path)
-    header, rows, lines = read_rows(path, "cycle CSV")
+    header, rows, lines = read_rows(path, "cycle CSV", text)
     if "time_s" not in header:
         raise RigvalError(f"{path}: missing column time_s")
     speed_col = _speed_column(header, path)
