@@ -47,7 +47,7 @@ def _figures(result) -> str:
 def _reference(recording: Path, vehicle, cycle, schedule, vehicle_file_) -> str:
     """The analysis against a simulation of the given objects (what --sim auto must match)."""
     soc0 = float(read_metadata(recording)["session"]["soc0_pct"])
-    sim = simulate(vehicle, cycle, schedule, dt=0.01, output_dt=0.1, soc0_pct=soc0).frame
+    sim = simulate(vehicle, cycle, schedule, dt_s=0.01, output_dt_s=0.1, soc0_pct=soc0).frame
     return _figures(analyze_recording(recording, sim=sim, vehicle=vehicle_file_))
 
 
