@@ -877,7 +877,7 @@ def analyze_recording(
     missing = [s for s in RATED_SIGNALS if s not in series]
     if missing:
         warnings.append(f"recording lacks {', '.join(missing)}")
-    attached = _attached_files(path, session)
+    attached = _attached_files(info["path"], session)  # every segment attaches the same
     veh = _load_vehicle(vehicle, session, warnings, attached)
     sim_frame, source = _read_sim(sim, session, veh, warnings, attached)
     return analyze_frames(

@@ -30,8 +30,8 @@ def nedc() -> Cycle:
 
 BUILTIN = {
     "nedc": nedc,
-    "udds": lambda: read_cycle_csv(HERE / "udds.csv", "udds"),
-    "hwfet": lambda: read_cycle_csv(HERE / "hwfet.csv", "hwfet"),
+    "udds": lambda: read_cycle_csv(HERE / "udds.csv", name="udds"),
+    "hwfet": lambda: read_cycle_csv(HERE / "hwfet.csv", name="hwfet"),
 }
 
 

@@ -36,9 +36,9 @@ def _speed_column(header: list[str], path: Path) -> str:
     return given[0]
 
 
-def read_cycle_csv(path: str | Path, name: str | None = None, text: str | None = None) -> Cycle:
-    """A validated cycle from a CSV file, named `name` (default: the file's stem); from
-    `text` (the content of a file named `path`) if given."""
+def read_cycle_csv(path: str | Path, text: str | None = None, name: str | None = None) -> Cycle:
+    """A validated cycle from a CSV file (or `text`, the content of a file named `path`),
+    named `name` (default: the file's stem)."""
     path = Path(path)
     header, rows, lines = read_rows(path, "cycle CSV", text)
     if "time_s" not in header:

@@ -160,7 +160,7 @@ def test_log_attaches_option_and_meta_files_to_every_rotated_file(tmp_path):
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--cycle", "missing.csv"], "cycle file not found: missing.csv"),
+    (["--cycle", "missing.csv"], "cycle CSV not found: missing.csv"),
     (["--meta", "vehicle=missing.toml"], "vehicle file not found: missing.toml"),
 ])
 def test_log_with_a_missing_input_file_is_one_line_exit_2(tmp_path, capsys, argv, message):
