@@ -21,10 +21,12 @@ import numpy as np
 import rigval
 from rigval.acquisition.bus_receiver import BusReceiver
 from rigval.acquisition.can_messages import frames_from_messages
+from rigval.acquisition.dbc import load_dbc_texts
 from rigval.acquisition.raw_frames import FLAG_ERROR, RawFrames
 from rigval.acquisition.recording_process import RecordingProcess
 from rigval.acquisition.rig_profile import BusConfig
 from rigval.acquisition.rotation import RotatingRecording, make_namer
+from rigval.acquisition.signal_map import SignalMap, resolve_signals, signal_map_attachment
 from rigval.base.errors import RigvalError
 
 
@@ -41,6 +43,7 @@ class SessionOptions:
     max_queue: int = 2_000_000
     fsync: bool = False
     recording_process: bool = True  # write in a child process (False: in this process)
+    signal_map: SignalMap | None = None  # attached to every file, checked against the DBCs
 
 
 @dataclass
@@ -72,6 +75,11 @@ class LoggingSession:
         self._stop = threading.Event()
         self.error: str | None = None
         dbcs = {b.name: b.dbc_texts() for b in buses}  # checked before any bus opens
+        attachments = []
+        if options.signal_map is not None:
+            resolve_signals({b: load_dbc_texts(t) for b, t in dbcs.items() if t},
+                            options.signal_map)
+            attachments.append(signal_map_attachment(options.signal_map))
         rotating = bool(options.rotate_bytes or options.rotate_s)
         start = datetime.now(UTC)
         namer = make_namer(Path(options.out), rotating, start)  # checks the output path
@@ -84,7 +92,8 @@ class LoggingSession:
         specs = [{"name": b.name, "dbcs": dbcs[b.name], "config": b.metadata(),
                   "decode": options.decode} for b in buses]
         bounds = {"rotate_bytes": options.rotate_bytes, "rotate_s": options.rotate_s,
-                  "chunk_s": options.chunk_s, "fsync": options.fsync}
+                  "chunk_s": options.chunk_s, "fsync": options.fsync,
+                  "attachments": attachments}
         try:  # before any receive thread starts: the recording process may be forked
             if options.recording_process:
                 self.recording = RecordingProcess(Path(options.out), rotating, start, specs,

@@ -19,6 +19,8 @@ RAW_SCHEMA_NAME = "rigval.RawCanBlock"
 RAW_TOPIC_PREFIX = "/can/"  # raw layer: /can/<bus>/raw ; decoded: /can/<bus>/<Message>
 RAW_TOPIC_SUFFIX = "/raw"
 DBC_MEDIA_TYPE = "application/x-dbc"
+SIGNAL_MAP_ATTACHMENT = "signal-map.toml"  # the session's signal map (acquisition/signal_map.py)
+SIGNAL_MAP_MEDIA_TYPE = "application/toml"
 
 # Metadata record names (Metadata.name) and the keys rigval writes.
 SESSION_METADATA = "session"  # cycle, schedule, rig, operator, test, notes, host, ...

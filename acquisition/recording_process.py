@@ -43,7 +43,7 @@ class RecordingProcess:
     def __init__(self, out: Path, rotating: bool, start: datetime, buses: Sequence[dict],
                  metadata: Mapping[str, str], *, rotate_bytes: int | None = None,
                  rotate_s: float | None = None, chunk_s: float = 0.5,
-                 fsync: bool = False):
+                 fsync: bool = False, attachments: Sequence[tuple[str, bytes, str]] = ()):
         self.rotate_bytes = rotate_bytes
         self.rotate_s = rotate_s
         self.files: list[Path] = []
@@ -55,7 +55,8 @@ class RecordingProcess:
         self._status, child_status = ctx.Pipe(duplex=False)
         spec = {"out": Path(out), "rotating": rotating, "start": start, "buses": list(buses),
                 "metadata": dict(metadata), "rotate_bytes": rotate_bytes,
-                "rotate_s": rotate_s, "chunk_s": chunk_s, "fsync": fsync}
+                "rotate_s": rotate_s, "chunk_s": chunk_s, "fsync": fsync,
+                "attachments": list(attachments)}
         self._process = ctx.Process(
             target=_serve, args=(child_commands, child_status, spec,
                                  (self._commands, self._status)),
@@ -182,7 +183,7 @@ def _serve(commands, status, spec: dict, parent_ends: tuple) -> None:
         recording = RotatingRecording(
             make_namer(spec["out"], spec["rotating"], spec["start"]), spec["buses"],
             spec["metadata"], rotate_bytes=spec["rotate_bytes"], rotate_s=spec["rotate_s"],
-            chunk_s=spec["chunk_s"], fsync=spec["fsync"])
+            chunk_s=spec["chunk_s"], fsync=spec["fsync"], attachments=spec["attachments"])
     except Exception as exc:  # noqa: BLE001 - every failure goes back as one line
         report("error", _text(exc))
         return

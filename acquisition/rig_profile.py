@@ -1,7 +1,8 @@
 """Bus configuration of a logging session: from a TOML rig profile or from CLI flags.
 
 A profile lists the rig's buses (name, python-can interface, channel, bitrates, FD, DBCs,
-acceptance filters, extra interface options) and default session metadata; see
+acceptance filters, extra interface options), default session metadata and optionally a
+`[signals]` signal map (rigval.acquisition.signal_map); see
 `acquisition/profiles/example-rig.toml`.
 """
 
@@ -10,6 +11,7 @@ from pathlib import Path
 
 from rigval.acquisition.dbc import load_dbc_text, read_dbc_text, rig_dbc_path
 from rigval.acquisition.recording_format import check_bus_name
+from rigval.acquisition.signal_map import SignalMap, signal_map_from_table
 from rigval.base.errors import RigvalError
 from rigval.base.toml_file import read_toml
 
@@ -69,6 +71,7 @@ class BusConfig:
 class RigProfile:
     buses: list[BusConfig]
     metadata: dict[str, str] = field(default_factory=dict)
+    signal_map: SignalMap | None = None
 
 
 def resolve_dbc(value: str, base: Path) -> Path:
@@ -150,7 +153,8 @@ def load_profile(path: str | Path) -> RigProfile:
     metadata = {str(k): str(v) for k, v in meta.items()}
     if isinstance(rig, dict) and "name" in rig:
         metadata.setdefault("rig", str(rig["name"]))
-    return RigProfile(buses, metadata)
+    signal_map = signal_map_from_table(doc["signals"], str(path)) if "signals" in doc else None
+    return RigProfile(buses, metadata, signal_map)
 
 
 def buses_from_flags(interface: str, channels: list[str], bitrate: int | None, fd: bool,

@@ -50,8 +50,10 @@ class RotatingRecording:
 
     def __init__(self, namer: Callable[[int], Path], buses: Sequence[dict],
                  metadata: Mapping[str, str], *, rotate_bytes: int | None = None,
-                 rotate_s: float | None = None, chunk_s: float = 0.5, fsync: bool = False):
+                 rotate_s: float | None = None, chunk_s: float = 0.5, fsync: bool = False,
+                 attachments: Sequence[tuple[str, bytes, str]] = ()):
         self.namer = namer
+        self.attachments = list(attachments)  # (name, data, media type) in every file
         self.buses = list(buses)  # dicts: name, dbcs, config, decode
         self.metadata = dict(metadata)
         self.rotate_bytes = rotate_bytes
@@ -74,6 +76,8 @@ class RotatingRecording:
             if self.files:
                 meta["previous_file"] = self.files[-1].name
             writer.add_session_metadata(meta)
+            for name, data, media_type in self.attachments:
+                writer.add_attachment(name, data, media_type)
             for bus in self.buses:
                 writer.add_bus(bus["name"], dbcs=bus.get("dbcs", ()), config=bus.get("config"),
                                decode=bus.get("decode", True),

@@ -6,6 +6,7 @@ A signal absent from a frame (another multiplexer page, or a frame too short to 
 NaN in a float column and <NA> in an integer one; value tables stay integer codes.
 """
 
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -13,8 +14,8 @@ import pandas as pd
 from cantools.database.can import Database
 
 from rigval.acquisition import signal_decoder
-from rigval.acquisition.dbc import canonical_names
 from rigval.acquisition.raw_frames import RawFrames
+from rigval.acquisition.signal_map import SignalSource, resolve_signals
 from rigval.base.errors import RigvalError
 
 
@@ -116,15 +117,19 @@ def value_tables(db: Database) -> dict[tuple[str, str], dict[int, str]]:
 
 
 def canonical_series(
-    decoded: dict[str, pd.DataFrame], db: Database
+    decoded: dict[str, pd.DataFrame], sources: Database | Mapping[tuple[str, str], SignalSource]
 ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Canonical name -> (time_s, float values) of the present samples of its DBC signal."""
+    """Canonical name -> (time_s, float values in the canonical unit) of the present samples
+    of its DBC signal. `sources`: one bus's resolved signals (`resolve_signals`), or a
+    Database whose CanonicalName attributes name them."""
+    if isinstance(sources, Database):
+        sources = resolve_signals({None: sources})[None]
     out = {}
-    for (message, signal), name in canonical_names(db).items():
+    for (message, signal), source in sources.items():
         df = decoded.get(message)
         if df is None or signal not in df:
             continue
         y = df[signal].to_numpy(dtype=np.float64, na_value=np.nan)
         ok = np.isfinite(y)
-        out[name] = (df["time_s"].to_numpy()[ok], y[ok])
+        out[source.canonical] = (df["time_s"].to_numpy()[ok], source.apply(y[ok]))
     return out

@@ -170,6 +170,8 @@ def _road_load(vehicle) -> dict:
 # Signals the clocks are aligned on, best first: the cycle target is one timeline on both
 # clocks (free of driver and plant dynamics); vehicle and motor speed also carry those.
 ALIGN_SIGNALS = ("target_speed_kmh", "vehicle_speed_kmh", "motor_speed_rpm")
+# A recording must give one of these (alignment, distance and range rest on them).
+NEEDED_SIGNALS = ("vehicle_speed_kmh", "motor_speed_rpm")
 
 
 def _alignment(rig: Series, sim: Series, warnings: list[str]) -> tuple[align.Alignment, str | None]:
@@ -504,9 +506,13 @@ def _read_sim(sim: SimSource, metadata: dict, vehicle, warnings: list[str]):
     return frame, f"file:{path}"
 
 
-def read_rig_signals(path: str | Path, warnings: list[str]) -> tuple[Series, dict, dict]:
-    """Decode a recording into canonical rig series, its session metadata, and file facts."""
+def read_rig_signals(path: str | Path, warnings: list[str], signal_map=None,
+                     needed: tuple[str, ...] = ()) -> tuple[Series, dict, dict]:
+    """Decode a recording into canonical rig series, its session metadata, and file facts
+    (with `signal_sources`). `signal_map` (a SignalMap) wins over the one attached; without
+    any of the `needed` signals, a RigvalError names the DBC signals closest to them."""
     from rigval.acquisition import recording_reader as reader
+    from rigval.acquisition import signal_map as sigmap
     from rigval.analysis.decode import canonical_series, decode_recording
 
     p = Path(path)
@@ -520,32 +526,48 @@ def read_rig_signals(path: str | Path, warnings: list[str]) -> tuple[Series, dic
     session = meta.get("session", {})
     if not session:
         warnings.append("recording has no session metadata: cycle, schedule and vehicle unknown")
+    used_map = signal_map or sigmap.attached_signal_map(index)
+    resolved = sigmap.resolve_signals(dbcs, used_map)
     series: Series = {}
+    sources: dict[str, dict] = {}
     frames = 0
     for bus, db in dbcs.items():
         decoded = decode_recording(p, bus=bus, db=db, index=index)
         frames += sum(len(df) for df in decoded.values())
-        for name, (t, y) in canonical_series(decoded, db).items():
+        for name, (t, y) in canonical_series(decoded, resolved[bus]).items():
             if name in series:
                 warnings.append(f"{name} decoded on several buses: using the first ({bus} ignored)")
                 continue
             series[name] = (t, y)
+            source = next(s for s in resolved[bus].values() if s.canonical == name)
+            sources[name] = source.to_dict()
+    if needed and not any(name in series for name in needed):
+        hints = "; ".join(f"{name} ~ {', '.join(sigmap.closest_signals(name, dbcs)) or '-'}"
+                          for name in needed)
+        raise RigvalError(f"{p}: no {' or '.join(needed)} decoded (the analysis aligns "
+                          f"and measures distance on it); map one with --signal-map; closest "
+                          f"DBC signals: {hints}")
     info = {
         "path": str(p),
         "decoded_frames": frames,
         "buses": list(dbcs),
         "truncated": not index.complete,
+        "signal_map": used_map.name if used_map else None,
+        "signal_sources": sources,
     }
     return series, session, info
 
 
 def analyze_recording(
-    path: str | Path, sim: SimSource = "auto", vehicle: str | Path | None = None
+    path: str | Path, sim: SimSource = "auto", vehicle: str | Path | None = None,
+    signal_map=None,
 ) -> AnalysisResult:
     """Analyse one recording against a simulation ("auto": run the simulator on the
-    cycle/schedule in the recording's metadata; a parquet path; a DataFrame; or None)."""
+    cycle/schedule in the recording's metadata; a parquet path; a DataFrame; or None);
+    `signal_map` (a SignalMap) replaces the one attached to the recording."""
     warnings: list[str] = []
-    series, session, info = read_rig_signals(path, warnings)
+    series, session, info = read_rig_signals(path, warnings, signal_map, NEEDED_SIGNALS)
+    sources = info.pop("signal_sources")
     missing = [s for s in RATED_SIGNALS if s not in series]
     if missing:
         warnings.append(f"recording lacks {', '.join(missing)}")
@@ -557,5 +579,5 @@ def analyze_recording(
         metadata=session,
         vehicle=veh,
         warnings=warnings,
-        report_extra={"recording": info, "sim_source": source},
+        report_extra={"recording": info, "sim_source": source, "signal_sources": sources},
     )

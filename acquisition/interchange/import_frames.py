@@ -11,11 +11,12 @@ import can
 import numpy as np
 
 import rigval
-from rigval.acquisition.dbc import load_dbc_text, read_dbc_text, rig_dbc_path
+from rigval.acquisition.dbc import load_dbc_text, load_dbc_texts, read_dbc_text, rig_dbc_path
 from rigval.acquisition.interchange.formats import FORMATS, format_of
 from rigval.acquisition.interchange.messages import from_messages, quiet_python_can
 from rigval.acquisition.raw_frames import FLAG_ERROR, FLAG_EXTENDED, FLAG_REMOTE, RawFrames
 from rigval.acquisition.recording_writer import RecordingWriter
+from rigval.acquisition.signal_map import SignalMap, resolve_signals, signal_map_attachment
 from rigval.base.errors import RigvalError
 
 BLOCK_FRAMES = 8192  # frames per raw block
@@ -78,8 +79,10 @@ def check_dbc_matches(frames: RawFrames, db, dbc_name: str, source: Path) -> Non
 
 def import_file(source: str | Path, out: str | Path, dbcs: list[str | Path] | None = None,
                 bus: str | None = None, start_time: datetime | None = None,
-                decode: bool = True) -> tuple[Path, RawFrames]:
-    """Convert `source` into the rigval recording `out` (default DBC: the shipped rig.dbc)."""
+                decode: bool = True, signal_map: SignalMap | None = None
+                ) -> tuple[Path, RawFrames]:
+    """Convert `source` into the rigval recording `out` (default DBC: the shipped rig.dbc;
+    `signal_map` is checked against the DBCs and attached)."""
     source, out = Path(source), Path(out)
     if not out.parent.is_dir():
         raise RigvalError(f"output directory does not exist: {out.parent}")
@@ -89,6 +92,8 @@ def import_file(source: str | Path, out: str | Path, dbcs: list[str | Path] | No
         text = read_dbc_text(dbc)
         check_dbc_matches(frames, load_dbc_text(text, str(dbc)), Path(dbc).name, source)
         texts.append((Path(dbc).name, text))
+    if signal_map is not None:
+        resolve_signals(dict.fromkeys(frames.bus_names, load_dbc_texts(texts)), signal_map)
     start = datetime.fromtimestamp(frames.timestamp_ns[0] / 1e9, UTC)
     meta = {"source_file": source.name, "source_format": format_of(source),
             "imported_by": f"rigval {rigval.__version__}",
@@ -98,6 +103,8 @@ def import_file(source: str | Path, out: str | Path, dbcs: list[str | Path] | No
     try:
         with RecordingWriter(part, chunk_s=math.inf) as writer:
             writer.add_session_metadata(meta)
+            if signal_map is not None:
+                writer.add_attachment(*signal_map_attachment(signal_map))
             for name in frames.bus_names:
                 writer.add_bus(name, dbcs=texts, decode=decode,
                                config={"interface": f"import ({format_of(source)})",
