@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from rigval.acquisition.dbc import canonical_names
 from rigval.acquisition.raw_frames import RawFrames
 from rigval.acquisition.signal_decoder import decode_frames
+from rigval.acquisition.signal_map import SignalMap, SignalSource, resolve_signals
 from rigval.base.errors import RigvalError
 
 APPLICATION_ID = "rigval_live"
@@ -33,9 +33,11 @@ class RerunLiveSink:
     """Decoded-signal live view fed by raw frame blocks (see the module docstring).
 
     dbc: a cantools Database for every bus, or {bus name: Database}.
-    names: {(message, signal): canonical name} overriding/adding to the DBC's CanonicalName
-        attributes; signals without a name are logged as live/dbc/<Message>/<Signal> only
-        when `unmapped=True`.
+    signal_map: a SignalMap naming (and converting) canonical signals beyond the DBC's
+        CanonicalName attributes (rigval.acquisition.signal_map.resolve_signals).
+    names: {(message, signal): canonical name} overriding/adding to those, unconverted;
+        signals without a name are logged as live/dbc/<Message>/<Signal> only when
+        `unmapped=True`.
     spawn: start a viewer and stream to it; rrd_path: also (or only) save to this file;
     connect: stream to a running viewer/server at this gRPC URL instead of spawning one.
     """
@@ -45,6 +47,7 @@ class RerunLiveSink:
         dbc,
         names: Mapping[tuple[str, str], str] | None = None,
         *,
+        signal_map: SignalMap | None = None,
         spawn: bool = False,
         rrd_path: str | Path | None = None,
         connect: str | None = None,
@@ -65,10 +68,12 @@ class RerunLiveSink:
                 "file (FILE.rrd) or stream to a viewer elsewhere (rerun+http://HOST:9876/proxy)"
             )
         self._dbcs = dict(dbc) if isinstance(dbc, Mapping) else {None: dbc}
-        self._names: dict[tuple[str, str], str] = {}
-        for db in self._dbcs.values():
-            self._names.update(canonical_names(db))
-        self._names.update(names or {})
+        self._sources: dict[tuple[str, str], SignalSource] = {}
+        for sources in resolve_signals(self._dbcs, signal_map).values():
+            self._sources.update(sources)
+        for (message, signal), name in (names or {}).items():
+            self._sources[(message, signal)] = SignalSource(name, None, message, signal, "",
+                                                            1.0, 0.0, "names")
         self._unmapped = unmapped
         self._min_step_s = 1.0 / max_rate_hz
         self._flush_period_s = flush_period_s
@@ -81,7 +86,7 @@ class RerunLiveSink:
         self.errors: list[str] = []
 
         self._rec = rr.RecordingStream(APPLICATION_ID, recording_id=str(uuid.uuid4()))
-        bp = self.blueprint(sorted(set(self._names.values())), window_s)
+        bp = self.blueprint(sorted({s.canonical for s in self._sources.values()}), window_s)
         sinks = []
         if spawn:
             self._rec.spawn(connect=False)
@@ -180,12 +185,17 @@ class RerunLiveSink:
                 for message, m in decoded.items():
                     t_s = (m.timestamp_ns - self._t0_ns) / 1e9
                     for signal in m.values:
-                        entity = self._entity(message, signal)
-                        if entity is None:
+                        source = self._sources.get((message, signal))
+                        if source is None and not self._unmapped:
                             continue
                         y = m.floats(signal)
                         ok = np.isfinite(y)
-                        series.setdefault(entity, []).append((t_s[ok], y[ok]))
+                        if source is None:
+                            entity, values = f"{ENTITY_PREFIX}/dbc/{message}/{signal}", y[ok]
+                        else:
+                            entity = f"{ENTITY_PREFIX}/{source.canonical}"
+                            values = source.apply(y[ok])
+                        series.setdefault(entity, []).append((t_s[ok], values))
         for entity, parts in series.items():
             t_s = np.concatenate([p[0] for p in parts])
             y = np.concatenate([p[1] for p in parts])
@@ -193,12 +203,6 @@ class RerunLiveSink:
             t_s, y = self._thin(entity, t_s[order], y[order])
             if t_s.size:
                 self._send(entity, t_s, y)
-
-    def _entity(self, message: str, signal: str) -> str | None:
-        name = self._names.get((message, signal))
-        if name is not None:
-            return f"{ENTITY_PREFIX}/{name}"
-        return f"{ENTITY_PREFIX}/dbc/{message}/{signal}" if self._unmapped else None
 
     def _thin(self, entity: str, t_s: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Keep the first sample of each 1/max_rate_hz slot of the timeline not yet sent."""

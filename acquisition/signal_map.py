@@ -94,8 +94,11 @@ class SignalSource:
 Sources = dict[tuple[str, str], SignalSource]
 
 
-def load_signal_map(path: str | Path) -> SignalMap:
-    """Read a signal-map TOML file; RigvalError (one line) names the file and key."""
+def load_signal_map(path: str | Path | None) -> SignalMap | None:
+    """Read a signal-map TOML file (None: no map); RigvalError (one line) names the file
+    and key of any mistake."""
+    if path is None:
+        return None
     path = Path(path)
     doc = read_toml(path, "signal map")
     return _parse_document(doc, str(path), path.read_text(encoding="utf-8"))

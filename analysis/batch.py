@@ -9,6 +9,7 @@ Recordings are handed out largest file first, one per worker thread at a time, s
 scheduler only ever sees the ones in flight (an adaptive cluster needs a minimum size).
 """
 
+import functools
 import logging
 import re
 import sys
@@ -21,6 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from rigval.acquisition.signal_map import SignalMap
 from rigval.analysis.reports.criteria import FAIL, Criterion, CriterionResult, load_criteria
 from rigval.base.errors import RigvalError
 
@@ -97,10 +99,10 @@ def longest_first(paths: Sequence[Path], names: Sequence[str]) -> list[tuple[Pat
     return sorted(pairs, key=lambda pn: -pn[0].stat().st_size)
 
 
-def _default_analyze(path: Path) -> Any:
+def _default_analyze(path: Path, signal_map: SignalMap | None = None) -> Any:
     from rigval.analysis.pipeline import analyze_recording
 
-    return analyze_recording(path, sim="auto")
+    return analyze_recording(path, sim="auto", signal_map=signal_map)
 
 
 def summary_row(
@@ -248,17 +250,21 @@ def run_batch(
     junit_path: str | Path | None = None,
     analyze: AnalyzeFn | None = None,
     progress: bool = True,
+    signal_map: SignalMap | None = None,
 ) -> BatchOutcome:
     """Analyse every recording on Dask, write OUT/<session>/report.* and the summary files.
 
     `analyze(path) -> AnalysisResult` replaces rigval.analysis.pipeline.analyze_recording (it must be
-    importable by the workers: a module-level function).
+    importable by the workers: a module-level function); `signal_map` replaces each
+    recording's attached map in the default analysis.
     """
     from distributed import as_completed
     from tqdm import tqdm
 
     from rigval.analysis.batch_summary import write_summary
 
+    if analyze is None and signal_map is not None:
+        analyze = functools.partial(_default_analyze, signal_map=signal_map)
     recordings = expand_paths(paths)
     names = session_names(recordings)
     crit = criteria if isinstance(criteria, list) else load_criteria(criteria)  # read here

@@ -4,7 +4,8 @@ Long (tidy) without a raster: one row per sample (timestamp_ns, time_s, signal, 
 decoded. With `raster_s`: one row per raster time and one column per signal, resampled the
 asammdf way (rigval.analysis.align): integer/enum signals hold, floats interpolate, gaps stay NaN.
 Signals are named `Message.Signal`, or by their canonical rigval name (`names="canonical"`,
-signals without one keep `Message.Signal`). It lives in the analysis because it resamples
+signals without one keep `Message.Signal`; names and unit conversions from
+rigval.acquisition.signal_map). It lives in the analysis because it resamples
 (rigval.analysis.align); the raw-frame export stays in rigval.acquisition.interchange.
 """
 
@@ -14,9 +15,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from rigval.acquisition.dbc import canonical_names
-from rigval.acquisition.recording_reader import read_bus_dbcs
+from rigval.acquisition.recording_reader import bus_dbcs, scan
 from rigval.acquisition.signal_decoder import signal_kind
+from rigval.acquisition.signal_map import SignalMap, attached_signal_map, resolve_signals
 from rigval.analysis.align import resample_signal
 from rigval.analysis.decode import decode_recording
 from rigval.base.errors import RigvalError
@@ -24,23 +25,30 @@ from rigval.base.errors import RigvalError
 SUFFIXES = (".parquet", ".csv")
 
 
-def signal_series(recording: str | Path, names: str = "dbc", bus: str | None = None
+def signal_series(recording: str | Path, names: str = "dbc", bus: str | None = None,
+                  signal_map: SignalMap | None = None
                   ) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, str]]:
-    """Column name -> (timestamp_ns, time_s, values, kind) of every decoded signal."""
+    """Column name -> (timestamp_ns, time_s, values, kind) of every decoded signal; with
+    canonical names, mapped signals are converted to the canonical unit (`signal_map` wins
+    over the recording's attached map)."""
     if names not in ("dbc", "canonical"):
         raise RigvalError(f"names must be 'dbc' or 'canonical', got {names!r}")
-    dbcs = read_bus_dbcs(recording)
+    index = scan(recording)
+    dbcs = bus_dbcs(index)
     if not dbcs:
         raise RigvalError(f"{recording}: no DBC attached, nothing to decode (use rigval "
                           "import --dbc to add one)")
     if bus is not None and bus not in dbcs:
         raise RigvalError(f"{recording}: no DBC for bus {bus!r} (buses: {', '.join(dbcs)})")
+    resolved = {}
+    if names == "canonical":
+        resolved = resolve_signals(dbcs, signal_map or attached_signal_map(index))
     out = {}
     for bus_name, db in dbcs.items():
         if bus is not None and bus_name != bus:
             continue
-        decoded = decode_recording(recording, bus=bus_name, db=db)
-        canon = canonical_names(db) if names == "canonical" else {}
+        decoded = decode_recording(recording, bus=bus_name, db=db, index=index)
+        canon = resolved.get(bus_name, {})
         prefix = f"{bus_name}." if len(dbcs) > 1 and bus is None else ""
         for message in db.messages:
             df = decoded.get(message.name)
@@ -49,9 +57,12 @@ def signal_series(recording: str | Path, names: str = "dbc", bus: str | None = N
             for sig in message.signals:
                 y = df[sig.name].to_numpy(dtype=np.float64, na_value=np.nan)
                 ok = np.isfinite(y)
-                name = canon.get((message.name, sig.name)) or f"{message.name}.{sig.name}"
+                name, values = f"{message.name}.{sig.name}", y[ok]
+                source = canon.get((message.name, sig.name))
+                if source is not None:
+                    name, values = source.canonical, source.apply(values)
                 out[prefix + name] = (df["timestamp_ns"].to_numpy()[ok],
-                                      df["time_s"].to_numpy()[ok], y[ok], signal_kind(sig))
+                                      df["time_s"].to_numpy()[ok], values, signal_kind(sig))
     if not out:
         raise RigvalError(f"{recording}: no frame matches the attached DBC")
     return out
@@ -79,14 +90,15 @@ def signals_wide(series, raster_s: float) -> pd.DataFrame:
 
 
 def export_signals(recording: str | Path, out: str | Path, raster_s: float | None = None,
-                   names: str = "dbc", bus: str | None = None) -> tuple[Path, pd.DataFrame]:
+                   names: str = "dbc", bus: str | None = None,
+                   signal_map: SignalMap | None = None) -> tuple[Path, pd.DataFrame]:
     """Write the decoded signals of `recording` to `out` (.parquet or .csv), atomically."""
     out = Path(out)
     if out.suffix.lower() not in SUFFIXES:
         raise RigvalError(f"{out}: signals export writes .parquet or .csv")
     if not out.parent.is_dir():
         raise RigvalError(f"output directory does not exist: {out.parent}")
-    series = signal_series(recording, names, bus)
+    series = signal_series(recording, names, bus, signal_map)
     df = signals_long(series) if raster_s is None else signals_wide(series, raster_s)
     part = out.with_name(out.name + ".part")
     try:

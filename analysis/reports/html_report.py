@@ -111,5 +111,6 @@ scores with the rig as the measurement and the simulation as the comparison.</p>
 <h2>Session</h2>
 <details><summary>{len(tables.metadata_table(report)[1])} metadata fields</summary>
 {_table(tables.metadata_table(report), "metadata")}</details>
+<h2>Signal sources</h2>{_table(tables.signal_sources_table(report), "signal-sources")}
 </body></html>
 """

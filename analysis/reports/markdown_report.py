@@ -40,6 +40,7 @@ def render_markdown(report: dict[str, Any], results: list[CriterionResult], verd
         lines += [f"Failed criteria: {', '.join(failed)}.", ""]
     lines += ["## Acceptance criteria", "", *_md_table(tables.criteria_table(results))]
     lines += ["## Session", "", *_md_table(tables.metadata_table(report))]
+    lines += ["## Signal sources", "", *_md_table(tables.signal_sources_table(report))]
     lines += [
         "## Range and energy",
         "",

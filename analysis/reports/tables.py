@@ -110,6 +110,18 @@ def signals_table(report: dict[str, Any]) -> Table:
     return header, rows
 
 
+def signal_sources_table(report: dict[str, Any]) -> Table:
+    """Where each canonical rig signal came from: bus, DBC message and signal, the DBC's
+    unit, the scale/offset to the canonical unit, and how it was found."""
+    header = ["signal", "bus", "message", "signal (DBC)", "unit (DBC)", "scale", "offset", "via"]
+    rows = [
+        [name, *[fmt(s.get(k)) for k in ("bus", "message", "signal", "unit", "scale", "offset",
+                                          "via")]]
+        for name, s in (report.get("signal_sources") or {}).items()
+    ]
+    return header, rows
+
+
 def j2951_table(report: dict[str, Any]) -> Table:
     j = report.get("j2951") or {}
     return ["SAE J2951 rating", "value"], [[t, fmt(j.get(k))] for k, t in J2951_METRICS if k in j]

@@ -1,5 +1,7 @@
 """`rigval analyze`: one recording against the simulation -> reports (json/md/html/rrd/JUnit)."""
 
+from rigval.cli import add_signal_map_option
+
 NAME = "analyze"
 HELP = "analyse a recording against the simulation: SOC/range, alignment, metrics, shifts"
 ORDER = 40
@@ -24,6 +26,7 @@ def add_arguments(parser) -> None:
         help="acceptance criteria (default: analysis/reports/default_criteria.toml)",
     )
     parser.add_argument("--junit", metavar="FILE.xml", help="also write the verdicts as JUnit XML")
+    add_signal_map_option(parser)
     parser.add_argument("--json", action="store_true", help="print report.json to stdout")
 
 
@@ -32,13 +35,15 @@ def run(args) -> int:
     import sys
     from pathlib import Path
 
+    from rigval.acquisition.signal_map import load_signal_map
     from rigval.analysis.pipeline import analyze_recording, json_safe, write_aligned
     from rigval.analysis.reports import load_criteria, write_reports
 
     sim = None if args.sim == "none" else args.sim
     criteria = load_criteria(args.criteria)  # a bad criteria file fails before the long work
+    signal_map = load_signal_map(args.signal_map)
     sys.stderr.write(f"analysing {args.file} (sim: {args.sim}) ...\n")
-    result = analyze_recording(args.file, sim=sim, vehicle=args.vehicle)
+    result = analyze_recording(args.file, sim=sim, vehicle=args.vehicle, signal_map=signal_map)
     out = Path(args.out) if args.out else Path(args.file).with_suffix("")
     outcome = write_reports(result, out, criteria, junit_path=args.junit)
     paths = [*outcome.paths.values(), write_aligned(result, out)]

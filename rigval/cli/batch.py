@@ -1,5 +1,7 @@
 """`rigval batch`: validate many recordings in parallel on Dask, with a summary across them."""
 
+from rigval.cli import add_signal_map_option
+
 NAME = "batch"
 HELP = "analyse many recordings in parallel (Dask) and summarise them"
 ORDER = 41
@@ -42,11 +44,13 @@ def add_arguments(parser) -> None:
         "--junit", metavar="FILE.xml", help="write JUnit XML, one testsuite per session"
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_signal_map_option(parser)
 
 
 def run(args) -> int:
     import sys
 
+    from rigval.acquisition.signal_map import load_signal_map
     from rigval.analysis.batch import run_batch
 
     outcome = run_batch(
@@ -57,6 +61,7 @@ def run(args) -> int:
         criteria=args.criteria,
         junit_path=args.junit,
         progress=not args.quiet,
+        signal_map=load_signal_map(args.signal_map),
     )
     for s in outcome.sessions:
         row = s.row

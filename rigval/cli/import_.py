@@ -1,5 +1,7 @@
 """`rigval import`: another tool's CAN log -> a rigval recording (DBC attached, decoded)."""
 
+from rigval.cli import add_signal_map_option
+
 NAME = "import"
 HELP = "convert a CAN log (.log candump -L, .asc, .blf, .trc, .csv, .mf4) into a recording"
 ORDER = 41
@@ -18,6 +20,7 @@ def add_arguments(parser) -> None:
                         help="start of a log with relative timestamps, e.g. "
                         "2026-01-01T10:00:00+00:00 (default: the file's time)")
     parser.add_argument("--no-decode", action="store_true", help="raw layer only")
+    add_signal_map_option(parser)
 
 
 def run(args) -> int:
@@ -26,6 +29,7 @@ def run(args) -> int:
 
     from rigval.acquisition.interchange.import_frames import import_file
     from rigval.acquisition.recording_format import check_bus_name
+    from rigval.acquisition.signal_map import load_signal_map
     from rigval.base.errors import RigvalError
 
     start = None
@@ -38,7 +42,8 @@ def run(args) -> int:
     if args.bus:
         check_bus_name(args.bus)
     out, frames = import_file(args.file, args.out, args.dbc or None, args.bus, start,
-                              decode=not args.no_decode)
+                              decode=not args.no_decode,
+                              signal_map=load_signal_map(args.signal_map))
     sys.stderr.write(f"rigval import: {len(frames)} frames on {', '.join(frames.bus_names)} "
                      f"-> {out}\n")
     return 0

@@ -1,5 +1,7 @@
 """`rigval log`: record one or several CAN buses into MCAP files."""
 
+from rigval.cli import add_signal_map_option
+
 NAME = "log"
 HELP = "log CAN buses (any python-can interface) into MCAP recordings"
 ORDER = 20
@@ -39,6 +41,7 @@ def add_arguments(parser) -> None:
                         help="live view of the decoded canonical signals: spawn a Rerun "
                         "viewer, or with FILE.rrd save the live stream there (the MCAP file "
                         "stays the lossless record; the view drops blocks when behind)")
+    add_signal_map_option(parser)
 
 
 def parse_meta(items: list[str]) -> dict[str, str]:
@@ -61,11 +64,11 @@ def _positive(value, flag: str):
     return value
 
 
-def _live_view(target: str, buses):
+def _live_view(target: str, buses, signal_map):
     """A rigval.acquisition.live_view.RerunLiveSink for the buses that have a DBC."""
     from rigval.acquisition.dbc import load_dbc_texts
-    from rigval.base.errors import RigvalError
     from rigval.acquisition.live_view import RerunLiveSink
+    from rigval.base.errors import RigvalError
 
     dbs = {}
     for bus in buses:
@@ -75,8 +78,8 @@ def _live_view(target: str, buses):
     if not dbs:
         raise RigvalError("--rerun needs a DBC for at least one bus (--dbc or dbc = in the profile)")
     if target:
-        return RerunLiveSink(dbs, rrd_path=target)
-    return RerunLiveSink(dbs, spawn=True)
+        return RerunLiveSink(dbs, rrd_path=target, signal_map=signal_map)
+    return RerunLiveSink(dbs, spawn=True, signal_map=signal_map)
 
 
 def run(args) -> int:
@@ -86,14 +89,16 @@ def run(args) -> int:
 
     from rigval.acquisition.logger import LoggingSession, SessionOptions
     from rigval.acquisition.rig_profile import buses_from_flags, load_profile
+    from rigval.acquisition.signal_map import load_signal_map
     from rigval.base.errors import RigvalError
 
-    meta = {}
+    meta, signal_map = {}, load_signal_map(args.signal_map)
     if args.config:
         if args.interface or args.channel:
             raise RigvalError("give either --config or --interface/--channel, not both")
         profile = load_profile(args.config)
         buses, meta = profile.buses, dict(profile.metadata)
+        signal_map = signal_map or profile.signal_map  # --signal-map wins over [signals]
     else:
         if not args.interface or not args.channel:
             raise RigvalError("say which buses to log: --config RIG.toml, or "
@@ -106,8 +111,9 @@ def run(args) -> int:
         rotate_bytes=int(_positive(args.rotate_mb, "--rotate-mb") * 1e6) if args.rotate_mb
         else None,
         rotate_s=_positive(args.rotate_s, "--rotate-s"), decode=not args.no_decode,
-        metadata=meta, chunk_s=_positive(args.chunk_s, "--chunk-s"), fsync=args.fsync)
-    live = _live_view(args.rerun, buses) if args.rerun is not None else None
+        metadata=meta, chunk_s=_positive(args.chunk_s, "--chunk-s"), fsync=args.fsync,
+        signal_map=signal_map)
+    live = _live_view(args.rerun, buses, signal_map) if args.rerun is not None else None
     try:
         session = LoggingSession(buses, options, status=not args.quiet,
                                  block_sinks=[live.push] if live else None)
