@@ -126,6 +126,8 @@ def load_profile(path: str | Path) -> RigProfile:
     buses = []
     for i, raw in enumerate(buses_raw):
         where = f"{path}: bus[{i}]"
+        if not isinstance(raw, dict):
+            raise RigvalError(f"{where}: must be a table")
         unknown = set(raw) - _BUS_KEYS
         if unknown:
             raise RigvalError(f"{where}: unknown key {sorted(unknown)[0]!r}")
@@ -134,6 +136,10 @@ def load_profile(path: str | Path) -> RigProfile:
                 raise RigvalError(f"{where}: missing {key!r}")
         dbcs = raw.get("dbc", [])
         dbcs = [dbcs] if isinstance(dbcs, str) else dbcs
+        if not isinstance(dbcs, list) or not all(isinstance(d, str) for d in dbcs):
+            raise RigvalError(f"{where}.dbc: must be a path or a list of paths")
+        if not isinstance(raw.get("options", {}), dict):
+            raise RigvalError(f"{where}.options: must be a table")
         name = check_bus_name(str(raw["name"]))
         buses.append(BusConfig(
             name=name, interface=str(raw["interface"]), channel=str(raw["channel"]),

@@ -166,7 +166,7 @@ def _entries(table: Any, where: str) -> tuple[MapEntry, ...]:
                           "\"Message.Signal\"")
     out: dict[tuple[str | None, str, str], MapEntry] = {}
     for canonical, value in table.items():
-        key = f"{where}: signals.{canonical}"
+        key = f"{where}: signals.{canonical if canonical.isidentifier() else repr(canonical)}"
         if canonical not in BY_NAME or canonical == "time_s":
             close = difflib.get_close_matches(canonical, list(BY_NAME), n=3)
             hint = f" (closest: {', '.join(close)})" if close else ""
@@ -216,9 +216,10 @@ def _pint_unit(text: str):
 @functools.cache
 def unit_conversion(from_unit: str, to_unit: str) -> tuple[float, float] | None:
     """(a, b) with value in `to_unit` = a * value in `from_unit` + b; (1, 0) when the units
-    are spelt alike or either is empty or unknown to pint; None when they do not convert."""
+    are spelt alike, `from_unit` is empty or either is unknown to pint; None when they do not
+    convert. An empty `to_unit` is dimensionless (so "%" -> 0.01)."""
     a_text, b_text = from_unit.strip(), to_unit.strip()
-    if not a_text or not b_text or _UNIT_ALIASES.get(a_text, a_text) == b_text:
+    if not a_text or _UNIT_ALIASES.get(a_text, a_text) == b_text:
         return 1.0, 0.0
     src, dst = _pint_unit(a_text), _pint_unit(b_text)
     if src is None or dst is None:

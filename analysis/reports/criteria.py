@@ -105,6 +105,8 @@ def parse_criteria(doc: dict[str, Any], where: str = "<criteria>") -> list[Crite
 
 
 def _parse_one(entry: dict[str, Any], where: str) -> Criterion:
+    if not isinstance(entry, dict):
+        raise RigvalError(f"{where}: must be a table, got {entry!r}")
     unknown = set(entry) - _ALLOWED_KEYS
     if unknown:
         raise RigvalError(f"{where}: unknown key {sorted(unknown)[0]!r}")
@@ -117,7 +119,7 @@ def _parse_one(entry: dict[str, Any], where: str) -> Criterion:
     kinds = [k for k in LIMIT_KEYS if k in entry]
     if len(kinds) != 1:
         raise RigvalError(
-            f"{where} ({name}): needs exactly one of {', '.join(LIMIT_KEYS)}, got {kinds or 'none'}"
+            f"{where} ({name!r}): needs exactly one of {', '.join(LIMIT_KEYS)}, got {kinds or 'none'}"
         )
     kind = kinds[0]
     limit = entry[kind]
