@@ -28,6 +28,8 @@ SESSION_FILE_MEDIA_TYPES = {
     "schedule": "rigval/schedule",  # shift schedule .toml or .csv
 }
 ATTACHMENT_KEY_SUFFIX = "_attachment"
+SIGNAL_MAP_ATTACHMENT = "signal-map.toml"  # the session's signal map (acquisition/signal_map.py)
+SIGNAL_MAP_MEDIA_TYPE = "application/toml"
 
 # Metadata record names (Metadata.name) and the keys rigval writes.
 SESSION_METADATA = "session"  # cycle, schedule, rig, operator, test, notes, host, ...

@@ -83,6 +83,11 @@ class SessionFiles:
         return session_stem(self.paths)
 
     @property
+    def first_index(self) -> reader.RecordingIndex:
+        """The first segment's scan: what every segment attaches alike (DBCs, maps, files)."""
+        return self.segments[0].index
+
+    @property
     def complete(self) -> bool:
         """Every segment was closed properly."""
         return all(s.index.complete for s in self.segments)
@@ -101,7 +106,7 @@ class SessionFiles:
 
     def bus_dbcs(self) -> dict[str, Database]:
         """Bus name -> DBC, from the first segment (every segment attaches the same)."""
-        return reader.bus_dbcs(self.segments[0].index)
+        return reader.bus_dbcs(self.first_index)
 
     def buses(self) -> list[str]:
         """Raw-layer bus names in the order the segments declare them."""

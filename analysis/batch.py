@@ -10,6 +10,7 @@ Recordings are handed out largest file first, one per worker thread at a time, s
 scheduler only ever sees the ones in flight (an adaptive cluster needs a minimum size).
 """
 
+import functools
 import logging
 import re
 import sys
@@ -23,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 import rigval
+from rigval.acquisition.signal_map import SignalMap
 from rigval.analysis import campaign_catalog as catalog
 from rigval.analysis.batch_summary import SessionOutcome
 from rigval.analysis.campaign_stats import DEFAULT_GROUP_BY
@@ -109,10 +111,10 @@ def _analysis_name(analyze: AnalyzeFn | None) -> str:
     return f"{fn.__module__}.{fn.__qualname__}"
 
 
-def _default_analyze(session: Session) -> Any:
+def _default_analyze(session: Session, signal_map: SignalMap | None = None) -> Any:
     from rigval.analysis.pipeline import analyze_recording
 
-    return analyze_recording(_files(session), sim="auto")
+    return analyze_recording(_files(session), sim="auto", signal_map=signal_map)
 
 
 def summary_row(
@@ -269,16 +271,20 @@ def run_batch(
     progress: bool = True,
     force: bool = False,
     group_by: Sequence[str] = DEFAULT_GROUP_BY,
+    signal_map: SignalMap | None = None,
 ) -> BatchOutcome:
     """Analyse every recording on Dask, write OUT/<session>/report.* and the summary files.
 
     `analyze(path) -> AnalysisResult` replaces rigval.analysis.pipeline.analyze_recording (it must be
-    importable by the workers: a module-level function). Sessions OUT/catalog.parquet lists
+    importable by the workers: a module-level function); `signal_map` replaces each
+    recording's attached map in the default analysis. Sessions OUT/catalog.parquet lists
     with an unchanged recording, rigval version and criteria are reused unless `force`; the
     campaign statistics group the sessions by the `group_by` keys (docs/reports.md).
     """
     from rigval.analysis.batch_summary import write_summary
 
+    if analyze is None and signal_map is not None:
+        analyze = functools.partial(_default_analyze, signal_map=signal_map)
     recordings = expand_paths(paths)
     names = session_names(recordings)
     crit = criteria if isinstance(criteria, list) else load_criteria(criteria)  # read here

@@ -213,6 +213,8 @@ def _road_load(vehicle) -> dict:
 # Signals the clocks are aligned on, best first: the cycle target is one timeline on both
 # clocks (free of driver and plant dynamics); vehicle and motor speed also carry those.
 ALIGN_SIGNALS = ("target_speed_kmh", "vehicle_speed_kmh", "motor_speed_rpm")
+# A recording must give one of these (alignment, distance and range rest on them).
+NEEDED_SIGNALS = ("vehicle_speed_kmh", "motor_speed_rpm")
 
 
 def _alignment(rig: Series, sim: Series, warnings: list[str]) -> tuple[align.Alignment, str | None]:
@@ -822,12 +824,16 @@ def _read_sim(sim: SimSource, metadata: dict, vehicle, warnings: list[str],
 
 
 def read_rig_signals(path, warnings: list[str], allow_gaps: bool = False,
-                     skip_damaged: bool = False) -> tuple[Series, dict, dict]:
+                     skip_damaged: bool = False, signal_map=None,
+                     needed: tuple[str, ...] = ()) -> tuple[Series, dict, dict]:
     """Decode a recording - a file, a directory or the files of one session (its rotated
     segments, continuity checked; `allow_gaps` reads past a missing one and warns) - into
-    canonical rig series, its session metadata, and file facts. Each canonical signal is
-    taken from the bus that carries it (the first such bus). `skip_damaged`: use the intact
-    rest of a damaged recording, the gaps go to `warnings`."""
+    canonical rig series, its session metadata, and file facts (with `signal_sources`). Each
+    canonical signal is taken from the bus that carries it (the first such bus).
+    `skip_damaged`: use the intact rest of a damaged recording, the gaps go to `warnings`.
+    `signal_map` (a SignalMap) wins over the one attached; without any of the `needed`
+    signals, a RigvalError names the DBC signals closest to them."""
+    from rigval.acquisition import signal_map as sigmap
     from rigval.acquisition.session_files import open_session
     from rigval.analysis.decode import canonical_series, decode_recording
 
@@ -839,24 +845,37 @@ def read_rig_signals(path, warnings: list[str], allow_gaps: bool = False,
     session = files.metadata()
     if not session:
         warnings.append("recording has no session metadata: cycle, schedule and vehicle unknown")
+    used_map = signal_map or sigmap.attached_signal_map(files.first_index)
+    resolved = sigmap.resolve_signals(dbcs, used_map)
     decoded_all = decode_recording(files)  # "bus/message" keys when several buses
     series: Series = {}
+    sources: dict[str, dict] = {}
     frames = 0
-    for bus, db in dbcs.items():
+    for bus in dbcs:
         decoded = ({k.removeprefix(f"{bus}/"): v for k, v in decoded_all.items()
                     if k.startswith(f"{bus}/")} if len(dbcs) > 1 else decoded_all)
         frames += sum(len(df) for df in decoded.values())
-        for name, (t, y) in canonical_series(decoded, db).items():
+        for name, (t, y) in canonical_series(decoded, resolved[bus]).items():
             if name in series:
                 warnings.append(f"{name} decoded on several buses: using the first ({bus} ignored)")
                 continue
             series[name] = (t, y)
+            source = next(s for s in resolved[bus].values() if s.canonical == name)
+            sources[name] = source.to_dict()
+    if needed and not any(name in series for name in needed):
+        hints = "; ".join(f"{name} ~ {', '.join(sigmap.closest_signals(name, dbcs)) or '-'}"
+                          for name in needed)
+        raise RigvalError(f"{files.label}: no {' or '.join(needed)} decoded (the analysis "
+                          f"aligns and measures distance on it); map one with --signal-map; "
+                          f"closest DBC signals: {hints}")
     warnings += [f"damaged recording: skipped {line}" for line in files.damage_lines()]
     info = {
         "path": str(files.paths[0]),
         "decoded_frames": frames,
         "buses": list(dbcs),
         "truncated": not files.complete,
+        "signal_map": used_map.name if used_map else None,
+        "signal_sources": sources,
     }
     if len(files.paths) > 1 or files.missing:
         info.update(files=[str(p) for p in files.paths], missing_files=files.missing)
@@ -865,15 +884,17 @@ def read_rig_signals(path, warnings: list[str], allow_gaps: bool = False,
 
 def analyze_recording(
     path, sim: SimSource = "auto", vehicle: str | Path | None = None, *,
-    allow_gaps: bool = False, skip_damaged: bool = False,
+    allow_gaps: bool = False, skip_damaged: bool = False, signal_map=None,
 ) -> AnalysisResult:
     """Analyse one recording (a file, or a directory / the files of one rotated session)
     against a simulation ("auto": run the simulator on the cycle/schedule the recording
     carries or names; a parquet path; a DataFrame; or None); `vehicle` (a TOML file)
     replaces the recording's own; `skip_damaged`: analyse the intact rest of a damaged
-    recording, gaps in the warnings."""
+    recording, gaps in the warnings; `signal_map` (a SignalMap) replaces the one attached."""
     warnings: list[str] = []
-    series, session, info = read_rig_signals(path, warnings, allow_gaps, skip_damaged)
+    series, session, info = read_rig_signals(path, warnings, allow_gaps, skip_damaged,
+                                             signal_map, NEEDED_SIGNALS)
+    sources = info.pop("signal_sources")
     missing = [s for s in RATED_SIGNALS if s not in series]
     if missing:
         warnings.append(f"recording lacks {', '.join(missing)}")
@@ -886,5 +907,5 @@ def analyze_recording(
         metadata=session,
         vehicle=veh,
         warnings=warnings,
-        report_extra={"recording": info, "sim_source": source},
+        report_extra={"recording": info, "sim_source": source, "signal_sources": sources},
     )

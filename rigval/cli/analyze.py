@@ -1,5 +1,7 @@
 """`rigval analyze`: one recording against the simulation -> reports (json/md/html/rrd/JUnit)."""
 
+from rigval.cli import add_signal_map_option
+
 NAME = "analyze"
 HELP = "analyse a recording against the simulation: SOC/range, alignment, metrics, shifts"
 ORDER = 40
@@ -29,6 +31,7 @@ def add_arguments(parser) -> None:
         help="acceptance criteria (default: analysis/reports/default_criteria.toml)",
     )
     parser.add_argument("--junit", metavar="FILE.xml", help="also write the verdicts as JUnit XML")
+    add_signal_map_option(parser)
     parser.add_argument("--json", action="store_true", help="print report.json to stdout")
     parser.add_argument(
         "--skip-damaged",
@@ -44,15 +47,17 @@ def run(args) -> int:
     from pathlib import Path
 
     from rigval.acquisition.session_files import session_stem
+    from rigval.acquisition.signal_map import load_signal_map
     from rigval.analysis.pipeline import analyze_recording, json_safe, write_aligned
     from rigval.analysis.reports import load_criteria, write_reports
 
     sim = None if args.sim == "none" else args.sim
     criteria = load_criteria(args.criteria)  # a bad criteria file fails before the long work
+    signal_map = load_signal_map(args.signal_map)
     sys.stderr.write(f"analysing {' '.join(args.paths)} (sim: {args.sim}) ...\n")
     result = analyze_recording(args.paths, sim=sim, vehicle=args.vehicle,
-                               allow_gaps=args.allow_gaps,
-                               skip_damaged=args.skip_damaged)
+                               allow_gaps=args.allow_gaps, skip_damaged=args.skip_damaged,
+                               signal_map=signal_map)
     recording = result.report["recording"]
     files = [Path(p) for p in recording.get("files", [recording["path"]])]
     out = Path(args.out) if args.out else files[0].parent / session_stem(files)

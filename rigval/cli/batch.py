@@ -1,5 +1,7 @@
 """`rigval batch`: validate many recordings in parallel on Dask, with a summary across them."""
 
+from rigval.cli import add_signal_map_option
+
 NAME = "batch"
 HELP = "analyse many recordings in parallel (Dask) and summarise them"
 ORDER = 41
@@ -54,11 +56,13 @@ def add_arguments(parser) -> None:
         help="analyse every recording again, even those OUT/catalog.parquet lists unchanged",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_signal_map_option(parser)
 
 
 def run(args) -> int:
     import sys
 
+    from rigval.acquisition.signal_map import load_signal_map
     from rigval.analysis.batch import run_batch
     from rigval.base.errors import RigvalError
 
@@ -75,6 +79,7 @@ def run(args) -> int:
         progress=not args.quiet,
         force=args.force,
         group_by=group_by,
+        signal_map=load_signal_map(args.signal_map),
     )
     for s in outcome.sessions:
         row = s.row

@@ -1,5 +1,7 @@
 """`rigval export`: raw frames to other CAN log formats, or decoded signals to tables."""
 
+from rigval.cli import add_signal_map_option
+
 NAME = "export"
 HELP = "export raw frames (blf, asc, log, csv, trc, mf4) or decoded signals (parquet, csv)"
 ORDER = 41
@@ -24,6 +26,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--skip-damaged", action="store_true",
                         help="export the intact rest of a recording with damaged chunks (the "
                         "skipped gaps are listed); without it a damaged recording is an error")
+    add_signal_map_option(parser)
 
 
 def run(args) -> int:
@@ -36,14 +39,18 @@ def run(args) -> int:
         raise RigvalError("--raster applies to --signals only")
     session = open_session(args.recording, skip_damaged=args.skip_damaged)
     if args.signals:
+        from rigval.acquisition.signal_map import load_signal_map
         from rigval.analysis.export_signals import export_signals
 
-        out, df = export_signals(session, args.out, args.raster, args.names, args.bus)
+        out, df = export_signals(session, args.out, args.raster, args.names, args.bus,
+                                 load_signal_map(args.signal_map))
         shape = (f"{len(df)} rows x {df.shape[1] - 1} signals" if args.raster
                  else f"{len(df)} samples of {df['signal'].nunique()} signals")
         sys.stderr.write(f"rigval export: {shape} -> {out}\n")
         notes = []
     else:
+        if args.signal_map:
+            raise RigvalError("--signal-map applies to --signals only")
         from rigval.acquisition.interchange.export_frames import export_raw
 
         out, lost = export_raw(session, args.out, args.to, args.bus)

@@ -1,6 +1,7 @@
 """`rigval import`: another tool's CAN log -> a rigval recording (DBC attached, decoded)."""
 
 from rigval.cli.log import add_session_file_options, session_files
+from rigval.cli import add_signal_map_option
 
 NAME = "import"
 HELP = "convert a CAN log (.log candump -L, .asc, .blf, .trc, .csv, .mf4) into a recording"
@@ -21,6 +22,7 @@ def add_arguments(parser) -> None:
                         "2026-01-01T10:00:00+00:00 (default: the file's time)")
     parser.add_argument("--no-decode", action="store_true", help="raw layer only")
     add_session_file_options(parser)
+    add_signal_map_option(parser)
 
 
 def run(args) -> int:
@@ -29,6 +31,7 @@ def run(args) -> int:
 
     from rigval.acquisition.interchange.import_frames import import_file
     from rigval.acquisition.recording_format import check_bus_name
+    from rigval.acquisition.signal_map import load_signal_map
     from rigval.base.errors import RigvalError
 
     start = None
@@ -43,7 +46,8 @@ def run(args) -> int:
     meta: dict[str, str] = {}
     files = session_files(args, meta)
     out, frames = import_file(args.file, args.out, args.dbc or None, args.bus, start,
-                              decode=not args.no_decode, metadata=meta, files=files)
+                              decode=not args.no_decode, metadata=meta, files=files,
+                              signal_map=load_signal_map(args.signal_map))
     sys.stderr.write(f"rigval import: {len(frames)} frames on {', '.join(frames.bus_names)} "
                      f"-> {out}\n")
     return 0
