@@ -824,7 +824,7 @@ def _read_sim(sim: SimSource, metadata: dict, vehicle, warnings: list[str],
 
 
 def read_rig_signals(path, warnings: list[str], allow_gaps: bool = False,
-                     skip_damaged: bool = False, signal_map=None,
+                     skip_damaged: bool = False, *, signal_map=None,
                      needed: tuple[str, ...] = ()) -> tuple[Series, dict, dict]:
     """Decode a recording - a file, a directory or the files of one session (its rotated
     segments, continuity checked; `allow_gaps` reads past a missing one and warns) - into
@@ -893,7 +893,7 @@ def analyze_recording(
     recording, gaps in the warnings; `signal_map` (a SignalMap) replaces the one attached."""
     warnings: list[str] = []
     series, session, info = read_rig_signals(path, warnings, allow_gaps, skip_damaged,
-                                             signal_map, NEEDED_SIGNALS)
+                                             signal_map=signal_map, needed=NEEDED_SIGNALS)
     sources = info.pop("signal_sources")
     missing = [s for s in RATED_SIGNALS if s not in series]
     if missing:

@@ -68,7 +68,7 @@ def test_an_explicit_map_wins_over_the_attached_one(tmp_path):
     other = tmp_path / "other.toml"
     other.write_text(SIGNAL_MAP.replace("scale = -1", "scale = 2"), encoding="utf-8")
     attached, _, _ = read_rig_signals(rec, [])
-    explicit, _, info = read_rig_signals(rec, [], load_signal_map(other))
+    explicit, _, info = read_rig_signals(rec, [], signal_map=load_signal_map(other))
     np.testing.assert_allclose(explicit["dc_current_a"][1], -2 * attached["dc_current_a"][1])
     assert info["signal_map"] == str(other)
 
@@ -109,7 +109,7 @@ def test_map_entries_the_dbc_lacks_are_one_line_errors_at_import_and_analysis(tm
     bad.write_text('[signals]\nmotor_torque_nm = "INV_Mech.Trq_Motor"\n', encoding="utf-8")
     with pytest.raises(RigvalError, match=r"bad.toml: signals.motor_torque_nm: no signal "
                        r"'Trq_Motor' in message INV_Mech \(closest: Trq_Mot, "):
-        read_rig_signals(rec, [], load_signal_map(bad))
+        read_rig_signals(rec, [], signal_map=load_signal_map(bad))
     bad.write_text('[signals]\nmotor_torque_nm = "INV_Mec.Trq_Mot"\n', encoding="utf-8")
     code = main(["import", str(tmp_path / "supplier.log"), "--dbc", str(tmp_path / "supplier.dbc"),
                  "-o", str(tmp_path / "x.mcap"), "--signal-map", str(bad)])
@@ -119,7 +119,7 @@ def test_map_entries_the_dbc_lacks_are_one_line_errors_at_import_and_analysis(tm
     assert not (tmp_path / "x.mcap").exists()
     bad.write_text('[signals]\ndc_voltage_v = "can7/INV_Elec.U_DC"\n', encoding="utf-8")
     with pytest.raises(RigvalError, match="signals.dc_voltage_v: no bus 'can7'"):
-        read_rig_signals(rec, [], load_signal_map(bad))
+        read_rig_signals(rec, [], signal_map=load_signal_map(bad))
 
 
 def test_a_dbc_unit_that_does_not_convert_is_an_error_and_unit_overrides_it(tmp_path):
@@ -127,9 +127,9 @@ def test_a_dbc_unit_that_does_not_convert_is_an_error_and_unit_overrides_it(tmp_
     smap = parse_signal_map('[signals]\ndc_current_a = "INV_Elec.U_DC"\n', "m.toml")
     with pytest.raises(RigvalError, match=r"m.toml: signals.dc_current_a: unit 'V' of "
                        r"INV_Elec.U_DC does not convert to 'A'"):
-        read_rig_signals(rec, [], smap)
+        read_rig_signals(rec, [], signal_map=smap)
     # the supplier's unit string is wrong: `unit` corrects it (here: mA read as A)
     smap = parse_signal_map('[signals]\nmotor_speed_rpm = "INV_Mech.n_Mot"\n'
                             'dc_current_a = {signal = "INV_Elec.I_DC", unit = "A"}\n', "m.toml")
-    series, _, _ = read_rig_signals(rec, [], smap)
+    series, _, _ = read_rig_signals(rec, [], signal_map=smap)
     np.testing.assert_allclose(series["dc_current_a"][1], -hand_converted()["dc_current_a"] * 1000)
