@@ -95,7 +95,7 @@ def test_random_damage_is_a_one_line_error_or_readable(work, edits):
     _commands_hold(work, edits)
 
 
-@pytest.mark.slow
+@pytest.mark.fuzz
 @settings(max_examples=2000, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(edits=damage())
 def test_random_damage_is_a_one_line_error_or_readable_many(work, edits):

@@ -61,7 +61,7 @@ def test_only_rigval_errors_escape_the_cycle_loader(tmp_path_factory, data):
     _check(tmp_path_factory, data)
 
 
-@pytest.mark.slow
+@pytest.mark.fuzz
 @settings(max_examples=2000, deadline=None)
 @given(data=CSV_BYTES)
 def test_only_rigval_errors_escape_the_cycle_loader_many_examples(tmp_path_factory, data):

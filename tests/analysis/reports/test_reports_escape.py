@@ -264,7 +264,7 @@ def test_markdown_metadata_rows_property(meta):
     _check_metadata_rows(meta)
 
 
-@pytest.mark.slow
+@pytest.mark.fuzz
 @settings(max_examples=5000, deadline=None)
 @given(METADATA)
 def test_markdown_metadata_rows_property_many(meta):
