@@ -14,6 +14,7 @@ import numpy as np
 import pandas as pd
 
 import rigval
+from rigval.acquisition.recording_format import CYCLE_REPEATS_KEY
 from rigval.analysis import (
     align,
     drive_quality,
@@ -500,6 +501,15 @@ def _operating_points_section(ops: OperatingPoints | None, vehicle) -> dict | No
     }
 
 
+def cycle_repeats(metadata: dict) -> int:
+    """How many times the session drove its cycle (`cycle_repeats`, default 1)."""
+    value = metadata.get(CYCLE_REPEATS_KEY, "1")
+    if not str(value).isdigit() or int(value) < 1:
+        raise RigvalError(f"session metadata {CYCLE_REPEATS_KEY}={value!r} is not a whole "
+                          "number >= 1")
+    return int(value)
+
+
 def _cycle_template(metadata: dict, warnings: list[str]) -> segments.CycleTemplate | None:
     """The template of the cycle the metadata names (None: repetitions not looked for)."""
     name = metadata.get("cycle")
@@ -790,12 +800,12 @@ def _simulate(metadata: dict, vehicle, warnings: list[str],
     schedule = metadata.get("schedule") or "general"
     if not metadata.get("schedule"):
         warnings.append("recording metadata names no schedule: simulating with 'general'")
-    from rigval.sims.cycles import read_cycle_csv
+    from rigval.sims.cycles import load_cycle, read_cycle_csv
     from rigval.sims.shift_schedule import load_schedule
     from rigval.sims.simulate import simulate
 
-    if "cycle" in attached:
-        cycle = read_cycle_csv(*attached["cycle"])
+    once = read_cycle_csv(*attached["cycle"]) if "cycle" in attached else load_cycle(cycle)
+    cycle = once.repeated(cycle_repeats(metadata))  # a range test: as often as the rig drove it
     if "schedule" in attached:
         schedule = load_schedule(*attached["schedule"])
 

@@ -17,12 +17,14 @@ import numpy as np
 import rigval
 from rigval.acquisition.dbc import load_dbc_text, read_dbc_text, rig_dbc_path
 from rigval.acquisition.raw_frames import FLAG_ERROR, RawFrames
+from rigval.acquisition.recording_format import CYCLE_REPEATS_KEY
 from rigval.acquisition.recording_writer import RecordingWriter
 from rigval.acquisition.rotation import SESSION_ID_KEY, RotatingRecording, make_namer
 from rigval.acquisition.virtual_rig.config import ONE_BUS, RigConfig
 from rigval.acquisition.virtual_rig.plant import Plant, run_plant
 from rigval.acquisition.virtual_rig.traffic import Traffic, generate_traffic
 from rigval.base.errors import RigvalError
+from rigval.sims.cycles import Cycle, load_cycle
 from rigval.sims.input_files import input_files
 
 BUS_NAME = ONE_BUS
@@ -42,22 +44,26 @@ class RigRun:
     dbc_name: str
     dbc_text: str
     files: dict[str, tuple[str, bytes]]  # the user's cycle/vehicle/schedule files, to attach
+    cycle_name: str  # the cycle driven (once per repetition): what the analysis loads
+    cycle_repeats: int = 1  # a range test drives it this many times back to back
 
 
 def build_run(cycle, schedule="general", vehicle=None, config: RigConfig | None = None,
               start_ns: int = FIXTURE_START_NS, duration_s: float | None = None,
-              dbc: str | Path | None = None) -> RigRun:
-    """Run the plant and generate the whole session's traffic (fast: vectorised)."""
+              dbc: str | Path | None = None, repeats: int = 1) -> RigRun:
+    """Run the plant on `cycle` driven `repeats` times (a range test) and generate the whole
+    session's traffic (fast: vectorised)."""
     config = config or RigConfig()
     if duration_s is not None and not (math.isfinite(duration_s) and duration_s > 0):
         raise RigvalError(f"duration must be > 0 s, got {duration_s}")
     path = Path(dbc) if dbc else rig_dbc_path()
     text = read_dbc_text(path)
     db = load_dbc_text(text, str(path))
-    plant = run_plant(cycle, schedule, vehicle, config)
+    once = cycle if isinstance(cycle, Cycle) else load_cycle(cycle)
+    plant = run_plant(once.repeated(repeats), schedule, vehicle, config)
     traffic = generate_traffic(plant, db, config, start_ns, duration_s, BUS_NAME)
     files = input_files({"cycle": cycle, "vehicle": vehicle, "schedule": schedule})
-    return RigRun(plant, traffic, config, path.name, text, files)
+    return RigRun(plant, traffic, config, path.name, text, files, once.name, repeats)
 
 
 def session_metadata(run: RigRun) -> dict[str, str]:
@@ -67,7 +73,7 @@ def session_metadata(run: RigRun) -> dict[str, str]:
     plant, traffic, config = run.plant, run.traffic, run.config
     start = datetime.fromtimestamp(traffic.start_ns / 1e9, UTC)
     meta = {
-        "cycle": plant.cycle.name,
+        "cycle": run.cycle_name,
         "schedule": plant.schedule.name,
         "vehicle": plant.vehicle.name,
         "rig": "virtual",
@@ -81,6 +87,8 @@ def session_metadata(run: RigRun) -> dict[str, str]:
         "rig_lost_frames": str(traffic.stats["lost_frames"]),
         "soc0_pct": repr(config.soc0_pct),
     }
+    if run.cycle_repeats > 1:
+        meta[CYCLE_REPEATS_KEY] = str(run.cycle_repeats)
     meta.update(config.to_metadata())
     return meta
 

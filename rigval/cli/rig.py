@@ -8,6 +8,9 @@ ORDER = 20
 def add_arguments(parser) -> None:
     parser.add_argument("--cycle", default="nedc", help="nedc, udds, hwfet or a cycle CSV "
                         "(default nedc)")
+    parser.add_argument("--repeat", type=int, default=1, metavar="N",
+                        help="drive the cycle N times back to back: a range test to depletion "
+                        "(default 1)")
     parser.add_argument("--schedule", default="economic",
                         help="shift schedule: economic, dynamic, general or a .toml/.csv file "
                         "(default economic)")
@@ -76,7 +79,8 @@ def run(args) -> int:
 
     config = rig_config(args)
     start_ns = FIXTURE_START_NS if args.out else time.time_ns()
-    run_ = build_run(args.cycle, args.schedule, args.vehicle, config, start_ns, args.duration)
+    run_ = build_run(args.cycle, args.schedule, args.vehicle, config, start_ns, args.duration,
+                     repeats=args.repeat)
     stats = run_.traffic.stats
     if args.rotate_s is not None and not args.out:
         raise RigvalError("--rotate-s needs --out")

@@ -288,3 +288,25 @@ def test_rig_out_on_a_full_disk_keeps_what_it_wrote(tmp_path):
     for column in ("timestamp_ns", "arbitration_id", "flags", "length", "data"):
         np.testing.assert_array_equal(getattr(frames, column),
                                       getattr(fixture, column)[:n], err_msg=column)
+
+
+def test_a_range_test_drives_the_cycle_again_and_says_so():
+    """`rigval rig --repeat N`: the plant drives N cycles, the metadata names the cycle once
+    and the repeats, so the analysis simulates the same and splits by repetition."""
+    from rigval.acquisition.virtual_rig.session import session_metadata
+    from rigval.analysis.pipeline import cycle_repeats
+    from rigval.sims.cycles import load_cycle
+
+    run = build_run("nedc", "economic", None, RigConfig(seed=1), START_NS, duration_s=5.0,
+                    repeats=3)
+    nedc = load_cycle("nedc")
+    assert run.plant.cycle.duration_s == pytest.approx(3 * nedc.duration_s)
+    meta = session_metadata(run)
+    assert meta["cycle"] == "nedc" and meta["cycle_repeats"] == "3"
+    assert cycle_repeats(meta) == 3
+    assert "cycle_repeats" not in session_metadata(build_run("nedc", "economic", None,
+                                                             RigConfig(seed=1), START_NS,
+                                                             duration_s=5.0))
+    for bad in ("0", "x", "-2"):
+        with pytest.raises(RigvalError, match="cycle_repeats"):
+            cycle_repeats({"cycle_repeats": bad})

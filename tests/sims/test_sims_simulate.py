@@ -132,3 +132,37 @@ def test_bad_step_settings_are_user_errors():
         simulate(VEH, "nedc", dt_s=0.01, output_dt_s=0.015)
     with pytest.raises(RigvalError, match="soc0_pct"):
         simulate(VEH, "nedc", soc0_pct=99.0)
+
+
+def test_a_run_ends_where_the_soc_reaches_its_floor():
+    """The pack never gives what its window lacks: the run stops at soc_min_pct, and the
+    range is the distance driven to there (not an extrapolation)."""
+    ba = VEH.battery
+    one = simulate(VEH, "udds", "economic", soc0_pct=ba.soc_max_pct)
+    per_cycle_pct = ba.soc_max_pct - one.summary["soc_end_pct"]
+    times = int((ba.soc_max_pct - ba.soc_min_pct) / per_cycle_pct) + 2  # runs past the floor
+    cycle = load_cycle("udds", repeats=times)
+    run = simulate(VEH, cycle, "economic", output_dt_s=1.0, soc0_pct=ba.soc_max_pct)
+    s = run.summary
+    assert s["soc_floor_reached"] is True
+    assert s["soc_end_pct"] == ba.soc_min_pct
+    assert s["range_km"] == s["soc_floor_distance_km"] == s["distance_km"]
+    assert s["distance_km"] < cycle.distance_km - 1.0
+    assert run.frame["time_s"].iloc[-1] <= s["soc_floor_time_s"] < cycle.duration_s
+    assert run.frame["soc_pct"].min() >= ba.soc_min_pct
+    # near one cycle's extrapolation over the window, and below it: the pack's voltage falls
+    # and its resistance rises as it empties, so each km costs more SOC at the end
+    assert 0.9 * one.summary["range_km"] < s["range_km"] < one.summary["range_km"]
+
+
+def test_a_run_that_keeps_its_soc_window_reports_no_floor():
+    s = simulate(VEH, "nedc", "economic").summary
+    assert s["soc_floor_reached"] is False
+    assert s["soc_floor_time_s"] is None and s["soc_floor_distance_km"] is None
+    assert s["range_km"] > s["distance_km"]
+
+
+@pytest.mark.parametrize("repeats", [0, -1, 1.5, True, "2"])
+def test_cycle_repeats_must_be_a_whole_number(repeats):
+    with pytest.raises(RigvalError, match="cycle repeats must be a whole number"):
+        load_cycle("nedc", repeats=repeats)
