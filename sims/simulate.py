@@ -36,7 +36,7 @@ class SimResult:
 
 def pack_params(vehicle: Vehicle, dt_s: float, soc0_pct: float, v0_mps: float = 0.0,
                 full_throttle: bool = False, stop_speed_mps: float = math.inf,
-                braking_schedule: bool = False) -> LoopParams:
+                braking_schedule: bool = False, end_at_soc_floor: bool = True) -> LoopParams:
     """The step loop's scalar parameters, each as the float or bool `LoopParams` declares."""
     rl, mo, tr, rg, ba, dr = (vehicle.road_load, vehicle.motor, vehicle.transmission,
                               vehicle.regen, vehicle.battery, vehicle.driver)
@@ -68,7 +68,7 @@ def pack_params(vehicle: Vehicle, dt_s: float, soc0_pct: float, v0_mps: float = 
         "h_free_w_m2_k": th.free_convection_w_m2_k,
         "h_forced_w_m2_k": forced_convection_w_m2_k(th),
         "full_throttle": full_throttle, "stop_speed_mps": stop_speed_mps, "v0_mps": v0_mps,
-        "braking_schedule": braking_schedule,
+        "braking_schedule": braking_schedule, "end_at_soc_floor": end_at_soc_floor,
     }
     return LoopParams(**{name: kind(values[name])
                          for name, kind in LoopParams.__annotations__.items()})
@@ -100,10 +100,13 @@ def simulate(vehicle: Vehicle | str | Path | None, cycle: Cycle | str | Path,
              schedule: ShiftSchedule | str | Path = "general", dt_s: float = 0.01,
              output_dt_s: float | None = None, soc0_pct: float = 95.0,
              grade_pct: float | None = None,
-             braking_schedule: ShiftSchedule | str | Path | None = None) -> SimResult:
+             braking_schedule: ShiftSchedule | str | Path | None = None,
+             end_at_soc_floor: bool = True) -> SimResult:
     """Drive `cycle` with the PID driver; frame at the step rate (or every output_dt_s).
 
     `braking_schedule` (e.g. "regen") decides the gear while braking; default: `schedule`.
+    The run ends where the SOC reaches the pack's floor unless not `end_at_soc_floor` (a rig
+    on a DC supply: the SOC then holds at the floor and the cycle runs to its end).
     """
     if not isinstance(vehicle, Vehicle):
         vehicle = load_vehicle(vehicle)
@@ -130,7 +133,7 @@ def simulate(vehicle: Vehicle | str | Path | None, cycle: Cycle | str | Path,
     grade = cycle.grade_at(t) if grade_pct is None else np.full(t.shape, float(grade_pct))
     grade_rad = np.arctan(grade / 100.0)
     prm = pack_params(vehicle, dt_s, soc0_pct, v0_mps=float(v_tgt[0]),
-                      braking_schedule=braking is not None)
+                      braking_schedule=braking is not None, end_at_soc_floor=end_at_soc_floor)
     out = np.zeros((n_steps // stride + 1, len(SIM_RESULT_COLUMNS)))
     s, rows = run_loop(prm, v_tgt, a_ff, grade_rad, *loop_arrays(vehicle, schedule, braking),
                        stride, out)

@@ -70,6 +70,7 @@ class LoopParams(NamedTuple):
     stop_speed_mps: float
     v0_mps: float
     braking_schedule: bool  # the b* lines decide the gear while braking
+    end_at_soc_floor: bool  # the run ends where the SOC reaches soc_min_pct
 
 
 OUT_TIME = SIM_RESULT_COLUMNS.index("time_s")
@@ -413,7 +414,7 @@ def run_loop(prm, v_tgt, a_ff, grade_rad, ratios, deltas, coef, map_n, map_t, ma
         dist += 0.5 * (v + v_new) * dt
         v = v_new
         soc, temp = _battery_step(prm, soc, temp, current, r_cell)
-        if soc <= prm.soc_min_pct and current > 0.0:
+        if prm.end_at_soc_floor and soc <= prm.soc_min_pct and current > 0.0:
             # the pack's window is used up: the run ends here, it never draws what it lacks
             s[S_T_SOC_FLOOR] = t + dt
             break

@@ -83,8 +83,10 @@ def run_plant(cycle: Cycle | str, schedule: ShiftSchedule | str = "general",
     rig = rig_vehicle(vehicle, config)
     tcu = rig_schedule(schedule, config)
     dt = config.plant_dt_s
-    sim = simulate(rig, cycle, tcu, dt_s=dt, soc0_pct=min(config.soc0_pct,
-                                                            vehicle.battery.soc_max_pct))
+    # the rig's 380 V supply has no SOC window: the plant drives the whole cycle, and the
+    # analysis ends a range test where the rig SOC (from DC current) reaches the floor
+    soc0_pct = min(config.soc0_pct, vehicle.battery.soc_max_pct)
+    sim = simulate(rig, cycle, tcu, dt_s=dt, soc0_pct=soc0_pct, end_at_soc_floor=False)
     f = sim.frame
     out = pd.DataFrame({
         "time_s": f["time_s"].to_numpy(),
