@@ -6,12 +6,13 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy.ndimage import maximum_filter1d, minimum_filter1d
 
+from rigval.base.constants import KMH_PER_MPS
+
 J2951_RATE_HZ = 10.0  # SAE J2951: both traces resampled to 10 Hz
 J2951_SMOOTH_POINTS = 5  # centred moving average, applied twice
 J2951_SMOOTH_PASSES = 2
 J2951_ZERO_SPEED_MPS = 0.03  # smoothed speeds at or below this are zero
 J2951_MASS_FACTOR = 1.015  # effective mass M_e = 1.015 * ETW (rotating inertia)
-KMH_PER_MPS = 3.6
 # 40 CFR 600.109(b): 2 mph above/below the highest/lowest target within +-1 s; shorter
 # excursions than 2 s are allowed.
 TOLERANCE_KMH = 2 * 1.609344

@@ -7,10 +7,11 @@ from pathlib import Path
 
 import numpy as np
 
+from rigval.base.constants import KMH_PER_MPS
 from rigval.base.errors import RigvalError
 from rigval.base.signals import SIM_RESULT_COLUMNS
 from rigval.sims.shift_schedule import ShiftSchedule, resolve_schedule
-from rigval.sims.simulate import KMH_PER_MPS, check_step_s, loop_arrays, pack_params
+from rigval.sims.simulate import check_step_s, loop_arrays, pack_params
 from rigval.sims.step_loop import OUT_GEAR, OUT_SPEED, SUMMARY_NAMES, run_loop
 from rigval.sims.vehicle import Vehicle, load_vehicle
 

@@ -13,9 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
+from rigval.base.constants import KMH_PER_MPS, RPM_PER_RAD_S
 from rigval.base.errors import RigvalError
 from rigval.sims import dynamics
-from rigval.base.constants import RPM_PER_RAD_S
 from rigval.sims.motor import max_torque_nm
 from rigval.sims.shift_schedule import (
     DOWNSHIFT_OFFSET_AN,
@@ -27,7 +27,6 @@ from rigval.sims.shift_schedule import (
 )
 from rigval.sims.vehicle import Vehicle
 
-KMH_PER_MPS = dynamics.KMH_PER_MPS
 DEFAULT_THROTTLES = tuple(np.round(np.arange(0.1, 1.0001, 0.1), 6))  # paper: 10-100 %
 SCAN_STEP_KMH = 0.25  # sign-scan resolution before brentq refines a bracket
 

@@ -12,8 +12,6 @@ from rigval.base.constants import RPM_PER_RAD_S
 from rigval.sims.motor import max_torque_nm
 from rigval.sims.vehicle import Vehicle
 
-KMH_PER_MPS = 3.6
-
 
 def road_load_force_n(vehicle: Vehicle, speed_mps, grade_pct=0.0) -> np.ndarray:
     """m g f cos(a) + m g sin(a) + 1/2 rho C_D A v^2 (rolling term only while moving)."""

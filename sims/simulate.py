@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from rigval.base.constants import KMH_PER_MPS
 from rigval.base.errors import RigvalError
 from rigval.base.signals import SIM_RESULT_COLUMNS
 from rigval.sims import motor as motor_model
@@ -22,8 +23,6 @@ from rigval.sims.cycles import Cycle, load_cycle
 from rigval.sims.shift_schedule import ShiftSchedule, resolve_schedule
 from rigval.sims.step_loop import OUT_TIME, SUMMARY_NAMES, LoopParams, run_loop
 from rigval.sims.vehicle import Vehicle, load_vehicle
-
-KMH_PER_MPS = 3.6
 
 
 @dataclass

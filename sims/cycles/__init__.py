@@ -11,8 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
+from rigval.base.constants import KMH_PER_MPS
 from rigval.base.errors import RigvalError
-from rigval.sims.cycles.cycle import KMH_PER_MPS, Cycle
+from rigval.sims.cycles.cycle import Cycle
 from rigval.sims.cycles.cycle_csv import read_cycle_csv
 from rigval.sims.cycles.nedc import nedc_breakpoints
 

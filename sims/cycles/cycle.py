@@ -6,7 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-KMH_PER_MPS = 3.6
+from rigval.base.constants import KMH_PER_MPS
+
 MPS_PER_MPH = 0.44704  # exact, by definition of the international mile
 
 

@@ -11,9 +11,10 @@ from pathlib import Path
 
 import numpy as np
 
+from rigval.base.constants import KMH_PER_MPS
 from rigval.base.errors import RigvalError
 from rigval.sims.csv_table import columns, finite_column, read_rows
-from rigval.sims.cycles.cycle import KMH_PER_MPS, MPS_PER_MPH, Cycle
+from rigval.sims.cycles.cycle import MPS_PER_MPH, Cycle
 
 SPEED_COLUMNS = ("speed_mph", "speed_kmh", "speed_mps")
 
