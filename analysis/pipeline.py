@@ -376,7 +376,10 @@ def _energy_section(aligned: pd.DataFrame, distances: dict) -> dict:
         power = _dc_power_kw(aligned, side)
         if power is None or not np.isfinite(power).any():
             continue
-        e_kwh = soc.dc_energy_kwh(t, power)
+        # over the side's own span: a simulation that ended at its SOC floor draws no more
+        ok = np.flatnonzero(np.isfinite(power))
+        span = slice(ok[0], ok[-1] + 1)
+        e_kwh = soc.dc_energy_kwh(t[span], power[span])
         d = distances.get(side)
         out[side] = {
             "dc_energy_kwh": e_kwh,
@@ -426,14 +429,38 @@ def _range_section(
 
 
 def _signals_section(
-    aligned: pd.DataFrame, has_sim: bool, slices: list[slice], warnings: list[str]
+    aligned: pd.DataFrame, has_sim: bool, slices: list[slice], warnings: list[str],
+    covered: list[bool],
 ) -> tuple[dict, list[dict]]:
-    """Rig-vs-simulation metrics per rated signal, for the session and per repetition;
-    empty without a simulation."""
-    if has_sim:
+    """Rig-vs-simulation metrics per rated signal, for the session and per repetition the
+    simulation covers (the others get none); empty without a simulation."""
+    if not has_sim:
+        warnings.append("no simulation: signals, shifts and alignment not compared")
+        return {}, [{} for _ in slices]
+    if all(covered):
         return signal_metrics(aligned, warnings, slices)
-    warnings.append("no simulation: signals, shifts and alignment not compared")
-    return {}, [{} for _ in slices]
+    rated = [sl for sl, ok in zip(slices, covered, strict=True) if ok]
+    session, per_rep = signal_metrics(aligned, warnings, rated or None)
+    reps = iter(per_rep if rated else [])
+    return session, [next(reps) if ok else {} for ok in covered]
+
+
+def _sim_covers(aligned: pd.DataFrame, segs: list[segments.Segment],
+                warnings: list[str]) -> list[bool]:
+    """Per repetition: does the simulation run to its end? (A range test's simulation ends
+    at its own SOC floor, maybe before the rig's; a repetition past that is not compared.)"""
+    speed = aligned.get("sim.vehicle_speed_kmh")
+    if speed is None or len(segs) < 2:
+        return [True] * len(segs)
+    t = aligned["time_s"].to_numpy()
+    finite = np.flatnonzero(np.isfinite(speed.to_numpy(dtype=float)))
+    sim_end = float(t[finite[-1]]) if finite.size else -math.inf
+    covered = [seg.end_s <= sim_end + 1.0 for seg in segs]  # within a raster step or so
+    if not all(covered):
+        first = covered.index(False) + 1
+        warnings.append(f"the simulation ends at {sim_end:.1f} s (its SOC floor): repetitions "
+                        f"{first}..{len(segs)} are not compared with it")
+    return covered
 
 
 def _shifts_section(
@@ -581,9 +608,11 @@ def _segments_section(
     soc_trace: np.ndarray | None,
     drive: dict,
     vehicle,
+    covered: list[bool],
 ) -> list[dict]:
     """One report entry per repetition (figures on its span, its phases'), see
-    docs/report-schema.md; violations and gear shifts of the session counted where they start."""
+    docs/report-schema.md; violations and gear shifts of the session counted where they start.
+    A repetition the simulation does not cover (`covered`) has no simulation figures."""
     violations = (drive["speed_violations"] or {}).get("violations")
     t_all = aligned["time_s"].to_numpy()
     gear_events = {
@@ -602,9 +631,12 @@ def _segments_section(
             "end_s": seg.end_s,
             "cycle_start_s": seg.cycle_start_s,
             "complete": seg.complete,
+            "sim_complete": covered[k],
             **_span_figures(frame, trace),
             **_end_temperatures(frame),
         }
+        if not covered[k]:
+            entry["energy"] = {**entry["energy"], "sim": None, "difference_pct": None}
         pair = _speed_pair(frame)
         entry["j2951"] = _j2951(pair, vehicle) if pair is not None and vehicle is not None else None
         if violations is not None:
@@ -724,11 +756,13 @@ def analyze_frames(
     ranges = _range_section(soc_report, distances["rig"], energy, rating, warnings)
     segs = _find_segments(aligned, metadata, warnings)
     slices = segments.segment_slices(aligned["time_s"].to_numpy(), segs)
-    signals, rep_signals = _signals_section(aligned, has_sim, slices, warnings)
+    covered = _sim_covers(aligned, segs, warnings)
+    signals, rep_signals = _signals_section(aligned, has_sim, slices, warnings, covered)
     shifts, shift_report = _shifts_section(aligned, has_sim, warnings)
     drive = _drive_quality_section(aligned, vehicle, warnings)
     ops = operating_points(aligned, vehicle)
-    reps = _segments_section(aligned, segs, slices, rep_signals, soc_trace, drive, vehicle)
+    reps = _segments_section(aligned, segs, slices, rep_signals, soc_trace, drive, vehicle,
+                             covered)
     range_report = _range_test_section(recorded, end, ranges, warnings)
 
     report = base_report()
