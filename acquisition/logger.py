@@ -82,7 +82,7 @@ class LoggingSession:
                 "buses": ",".join(b.name for b in buses)}
         meta.update(options.metadata)
         specs = [{"name": b.name, "dbcs": dbcs[b.name], "config": b.metadata(),
-                  "decode": options.decode} for b in buses]
+                  "decode": options.decode, "strict": b.strict} for b in buses]
         bounds = {"rotate_bytes": options.rotate_bytes, "rotate_s": options.rotate_s,
                   "chunk_s": options.chunk_s, "fsync": options.fsync}
         try:  # before any receive thread starts: the recording process may be forked

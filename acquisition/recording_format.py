@@ -24,6 +24,7 @@ DBC_MEDIA_TYPE = "application/x-dbc"
 SESSION_METADATA = "session"  # cycle, schedule, rig, operator, test, notes, host, ...
 BUS_METADATA_PREFIX = "bus."  # bus.<name>: interface, channel, bitrate, fd, dbc, ...
 BUS_STATS_PREFIX = "bus_stats."  # bus_stats.<name>: frames, error_frames, lost_frames, ...
+UNDECODABLE_PREFIX = "undecodable."  # bus_stats key: frames that do not fit that DBC message
 SESSION_KEYS = (
     "cycle", "schedule", "rig", "operator", "test", "notes", "host",
     "rigval_version", "start_time", "vehicle",
@@ -57,6 +58,19 @@ def raw_topic(bus: str) -> str:
 
 def decoded_topic(bus: str, message: str) -> str:
     return f"{RAW_TOPIC_PREFIX}{bus}/{message}"
+
+
+def undecodable_counts(stats: dict[str, str]) -> dict[str, int]:
+    """DBC message -> frames that do not fit it, from a `bus_stats.<bus>` record."""
+    return {k.removeprefix(UNDECODABLE_PREFIX): int(v) for k, v in stats.items()
+            if k.startswith(UNDECODABLE_PREFIX)}
+
+
+def describe_undecodable(bus: str, counts: dict[str, int]) -> str:
+    """One line naming the frames of `bus` that do not fit their DBC message."""
+    parts = ", ".join(f"{n} {message}" for message, n in counts.items())
+    return (f"{bus}: {sum(counts.values())} frames do not fit their DBC message ({parts}): "
+            "kept in the raw layer, decoded without the signals they lack")
 
 
 def check_bus_name(name: str) -> str:

@@ -1,5 +1,6 @@
 """Summary of a recording for `rigval info`: buses, frames per bus and ID, duration, bus
-load, decoded channels, metadata, lost frames and reception gaps."""
+load, decoded channels, metadata, lost frames, frames that do not fit their DBC message and
+reception gaps."""
 
 from pathlib import Path
 
@@ -11,6 +12,8 @@ from rigval.acquisition.recording_format import (
     BUS_METADATA_PREFIX,
     BUS_STATS_PREFIX,
     SESSION_METADATA,
+    describe_undecodable,
+    undecodable_counts,
 )
 from rigval.acquisition.recording_reader import frames_from_blocks, read_blocks, scan
 
@@ -40,6 +43,7 @@ def summarize(path: str | Path, max_gaps: int = 10) -> dict:
             expected = int(b.first_sequence) + b.length.size
         stats = stored_stats.get(name, {})
         info["lost_frames"] = int(stats.get("lost_frames", gaps_seq) or 0)
+        info["undecodable"] = undecodable_counts(stats)
         load_pct, no_load = recorded_bus_load(frames, info["config"],
                                               metadata.get(SESSION_METADATA, {}))
         info["bus_load_pct"] = None if load_pct is None else round(load_pct, 2)
@@ -107,6 +111,8 @@ def format_summary(s: dict) -> str:
                      f"{cfg.get('channel', '')}, dbc {cfg.get('dbc', '') or '-'}"
                      + (f", load {b['bus_load_pct']:.2f} %" if b["bus_load_pct"] is not None
                         else f", load n/a ({b['bus_load_unknown']})"))
+        if b["undecodable"]:
+            lines.append(f"    {describe_undecodable(name, b['undecodable'])}")
         for ident, n in list(b.get("frames_per_id", {}).items())[:40]:
             lines.append(f"    id {ident:>9}: {n}")
         for g in b.get("gaps", []):

@@ -413,15 +413,16 @@ def read_bus_config(path: str | Path) -> dict[str, dict[str, str]]:
 
 
 @functools.lru_cache(maxsize=16)
-def _parsed_dbc(text: str, where: str) -> Database:
+def _parsed_dbc(text: str, where: str, strict: bool) -> Database:
     """DBC text -> Database, parsed once per distinct text (a batch shares one rig.dbc and
     parsing costs ~0.1 s). Readers never mutate the Database."""
-    return load_dbc_text(text, where)
+    return load_dbc_text(text, where, strict=strict)
 
 
 def bus_dbcs(index) -> dict[str, Database]:
     """Bus name -> the cantools Database of the DBC file(s) attached for that bus, from a
-    scanned recording (`scan(path)`); a bus with one DBC shares a cached parse."""
+    scanned recording (`scan(path)`), parsed as strictly as when it was written (`dbc_strict`);
+    a bus with one DBC shares a cached parse."""
     attachments = {a.name: dbc_text(bytes(a.data)) for a in index.attachments}
     out: dict[str, Database] = {}
     for m in index.metadata:
@@ -433,10 +434,12 @@ def bus_dbcs(index) -> dict[str, Database]:
             raise RigvalError(f"{index.path}: DBC attachment {missing[0]!r} is missing")
         if not names:
             continue
+        strict = m.metadata.get("dbc_strict") != "false"
         if len(names) == 1:
-            db = _parsed_dbc(attachments[names[0]], f"{index.path}:{names[0]}")
+            db = _parsed_dbc(attachments[names[0]], f"{index.path}:{names[0]}", strict)
         else:  # several DBCs on one bus: merged into a fresh Database, not cached
-            db = load_dbc_texts([(f"{index.path}:{n}", attachments[n]) for n in names])
+            db = load_dbc_texts([(f"{index.path}:{n}", attachments[n]) for n in names],
+                                strict=strict)
         out[m.name.removeprefix(BUS_METADATA_PREFIX)] = db
     return out
 

@@ -31,13 +31,14 @@ from rigval.acquisition.recording_format import (
     PROFILE,
     RAW_SCHEMA_NAME,
     SESSION_METADATA,
+    UNDECODABLE_PREFIX,
     check_bus_name,
     decoded_topic,
     encode_block,
     raw_schema_data,
     raw_topic,
 )
-from rigval.acquisition.signal_decoder import decode_frames
+from rigval.acquisition.signal_decoder import count_undecodable, decode_frames
 from rigval.base.errors import RigvalError
 
 LIBRARY = f"rigval/{rigval.__version__}"
@@ -52,8 +53,11 @@ class _Bus:
         self.raw_channel = raw_channel
         self.next_sequence = 0
         self.frames = 0
-        self.db: Database | None = None  # the DBC(s) of the decoded layer; None: raw only
+        self.db: Database | None = None  # the bus's DBC(s), if any: frames are decoded
+        self.decode = False  # write the decoded layer (else only count undecodable frames)
         self.decoded: dict[str, tuple[int, DecodedSchema]] = {}  # message -> channel, schema
+        self.undecodable: dict[str, int] = {}  # message -> frames that do not fit it
+        self.stats: dict[str, str] | None = None  # `write_bus_stats`, written at close
         self.pending: list[RawFrames] = []  # blocks not yet decoded (decoded in batches)
         self.pending_frames = 0
 
@@ -110,10 +114,11 @@ class RecordingWriter:
     # -- set-up ------------------------------------------------------------------------
     def add_bus(self, name: str, *, dbcs: Sequence[tuple[str, str]] = (),
                 config: Mapping[str, str] | None = None, decode: bool = True,
-                first_sequence: int = 0) -> None:
-        """Declare a bus: its raw channel, its DBCs (attached; (file name, text) pairs),
-        its configuration (metadata `bus.<name>`) and, unless `decode` is False, one decoded
-        channel per DBC message."""
+                first_sequence: int = 0, strict: bool = True) -> None:
+        """Declare a bus: its raw channel, its DBCs (attached; (file name, text) pairs,
+        parsed with cantools' `strict`), its configuration (metadata `bus.<name>`) and,
+        unless `decode` is False, one decoded channel per DBC message. Frames that do not
+        fit their DBC message are counted either way (`undecodable_frames`)."""
         check_bus_name(name)
         if name in self._buses:
             raise RigvalError(f"bus {name!r} declared twice")
@@ -121,6 +126,8 @@ class RecordingWriter:
         meta = {k: str(v) for k, v in (config or {}).items()}
         meta["dbc"] = ",".join(names)
         meta["decoded"] = "true" if decode and names else "false"
+        if names and not strict:
+            meta["dbc_strict"] = "false"  # absent: strict
         self.add_metadata(f"{BUS_METADATA_PREFIX}{name}", meta)
 
         def setup():
@@ -134,8 +141,10 @@ class RecordingWriter:
         bus = _Bus(name, self._guard(setup))
         bus.next_sequence = first_sequence
         self._buses[name] = bus
-        if decode and names:
-            bus.db = db = load_dbc_texts(dbcs)
+        if names:
+            bus.db = db = load_dbc_texts(dbcs, strict=strict)
+            bus.decode = decode
+        if bus.decode:
             canon = canonical_names(db)
             for message in db.messages:
                 schema = message_schema(f"rigval.decoded.{name}", message)
@@ -239,16 +248,30 @@ class RecordingWriter:
         if time.monotonic() - self._w.last_close_monotonic >= self.chunk_s:
             self.close_chunk()
 
+    def undecodable_frames(self, bus: str) -> dict[str, int]:
+        """DBC message -> frames of `bus` written so far that do not fit it
+        (`signal_decoder.count_undecodable`); they are in the raw layer only or partly
+        decoded."""
+        state = self._buses[bus]
+        self._decode_pending(state)
+        return dict(state.undecodable)
+
     def _decode_pending(self, state: _Bus) -> None:
         """Decode the bus's pending blocks in one batch into the decoded layer (numpy calls
-        cost per call, so batching 0.5 s of frames keeps the decoded layer cheap)."""
+        cost per call, so batching 0.5 s of frames keeps the decoded layer cheap) and count
+        the frames that do not fit their DBC message."""
         if not state.pending:
             return
         frames = state.pending[0] if len(state.pending) == 1 else RawFrames.concat(state.pending)
         state.pending, state.pending_frames = [], 0
+        decoded = decode_frames(frames, state.db)
+        for name, n in count_undecodable(frames, state.db, decoded).items():
+            state.undecodable[name] = state.undecodable.get(name, 0) + n
+        if not state.decode:
+            return
 
         def write():
-            for name, dec in decode_frames(frames, state.db).items():
+            for name, dec in decoded.items():
                 channel, schema = state.decoded[name]
                 for rows, payload_rows in encode_pages(schema, dec):
                     self._w.add_messages(DECODED_GROUP, channel,
@@ -264,8 +287,21 @@ class RecordingWriter:
         self._guard(self._w.close_chunks)
 
     def write_bus_stats(self, bus: str, stats: Mapping[str, object]) -> None:
-        """Per-bus statistics (metadata `bus_stats.<bus>`), written at the end."""
-        self.add_metadata(f"{BUS_STATS_PREFIX}{bus}", {k: str(v) for k, v in stats.items()})
+        """Per-bus statistics (metadata `bus_stats.<bus>`), written at close with the
+        writer's undecodable counts."""
+        self._buses[bus].stats = {k: str(v) for k, v in stats.items()}
+
+    def _write_stats(self) -> None:
+        """The `bus_stats.<bus>` records: the given stats plus, where frames did not fit
+        their DBC message, `undecodable_frames` and `undecodable.<message>`."""
+        for name, state in self._buses.items():
+            record = dict(state.stats or {})
+            counts = self.undecodable_frames(name) if state.db is not None else {}
+            if counts:
+                record["undecodable_frames"] = str(sum(counts.values()))
+                record.update({f"{UNDECODABLE_PREFIX}{m}": str(n) for m, n in counts.items()})
+            if record:
+                self.add_metadata(f"{BUS_STATS_PREFIX}{name}", record)
 
     def close(self) -> None:
         """Finish the file (summary, footer). After a write error, only close the handle."""
@@ -274,8 +310,7 @@ class RecordingWriter:
         self._closed = True
         try:
             if not self._broken:
-                for state in self._buses.values():
-                    self._decode_pending(state)
+                self._write_stats()
                 self._guard(self._w.finish)
         finally:
             with contextlib.suppress(OSError):

@@ -27,6 +27,7 @@ class BusConfig:
     fd: bool = False
     data_bitrate: int | None = None
     dbc: list[Path] = field(default_factory=list)
+    strict: bool = True  # cantools' strict DBC checks (False: `strict = false`, --no-strict)
     filters: list[dict] = field(default_factory=list)
     options: dict = field(default_factory=dict)
 
@@ -56,11 +57,11 @@ class BusConfig:
         return out
 
     def dbc_texts(self) -> list[tuple[str, str]]:
-        """(file name, text) of each DBC, each checked by cantools."""
+        """(file name, text) of each DBC, each checked by cantools (as strictly as `strict`)."""
         out = []
         for path in self.dbc:
             text = read_dbc_text(path)
-            load_dbc_text(text, str(path))
+            load_dbc_text(text, str(path), strict=self.strict)
             out.append((path.name, text))
         return out
 
@@ -110,7 +111,7 @@ def _filters(raw, where: str) -> list[dict]:
 
 
 _BUS_KEYS = {"name", "interface", "channel", "bitrate", "fd", "data_bitrate", "dbc",
-             "filters", "options"}
+             "strict", "filters", "options"}
 
 
 def load_profile(path: str | Path) -> RigProfile:
@@ -132,11 +133,14 @@ def load_profile(path: str | Path) -> RigProfile:
         dbcs = raw.get("dbc", [])
         dbcs = [dbcs] if isinstance(dbcs, str) else dbcs
         name = check_bus_name(str(raw["name"]))
+        if not isinstance(raw.get("strict", True), bool):
+            raise RigvalError(f"{where}.strict: expected true or false, got {raw['strict']!r}")
         buses.append(BusConfig(
             name=name, interface=str(raw["interface"]), channel=str(raw["channel"]),
             bitrate=_int(raw.get("bitrate"), f"{where}.bitrate"), fd=bool(raw.get("fd", False)),
             data_bitrate=_int(raw.get("data_bitrate"), f"{where}.data_bitrate"),
             dbc=[resolve_dbc(str(d), path.parent) for d in dbcs],
+            strict=raw.get("strict", True),
             filters=_filters(raw.get("filters", []), where),
             options=dict(raw.get("options", {})),
         ))
@@ -155,8 +159,8 @@ def load_profile(path: str | Path) -> RigProfile:
 
 def buses_from_flags(interface: str, channels: list[str], bitrate: int | None, fd: bool,
                      data_bitrate: int | None, dbcs: list[str],
-                     names: list[str] | None = None) -> list[BusConfig]:
-    """One BusConfig per channel, sharing interface, bitrates and DBCs."""
+                     names: list[str] | None = None, strict: bool = True) -> list[BusConfig]:
+    """One BusConfig per channel, sharing interface, bitrates and DBCs (parsed as `strict`)."""
     names = names or []
     if names and len(names) != len(channels):
         raise RigvalError("--bus-name must be given once per --channel")
@@ -165,7 +169,8 @@ def buses_from_flags(interface: str, channels: list[str], bitrate: int | None, f
     for i, channel in enumerate(channels):
         name = names[i] if names else _bus_name_from_channel(channel, i)
         out.append(BusConfig(name=check_bus_name(name), interface=interface, channel=channel,
-                             bitrate=bitrate, fd=fd, data_bitrate=data_bitrate, dbc=dbc_paths))
+                             bitrate=bitrate, fd=fd, data_bitrate=data_bitrate, dbc=dbc_paths,
+                             strict=strict))
     return out
 
 

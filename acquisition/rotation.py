@@ -52,7 +52,7 @@ class RotatingRecording:
                  metadata: Mapping[str, str], *, rotate_bytes: int | None = None,
                  rotate_s: float | None = None, chunk_s: float = 0.5, fsync: bool = False):
         self.namer = namer
-        self.buses = list(buses)  # dicts: name, dbcs, config, decode
+        self.buses = list(buses)  # dicts: name, dbcs, config, decode, strict
         self.metadata = dict(metadata)
         self.rotate_bytes = rotate_bytes
         self.rotate_s = rotate_s
@@ -76,7 +76,7 @@ class RotatingRecording:
             writer.add_session_metadata(meta)
             for bus in self.buses:
                 writer.add_bus(bus["name"], dbcs=bus.get("dbcs", ()), config=bus.get("config"),
-                               decode=bus.get("decode", True),
+                               decode=bus.get("decode", True), strict=bus.get("strict", True),
                                first_sequence=self._sequences[bus["name"]])
         except Exception:
             writer.close()

@@ -38,13 +38,16 @@ class DecodedMessage:
     """Signals of one DBC message over its frames, in time order.
 
     values: per signal, cantools' value for every frame (meaningful only where present);
-    present: per signal, a bool mask of the frames carrying it, or None for all of them.
+    present: per signal, a bool mask of the frames carrying it, or None for all of them;
+    truncated: a bool mask of the frames too short for a signal of their multiplexer page
+    (the undecodable frames: decoded without it), or None for none.
     """
 
     name: str
     timestamp_ns: np.ndarray
     values: dict[str, np.ndarray]
     present: dict[str, np.ndarray | None]
+    truncated: np.ndarray | None = None
 
     def floats(self, signal: str) -> np.ndarray:
         """The signal as float64, NaN in frames that do not carry it."""
@@ -198,23 +201,28 @@ def _decode_message(
     be = le.byteswap() if any(s.big_endian for s in codec.signals) else le
     values: dict[str, np.ndarray] = {}
     present_of: dict[str, np.ndarray | None] = {}
+    truncated = None
     # only frames shorter than the message's words can miss a signal for lack of bytes
     any_short = bool((lengths < codec.n_words * 8).any())
     for s in codec.signals:
         value = _physical(s, _raw_bits(s, le, be))
-        present = None
+        fits = None
         if any_short:
             fits = lengths > s.last_byte
-            present = None if fits.all() else fits
-        if s.mux_parent is not None:
+            fits = None if fits.all() else fits
+        present = fits
+        if s.mux_parent is not None:  # the frames whose multiplexer page carries s
             sel = np.isin(values[s.mux_parent], np.fromiter(s.mux_ids, dtype=np.int64))
             parent_present = present_of[s.mux_parent]
             if parent_present is not None:
                 sel &= parent_present
-            present = sel if present is None else (present & sel)
+            present = sel if fits is None else (fits & sel)
+        if fits is not None:
+            cut = ~fits if s.mux_parent is None else (sel & ~fits)
+            truncated = cut if truncated is None else (truncated | cut)
         present_of[s.name] = present
         values[s.name] = value
-    return DecodedMessage(codec.name, timestamp_ns, values, present_of)
+    return DecodedMessage(codec.name, timestamp_ns, values, present_of, truncated)
 
 
 def _matrix_words(data: np.ndarray) -> np.ndarray:
@@ -288,6 +296,35 @@ def decode_frames(
         frames.length,
         lambda idx, n_words: _words_from_matrix(words, idx, n_words),
     )
+
+
+def message_keys(db: Database) -> dict[int, str]:
+    """Frame key (ID | extended bit 31) -> name of each DBC message the decoder decodes."""
+    return {_frame_key(m.frame_id, m.is_extended_frame): m.name for m in db.messages
+            if not m.is_container}
+
+
+def data_frame_keys(frames: RawFrames) -> dict[int, int]:
+    """Frame key (ID | extended bit 31) -> number of data frames (not remote, not error)."""
+    keep = (frames.flags & (FLAG_REMOTE | FLAG_ERROR)) == 0
+    keys, counts = np.unique(_frame_keys(frames.arbitration_id, frames.flags, keep)[keep],
+                             return_counts=True)
+    return dict(zip(keys.tolist(), counts.tolist(), strict=True))
+
+
+def count_undecodable(frames: RawFrames, db: Database, decoded: dict[str, DecodedMessage]
+                      ) -> dict[str, int]:
+    """Per DBC message, the data frames that do not fit it: too short for a signal of their
+    multiplexer page (`decoded`, from `decode_frames(frames, db)`, has them without it), or
+    with its ID in the other (standard/extended) format, which no message decodes."""
+    out = {name: int(np.count_nonzero(dec.truncated)) for name, dec in decoded.items()
+           if dec.truncated is not None and dec.truncated.any()}
+    names = message_keys(db)
+    for key, count in data_frame_keys(frames).items():
+        other = names.get(key ^ (1 << 31))
+        if key not in names and other is not None:
+            out[other] = out.get(other, 0) + count
+    return out
 
 
 def decode_blocks(blocks: list, db: Database) -> dict[str, DecodedMessage]:

@@ -507,6 +507,11 @@ def _read_sim(sim: SimSource, metadata: dict, vehicle, warnings: list[str]):
 def read_rig_signals(path: str | Path, warnings: list[str]) -> tuple[Series, dict, dict]:
     """Decode a recording into canonical rig series, its session metadata, and file facts."""
     from rigval.acquisition import recording_reader as reader
+    from rigval.acquisition.recording_format import (
+        BUS_STATS_PREFIX,
+        describe_undecodable,
+        undecodable_counts,
+    )
     from rigval.analysis.decode import canonical_series, decode_recording
 
     p = Path(path)
@@ -517,6 +522,10 @@ def read_rig_signals(path: str | Path, warnings: list[str]) -> tuple[Series, dic
     if not dbcs:
         raise RigvalError(f"{p}: no DBC attached to any bus, nothing can be decoded")
     meta = {m.name: dict(m.metadata) for m in index.metadata}
+    for name, stats in meta.items():
+        counts = undecodable_counts(stats) if name.startswith(BUS_STATS_PREFIX) else {}
+        if counts:
+            warnings.append(describe_undecodable(name.removeprefix(BUS_STATS_PREFIX), counts))
     session = meta.get("session", {})
     if not session:
         warnings.append("recording has no session metadata: cycle, schedule and vehicle unknown")

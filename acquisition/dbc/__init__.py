@@ -3,7 +3,9 @@
 Every DBC signal may carry the attribute `CanonicalName` naming its signal in
 `rigval/base/signals.py`; since the DBC is attached to each recording, the mapping travels
 with the data. DBCs are parsed by cantools only, strictly by default (overlapping signals,
-signals past the message's end are errors). DBC files are read as UTF-8 when they are valid
+signals past the message's end are errors); `strict=False` (`--no-strict`, `strict = false`
+in a rig profile) accepts what cantools accepts with `strict=False`, and the recording keeps
+that choice (`bus.<name>` metadata `dbc_strict`) so it decodes later without flags. DBC files are read as UTF-8 when they are valid
 UTF-8, otherwise as cp1252 (what Vector's tools write and cantools' `load_file` assumes).
 """
 
@@ -60,7 +62,7 @@ def load_dbc_text(text: str, name: str = "DBC text", *, strict: bool = True) -> 
     try:
         db = cantools.database.load_string(text, database_format="dbc", strict=strict)
     except Exception as exc:  # cantools raises several parser error types
-        raise RigvalError(f"{name}: invalid DBC: {_one_line(exc)}") from None
+        raise _invalid(name, exc, text if strict else None) from None
     if not db.messages:
         raise RigvalError(f"{name}: invalid DBC: no messages (BO_) found")
     return db
@@ -74,7 +76,7 @@ def load_dbc_texts(named_texts: Sequence[tuple[str, str]], *, strict: bool = Tru
         try:
             db.add_dbc_string(text)
         except Exception as exc:  # cantools raises several parser error types
-            raise RigvalError(f"{name}: invalid DBC: {_one_line(exc)}") from None
+            raise _invalid(name, exc, text if strict else None) from None
     return db
 
 
@@ -88,6 +90,20 @@ def canonical_names(db: Database) -> dict[tuple[str, str], str]:
             if attr is not None and attr.value:
                 out[(message.name, sig.name)] = str(attr.value)
     return out
+
+
+def _invalid(name: str, exc: Exception, strict_text: str | None) -> RigvalError:
+    """The one-line error for a DBC cantools refused; when it refused `strict_text` only for
+    strictness (it loads with strict=False), the error says how to accept it."""
+    error = RigvalError(f"{name}: invalid DBC: {_one_line(exc)}")
+    if strict_text is not None:
+        try:
+            cantools.database.load_string(strict_text, database_format="dbc", strict=False)
+        except Exception:  # noqa: BLE001 - invalid either way: the plain error
+            return error
+        error = RigvalError(f"{error} (--no-strict, or strict = false for the bus in a rig "
+                            "profile, accepts it as cantools does with strict=False)")
+    return error
 
 
 def _one_line(exc: Exception) -> str:

@@ -1,9 +1,11 @@
 """`rigval import`: a CAN log of another tool -> a normal rigval recording (DBC attached,
 decoded layer), read with python-can's readers (candump `-L` .log, .asc, .blf, .trc, .csv,
-.mf4). Written to a temporary file and renamed, so a failure leaves nothing behind."""
+.mf4). Every frame goes into the raw layer, whatever the DBC says. Written to a temporary
+file and renamed, so a failure leaves nothing behind."""
 
 import math
 import os
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -14,8 +16,9 @@ import rigval
 from rigval.acquisition.dbc import load_dbc_text, read_dbc_text, rig_dbc_path
 from rigval.acquisition.interchange.formats import FORMATS, format_of
 from rigval.acquisition.interchange.messages import from_messages, quiet_python_can
-from rigval.acquisition.raw_frames import FLAG_ERROR, FLAG_EXTENDED, FLAG_REMOTE, RawFrames
+from rigval.acquisition.raw_frames import RawFrames
 from rigval.acquisition.recording_writer import RecordingWriter
+from rigval.acquisition.signal_decoder import data_frame_keys, message_keys
 from rigval.base.errors import RigvalError
 
 BLOCK_FRAMES = 8192  # frames per raw block
@@ -54,41 +57,41 @@ def read_can_file(path: str | Path, bus: str | None = None,
     return frames
 
 
-def check_dbc_matches(frames: RawFrames, db, dbc_name: str, source: Path) -> None:
-    """RigvalError when the DBC describes none of the file's data frames (wrong DBC), or a
-    matching frame is shorter than its DBC message."""
-    data = (frames.flags & (FLAG_ERROR | FLAG_REMOTE)) == 0
-    ids = frames.arbitration_id[data]
-    ext = (frames.flags[data] & FLAG_EXTENDED) != 0
-    lengths = frames.length[data]
-    matched = 0
-    for message in db.messages:
-        rows = (ids == message.frame_id) & (ext == message.is_extended_frame)
-        if rows.any():
-            matched += 1
-            short = int(np.count_nonzero(lengths[rows] < message.length))
-            if short:
-                raise RigvalError(f"{dbc_name} does not match {source}: {short} frames of "
-                                  f"{message.name} (0x{message.frame_id:x}) are shorter than "
-                                  f"its {message.length} bytes")
-    if matched == 0:
-        raise RigvalError(f"{dbc_name} does not match {source}: none of its "
-                          f"{len(db.messages)} messages is among the file's frame IDs")
+@dataclass
+class ImportResult:
+    """What `import_file` wrote: the recording, every frame of the source, per bus the
+    frames that do not fit their DBC message (DBC message -> count), and the warnings."""
+
+    path: Path
+    frames: RawFrames
+    undecodable: dict[str, dict[str, int]]
+    warnings: list[str]
 
 
 def import_file(source: str | Path, out: str | Path, dbcs: list[str | Path] | None = None,
                 bus: str | None = None, start_time: datetime | None = None,
-                decode: bool = True) -> tuple[Path, RawFrames]:
-    """Convert `source` into the rigval recording `out` (default DBC: the shipped rig.dbc)."""
+                decode: bool = True, strict: bool = True) -> ImportResult:
+    """Convert `source` into the rigval recording `out` with every frame in the raw layer.
+
+    `dbcs` None: the shipped rig.dbc; []: raw only. A DBC matching none of the file's frame
+    IDs is not attached (a warning); frames that do not fit their DBC message are counted
+    (`signal_decoder.count_undecodable`), not refused."""
     source, out = Path(source), Path(out)
     if not out.parent.is_dir():
         raise RigvalError(f"output directory does not exist: {out.parent}")
     frames = read_can_file(source, bus, start_time)
-    texts = []
-    for dbc in dbcs or [rig_dbc_path()]:
+    present = data_frame_keys(frames)
+    texts, warnings = [], []
+    for dbc in [rig_dbc_path()] if dbcs is None else dbcs:
         text = read_dbc_text(dbc)
-        check_dbc_matches(frames, load_dbc_text(text, str(dbc)), Path(dbc).name, source)
-        texts.append((Path(dbc).name, text))
+        db = load_dbc_text(text, str(dbc), strict=strict)
+        if any(key in present for key in message_keys(db)):
+            texts.append((Path(dbc).name, text))
+        else:
+            warnings.append(f"{Path(dbc).name} matches none of the frame IDs of {source.name}"
+                            ": not attached")
+    if dbcs != [] and not texts:
+        warnings.append(f"{source.name} imported raw only (no DBC matches it)")
     start = datetime.fromtimestamp(frames.timestamp_ns[0] / 1e9, UTC)
     meta = {"source_file": source.name, "source_format": format_of(source),
             "imported_by": f"rigval {rigval.__version__}",
@@ -99,15 +102,16 @@ def import_file(source: str | Path, out: str | Path, dbcs: list[str | Path] | No
         with RecordingWriter(part, chunk_s=math.inf) as writer:
             writer.add_session_metadata(meta)
             for name in frames.bus_names:
-                writer.add_bus(name, dbcs=texts, decode=decode,
+                writer.add_bus(name, dbcs=texts, decode=decode, strict=strict,
                                config={"interface": f"import ({format_of(source)})",
                                        "channel": source.name})
             for index, name in enumerate(frames.bus_names):
                 rows = np.flatnonzero(frames.bus == index)
                 for lo in range(0, rows.size, BLOCK_FRAMES):
                     writer.write_bus_frames(name, frames.take(rows[lo:lo + BLOCK_FRAMES]))
+            undecodable = {name: writer.undecodable_frames(name) for name in frames.bus_names}
         os.replace(part, out)
     except BaseException:
         part.unlink(missing_ok=True)
         raise
-    return out, frames
+    return ImportResult(out, frames, undecodable, warnings)

@@ -11,7 +11,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("-o", "--out", required=True, metavar="OUT.mcap", help="recording")
     parser.add_argument("--dbc", action="append", default=[], metavar="FILE",
                         help="DBC to attach and decode with (repeatable; default: the "
-                        "shipped rig.dbc)")
+                        "shipped rig.dbc; 'none': raw only)")
+    parser.add_argument("--no-strict", action="store_true", help="accept DBCs cantools loads "
+                        "with strict=False (overlapping signals, signals past the message end)")
     parser.add_argument("--bus", metavar="NAME", help="put every frame on this bus (default: "
                         "one bus per channel, can<N>)")
     parser.add_argument("--start-time", metavar="ISO",
@@ -25,7 +27,7 @@ def run(args) -> int:
     from datetime import datetime
 
     from rigval.acquisition.interchange.import_frames import import_file
-    from rigval.acquisition.recording_format import check_bus_name
+    from rigval.acquisition.recording_format import check_bus_name, describe_undecodable
     from rigval.base.errors import RigvalError
 
     start = None
@@ -37,8 +39,19 @@ def run(args) -> int:
                               ) from None
     if args.bus:
         check_bus_name(args.bus)
-    out, frames = import_file(args.file, args.out, args.dbc or None, args.bus, start,
-                              decode=not args.no_decode)
+    dbcs = args.dbc or None
+    if dbcs is not None and "none" in dbcs:
+        if len(dbcs) > 1:
+            raise RigvalError("--dbc none means no DBC: give it alone")
+        dbcs = []
+    result = import_file(args.file, args.out, dbcs, args.bus, start,
+                         decode=not args.no_decode, strict=not args.no_strict)
+    frames = result.frames
+    for warning in result.warnings:
+        sys.stderr.write(f"rigval import: warning: {warning}\n")
+    for bus, counts in result.undecodable.items():
+        if counts:
+            sys.stderr.write(f"rigval import: {describe_undecodable(bus, counts)}\n")
     sys.stderr.write(f"rigval import: {len(frames)} frames on {', '.join(frames.bus_names)} "
-                     f"-> {out}\n")
+                     f"-> {result.path}\n")
     return 0

@@ -19,6 +19,8 @@ def add_arguments(parser) -> None:
     src.add_argument("--data-bitrate", type=int, help="CAN FD data-phase bit rate, bit/s")
     src.add_argument("--dbc", action="append", default=[],
                      help="DBC file for the decoded layer ('rig' = the shipped rig.dbc)")
+    src.add_argument("--no-strict", action="store_true", help="accept DBCs cantools loads "
+                     "with strict=False (overlapping signals, signals past the message end)")
     parser.add_argument("--out", required=True, metavar="DIR|FILE.mcap",
                         help="output directory (time-stamped names) or file")
     parser.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
@@ -71,7 +73,7 @@ def _live_view(target: str, buses):
     for bus in buses:
         texts = bus.dbc_texts()
         if texts:
-            dbs[bus.name] = load_dbc_texts(texts)
+            dbs[bus.name] = load_dbc_texts(texts, strict=bus.strict)
     if not dbs:
         raise RigvalError("--rerun needs a DBC for at least one bus (--dbc or dbc = in the profile)")
     if target:
@@ -94,12 +96,16 @@ def run(args) -> int:
             raise RigvalError("give either --config or --interface/--channel, not both")
         profile = load_profile(args.config)
         buses, meta = profile.buses, dict(profile.metadata)
+        if args.no_strict:  # overrides the profile's `strict` for every bus
+            for bus in buses:
+                bus.strict = False
     else:
         if not args.interface or not args.channel:
             raise RigvalError("say which buses to log: --config RIG.toml, or "
                               "--interface and --channel")
         buses = buses_from_flags(args.interface, args.channel, args.bitrate, args.fd,
-                                 args.data_bitrate, args.dbc, args.bus_name)
+                                 args.data_bitrate, args.dbc, args.bus_name,
+                                 strict=not args.no_strict)
     meta.update(parse_meta(args.meta))
     options = SessionOptions(
         out=Path(args.out), duration_s=_positive(args.duration, "--duration"),

@@ -81,7 +81,7 @@ def fixture_slice(tmp_path_factory):
 def test_export_then_import_gives_the_same_recording(tmp_path, fixture_slice, key):
     path, original = fixture_slice
     exported, _ = export_raw(path, tmp_path / f"x.{key}")
-    out, _ = import_file(exported, tmp_path / "back.mcap", bus="rig")
+    out = import_file(exported, tmp_path / "back.mcap", bus="rig").path
     back = read_raw(out)
     if FORMATS[key].error_frames:
         assert_frames_equal(back, original, 1_000)
@@ -151,14 +151,17 @@ def test_foreign_file_is_a_one_line_error(tmp_path):
     assert not (tmp_path / "out.mcap").exists()
 
 
-def test_dbc_that_does_not_match_writes_nothing(tmp_path):
+def test_dbc_that_matches_nothing_is_a_warning_and_raw_only(tmp_path):
     frames = random_frames(200, seed=9, fd=False, error=False, remote=False, extended=False)
     frames.arbitration_id[:] = 0x7F0  # no rig.dbc message has this id
     log = tmp_path / "other.log"
     write_frames(log, frames, "log")
-    with pytest.raises(RigvalError, match="does not match"):
-        import_file(log, tmp_path / "out.mcap")
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["other.log"]
+    result = import_file(log, tmp_path / "out.mcap")
+    assert result.warnings == ["rig.dbc matches none of the frame IDs of other.log: not "
+                               "attached", "other.log imported raw only (no DBC matches it)"]
+    assert len(read_raw(result.path)) == 200
+    assert read_attachments(result.path) == {}
+    assert read_bus_config(result.path)["can0"]["decoded"] == "false"
 
 
 @pytest.mark.parametrize("argv, message", [
