@@ -264,10 +264,10 @@ class RecordingWriter:
             return
         frames = state.pending[0] if len(state.pending) == 1 else RawFrames.concat(state.pending)
         state.pending, state.pending_frames = [], 0
-        decoded = decode_frames(frames, state.db)
+        decoded = decode_frames(frames, state.db) if state.decode else None
         for name, n in count_undecodable(frames, state.db, decoded).items():
             state.undecodable[name] = state.undecodable.get(name, 0) + n
-        if not state.decode:
+        if decoded is None:
             return
 
         def write():

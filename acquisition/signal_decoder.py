@@ -113,6 +113,7 @@ class _MessageCodec:
     name: str
     key: int
     n_words: int
+    n_bytes: int  # a frame of this many bytes holds every signal
     signals: tuple[_SignalCodec, ...]  # parents before children
 
 
@@ -147,6 +148,7 @@ def _compile_database(db: Database) -> list[_MessageCodec]:
                 name=msg.name,
                 key=_frame_key(msg.frame_id, msg.is_extended_frame),
                 n_words=last // 8 + 1,
+                n_bytes=last + 1,
                 signals=sigs,
             )
         )
@@ -195,17 +197,23 @@ def _physical(s: _SignalCodec, raw: np.ndarray) -> np.ndarray:
 
 
 def _decode_message(
-    codec: _MessageCodec, timestamp_ns: np.ndarray, le: np.ndarray, lengths: np.ndarray
+    codec: _MessageCodec, timestamp_ns: np.ndarray, le: np.ndarray, lengths: np.ndarray,
+    truncation_only: bool = False
 ) -> DecodedMessage:
-    """Signals of one message from its frames' payload as (n, n_words) little-endian words."""
+    """Signals of one message from its frames' payload as (n, n_words) little-endian words;
+    `truncation_only`: values of the multiplexers only, for the `truncated` mask."""
     be = le.byteswap() if any(s.big_endian for s in codec.signals) else le
     values: dict[str, np.ndarray] = {}
     present_of: dict[str, np.ndarray | None] = {}
     truncated = None
-    # only frames shorter than the message's words can miss a signal for lack of bytes
-    any_short = bool((lengths < codec.n_words * 8).any())
+    multiplexers = {s.mux_parent for s in codec.signals}
+    # only frames shorter than the message's bytes can miss a signal for lack of bytes
+    any_short = bool((lengths < codec.n_bytes).any())
     for s in codec.signals:
-        value = _physical(s, _raw_bits(s, le, be))
+        if truncation_only and s.name not in multiplexers:
+            value = None
+        else:
+            value = _physical(s, _raw_bits(s, le, be))
         fits = None
         if any_short:
             fits = lengths > s.last_byte
@@ -221,7 +229,8 @@ def _decode_message(
             cut = ~fits if s.mux_parent is None else (sel & ~fits)
             truncated = cut if truncated is None else (truncated | cut)
         present_of[s.name] = present
-        values[s.name] = value
+        if value is not None:
+            values[s.name] = value
     return DecodedMessage(codec.name, timestamp_ns, values, present_of, truncated)
 
 
@@ -263,18 +272,20 @@ def _frame_keys(arbitration_id: np.ndarray, flags: np.ndarray, keep: np.ndarray)
 
 
 def _decode_all(
-    db: Database, timestamp_ns: np.ndarray, keys: np.ndarray, lengths: np.ndarray, words_of
+    db: Database, timestamp_ns: np.ndarray, keys: np.ndarray, lengths: np.ndarray, words_of,
+    truncation_only: bool = False
 ) -> dict[str, DecodedMessage]:
     out = {}
     for codec in _compile_database(db):
         idx = np.flatnonzero(keys == codec.key)
-        if idx.size == 0:
+        if idx.size == 0 or (truncation_only and not (lengths[idx] < codec.n_bytes).any()):
             continue
         ts = timestamp_ns[idx]
         if ts.size > 1 and not bool((ts[1:] >= ts[:-1]).all()):
             order = np.argsort(ts, kind="stable")
             idx, ts = idx[order], ts[order]
-        out[codec.name] = _decode_message(codec, ts, words_of(idx, codec.n_words), lengths[idx])
+        out[codec.name] = _decode_message(codec, ts, words_of(idx, codec.n_words), lengths[idx],
+                                          truncation_only)
     return out
 
 
@@ -283,6 +294,11 @@ def decode_frames(
 ) -> dict[str, DecodedMessage]:
     """Decode every frame that matches a DBC message (ID and standard/extended format),
     keyed by message name. Remote and error frames are skipped; `bus` restricts to one bus."""
+    return _decode_frames(frames, db, bus, truncation_only=False)
+
+
+def _decode_frames(frames: RawFrames, db: Database, bus: str | None, truncation_only: bool
+                   ) -> dict[str, DecodedMessage]:
     keep = (frames.flags & (FLAG_REMOTE | FLAG_ERROR)) == 0
     if bus is not None:
         if bus not in frames.bus_names:
@@ -295,6 +311,7 @@ def decode_frames(
         _frame_keys(frames.arbitration_id, frames.flags, keep),
         frames.length,
         lambda idx, n_words: _words_from_matrix(words, idx, n_words),
+        truncation_only,
     )
 
 
@@ -312,11 +329,14 @@ def data_frame_keys(frames: RawFrames) -> dict[int, int]:
     return dict(zip(keys.tolist(), counts.tolist(), strict=True))
 
 
-def count_undecodable(frames: RawFrames, db: Database, decoded: dict[str, DecodedMessage]
-                      ) -> dict[str, int]:
+def count_undecodable(frames: RawFrames, db: Database,
+                      decoded: dict[str, DecodedMessage] | None = None) -> dict[str, int]:
     """Per DBC message, the data frames that do not fit it: too short for a signal of their
-    multiplexer page (`decoded`, from `decode_frames(frames, db)`, has them without it), or
-    with its ID in the other (standard/extended) format, which no message decodes."""
+    multiplexer page (`decode_frames` gives them without it), or with its ID in the other
+    (standard/extended) format, which no message decodes. `decoded`: `decode_frames(frames,
+    db)` if already at hand; without it only the multiplexers of short frames are decoded."""
+    if decoded is None:
+        decoded = _decode_frames(frames, db, None, truncation_only=True)
     out = {name: int(np.count_nonzero(dec.truncated)) for name, dec in decoded.items()
            if dec.truncated is not None and dec.truncated.any()}
     names = message_keys(db)

@@ -216,9 +216,11 @@ def test_dbc_none_imports_raw_only(tmp_path, capsys):
     assert main(["import", str(path), "--dbc", "none", "--dbc", "rig", "-o", str(out)]) == 2
 
 
-def test_writer_counts_frames_that_do_not_fit_their_message(tmp_path):
+@pytest.mark.parametrize("decode", [True, False])
+def test_writer_counts_frames_that_do_not_fit_their_message(tmp_path, decode):
     """Too short for a signal of their multiplexer page, or the message's ID in the other
-    (standard/extended) format; a short frame whose page is complete is not counted."""
+    (standard/extended) format; a short frame whose page is complete is not counted; the
+    same counts with and without the decoded layer."""
     db = load_dbc(rig_dbc_path())
     energy = db.get_message_by_name("VCU_Energy")  # EnergyMux byte 0; m0 ends byte 5
     m0 = energy.encode({"EnergyMux": 0, "Soc": 50, "BatteryTemp": 20, "RangeEstimate": 100})
@@ -228,7 +230,7 @@ def test_writer_counts_frames_that_do_not_fit_their_message(tmp_path):
     frames = _frames(rows, extended={5, 6, 7})  # 0x101 as an extended ID: not MCU_Status
     out = tmp_path / "w.mcap"
     with RecordingWriter(out) as writer:
-        writer.add_bus("can0", dbcs=[("rig.dbc", rig_dbc_path().read_text())])
+        writer.add_bus("can0", dbcs=[("rig.dbc", rig_dbc_path().read_text())], decode=decode)
         writer.write_bus_frames("can0", frames)
         assert writer.undecodable_frames("can0") == {"VCU_Energy": 3, "MCU_Status": 3}
     stats = read_bus_stats(out)["can0"]
