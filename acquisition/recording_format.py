@@ -25,6 +25,7 @@ SESSION_METADATA = "session"  # cycle, schedule, rig, operator, test, notes, hos
 BUS_METADATA_PREFIX = "bus."  # bus.<name>: interface, channel, bitrate, fd, dbc, ...
 BUS_STATS_PREFIX = "bus_stats."  # bus_stats.<name>: frames, error_frames, lost_frames, ...
 UNDECODABLE_PREFIX = "undecodable."  # bus_stats key: frames that do not fit that DBC message
+DBC_STRICT_KEY = "dbc_strict"  # bus.<name> key: "false" when the DBCs were loaded leniently
 SESSION_KEYS = (
     "cycle", "schedule", "rig", "operator", "test", "notes", "host",
     "rigval_version", "start_time", "vehicle",
@@ -70,7 +71,7 @@ def describe_undecodable(bus: str, counts: dict[str, int]) -> str:
     """One line naming the frames of `bus` that do not fit their DBC message."""
     parts = ", ".join(f"{n} {message}" for message, n in counts.items())
     return (f"{bus}: {sum(counts.values())} frames do not fit their DBC message ({parts}): "
-            "kept in the raw layer, decoded without the signals they lack")
+            "kept in the raw layer, decoded only as far as they fit")
 
 
 def check_bus_name(name: str) -> str:

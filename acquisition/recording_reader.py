@@ -33,6 +33,7 @@ from rigval.acquisition.raw_frames import FLAG_ERROR, RawFrames
 from rigval.acquisition.recording_format import (
     BUS_METADATA_PREFIX,
     BUS_STATS_PREFIX,
+    DBC_STRICT_KEY,
     RAW_SCHEMA_NAME,
     DecodedBlock,
     parse_raw_block,
@@ -434,7 +435,7 @@ def bus_dbcs(index) -> dict[str, Database]:
             raise RigvalError(f"{index.path}: DBC attachment {missing[0]!r} is missing")
         if not names:
             continue
-        strict = m.metadata.get("dbc_strict") != "false"
+        strict = m.metadata.get(DBC_STRICT_KEY) != "false"
         if len(names) == 1:
             db = _parsed_dbc(attachments[names[0]], f"{index.path}:{names[0]}", strict)
         else:  # several DBCs on one bus: merged into a fresh Database, not cached

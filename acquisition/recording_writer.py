@@ -27,6 +27,7 @@ from rigval.acquisition.recording_format import (
     BUS_METADATA_PREFIX,
     BUS_STATS_PREFIX,
     DBC_MEDIA_TYPE,
+    DBC_STRICT_KEY,
     FORMAT_VERSION,
     PROFILE,
     RAW_SCHEMA_NAME,
@@ -127,7 +128,7 @@ class RecordingWriter:
         meta["dbc"] = ",".join(names)
         meta["decoded"] = "true" if decode and names else "false"
         if names and not strict:
-            meta["dbc_strict"] = "false"  # absent: strict
+            meta[DBC_STRICT_KEY] = "false"  # absent: strict
         self.add_metadata(f"{BUS_METADATA_PREFIX}{name}", meta)
 
         def setup():

@@ -27,6 +27,7 @@ from rigval.acquisition.recording_reader import (
 from rigval.acquisition.recording_writer import RecordingWriter
 from rigval.acquisition.signal_decoder import count_undecodable, decode_frames
 from rigval.analysis.decode import decode_recording
+from rigval.analysis.pipeline import read_rig_signals
 from rigval.base.errors import RigvalError
 from rigval.cli.main import main
 
@@ -202,6 +203,10 @@ def test_trace_with_short_frames_imports_every_frame(tmp_path, capsys, key, deco
     power = decode_recording(out)["MCU_Power"]
     assert len(power) == 1000
     assert power["DcPower"].isna().sum() == 2 and power["DcVoltage"].notna().all()
+    warnings: list[str] = []
+    read_rig_signals(out, warnings)  # the analysis report's warnings
+    assert any(w.startswith("can0: 2 frames do not fit their DBC message (2 MCU_Power)")
+               for w in warnings), warnings
 
 
 def test_dbc_none_imports_raw_only(tmp_path, capsys):
