@@ -23,6 +23,7 @@ from rigval.base.errors import RigvalError
 
 BLOCK_FRAMES = 8192  # frames per raw block
 EPOCH_2001_S = 978_307_200  # timestamps below this are relative (seconds since the start)
+LAST_TIME_S = 2.0 ** 32  # 2106: later timestamps (and negative ones) are not times
 
 
 def read_can_file(path: str | Path, bus: str | None = None,
@@ -42,6 +43,11 @@ def read_can_file(path: str | Path, bus: str | None = None,
         raise RigvalError(f"{path}: not a readable {FORMATS[key].name} file ({text})") from None
     if not messages:
         raise RigvalError(f"{path}: no CAN frames found (is it a {FORMATS[key].name} file?)")
+    stamps = np.fromiter((m.timestamp for m in messages), np.float64, len(messages))
+    bad = np.flatnonzero(~((stamps >= 0) & (stamps < LAST_TIME_S)))  # NaN too
+    if bad.size:
+        raise RigvalError(f"{path}: frame {bad[0] + 1}: timestamp {float(stamps[bad[0]])!r} is not a "
+                          "time between 1970 and 2106")
     if key == "trc":  # TRC numbers channels from 1, python-can's writer adds 1
         for msg in messages:
             if isinstance(msg.channel, int):

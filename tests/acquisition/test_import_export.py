@@ -164,6 +164,16 @@ def test_dbc_that_matches_nothing_is_a_warning_and_raw_only(tmp_path):
     assert read_bus_config(result.path)["can0"]["decoded"] == "false"
 
 
+@pytest.mark.parametrize("stamp", ["-1765000000.123470", "nan", "1e300"])
+def test_timestamp_that_is_no_time_is_a_one_line_error(tmp_path, stamp):
+    log = tmp_path / "t.log"
+    log.write_text(f"(1765000000.1) can0 101#11\n({stamp}) can0 102#8C\n")
+    with pytest.raises(RigvalError, match=r"t.log: frame 2: timestamp .* is not a time "
+                       "between 1970 and 2106"):
+        import_file(log, tmp_path / "out.mcap")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.log"]
+
+
 @pytest.mark.parametrize("argv, message", [
     (["import", "x.xyz", "-o", "o.mcap"], "unknown CAN file format"),
     (["import", "missing.blf", "-o", "o.mcap"], "file not found"),
