@@ -43,11 +43,7 @@ def read_can_file(path: str | Path, bus: str | None = None,
         raise RigvalError(f"{path}: not a readable {FORMATS[key].name} file ({text})") from None
     if not messages:
         raise RigvalError(f"{path}: no CAN frames found (is it a {FORMATS[key].name} file?)")
-    stamps = np.fromiter((m.timestamp for m in messages), np.float64, len(messages))
-    bad = np.flatnonzero(~((stamps >= 0) & (stamps < LAST_TIME_S)))  # NaN too
-    if bad.size:
-        raise RigvalError(f"{path}: frame {bad[0] + 1}: timestamp {float(stamps[bad[0]])!r} is not a "
-                          "time between 1970 and 2106")
+    check_messages(path, messages)
     if key == "trc":  # TRC numbers channels from 1, python-can's writer adds 1
         for msg in messages:
             if isinstance(msg.channel, int):
@@ -61,6 +57,25 @@ def read_can_file(path: str | Path, bus: str | None = None,
             base_ns = int(start_time.timestamp() * 1e9)
         frames.timestamp_ns = frames.timestamp_ns + base_ns
     return frames
+
+
+def check_messages(path: Path, messages: list[can.Message]) -> None:
+    """RigvalError naming the first frame a reader returned that no CAN bus carries: a
+    timestamp that is no time (negative, NaN, after 2106), an ID outside 29 bits, more than
+    64 data bytes."""
+    n = len(messages)
+    stamps = np.fromiter((m.timestamp for m in messages), np.float64, n)
+    ids = np.fromiter((m.arbitration_id for m in messages), np.float64, n)
+    sizes = np.fromiter((len(m.data or b"") for m in messages), np.int64, n)
+    checks = ((~((stamps >= 0) & (stamps < LAST_TIME_S)),  # NaN too
+               lambda m: f"timestamp {m.timestamp!r} is not a time between 1970 and 2106"),
+              (~((ids >= 0) & (ids < 1 << 29)),
+               lambda m: f"ID {m.arbitration_id} does not fit 29 bits"),
+              (sizes > 64, lambda m: f"{len(m.data)} data bytes are more than 64"))
+    for bad, why in checks:
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise RigvalError(f"{path}: frame {i + 1}: {why(messages[i])}")
 
 
 @dataclass

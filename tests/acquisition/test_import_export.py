@@ -164,14 +164,29 @@ def test_dbc_that_matches_nothing_is_a_warning_and_raw_only(tmp_path):
     assert read_bus_config(result.path)["can0"]["decoded"] == "false"
 
 
-@pytest.mark.parametrize("stamp", ["-1765000000.123470", "nan", "1e300"])
-def test_timestamp_that_is_no_time_is_a_one_line_error(tmp_path, stamp):
-    log = tmp_path / "t.log"
-    log.write_text(f"(1765000000.1) can0 101#11\n({stamp}) can0 102#8C\n")
-    with pytest.raises(RigvalError, match=r"t.log: frame 2: timestamp .* is not a time "
-                       "between 1970 and 2106"):
-        import_file(log, tmp_path / "out.mcap")
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.log"]
+ASC_HEAD = ("date Tue Dec 15 15:56:21.239 2026\nbase hex  timestamps absolute\n"
+            "Begin Triggerblock Tue Dec 15 15:56:21.239 2026\n 0.000000 1  101  Rx   d 1 11\n")
+LOG_HEAD = "(1765000000.1) can0 101#11\n"
+
+
+@pytest.mark.parametrize("name, text, message", [
+    ("t.log", LOG_HEAD + "(-1765000000.5) can0 102#8C\n", "timestamp -1765000000.5 is not "
+     "a time between 1970 and 2106"),
+    ("t.log", LOG_HEAD + "(nan) can0 102#8C\n", "timestamp nan is not a time between 1970 "
+     "and 2106"),
+    ("t.log", LOG_HEAD + "(1e300) can0 102#8C\n", "timestamp 1e+300 is not a time between "
+     "1970 and 2106"),
+    ("t.asc", ASC_HEAD + " 0.001000 CANFD   1 Rx        -101    1 0 8  8 9F 93 53 0D EE A9 "
+     "BB 15        0    0     3000        0        0        0        0        0\n"
+     "End TriggerBlock\n", "ID -257 does not fit 29 bits"),  # ASC IDs are hex
+])
+def test_frame_no_bus_carries_is_a_one_line_error(tmp_path, name, text, message):
+    path = tmp_path / name
+    path.write_text(text)
+    with pytest.raises(RigvalError) as info:
+        import_file(path, tmp_path / "out.mcap")
+    assert str(info.value) == f"{path}: frame 2: {message}"
+    assert sorted(p.name for p in tmp_path.iterdir()) == [name]
 
 
 @pytest.mark.parametrize("argv, message", [
