@@ -65,6 +65,7 @@ def load_dbc_text(text: str, name: str = "DBC text", *, strict: bool = True) -> 
         raise _invalid(name, exc, text if strict else None) from None
     if not db.messages:
         raise RigvalError(f"{name}: invalid DBC: no messages (BO_) found")
+    _check_decodable(db, name)
     return db
 
 
@@ -77,6 +78,7 @@ def load_dbc_texts(named_texts: Sequence[tuple[str, str]], *, strict: bool = Tru
             db.add_dbc_string(text)
         except Exception as exc:  # cantools raises several parser error types
             raise _invalid(name, exc, text if strict else None) from None
+        _check_decodable(db, name)
     return db
 
 
@@ -90,6 +92,16 @@ def canonical_names(db: Database) -> dict[tuple[str, str], str]:
             if attr is not None and attr.value:
                 out[(message.name, sig.name)] = str(attr.value)
     return out
+
+
+def _check_decodable(db: Database, name: str) -> None:
+    """RigvalError for a signal no CAN frame holds, which strict=False lets through: one
+    starting before bit 0 or longer than 64 bits."""
+    for message in db.messages:
+        for sig in message.signals:
+            if sig.start < 0 or sig.length > 64:
+                raise RigvalError(f"{name}: invalid DBC: signal {sig.name} of {message.name} "
+                                  f"(start bit {sig.start}, {sig.length} bits) fits no frame")
 
 
 def _invalid(name: str, exc: Exception, strict_text: str | None) -> RigvalError:

@@ -100,6 +100,13 @@ def test_several_dbcs_merge_and_a_bad_one_is_named_in_one_line():
     assert "\n" not in str(info.value)
 
 
+@pytest.mark.parametrize("signal", ["-65|8@1+", "-1|8@0+", "0|65@1+"])
+def test_lenient_dbc_still_refuses_a_signal_no_frame_holds(signal):
+    text = f'BO_ 1 X: 64 A\n SG_ S : {signal} (1,0) [0|0] "" A\n'
+    with pytest.raises(RigvalError, match="x.dbc: invalid DBC: signal S of X .* fits no frame"):
+        load_dbc_text(text, "x.dbc", strict=False)
+
+
 def test_strict_by_default_and_can_be_relaxed():
     with pytest.raises(RigvalError, match="o.dbc: invalid DBC"):
         load_dbc_text(OVERLAP_DBC, "o.dbc")
