@@ -4,17 +4,14 @@ their DBC message."""
 
 import threading
 import time
-from pathlib import Path
 
 import can
-import cantools
 import numpy as np
 import pytest
 from cantools.database.can import Message
 
 from rigval.acquisition.dbc import load_dbc, load_dbc_text, rig_dbc_path
 from rigval.acquisition.interchange.export_frames import write_frames
-from rigval.acquisition.interchange.import_frames import import_file
 from rigval.acquisition.raw_frames import FLAG_EXTENDED, RawFrames
 from rigval.acquisition.recording_info import format_summary, summarize
 from rigval.acquisition.recording_reader import (
