@@ -36,6 +36,8 @@ SESSION_METADATA = "session"  # cycle, schedule, rig, operator, test, notes, hos
 CYCLE_REPEATS_KEY = "cycle_repeats"  # session key: a range test drove `cycle` N times
 BUS_METADATA_PREFIX = "bus."  # bus.<name>: interface, channel, bitrate, fd, dbc, ...
 BUS_STATS_PREFIX = "bus_stats."  # bus_stats.<name>: frames, error_frames, lost_frames, ...
+UNDECODABLE_PREFIX = "undecodable."  # bus_stats key: frames that do not fit that DBC message
+DBC_STRICT_KEY = "dbc_strict"  # bus.<name> key: "false" when the DBCs were loaded leniently
 SESSION_KEYS = (
     "cycle", "schedule", "rig", "operator", "test", "notes", "host",
     "rigval_version", "start_time", "vehicle",
@@ -93,6 +95,19 @@ def attached_session_files(session: dict[str, str], attachments: dict[str, bytes
             raise RigvalError(f"{where}: {kind} attachment {name!r} is missing")
         out[kind] = (session.get(kind) or name, attachments[name])
     return out
+
+
+def undecodable_counts(stats: dict[str, str]) -> dict[str, int]:
+    """DBC message -> frames that do not fit it, from a `bus_stats.<bus>` record."""
+    return {k.removeprefix(UNDECODABLE_PREFIX): int(v) for k, v in stats.items()
+            if k.startswith(UNDECODABLE_PREFIX)}
+
+
+def describe_undecodable(bus: str, counts: dict[str, int]) -> str:
+    """One line naming the frames of `bus` that do not fit their DBC message."""
+    parts = ", ".join(f"{n} {message}" for message, n in counts.items())
+    return (f"{bus}: {sum(counts.values())} frames do not fit their DBC message ({parts}): "
+            "kept in the raw layer, decoded only as far as they fit")
 
 
 def check_bus_name(name: str) -> str:

@@ -1,6 +1,7 @@
 """Summary of a recording for `rigval info`: buses, frames per bus and ID, duration, bus
-load, decoded channels, metadata, attachments, lost frames, reception gaps and damaged
-chunks (the rest of a damaged recording is still summarised)."""
+load, decoded channels, metadata, attachments, lost frames, frames that do not fit their DBC
+message, reception gaps and damaged chunks (the rest of a damaged recording is still
+summarised)."""
 
 import hashlib
 from pathlib import Path
@@ -14,6 +15,8 @@ from rigval.acquisition.recording_format import (
     BUS_STATS_PREFIX,
     SESSION_METADATA,
     attachment_kind,
+    describe_undecodable,
+    undecodable_counts,
 )
 from rigval.acquisition.recording_damage import damage_lines, damage_summary
 from rigval.acquisition.recording_reader import (
@@ -53,6 +56,7 @@ def summarize(path: str | Path, max_gaps: int = 10) -> dict:
             expected = int(b.first_sequence) + b.length.size
         stats = stored_stats.get(name, {})
         info["lost_frames"] = int(stats.get("lost_frames", gaps_seq) or 0)
+        info["undecodable"] = undecodable_counts(stats)
         load_pct, no_load = recorded_bus_load(frames, info["config"],
                                               metadata.get(SESSION_METADATA, {}))
         info["bus_load_pct"] = None if load_pct is None else round(load_pct, 2)
@@ -124,6 +128,8 @@ def format_summary(s: dict) -> str:
                      f"{cfg.get('channel', '')}, dbc {cfg.get('dbc', '') or '-'}"
                      + (f", load {b['bus_load_pct']:.2f} %" if b["bus_load_pct"] is not None
                         else f", load n/a ({b['bus_load_unknown']})"))
+        if b["undecodable"]:
+            lines.append(f"    {describe_undecodable(name, b['undecodable'])}")
         for ident, n in list(b.get("frames_per_id", {}).items())[:40]:
             lines.append(f"    id {ident:>9}: {n}")
         for g in b.get("gaps", []):

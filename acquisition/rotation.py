@@ -73,7 +73,7 @@ class RotatingRecording:
                  attachments: Sequence[tuple[str, bytes, str]] = ()):
         self.namer = namer
         self.attachments = list(attachments)  # (name, data, media type) in every file
-        self.buses = list(buses)  # dicts: name, dbcs, config, decode
+        self.buses = list(buses)  # dicts: name, dbcs, config, decode, strict
         self.metadata = dict(metadata)
         self.metadata.setdefault(SESSION_ID_KEY, uuid.uuid4().hex)
         self.session_files = dict(files or {})  # attached to every file (cycle, vehicle, ...)
@@ -102,7 +102,7 @@ class RotatingRecording:
                 writer.add_attachment(name, data, media_type)
             for bus in self.buses:
                 writer.add_bus(bus["name"], dbcs=bus.get("dbcs", ()), config=bus.get("config"),
-                               decode=bus.get("decode", True),
+                               decode=bus.get("decode", True), strict=bus.get("strict", True),
                                first_sequence=self._sequences[bus["name"]])
         except Exception:
             writer.close()

@@ -38,13 +38,16 @@ class DecodedMessage:
     """Signals of one DBC message over its frames, in time order.
 
     values: per signal, cantools' value for every frame (meaningful only where present);
-    present: per signal, a bool mask of the frames carrying it, or None for all of them.
+    present: per signal, a bool mask of the frames carrying it, or None for all of them;
+    truncated: a bool mask of the frames too short for a signal of their multiplexer page
+    (the undecodable frames: decoded without it), or None for none.
     """
 
     name: str
     timestamp_ns: np.ndarray
     values: dict[str, np.ndarray]
     present: dict[str, np.ndarray | None]
+    truncated: np.ndarray | None = None
 
     def floats(self, signal: str) -> np.ndarray:
         """The signal as float64, NaN in frames that do not carry it."""
@@ -110,6 +113,7 @@ class _MessageCodec:
     name: str
     key: int
     n_words: int
+    n_bytes: int  # a frame of this many bytes holds every signal
     signals: tuple[_SignalCodec, ...]  # parents before children
 
 
@@ -144,6 +148,7 @@ def _compile_database(db: Database) -> list[_MessageCodec]:
                 name=msg.name,
                 key=_frame_key(msg.frame_id, msg.is_extended_frame),
                 n_words=last // 8 + 1,
+                n_bytes=last + 1,
                 signals=sigs,
             )
         )
@@ -192,29 +197,41 @@ def _physical(s: _SignalCodec, raw: np.ndarray) -> np.ndarray:
 
 
 def _decode_message(
-    codec: _MessageCodec, timestamp_ns: np.ndarray, le: np.ndarray, lengths: np.ndarray
+    codec: _MessageCodec, timestamp_ns: np.ndarray, le: np.ndarray, lengths: np.ndarray,
+    truncation_only: bool = False
 ) -> DecodedMessage:
-    """Signals of one message from its frames' payload as (n, n_words) little-endian words."""
+    """Signals of one message from its frames' payload as (n, n_words) little-endian words;
+    `truncation_only`: values of the multiplexers only, for the `truncated` mask."""
     be = le.byteswap() if any(s.big_endian for s in codec.signals) else le
     values: dict[str, np.ndarray] = {}
     present_of: dict[str, np.ndarray | None] = {}
-    # only frames shorter than the message's words can miss a signal for lack of bytes
-    any_short = bool((lengths < codec.n_words * 8).any())
+    truncated = None
+    multiplexers = {s.mux_parent for s in codec.signals}
+    # only frames shorter than the message's bytes can miss a signal for lack of bytes
+    any_short = bool((lengths < codec.n_bytes).any())
     for s in codec.signals:
-        value = _physical(s, _raw_bits(s, le, be))
-        present = None
+        if truncation_only and s.name not in multiplexers:
+            value = None
+        else:
+            value = _physical(s, _raw_bits(s, le, be))
+        fits = None
         if any_short:
             fits = lengths > s.last_byte
-            present = None if fits.all() else fits
-        if s.mux_parent is not None:
+            fits = None if fits.all() else fits
+        present = fits
+        if s.mux_parent is not None:  # the frames whose multiplexer page carries s
             sel = np.isin(values[s.mux_parent], np.fromiter(s.mux_ids, dtype=np.int64))
             parent_present = present_of[s.mux_parent]
             if parent_present is not None:
                 sel &= parent_present
-            present = sel if present is None else (present & sel)
+            present = sel if fits is None else (fits & sel)
+        if fits is not None:
+            cut = ~fits if s.mux_parent is None else (sel & ~fits)
+            truncated = cut if truncated is None else (truncated | cut)
         present_of[s.name] = present
-        values[s.name] = value
-    return DecodedMessage(codec.name, timestamp_ns, values, present_of)
+        if value is not None:
+            values[s.name] = value
+    return DecodedMessage(codec.name, timestamp_ns, values, present_of, truncated)
 
 
 def _matrix_words(data: np.ndarray) -> np.ndarray:
@@ -255,18 +272,20 @@ def _frame_keys(arbitration_id: np.ndarray, flags: np.ndarray, keep: np.ndarray)
 
 
 def _decode_all(
-    db: Database, timestamp_ns: np.ndarray, keys: np.ndarray, lengths: np.ndarray, words_of
+    db: Database, timestamp_ns: np.ndarray, keys: np.ndarray, lengths: np.ndarray, words_of,
+    truncation_only: bool = False
 ) -> dict[str, DecodedMessage]:
     out = {}
     for codec in _compile_database(db):
         idx = np.flatnonzero(keys == codec.key)
-        if idx.size == 0:
+        if idx.size == 0 or (truncation_only and not (lengths[idx] < codec.n_bytes).any()):
             continue
         ts = timestamp_ns[idx]
         if ts.size > 1 and not bool((ts[1:] >= ts[:-1]).all()):
             order = np.argsort(ts, kind="stable")
             idx, ts = idx[order], ts[order]
-        out[codec.name] = _decode_message(codec, ts, words_of(idx, codec.n_words), lengths[idx])
+        out[codec.name] = _decode_message(codec, ts, words_of(idx, codec.n_words), lengths[idx],
+                                          truncation_only)
     return out
 
 
@@ -275,6 +294,11 @@ def decode_frames(
 ) -> dict[str, DecodedMessage]:
     """Decode every frame that matches a DBC message (ID and standard/extended format),
     keyed by message name. Remote and error frames are skipped; `bus` restricts to one bus."""
+    return _decode_frames(frames, db, bus, truncation_only=False)
+
+
+def _decode_frames(frames: RawFrames, db: Database, bus: str | None, truncation_only: bool
+                   ) -> dict[str, DecodedMessage]:
     keep = (frames.flags & (FLAG_REMOTE | FLAG_ERROR)) == 0
     if bus is not None:
         if bus not in frames.bus_names:
@@ -287,7 +311,40 @@ def decode_frames(
         _frame_keys(frames.arbitration_id, frames.flags, keep),
         frames.length,
         lambda idx, n_words: _words_from_matrix(words, idx, n_words),
+        truncation_only,
     )
+
+
+def message_keys(db: Database) -> dict[int, str]:
+    """Frame key (ID | extended bit 31) -> name of each DBC message the decoder decodes."""
+    return {_frame_key(m.frame_id, m.is_extended_frame): m.name for m in db.messages
+            if not m.is_container}
+
+
+def data_frame_keys(frames: RawFrames) -> dict[int, int]:
+    """Frame key (ID | extended bit 31) -> number of data frames (not remote, not error)."""
+    keep = (frames.flags & (FLAG_REMOTE | FLAG_ERROR)) == 0
+    keys, counts = np.unique(_frame_keys(frames.arbitration_id, frames.flags, keep)[keep],
+                             return_counts=True)
+    return dict(zip(keys.tolist(), counts.tolist(), strict=True))
+
+
+def count_undecodable(frames: RawFrames, db: Database,
+                      decoded: dict[str, DecodedMessage] | None = None) -> dict[str, int]:
+    """Per DBC message, the data frames that do not fit it: too short for a signal of their
+    multiplexer page (`decode_frames` gives them without it), or with its ID in the other
+    (standard/extended) format, which no message decodes. `decoded`: `decode_frames(frames,
+    db)` if already at hand; without it only the multiplexers of short frames are decoded."""
+    if decoded is None:
+        decoded = _decode_frames(frames, db, None, truncation_only=True)
+    out = {name: int(np.count_nonzero(dec.truncated)) for name, dec in decoded.items()
+           if dec.truncated is not None and dec.truncated.any()}
+    names = message_keys(db)
+    for key, count in data_frame_keys(frames).items():
+        other = names.get(key ^ (1 << 31))
+        if key not in names and other is not None:
+            out[other] = out.get(other, 0) + count
+    return out
 
 
 def decode_blocks(blocks: list, db: Database) -> dict[str, DecodedMessage]:

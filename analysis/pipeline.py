@@ -879,6 +879,11 @@ def read_rig_signals(path, warnings: list[str], allow_gaps: bool = False,
     signals, a RigvalError names the DBC signals closest to them."""
     from rigval.acquisition import signal_map as sigmap
     from rigval.acquisition.session_files import open_session
+    from rigval.acquisition.recording_format import (
+        BUS_STATS_PREFIX,
+        describe_undecodable,
+        undecodable_counts,
+    )
     from rigval.analysis.decode import canonical_series, decode_recording
 
     files = open_session(path, allow_gaps, skip_damaged)  # RigvalError: not a recording
@@ -886,6 +891,15 @@ def read_rig_signals(path, warnings: list[str], allow_gaps: bool = False,
     dbcs = files.bus_dbcs()
     if not dbcs:
         raise RigvalError(f"{files.label}: no DBC attached to any bus, nothing can be decoded")
+    undecodable: dict[str, dict[str, int]] = {}
+    for seg in files.segments:  # every segment counts its own frames
+        for m in seg.index.metadata:
+            if m.name.startswith(BUS_STATS_PREFIX):
+                bus = undecodable.setdefault(m.name.removeprefix(BUS_STATS_PREFIX), {})
+                for message, n in undecodable_counts(dict(m.metadata)).items():
+                    bus[message] = bus.get(message, 0) + n
+    warnings += [describe_undecodable(bus, counts) for bus, counts in undecodable.items()
+                 if counts]
     session = files.metadata()
     if not session:
         warnings.append("recording has no session metadata: cycle, schedule and vehicle unknown")

@@ -81,7 +81,7 @@ def fixture_slice(tmp_path_factory):
 def test_export_then_import_gives_the_same_recording(tmp_path, fixture_slice, key):
     path, original = fixture_slice
     exported, _ = export_raw(path, tmp_path / f"x.{key}")
-    out, _ = import_file(exported, tmp_path / "back.mcap", bus="rig")
+    out = import_file(exported, tmp_path / "back.mcap", bus="rig").path
     back = read_raw(out)
     if FORMATS[key].error_frames:
         assert_frames_equal(back, original, 1_000)
@@ -151,14 +151,42 @@ def test_foreign_file_is_a_one_line_error(tmp_path):
     assert not (tmp_path / "out.mcap").exists()
 
 
-def test_dbc_that_does_not_match_writes_nothing(tmp_path):
+def test_dbc_that_matches_nothing_is_a_warning_and_raw_only(tmp_path):
     frames = random_frames(200, seed=9, fd=False, error=False, remote=False, extended=False)
     frames.arbitration_id[:] = 0x7F0  # no rig.dbc message has this id
     log = tmp_path / "other.log"
     write_frames(log, frames, "log")
-    with pytest.raises(RigvalError, match="does not match"):
-        import_file(log, tmp_path / "out.mcap")
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["other.log"]
+    result = import_file(log, tmp_path / "out.mcap")
+    assert result.warnings == ["rig.dbc matches none of the frame IDs of other.log: not "
+                               "attached", "other.log imported raw only (no DBC matches it)"]
+    assert len(read_raw(result.path)) == 200
+    assert read_attachments(result.path) == {}
+    assert read_bus_config(result.path)["can0"]["decoded"] == "false"
+
+
+ASC_HEAD = ("date Tue Dec 15 15:56:21.239 2026\nbase hex  timestamps absolute\n"
+            "Begin Triggerblock Tue Dec 15 15:56:21.239 2026\n 0.000000 1  101  Rx   d 1 11\n")
+LOG_HEAD = "(1765000000.1) can0 101#11\n"
+
+
+@pytest.mark.parametrize("name, text, message", [
+    ("t.log", LOG_HEAD + "(-1765000000.5) can0 102#8C\n", "timestamp -1765000000.5 is not "
+     "a time between 1970 and 2106"),
+    ("t.log", LOG_HEAD + "(nan) can0 102#8C\n", "timestamp nan is not a time between 1970 "
+     "and 2106"),
+    ("t.log", LOG_HEAD + "(1e300) can0 102#8C\n", "timestamp 1e+300 is not a time between "
+     "1970 and 2106"),
+    ("t.asc", ASC_HEAD + " 0.001000 CANFD   1 Rx        -101    1 0 8  8 9F 93 53 0D EE A9 "
+     "BB 15        0    0     3000        0        0        0        0        0\n"
+     "End TriggerBlock\n", "ID -257 does not fit 29 bits"),  # ASC IDs are hex
+])
+def test_frame_no_bus_carries_is_a_one_line_error(tmp_path, name, text, message):
+    path = tmp_path / name
+    path.write_text(text)
+    with pytest.raises(RigvalError) as info:
+        import_file(path, tmp_path / "out.mcap")
+    assert str(info.value) == f"{path}: frame 2: {message}"
+    assert sorted(p.name for p in tmp_path.iterdir()) == [name]
 
 
 @pytest.mark.parametrize("argv, message", [
