@@ -17,7 +17,7 @@ from tests.acquisition.format_suite import random_frames
 
 RIG_DBC_LINES = rig_dbc_path().read_text().splitlines()
 BUDGETS = [pytest.param(50, id="quick"),  # 50 + 25 + 2 x 25 examples in the normal suite
-           pytest.param(1000, id="many", marks=pytest.mark.slow)]
+           pytest.param(1000, id="many", marks=pytest.mark.fuzz)]
 DBC_TOKENS = ["VERSION", '""', "BU_:", "BO_", "SG_", "BA_DEF_", "BA_", "VAL_", "CM_",
               "SIG_VALTYPE_", "BO_TX_BU_", "NS_", ":", "|", "@1+", "@0-", "@1-", "(", ")", "[",
               "]", ",", ";", "M", "m0", "m1", "m1M", '"', "\n", "X", "MCU", "Vector__XXX",

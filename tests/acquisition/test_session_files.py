@@ -122,10 +122,15 @@ def test_session_gives_the_figures_of_the_unsplit_recording(tmp_path):
         [SESSION], record_direct(tmp_path / "two.mcap", run, decode=False),
         record_direct(tmp_path / "one.mcap", one_bus, decode=False))]
 
-    def figures(report):
-        out = json_safe({k: v for k, v in report.items() if k not in ("recording", "metadata")})
-        return json.dumps(out, sort_keys=True)
+    def figures(report):  # the signal sources name the bus; every other figure is the same
+        sources = {name: {k: v for k, v in src.items() if k != "bus"}
+                   for name, src in report["signal_sources"].items()}
+        out = json_safe({k: v for k, v in report.items()
+                         if k not in ("recording", "metadata", "signal_sources")})
+        return json.dumps({**out, "sources": sources}, sort_keys=True)
 
     assert reports[0]["recording"]["buses"] == ["pt", "dyno"]
+    assert reports[0]["signal_sources"]["halfshaft_torque_nm"]["bus"] == "dyno"
+    assert reports[2]["signal_sources"]["halfshaft_torque_nm"]["bus"] == "rig"
     assert reports[0]["range_km"] > 0 and reports[0]["signals"]
     assert figures(reports[0]) == figures(reports[1]) == figures(reports[2])
