@@ -6,6 +6,8 @@ A signal absent from a frame (another multiplexer page, or a frame too short to 
 NaN in a float column and <NA> in an integer one; value tables stay integer codes.
 """
 
+from collections.abc import Iterator
+
 import numpy as np
 import pandas as pd
 from cantools.database.can import Database
@@ -52,33 +54,130 @@ def decode_frames(
     return _tables(signal_decoder.decode_frames(frames, db, bus=bus), t0_ns)
 
 
+GROUP_FRAMES = 500_000  # raw frames of one bus decoded at a time: bounds the decoder's memory
+
+
+def _session_dbcs(session, bus: str | None, db: Database | None) -> dict[str, Database]:
+    """Bus name -> the DBC to decode it with: `db` for `bus` (or every bus), else the
+    embedded ones (of `bus` alone, if given)."""
+    if db is not None:
+        return dict.fromkeys([bus] if bus is not None else session.buses(), db)
+    dbcs = session.bus_dbcs()
+    if bus is None:
+        return dbcs
+    if bus not in dbcs:
+        raise RigvalError(f"{session.label}: no DBC for bus {bus!r}")
+    return {bus: dbcs[bus]}
+
+
+class DecodedGroups:
+    """Iterate (bus, its decoded messages) for groups of about `group_frames` raw frames of
+    a bus, in file order: the session is read once, never more than a group per bus held.
+    A message's groups follow each other in time except where blocks overlap; a stable sort
+    of the joined groups then gives the order of decoding all at once. After the iteration,
+    `first_ns` is the session's first raw frame time (any bus), the t0 of time_s."""
+
+    def __init__(self, session, dbcs: dict[str, Database], group_frames: int = GROUP_FRAMES):
+        self.session, self.dbcs, self.group_frames = session, dbcs, group_frames
+        self.first_ns = 0
+
+    def __iter__(self) -> Iterator[tuple[str, dict[str, signal_decoder.DecodedMessage]]]:
+        groups: dict[str, list] = {name: [] for name in self.dbcs}
+        held = dict.fromkeys(self.dbcs, 0)
+        first = None
+        for block in self.session.iter_blocks():
+            if not block.length.size:
+                continue
+            start = int(block.timestamp_ns[0])
+            first = start if first is None else min(first, start)
+            if block.bus not in groups:
+                continue
+            groups[block.bus].append(block)
+            held[block.bus] += block.length.size
+            if held[block.bus] >= self.group_frames:
+                yield block.bus, signal_decoder.decode_blocks(groups[block.bus],
+                                                              self.dbcs[block.bus])
+                groups[block.bus], held[block.bus] = [], 0
+        self.first_ns = 0 if first is None else first
+        for name, blocks in groups.items():
+            if blocks:
+                yield name, signal_decoder.decode_blocks(blocks, self.dbcs[name])
+
+
+def _time_order(ts: np.ndarray) -> np.ndarray | None:
+    """The stable sort of `ts`, or None when it is already in time order."""
+    if ts.size < 2 or bool((ts[1:] >= ts[:-1]).all()):
+        return None
+    return np.argsort(ts, kind="stable")
+
+
+def _joined(parts: list[np.ndarray], order: np.ndarray | None) -> np.ndarray:
+    out = np.concatenate(parts)
+    return out if order is None else out[order]
+
+
+def _joined_message(parts: list[signal_decoder.DecodedMessage]
+                    ) -> signal_decoder.DecodedMessage:
+    """One message decoded group by group, as if decoded at once."""
+    if len(parts) == 1:
+        return parts[0]
+    order = _time_order(np.concatenate([p.timestamp_ns for p in parts]))
+    values, present = {}, {}
+    for s in parts[0].values:
+        values[s] = _joined([p.values[s] for p in parts], order)
+        present[s] = None if all(p.present[s] is None for p in parts) else _joined(
+            [np.ones(p.timestamp_ns.size, bool) if p.present[s] is None else p.present[s]
+             for p in parts], order)
+    ts = _joined([p.timestamp_ns for p in parts], order)
+    return signal_decoder.DecodedMessage(parts[0].name, ts, values, present)
+
+
 def decode_recording(
     path, *, bus: str | None = None, db: Database | None = None
 ) -> dict[str, pd.DataFrame]:
     """Decode a rigval recording (a truncated one too) - a file, or the segments of one
     session (`rigval.acquisition.session_files.SessionFiles`) on one time base - with the DBC
     embedded for each bus (or `db`). Keys are message names; with several decoded buses,
-    "bus/message"."""
+    "bus/message". The raw blocks are decoded a group at a time (`DecodedGroups`)."""
     from rigval.acquisition.session_files import open_session
 
     session = open_session(path)
-    if db is not None:
-        buses = [bus] if bus is not None else session.buses()
-        dbcs = dict.fromkeys(buses, db)
-    else:
-        dbcs = session.bus_dbcs()
-        if bus is not None:
-            if bus not in dbcs:
-                raise RigvalError(f"{session.label}: no DBC for bus {bus!r}")
-            dbcs = {bus: dbcs[bus]}
-    blocks = list(session.iter_blocks())  # the whole session: decode_blocks joins a bus's
-    t0_ns = min((int(b.timestamp_ns[0]) for b in blocks if b.length.size), default=0)
+    dbcs = _session_dbcs(session, bus, db)
+    parts: dict[str, dict[str, list]] = {name: {} for name in dbcs}
+    groups = DecodedGroups(session, dbcs)
+    for name, decoded in groups:
+        for message, m in decoded.items():
+            parts[name].setdefault(message, []).append(m)
     out: dict[str, pd.DataFrame] = {}
-    for name, bus_db in dbcs.items():
-        decoded = signal_decoder.decode_blocks([b for b in blocks if b.bus == name], bus_db)
+    for name, messages in parts.items():
+        joined = {k: _joined_message(v) for k, v in messages.items()}
         prefix = f"{name}/" if len(dbcs) > 1 else ""
-        out.update({prefix + k: v for k, v in _tables(decoded, t0_ns).items()})
+        out.update({prefix + k: v for k, v in _tables(joined, groups.first_ns).items()})
     return out
+
+
+def canonical_recording(session, dbcs: dict[str, Database]
+                        ) -> tuple[dict[str, dict[str, tuple[np.ndarray, np.ndarray]]], int]:
+    """Per bus, the `canonical_series` of a whole session decoded group by group, keeping
+    only the canonical samples (memory follows them, not the frames), and the number of
+    frames that matched a DBC message. Equal to canonical_series(decode_recording(...))."""
+    parts: dict[str, dict[str, list]] = {name: {} for name in dbcs}
+    frames = 0
+    groups = DecodedGroups(session, dbcs)
+    for name, decoded in groups:
+        frames += sum(m.timestamp_ns.size for m in decoded.values())
+        tables = _tables(decoded, 0)
+        for signal, ts_y in canonical_series(tables, dbcs[name], "timestamp_ns").items():
+            parts[name].setdefault(signal, []).append(ts_y)
+    out: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]] = {}
+    for name, signals in parts.items():
+        out[name] = {}
+        for signal, pieces in signals.items():
+            order = _time_order(np.concatenate([ts for ts, _ in pieces]))
+            ts = _joined([ts for ts, _ in pieces], order)
+            out[name][signal] = ((ts - groups.first_ns) / 1e9,
+                                 _joined([y for _, y in pieces], order))
+    return out, frames
 
 
 def to_long(decoded: dict[str, pd.DataFrame]) -> pd.DataFrame:
@@ -116,9 +215,10 @@ def value_tables(db: Database) -> dict[tuple[str, str], dict[int, str]]:
 
 
 def canonical_series(
-    decoded: dict[str, pd.DataFrame], db: Database
+    decoded: dict[str, pd.DataFrame], db: Database, time_column: str = "time_s"
 ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Canonical name -> (time_s, float values) of the present samples of its DBC signal."""
+    """Canonical name -> (time_s, float values) of the present samples of its DBC signal
+    (the times from `time_column`: "timestamp_ns" keeps the recorded nanoseconds)."""
     out = {}
     for (message, signal), name in canonical_names(db).items():
         df = decoded.get(message)
@@ -126,5 +226,5 @@ def canonical_series(
             continue
         y = df[signal].to_numpy(dtype=np.float64, na_value=np.nan)
         ok = np.isfinite(y)
-        out[name] = (df["time_s"].to_numpy()[ok], y[ok])
+        out[name] = (df[time_column].to_numpy()[ok], y[ok])
     return out

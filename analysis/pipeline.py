@@ -795,7 +795,7 @@ def read_rig_signals(path, warnings: list[str], allow_gaps: bool = False,
     taken from the bus that carries it (the first such bus). `skip_damaged`: use the intact
     rest of a damaged recording, the gaps go to `warnings`."""
     from rigval.acquisition.session_files import open_session
-    from rigval.analysis.decode import canonical_series, decode_recording
+    from rigval.analysis.decode import canonical_recording
 
     files = open_session(path, allow_gaps, skip_damaged)  # RigvalError: not a recording
     warnings.extend(files.gap_warnings())
@@ -805,14 +805,10 @@ def read_rig_signals(path, warnings: list[str], allow_gaps: bool = False,
     session = files.metadata()
     if not session:
         warnings.append("recording has no session metadata: cycle, schedule and vehicle unknown")
-    decoded_all = decode_recording(files)  # "bus/message" keys when several buses
+    per_bus, frames = canonical_recording(files, dbcs)
     series: Series = {}
-    frames = 0
-    for bus, db in dbcs.items():
-        decoded = ({k.removeprefix(f"{bus}/"): v for k, v in decoded_all.items()
-                    if k.startswith(f"{bus}/")} if len(dbcs) > 1 else decoded_all)
-        frames += sum(len(df) for df in decoded.values())
-        for name, (t, y) in canonical_series(decoded, db).items():
+    for bus, canonical in per_bus.items():
+        for name, (t, y) in canonical.items():
             if name in series:
                 warnings.append(f"{name} decoded on several buses: using the first ({bus} ignored)")
                 continue
