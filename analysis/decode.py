@@ -6,6 +6,9 @@ A signal absent from a frame (another multiplexer page, or a frame too short to 
 NaN in a float column and <NA> in an integer one; value tables stay integer codes.
 """
 
+import ctypes
+import ctypes.util
+import functools
 from collections.abc import Iterator
 
 import numpy as np
@@ -55,6 +58,24 @@ def decode_frames(
 
 
 GROUP_FRAMES = 500_000  # raw frames of one bus decoded at a time: bounds the decoder's memory
+
+
+@functools.cache
+def _malloc_trim():
+    """glibc's malloc_trim, or None (another C library)."""
+    try:
+        return ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").malloc_trim
+    except (OSError, AttributeError):
+        return None
+
+
+def _release_freed_memory() -> None:
+    """Hand the heap's free pages back to the system: the kept samples of each decoded
+    group sit between freed temporaries, and glibc keeps the holes their joining leaves
+    (a long session's peak RSS was 1.5x the memory in use)."""
+    trim = _malloc_trim()
+    if trim is not None:
+        trim(0)
 
 
 def _session_dbcs(session, bus: str | None, db: Database | None) -> dict[str, Database]:
@@ -169,14 +190,18 @@ def canonical_recording(session, dbcs: dict[str, Database]
         tables = _tables(decoded, 0)
         for signal, ts_y in canonical_series(tables, dbcs[name], "timestamp_ns").items():
             parts[name].setdefault(signal, []).append(ts_y)
+        del decoded, tables  # freed before the next group is decoded
     out: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]] = {}
     for name, signals in parts.items():
         out[name] = {}
-        for signal, pieces in signals.items():
+        for signal in list(signals):
+            pieces = signals.pop(signal)  # freed as joined: never both copies of everything
             order = _time_order(np.concatenate([ts for ts, _ in pieces]))
             ts = _joined([ts for ts, _ in pieces], order)
             out[name][signal] = ((ts - groups.first_ns) / 1e9,
                                  _joined([y for _, y in pieces], order))
+            del pieces, ts
+            _release_freed_memory()
     return out, frames
 
 
