@@ -10,7 +10,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from rigval.acquisition.raw_frames import FLAG_BRS, FLAG_EXTENDED, FLAG_FD, FLAG_REMOTE, RawFrames
+from rigval.acquisition.raw_frames import FLAG_BRS, FLAG_EXTENDED, FLAG_FD, FLAG_REMOTE
 
 # Session metadata key: the traffic was sent X times faster than real time (virtual rig,
 # replay); `rigval log --meta speed=X` says so for a sender in another process.
@@ -35,14 +35,11 @@ def bus_seconds(flags: np.ndarray, length: np.ndarray, bitrate: int,
     return float(seconds.sum())
 
 
-def recorded_bus_load(frames: RawFrames, config: Mapping[str, str],
-                      session: Mapping[str, str]) -> tuple[float | None, str]:
-    """(load in %, "") of one bus's frames over the recording's timeline, or (None, why not).
-
-    Timestamps mark frame ends (as at reception), so the frames after the first fill the
-    time from the first to the last. `config` is the bus's `bus.<name>` record (bit rates),
-    `session` the session record: traffic sent faster or slower than real time gives no
-    real bus's load."""
+def load_bitrates(config: Mapping[str, str], session: Mapping[str, str]
+                  ) -> tuple[tuple[int, int | None] | None, str]:
+    """((bit rate, data bit rate or None), "") to rate a recorded bus's load with, or (None,
+    why not). `config` is the bus's `bus.<name>` record, `session` the session record:
+    traffic sent faster or slower than real time gives no real bus's load."""
     bitrate = config.get("bitrate", "")
     if not bitrate.isdigit() or int(bitrate) == 0:
         return None, "bit rate unknown"
@@ -53,11 +50,5 @@ def recorded_bus_load(frames: RawFrames, config: Mapping[str, str],
         return None, f"session {SPEED_KEY}={speed!r} is not a number"
     if scale != 1.0:
         return None, f"traffic sent at x{scale:g} real time"
-    ts = frames.timestamp_ns
-    span_s = (int(ts[-1]) - int(ts[0])) / 1e9 if len(frames) > 1 else 0.0
-    if span_s <= 0:
-        return None, "fewer than two frame times"
     data_bitrate = config.get("data_bitrate", "")
-    busy_s = bus_seconds(frames.flags[1:], frames.length[1:], int(bitrate),
-                         int(data_bitrate) if data_bitrate.isdigit() else None)
-    return 100.0 * busy_s / span_s, ""
+    return (int(bitrate), int(data_bitrate) if data_bitrate.isdigit() else None), ""
