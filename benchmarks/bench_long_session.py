@@ -1,0 +1,95 @@
+"""Long sessions: `rigval analyze` and `rigval info` on the virtual rig's two-bus recording
+of UDDS repeated 1, 4 and 16 times (and 64, a 24 h session, with RIGVAL_BENCH_LONG_64=1),
+each command a child process: its seconds and peak RSS (from os.wait4).
+
+The cycle repetitions are the segmenter's: the recorded cycle is a CSV of UDDS x N, and for
+the analysis its file holds one UDDS (the template the repetitions are found with), the
+simulation of the whole session given as a parquet (`rigval sim` on UDDS x N, not timed).
+
+Goals: analyze at 16 repetitions in at most 10x the time of one; peak RSS at 16 <= 1 GB and
+at 64 no more than 20 % above 16; info <= 300 MB at any length.
+"""
+
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pandas as pd
+
+REPS = (1, 4, 16, 64) if os.environ.get("RIGVAL_BENCH_LONG_64") == "1" else (1, 4, 16)
+GOAL_RATIO = 10.0
+GOAL_ANALYZE_MB = 1000.0
+GOAL_64_OVER_16 = 1.2
+GOAL_INFO_MB = 300.0
+UDDS_CSV = Path(__file__).resolve().parents[1] / "sims" / "cycles" / "udds.csv"
+RIGVAL = [sys.executable, "-m", "rigval.cli.main"]
+
+
+def _child(args: list[str]) -> tuple[float, float]:
+    """(seconds, peak RSS in MB) of one rigval command run as a child process."""
+    t0 = time.perf_counter()
+    proc = subprocess.Popen([*RIGVAL, *args], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(proc.pid, 0)
+    seconds = time.perf_counter() - t0
+    err = proc.stderr.read().decode(errors="replace")
+    proc.stderr.close()
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    if proc.returncode != 0:
+        raise RuntimeError(f"rigval {' '.join(args)} failed: {err.strip()[-500:]}")
+    return seconds, usage.ru_maxrss / 1024  # KiB on Linux
+
+
+def _udds_csv(path: Path, reps: int) -> Path:
+    base = pd.read_csv(UDDS_CSV)
+    n = len(base)
+    parts = [base.assign(time_s=base["time_s"] + k * n) for k in range(reps)]
+    pd.concat(parts).to_csv(path, index=False)
+    return path
+
+
+def _session(tmp: Path, reps: int) -> tuple[Path, Path]:
+    """The recording of UDDS x reps on two buses, and the simulation of the whole session;
+    afterwards the recorded cycle file holds one UDDS."""
+    cycle = _udds_csv(tmp / f"udds-{reps}.csv", reps)
+    mcap, sim = tmp / f"udds-{reps}.mcap", tmp / f"udds-{reps}-sim.parquet"
+    _child(["rig", "--cycle", str(cycle), "--two-buses", "--out", str(mcap), "--quiet"])
+    _child(["sim", "--cycle", str(cycle), "--schedule", "economic", "--output-dt", "0.1",
+            "--out", str(sim)])
+    shutil.copyfile(UDDS_CSV, cycle)
+    return mcap, sim
+
+
+def run() -> dict:
+    out: dict = {"machine": f"{os.cpu_count()} cores, shared with other jobs: times are noisy"}
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        for reps in REPS:
+            mcap, sim = _session(tmp, reps)
+            analyze_s, analyze_mb = _child(["analyze", str(mcap), "--sim", str(sim),
+                                            "--out", str(tmp / f"report-{reps}")])
+            info_s, info_mb = _child(["info", str(mcap)])
+            out[f"udds_x{reps}"] = {
+                "file_mb": round(mcap.stat().st_size / 1e6, 1),
+                "analyze_s": round(analyze_s, 2), "analyze_peak_mb": round(analyze_mb),
+                "info_s": round(info_s, 2), "info_peak_mb": round(info_mb)}
+            mcap.unlink()
+    one, sixteen = out["udds_x1"], out["udds_x16"]
+    ratio = sixteen["analyze_s"] / one["analyze_s"]
+    info_mb = max(v["info_peak_mb"] for k, v in out.items() if k.startswith("udds_x"))
+    meets = [ratio <= GOAL_RATIO, sixteen["analyze_peak_mb"] <= GOAL_ANALYZE_MB,
+             info_mb <= GOAL_INFO_MB]
+    if "udds_x64" in out:
+        growth = out["udds_x64"]["analyze_peak_mb"] / sixteen["analyze_peak_mb"]
+        out["analyze_peak_64_over_16"] = round(growth, 2)
+        meets.append(growth <= GOAL_64_OVER_16)
+    out["analyze_time_16_over_1"] = round(ratio, 2)
+    out["goal"] = (f"analyze x16 <= {GOAL_RATIO:g} x the time of x1, peak <= "
+                   f"{GOAL_ANALYZE_MB:g} MB (x64 <= {GOAL_64_OVER_16:g} x x16); info <= "
+                   f"{GOAL_INFO_MB:g} MB")
+    out["meets_goal"] = all(meets)
+    return out
