@@ -555,7 +555,7 @@ def raw_layer_stats(path: str | Path, index: RecordingIndex | None = None
     index = index or scan(path)
     out: dict[str, dict[str, object]] = {}
     expected: dict[str, int] = {}
-    for block in read_blocks(path, None, index):
+    for block in iter_blocks(path, None, index):  # a block at a time: memory stays flat
         n = block.length.size
         s = out.setdefault(block.bus, {"frames": 0, "error_frames": 0, "sequence_gaps": 0,
                                        "first_ns": None, "last_ns": None})
