@@ -98,8 +98,9 @@ class DecodedGroups:
     of the joined groups then gives the order of decoding all at once. After the iteration,
     `first_ns` is the session's first raw frame time (any bus), the t0 of time_s."""
 
-    def __init__(self, session, dbcs: dict[str, Database], group_frames: int = GROUP_FRAMES):
-        self.session, self.dbcs, self.group_frames = session, dbcs, group_frames
+    def __init__(self, session, dbcs: dict[str, Database], group_frames: int | None = None):
+        self.session, self.dbcs = session, dbcs
+        self.group_frames = GROUP_FRAMES if group_frames is None else group_frames
         self.first_ns = 0
 
     def __iter__(self) -> Iterator[tuple[str, dict[str, signal_decoder.DecodedMessage]]]:

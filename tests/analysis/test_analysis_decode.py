@@ -196,3 +196,40 @@ def test_decode_torn_recording_keeps_complete_chunks(tmp_path):
     full = decode_frames(frames, db)
     for name, df in decoded.items():  # a prefix of the full decode, message by message
         pd.testing.assert_frame_equal(df, full[name].iloc[: len(df)].reset_index(drop=True))
+
+
+def _out_of_order(frames: RawFrames, block: int) -> RawFrames:
+    """The frames with their times moved block by block (later blocks first, ties across
+    blocks): decoding group by group must still give the one stable time order."""
+    starts = np.arange(0, len(frames), block)
+    shift = (starts.size - 1 - np.arange(starts.size)) * (block // 2) * 1000
+    ts = frames.timestamp_ns.copy()
+    for k, lo in enumerate(starts):
+        ts[lo:lo + block] += shift[k]
+    ts -= ts % 2000  # pairs of equal times
+    return RawFrames(ts, frames.arbitration_id, frames.flags, frames.dlc, frames.length,
+                     frames.data, frames.bus, frames.bus_names)
+
+
+@pytest.mark.parametrize("group_frames", [700, 10**9])
+def test_grouped_decode_equals_decoding_at_once(tmp_path, monkeypatch, group_frames):
+    from rigval.acquisition.session_files import open_session
+    from rigval.analysis import decode
+
+    monkeypatch.setattr(decode, "GROUP_FRAMES", group_frames)  # blocks of 500: 2 per group
+    db = load_dbc(RIG_DBC)
+    frames = _out_of_order(_frames_for(db, 400, seed=8, truncate=True), 500)
+    path = tmp_path / "run.mcap"
+    _write(path, frames, RIG_DBC)
+    in_memory = decode_frames(frames, db)
+    from_file = decode_recording(path)
+    assert from_file.keys() == in_memory.keys()
+    for name, df in in_memory.items():
+        pd.testing.assert_frame_equal(from_file[name], df)
+    per_bus, n = decode.canonical_recording(open_session(path), {"can0": db})
+    want = canonical_series(in_memory, db)
+    assert n == sum(len(df) for df in in_memory.values())
+    assert per_bus["can0"].keys() == want.keys() and want
+    for name, (t, y) in want.items():
+        np.testing.assert_array_equal(per_bus["can0"][name][0], t)
+        np.testing.assert_array_equal(per_bus["can0"][name][1], y)
