@@ -29,18 +29,19 @@ UDDS_CSV = Path(__file__).resolve().parents[1] / "sims" / "cycles" / "udds.csv"
 RIGVAL = [sys.executable, "-m", "rigval.cli.main"]
 
 
-def _child(args: list[str]) -> tuple[float, float]:
-    """(seconds, peak RSS in MB) of one rigval command run as a child process."""
-    t0 = time.perf_counter()
-    proc = subprocess.Popen([*RIGVAL, *args], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(proc.pid, 0)
-    seconds = time.perf_counter() - t0
-    err = proc.stderr.read().decode(errors="replace")
-    proc.stderr.close()
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    if proc.returncode != 0:
-        raise RuntimeError(f"rigval {' '.join(args)} failed: {err.strip()[-500:]}")
+def _child(args: list[str], ok: tuple[int, ...] = (0,)) -> tuple[float, float]:
+    """(seconds, peak RSS in MB) of one rigval command run as a child process; an exit
+    status outside `ok` raises."""
+    with tempfile.TemporaryFile() as err:
+        t0 = time.perf_counter()
+        proc = subprocess.Popen([*RIGVAL, *args], stdout=subprocess.DEVNULL, stderr=err)
+        _, status, usage = os.wait4(proc.pid, 0)
+        seconds = time.perf_counter() - t0
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        if proc.returncode not in ok:
+            err.seek(0)
+            tail = err.read().decode(errors="replace").strip()[-500:]
+            raise RuntimeError(f"rigval {' '.join(args)} exited {proc.returncode}: {tail}")
     return seconds, usage.ru_maxrss / 1024  # KiB on Linux
 
 
@@ -71,7 +72,8 @@ def run() -> dict:
         for reps in REPS:
             mcap, sim = _session(tmp, reps)
             analyze_s, analyze_mb = _child(["analyze", str(mcap), "--sim", str(sim),
-                                            "--out", str(tmp / f"report-{reps}")])
+                                            "--out", str(tmp / f"report-{reps}")],
+                                           ok=(0, 1))  # 1: a criterion failed
             info_s, info_mb = _child(["info", str(mcap)])
             out[f"udds_x{reps}"] = {
                 "file_mb": round(mcap.stat().st_size / 1e6, 1),
