@@ -884,7 +884,7 @@ def read_rig_signals(path, warnings: list[str], allow_gaps: bool = False,
         describe_undecodable,
         undecodable_counts,
     )
-    from rigval.analysis.decode import canonical_series, decode_recording
+    from rigval.analysis.decode import canonical_recording
 
     files = open_session(path, allow_gaps, skip_damaged)  # RigvalError: not a recording
     warnings.extend(files.gap_warnings())
@@ -905,15 +905,11 @@ def read_rig_signals(path, warnings: list[str], allow_gaps: bool = False,
         warnings.append("recording has no session metadata: cycle, schedule and vehicle unknown")
     used_map = signal_map or sigmap.attached_signal_map(files.first_index)
     resolved = sigmap.resolve_signals(dbcs, used_map)
-    decoded_all = decode_recording(files)  # "bus/message" keys when several buses
+    per_bus, frames = canonical_recording(files, dbcs, resolved)
     series: Series = {}
     sources: dict[str, dict] = {}
-    frames = 0
-    for bus in dbcs:
-        decoded = ({k.removeprefix(f"{bus}/"): v for k, v in decoded_all.items()
-                    if k.startswith(f"{bus}/")} if len(dbcs) > 1 else decoded_all)
-        frames += sum(len(df) for df in decoded.values())
-        for name, (t, y) in canonical_series(decoded, resolved[bus]).items():
+    for bus, canonical in per_bus.items():
+        for name, (t, y) in canonical.items():
             if name in series:
                 warnings.append(f"{name} decoded on several buses: using the first ({bus} ignored)")
                 continue
