@@ -2,30 +2,26 @@
 of UDDS repeated 1, 4 and 16 times (and 64, a 24 h session, with RIGVAL_BENCH_LONG_64=1),
 each command a child process: its seconds and peak RSS (from os.wait4).
 
-The cycle repetitions are the segmenter's: the recorded cycle is a CSV of UDDS x N, and for
-the analysis its file holds one UDDS (the template the repetitions are found with), the
-simulation of the whole session given as a parquet (`rigval sim` on UDDS x N, not timed).
+Each session is a range test as a user records it (`rigval rig --cycle udds --repeat N
+--two-buses --out`), analysed with `--sim auto`: the simulation of the same N repetitions
+(stopping at its SOC floor) is part of the analysis' time.
 
 Goals: analyze at 16 repetitions in at most 10x the time of one; peak RSS at 16 <= 1 GB and
 at 64 no more than 20 % above 16; info <= 300 MB at any length.
 """
 
 import os
-import shutil
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-import pandas as pd
-
 REPS = (1, 4, 16, 64) if os.environ.get("RIGVAL_BENCH_LONG_64") == "1" else (1, 4, 16)
 GOAL_RATIO = 10.0
 GOAL_ANALYZE_MB = 1000.0
 GOAL_64_OVER_16 = 1.2
 GOAL_INFO_MB = 300.0
-UDDS_CSV = Path(__file__).resolve().parents[1] / "sims" / "cycles" / "udds.csv"
 RIGVAL = [sys.executable, "-m", "rigval.cli.main"]
 
 
@@ -45,24 +41,12 @@ def _child(args: list[str], ok: tuple[int, ...] = (0,)) -> tuple[float, float]:
     return seconds, usage.ru_maxrss / 1024  # KiB on Linux
 
 
-def _udds_csv(path: Path, reps: int) -> Path:
-    base = pd.read_csv(UDDS_CSV)
-    n = len(base)
-    parts = [base.assign(time_s=base["time_s"] + k * n) for k in range(reps)]
-    pd.concat(parts).to_csv(path, index=False)
-    return path
-
-
-def _session(tmp: Path, reps: int) -> tuple[Path, Path]:
-    """The recording of UDDS x reps on two buses, and the simulation of the whole session;
-    afterwards the recorded cycle file holds one UDDS."""
-    cycle = _udds_csv(tmp / f"udds-{reps}.csv", reps)
-    mcap, sim = tmp / f"udds-{reps}.mcap", tmp / f"udds-{reps}-sim.parquet"
-    _child(["rig", "--cycle", str(cycle), "--two-buses", "--out", str(mcap), "--quiet"])
-    _child(["sim", "--cycle", str(cycle), "--schedule", "economic", "--output-dt", "0.1",
-            "--out", str(sim)])
-    shutil.copyfile(UDDS_CSV, cycle)
-    return mcap, sim
+def _session(tmp: Path, reps: int) -> Path:
+    """The recording of UDDS x reps on two buses."""
+    mcap = tmp / f"udds-{reps}.mcap"
+    _child(["rig", "--cycle", "udds", "--repeat", str(reps), "--two-buses", "--out", str(mcap),
+            "--quiet"])
+    return mcap
 
 
 def run() -> dict:
@@ -70,8 +54,8 @@ def run() -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         for reps in REPS:
-            mcap, sim = _session(tmp, reps)
-            analyze_s, analyze_mb = _child(["analyze", str(mcap), "--sim", str(sim),
+            mcap = _session(tmp, reps)
+            analyze_s, analyze_mb = _child(["analyze", str(mcap),
                                             "--out", str(tmp / f"report-{reps}")],
                                            ok=(0, 1))  # 1: a criterion failed
             info_s, info_mb = _child(["info", str(mcap)])
