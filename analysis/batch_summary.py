@@ -142,6 +142,40 @@ def render_summary_markdown(campaign: Campaign, counts: dict[str, int]) -> str:
     return "\n".join(lines)
 
 
+def _interval(row: dict[str, Any]) -> dict[str, Any]:
+    return {"mean": row["mean"], "std": row["std"], "ci95_low": row["ci_low"],
+            "ci95_high": row["ci_high"], "n": row["n"]}
+
+
+def group_entries(groups: pd.DataFrame, by: list[str]) -> list[dict[str, Any]]:
+    """summary.json `groups`: per group its key, n and each KPI as {mean, std, ci95_low,
+    ci95_high, n}; `range_km` and `wh_per_km` are the rig's."""
+    out: dict[tuple, dict[str, Any]] = {}
+    for row in groups.to_dict("records"):
+        key = tuple(row[k] for k in by)
+        entry = out.setdefault(key, {"key": dict(zip(by, key, strict=True)), "n": 0})
+        entry["n"] = max(entry["n"], int(row["n"]))
+        entry[row["kpi"]] = _interval(row)
+        alias = {"rig_range_km": "range_km", "rig_wh_per_km": "wh_per_km"}.get(row["kpi"])
+        if alias:
+            entry[alias] = _interval(row)
+    return list(out.values())
+
+
+def comparison_entries(comparison: pd.DataFrame) -> list[dict[str, Any]]:
+    """summary.json `comparisons`: per cycle, schedule and baseline the rig's range gain with
+    its 95 % interval and Welch p-value, the simulation's gain, and whether it lies inside."""
+    return [
+        {"cycle": r["cycle"], "schedule": r["schedule"], "baseline": r["baseline"],
+         "rig_gain_pct": r.get("rig_gain_pct"),
+         "rig_gain_ci95": [r.get("rig_gain_ci_low_pct"), r.get("rig_gain_ci_high_pct")],
+         "sim_gain_pct": r.get("sim_gain_pct"), "p_value": r.get("rig_p_value"),
+         "sim_p_value": r.get("sim_p_value"), "paper_gain_pct": r.get("paper_gain_pct"),
+         "sim_gain_inside_rig_ci95": r.get("sim_gain_inside_rig_ci95")}
+        for r in comparison.to_dict("records")
+    ]
+
+
 def summary_json(
     sessions: list[SessionOutcome], campaign: Campaign, counts: dict[str, int]
 ) -> dict[str, Any]:
@@ -159,9 +193,11 @@ def summary_json(
         "status": counts,
         "verdict": "PASS" if counts.get("PASS", 0) == len(sessions) else "FAIL",
         "group_by": campaign.by,
-        "comparison": records(campaign.comparison),
+        "groups": json_safe(group_entries(campaign.groups, campaign.by)),
+        "comparisons": json_safe(comparison_entries(campaign.comparison)),
+        "comparison_table": records(campaign.comparison),
         "gains": records(campaign.gains),
-        "groups": records(campaign.groups),
+        "group_table": records(campaign.groups),
         "trends": records(campaign.trends),
         "outliers": records(campaign.outliers),
         "warnings": campaign.warnings,

@@ -36,6 +36,7 @@ GAIN_KPIS: tuple[str, ...] = ("rig_range_km", "sim_range_km", "rig_wh_per_km", "
 DEFAULT_GROUP_BY: tuple[str, ...] = ("cycle", "schedule")
 FACTOR = "schedule"  # what the gains compare, within the other group keys
 BASELINE = "dynamic"  # the paper compares the economic schedule with the dynamic one
+BASELINES = ("dynamic", "general")  # ... and with the general one (its Tables 2 and 3)
 CONFIDENCE = 0.95
 OUTLIER_Z = 3.5
 MAD_FACTOR = 0.6745  # the normal distribution's MAD / sigma
@@ -86,7 +87,7 @@ def gains(
 ) -> pd.DataFrame:
     """Each factor level's gain over the baseline level within the other group keys.
 
-    `groups` is group_stats' table. Columns: the other keys, factor, kpi, n, n_baseline,
+    `groups` is group_stats' table. Columns: the other keys, factor, kpi, baseline, n, n_baseline,
     mean, baseline_mean, gain_pct = 100 (mean / baseline_mean - 1), gain_ci_low/high_pct
     (Welch-Satterthwaite interval of the difference, in % of baseline_mean), p_value
     (Welch's t-test). Empty without the factor among `by` or without a baseline group.
@@ -110,6 +111,7 @@ def gains(
         half = t_half_width(se, df)
         p = stats.ttest_ind_from_stats(m1, s1, n1, m0, s0, n0, equal_var=False).pvalue
     out = pair[[*others, factor, "kpi"]].copy()
+    out["baseline"] = baseline
     out["n"], out["n_baseline"] = n1.astype(int), n0.astype(int)
     out["mean"], out["baseline_mean"] = m1, m0
     out["gain_pct"] = 100.0 * (m1 / m0 - 1.0)
@@ -126,26 +128,31 @@ def paper_comparison(gain_table: pd.DataFrame) -> pd.DataFrame:
         return pd.DataFrame()
     ranges = gain_table[gain_table["kpi"].isin(["rig_range_km", "sim_range_km"])]
     wide = ranges.pivot_table(
-        index=["cycle", FACTOR],
+        index=["cycle", FACTOR, "baseline"],
         columns="kpi",
         values=["n", "mean", "gain_pct", "gain_ci_low_pct", "gain_ci_high_pct", "p_value"],
         aggfunc="first",
     )
     wide.columns = [f"{kpi.removesuffix('_range_km')}_{v}" for v, kpi in wide.columns]
     wide = wide.reset_index()
-    paper = [
-        _paper_gain_pct(str(c), str(s)) for c, s in zip(wide["cycle"], wide[FACTOR], strict=True)
+    wide["paper_gain_pct"] = [
+        _paper_gain_pct(str(c), str(s), str(b))
+        for c, s, b in zip(wide["cycle"], wide[FACTOR], wide["baseline"], strict=True)
     ]
-    wide["paper_gain_pct"] = paper
+    low, high = wide.get("rig_gain_ci_low_pct"), wide.get("rig_gain_ci_high_pct")
+    sim = wide.get("sim_gain_pct")
+    if low is not None and high is not None and sim is not None:  # None: no rig interval
+        inside = (sim >= low) & (sim <= high)
+        wide["sim_gain_inside_rig_ci95"] = inside.where(low.notna() & sim.notna())
     return wide
 
 
-def _paper_gain_pct(cycle: str, schedule: str) -> float:
-    """The paper's simulated range gain of `schedule` over the baseline on `cycle` (Table 2)."""
+def _paper_gain_pct(cycle: str, schedule: str, baseline: str = BASELINE) -> float:
+    """The paper's simulated range gain of `schedule` over `baseline` on `cycle` (Tables 2, 3)."""
     table = PAPER_RANGE_KM.get(cycle.lower(), {})
-    if schedule not in table or BASELINE not in table:
+    if schedule not in table or baseline not in table:
         return float("nan")
-    return 100.0 * (table[schedule] / table[BASELINE] - 1.0)
+    return 100.0 * (table[schedule] / table[baseline] - 1.0)
 
 
 def trends(frame: pd.DataFrame, by: Sequence[str], kpis: Sequence[str] = KPIS) -> pd.DataFrame:
@@ -245,7 +252,9 @@ def analyse_campaign(
     frame = frame.sort_values("start_time", kind="stable", na_position="last")
     frame = frame.reset_index(drop=True)
     groups = group_stats(frame, by)
-    gain_table = gains(groups, by)
+    parts = [gains(groups, by, baseline=b) for b in BASELINES]
+    parts = [part for part in parts if not part.empty]
+    gain_table = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame()
     return Campaign(
         by,
         frame,

@@ -34,15 +34,18 @@ def group_label(values: Sequence) -> str:
 
 def comparison_table(comparison: pd.DataFrame) -> Table:
     """The paper's comparison: per cycle and schedule the rig's and the simulation's range
-    gain over the dynamic schedule with its 95 % interval and p-value, beside the paper's."""
+    gain over a baseline schedule with its 95 % interval and p-value, beside the paper's, and
+    whether the simulation's gain lies inside the rig's interval."""
     header = [
-        "cycle", "schedule", "n", "rig range (km)", "rig gain (%)", "95 % CI (%)", "p",
+        "cycle", "schedule", "over", "n", "rig range (km)", "rig gain (%)", "95 % CI (%)", "p",
         "sim range (km)", "sim gain (%)", "95 % CI (%)", "p", "paper gain (%)",
+        "sim inside rig CI",
     ]  # fmt: skip
     rows = [
         [
             _cell(r["cycle"]),
             _cell(r["schedule"]),
+            _cell(r.get("baseline")),
             _cell(r.get("rig_n")),
             _cell(r.get("rig_mean")),
             _cell(r.get("rig_gain_pct")),
@@ -53,10 +56,18 @@ def comparison_table(comparison: pd.DataFrame) -> Table:
             _interval(r.get("sim_gain_ci_low_pct"), r.get("sim_gain_ci_high_pct")),
             _cell(r.get("sim_p_value")),
             _cell(r.get("paper_gain_pct")),
+            _inside(r.get("sim_gain_inside_rig_ci95")),
         ]
         for r in comparison.to_dict("records")
     ]
     return header, rows
+
+
+def _inside(value) -> str:
+    """yes / no, or - where there is no rig interval to test against."""
+    if value is None or (isinstance(value, float) and value != value):
+        return "-"
+    return "yes" if bool(value) else "no"
 
 
 def _kpi_rows(

@@ -101,6 +101,10 @@ def test_paper_comparison_beside_table_2():
     assert table.loc[0, "sim_gain_pct"] == pytest.approx(100 * (109 / 103 - 1))
     assert table.loc[0, "paper_gain_pct"] == pytest.approx(100 * (118.68 / 111.73 - 1))
     assert table.loc[0, "rig_n"] == 4
+    assert table.loc[0, "baseline"] == "dynamic"
+    inside = table.loc[0, "rig_gain_ci_low_pct"] <= table.loc[0, "sim_gain_pct"] <= table.loc[
+        0, "rig_gain_ci_high_pct"]
+    assert table.loc[0, "sim_gain_inside_rig_ci95"] == inside
 
 
 def test_outlier_flagged_and_a_near_one_not():

@@ -70,9 +70,14 @@ def test_economic_beats_dynamic_on_the_rig_and_in_the_simulation(campaign):
     assert lines[1].endswith("; analysed 12, reused 0")
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"]["ERROR"] == 0
-    table = pd.DataFrame(summary["comparison"]).set_index(["cycle", "schedule"])
+    table = pd.DataFrame(summary["comparison_table"]).set_index(["cycle", "schedule", "baseline"])
+    comparisons = {(c["cycle"], c["schedule"], c["baseline"]): c for c in summary["comparisons"]}
     for cycle in ("nedc", "udds"):  # the metadata names the built-in cycles as given
-        row = table.loc[(cycle, "economic")]
+        row = table.loc[(cycle, "economic", "dynamic")]
+        entry = comparisons[(cycle, "economic", "dynamic")]
+        assert entry["rig_gain_pct"] == row["rig_gain_pct"] and entry["p_value"] == row["rig_p_value"]
+        assert entry["rig_gain_ci95"] == [row["rig_gain_ci_low_pct"], row["rig_gain_ci_high_pct"]]
+        assert (cycle, "economic", "general") in comparisons  # the paper's second baseline
         assert row["rig_gain_pct"] > 0 and row["sim_gain_pct"] > 0, (cycle, row.to_dict())
         assert row["rig_n"] == (3 if cycle == "nedc" else 2) and row["sim_n"] == row["rig_n"]
         assert row["sim_gain_ci_low_pct"] < row["sim_gain_pct"] < row["sim_gain_ci_high_pct"]

@@ -119,13 +119,17 @@ def test_summary_files_of_a_fake_campaign(tmp_path):
     assert outcome.analysed == 6
     summary = json.loads((out / "summary.json").read_text())
     assert summary["group_by"] == ["cycle", "rmsse_kmh"]
-    groups = pd.DataFrame(summary["groups"])
+    groups = pd.DataFrame(summary["group_table"])
     rig = groups[groups["kpi"] == "rig_range_km"]
     assert sorted(rig["rmsse_kmh"]) == ["0.5", "0.6"] and list(rig["n"]) == [3, 3]
     csv = pd.read_csv(out / "summary.csv")
     expected = csv[csv["rmsse_kmh"] == 0.5]["range_km"].mean()
     assert rig[rig["rmsse_kmh"] == "0.5"]["mean"].iloc[0] == pytest.approx(expected)
-    assert summary["comparison"] == []  # no schedule among the keys: nothing to compare
+    entry = next(g for g in summary["groups"] if g["key"] == {"cycle": "NEDC", "rmsse_kmh": "0.5"})
+    assert entry["n"] == 3 and entry["range_km"]["mean"] == pytest.approx(expected)
+    assert entry["range_km"]["ci95_low"] <= expected <= entry["range_km"]["ci95_high"]
+    assert set(entry["wh_per_km"]) == {"mean", "std", "ci95_low", "ci95_high", "n"}
+    assert summary["comparisons"] == []  # no schedule among the keys: nothing to compare
     md = (out / "summary.md").read_text()
     assert "## Groups by cycle, rmsse_kmh" in md and "| NEDC | 0.5 | rig range (km) | 3 |" in md
     page = (out / "summary.html").read_text()
