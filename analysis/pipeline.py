@@ -537,8 +537,12 @@ def cycle_repeats(metadata: dict) -> int:
     return int(value)
 
 
-def _cycle_template(metadata: dict, warnings: list[str]) -> segments.CycleTemplate | None:
-    """The template of the cycle the metadata names (None: repetitions not looked for)."""
+def _cycle_template(metadata: dict, warnings: list[str],
+                    cycle=None) -> segments.CycleTemplate | None:
+    """The template of `cycle` (a Cycle driven once), else of the cycle the metadata names
+    (None: repetitions not looked for)."""
+    if cycle is not None:
+        return segments.cycle_template(cycle)
     name = metadata.get("cycle")
     if not name:
         return None
@@ -555,12 +559,12 @@ def _cycle_template(metadata: dict, warnings: list[str]) -> segments.CycleTempla
 
 
 def _find_segments(
-    aligned: pd.DataFrame, metadata: dict, warnings: list[str]
+    aligned: pd.DataFrame, metadata: dict, warnings: list[str], cycle=None
 ) -> list[segments.Segment]:
     """The session's cycle repetitions from its target trace; one (the whole trace, no
     phases) without a known cycle or a target."""
     t = aligned["time_s"].to_numpy()
-    template = _cycle_template(metadata, warnings)
+    template = _cycle_template(metadata, warnings, cycle)
     target = aligned["target_speed_kmh"].to_numpy(dtype=float)
     if template is None or not np.isfinite(target).any():
         end = float(t[-1]) if t.size else 0.0
@@ -736,10 +740,12 @@ def analyze_frames(
     vehicle=None,
     warnings: list[str] | None = None,
     report_extra: dict | None = None,
+    cycle=None,
 ) -> AnalysisResult:
     """The whole analysis on canonical signals: `rig` as a DataFrame with time_s (rig time
     base, s) or name -> (time_s, values); `sim` a simulator frame (SIM_RESULT_COLUMNS).
-    Every figure is computed up to the end of test (range_test.end_time_s)."""
+    Every figure is computed up to the end of test (range_test.end_time_s). `cycle` (a
+    Cycle driven once) finds the repetitions; default: the cycle the metadata names."""
     warnings = list(warnings or [])
     metadata = dict(metadata or {})
     rig_series = _as_series(rig)
@@ -754,7 +760,7 @@ def analyze_frames(
     distances = _distances_km(aligned, warnings)
     energy = _energy_section(aligned, distances)
     ranges = _range_section(soc_report, distances["rig"], energy, rating, warnings)
-    segs = _find_segments(aligned, metadata, warnings)
+    segs = _find_segments(aligned, metadata, warnings, cycle)
     slices = segments.segment_slices(aligned["time_s"].to_numpy(), segs)
     covered = _sim_covers(aligned, segs, warnings)
     signals, rep_signals = _signals_section(aligned, has_sim, slices, warnings, covered)
@@ -955,6 +961,11 @@ def analyze_recording(
     attached = _attached_files(info["path"], session)  # every segment attaches the same
     veh = _load_vehicle(vehicle, session, warnings, attached)
     sim_frame, source = _read_sim(sim, session, veh, warnings, attached)
+    once = None
+    if "cycle" in attached:  # the attached user cycle is the repetitions' template too
+        from rigval.sims.cycles import read_cycle_csv
+
+        once = read_cycle_csv(*attached["cycle"])
     return analyze_frames(
         series,
         sim_frame,
@@ -962,4 +973,5 @@ def analyze_recording(
         vehicle=veh,
         warnings=warnings,
         report_extra={"recording": info, "sim_source": source, "signal_sources": sources},
+        cycle=once,
     )

@@ -169,3 +169,20 @@ def test_log_with_a_missing_input_file_is_one_line_exit_2(tmp_path, capsys, argv
     err = capsys.readouterr().err.strip()
     assert code == 2 and message in err and "\n" not in err
     assert not list(tmp_path.iterdir())
+
+
+def test_a_range_test_on_an_attached_user_cycle_splits_into_its_repetitions(tmp_path,
+                                                                              monkeypatch):
+    """The attached cycle is the repetitions' template, so a moved recording still splits."""
+    cycle = tmp_path / "hill.csv"
+    cycle.write_text("time_s,speed_kmh\n0,0\n20,40\n60,40\n80,0\n100,0\n", encoding="utf-8")
+    rec = tmp_path / "rec.mcap"
+    assert main(["rig", "--cycle", str(cycle), "--repeat", "3", "--out", str(rec),
+                 "--quiet"]) == 0
+    cycle.unlink()
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    result = analyze_recording(rec)
+    assert [s["repetition"] for s in result.report["segments"]] == [1, 2, 3]
+    assert not any("repetitions not looked for" in w for w in result.warnings)
