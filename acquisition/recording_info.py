@@ -138,11 +138,13 @@ def _bus_tallies(index: RecordingIndex, path, rates: dict) -> dict[str, _BusTall
     return tallies
 
 
-def summarize(path: str | Path, max_gaps: int = 10) -> dict:
-    """A JSON-ready description of the recording at `path`; every chunk is checked and the
-    damaged ones are listed (`damaged_chunks`), the rest summarised. The raw layer is read
-    a block at a time (`_BusTally`), the decoded layer's counts come from the chunk indexes."""
-    index = scan(path, skip_damaged=True)
+def summarize(path: str | Path, max_gaps: int = 10, index: RecordingIndex | None = None
+              ) -> dict:
+    """A JSON-ready description of the recording at `path` (`index`: its scan with
+    skip_damaged, if made already); every chunk is checked and the damaged ones are listed
+    (`damaged_chunks`), the rest summarised. The raw layer is read a block at a time
+    (`_BusTally`), the decoded layer's counts come from the chunk indexes."""
+    index = index or scan(path, skip_damaged=True)
     raw = index.raw_channels()
     counts = index.message_counts()
     metadata = {m.name: dict(m.metadata) for m in index.metadata}

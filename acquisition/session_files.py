@@ -235,7 +235,7 @@ def summarize_session(session: SessionFiles, max_gaps: int = 10) -> dict:
     and each segment's own summary (`recording_info.summarize`)."""
     from rigval.acquisition.recording_info import summarize
 
-    parts = [summarize(p, max_gaps) for p in session.paths]
+    parts = [summarize(s.path, max_gaps, s.index) for s in session.segments]
     starts = [s["start_ns"] for s in parts if s["start_ns"] is not None]
     ends = [s["end_ns"] for s in parts if s["end_ns"] is not None]
     totals: dict[str, dict[str, int]] = {}

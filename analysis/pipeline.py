@@ -790,16 +790,17 @@ def analyze_frames(
 AttachedFiles = dict[str, tuple[str, str]]  # kind -> (file name, text)
 
 
-def _attached_files(path: str | Path, session: dict) -> AttachedFiles:
-    """The cycle, vehicle, motor map and schedule files the recording carries, as text."""
+def _attached_files(index, session: dict) -> AttachedFiles:
+    """The cycle, vehicle, motor map and schedule files a scanned recording (`index`, a
+    session's first segment: every segment attaches the same) carries, as text."""
     from rigval.acquisition.recording_format import ATTACHMENT_KEY_SUFFIX, attached_session_files
-    from rigval.acquisition.recording_reader import read_attachments
 
     if not any(key.endswith(ATTACHMENT_KEY_SUFFIX) for key in session):
         return {}
+    path = index.path
+    attachments = {a.name: bytes(a.data) for a in index.attachments}
     out: AttachedFiles = {}
-    for kind, (name, data) in attached_session_files(
-            session, read_attachments(path), str(path)).items():
+    for kind, (name, data) in attached_session_files(session, attachments, str(path)).items():
         try:
             out[kind] = (name, data.decode("utf-8"))
         except UnicodeDecodeError:
@@ -829,10 +830,11 @@ def _load_vehicle(vehicle, metadata: dict, warnings: list[str], attached: Attach
     return v
 
 
-def _simulate(metadata: dict, vehicle, warnings: list[str],
-              attached: AttachedFiles) -> pd.DataFrame | None:
+def _simulate(metadata: dict, vehicle, warnings: list[str], attached: AttachedFiles,
+              once=None) -> pd.DataFrame | None:
     """Run the simulator on the cycle and schedule the recording carries (attached files
-    first, so any machine gets the same result), else those its metadata names."""
+    first, so any machine gets the same result; `once`: the attached cycle, loaded), else
+    those its metadata names."""
     cycle = metadata.get("cycle")
     if not cycle:
         warnings.append("recording metadata names no cycle: --sim auto skipped, no simulation")
@@ -840,11 +842,11 @@ def _simulate(metadata: dict, vehicle, warnings: list[str],
     schedule = metadata.get("schedule") or "general"
     if not metadata.get("schedule"):
         warnings.append("recording metadata names no schedule: simulating with 'general'")
-    from rigval.sims.cycles import load_cycle, read_cycle_csv
+    from rigval.sims.cycles import load_cycle
     from rigval.sims.shift_schedule import load_schedule
     from rigval.sims.simulate import simulate
 
-    once = read_cycle_csv(*attached["cycle"]) if "cycle" in attached else load_cycle(cycle)
+    once = once if once is not None else load_cycle(cycle)
     cycle = once.repeated(cycle_repeats(metadata))  # a range test: as often as the rig drove it
     if "schedule" in attached:
         schedule = load_schedule(*attached["schedule"])
@@ -854,13 +856,13 @@ def _simulate(metadata: dict, vehicle, warnings: list[str],
 
 
 def _read_sim(sim: SimSource, metadata: dict, vehicle, warnings: list[str],
-              attached: AttachedFiles):
+              attached: AttachedFiles, once=None):
     if sim is None:
         return None, None
     if isinstance(sim, pd.DataFrame):
         return sim, "dataframe"
     if str(sim) == "auto":
-        return _simulate(metadata, vehicle, warnings, attached), "auto"
+        return _simulate(metadata, vehicle, warnings, attached, once), "auto"
     path = Path(sim)
     if not path.is_file():
         raise RigvalError(f"simulation file not found: {path}")
@@ -936,6 +938,7 @@ def read_rig_signals(path, warnings: list[str], allow_gaps: bool = False,
         "truncated": not files.complete,
         "signal_map": used_map.name if used_map else None,
         "signal_sources": sources,
+        "attached_files": _attached_files(files.first_index, session),
     }
     if len(files.paths) > 1 or files.missing:
         info.update(files=[str(p) for p in files.paths], missing_files=files.missing)
@@ -958,14 +961,14 @@ def analyze_recording(
     missing = [s for s in RATED_SIGNALS if s not in series]
     if missing:
         warnings.append(f"recording lacks {', '.join(missing)}")
-    attached = _attached_files(info["path"], session)  # every segment attaches the same
-    veh = _load_vehicle(vehicle, session, warnings, attached)
-    sim_frame, source = _read_sim(sim, session, veh, warnings, attached)
+    attached = info.pop("attached_files")
     once = None
-    if "cycle" in attached:  # the attached user cycle is the repetitions' template too
+    if "cycle" in attached:  # the attached user cycle: simulated, and the repetitions' template
         from rigval.sims.cycles import read_cycle_csv
 
         once = read_cycle_csv(*attached["cycle"])
+    veh = _load_vehicle(vehicle, session, warnings, attached)
+    sim_frame, source = _read_sim(sim, session, veh, warnings, attached, once)
     return analyze_frames(
         series,
         sim_frame,

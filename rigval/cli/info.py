@@ -28,7 +28,7 @@ def run(args) -> int:
 
     session = open_session(args.paths, allow_gaps=True, skip_damaged=True)  # lists them all
     if len(session.paths) == 1 and not session.missing:
-        summary, text = summarize(session.paths[0]), format_summary
+        summary, text = summarize(session.paths[0], index=session.first_index), format_summary
         parts = [summary]
     else:
         summary, text = summarize_session(session), format_session_summary
