@@ -39,8 +39,6 @@ BUILTIN = {
 def load_cycle(name_or_path: str | Path, repeats: int = 1) -> Cycle:
     """A built-in cycle by name (nedc, udds, hwfet) or a user CSV by path, driven `repeats`
     times back to back (a range test)."""
-    if isinstance(repeats, bool) or not isinstance(repeats, int) or repeats < 1:
-        raise RigvalError(f"cycle repeats must be a whole number >= 1, got {repeats!r}")
     key = str(name_or_path).lower()
     if key in BUILTIN:
         return BUILTIN[key]().repeated(repeats)

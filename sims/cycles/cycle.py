@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rigval.base.constants import KMH_PER_MPS
+from rigval.base.errors import RigvalError
 
 MPS_PER_MPH = 0.44704  # exact, by definition of the international mile
 
@@ -35,6 +36,8 @@ class Cycle:
     def repeated(self, times: int) -> Cycle:
         """This cycle driven `times` times back to back (the shared end/start point kept
         once), grade and phases repeated with it."""
+        if isinstance(times, bool) or not isinstance(times, int) or times < 1:
+            raise RigvalError(f"cycle repeats must be a whole number >= 1, got {times!r}")
         if times == 1:
             return self
         t, span = self.time_s - self.time_s[0], self.duration_s

@@ -1,6 +1,8 @@
 """The virtual rig: encoding equal to cantools, the rig's physics against hand
 calculations, traffic timing/faults, determinism, the direct recording and bad input."""
 
+import subprocess
+import sys
 from dataclasses import replace
 
 import numpy as np
@@ -310,3 +312,14 @@ def test_a_range_test_drives_the_cycle_again_and_says_so():
     for bad in ("0", "x", "-2"):
         with pytest.raises(RigvalError, match="cycle_repeats"):
             cycle_repeats({"cycle_repeats": bad})
+
+
+@pytest.mark.parametrize("repeats", ["0", "-1"])
+def test_rig_repeat_below_one_is_one_line_exit_2(repeats, tmp_path):
+    out = tmp_path / "x.mcap"
+    proc = subprocess.run([sys.executable, "-m", "rigval.cli.main", "rig", "--repeat", repeats,
+                           "--out", str(out)], capture_output=True, text=True)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert proc.stderr.strip().splitlines() == [
+        f"rigval rig: error: cycle repeats must be a whole number >= 1, got {int(repeats)}"]
+    assert not out.exists()
