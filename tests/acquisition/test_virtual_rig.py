@@ -16,8 +16,8 @@ from rigval.acquisition.virtual_rig.encode import encode_columns
 from rigval.acquisition.virtual_rig.plant import rig_schedule, run_plant
 from rigval.analysis.decode import decode_frames
 from rigval.analysis.shift_events import detect_shifts
-from rigval.cli.main import main
 from rigval.base.errors import RigvalError
+from rigval.cli.main import main
 from rigval.sims.shift_schedule import resolve_schedule, speed_only_schedule
 from rigval.sims.simulate import simulate
 from rigval.sims.vehicle import load_vehicle
