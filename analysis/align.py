@@ -18,6 +18,7 @@ from rigval.base.signals import BY_NAME
 RASTER_DT_S = 0.1  # common raster, 10 Hz (the J2951 rate)
 MAX_GAP_S = 0.5  # a longer silence of a signal is a gap (NaN), not interpolated
 GAP_MEDIAN_FACTOR = 2.5  # ... or longer than this many of the signal's own sample intervals
+GAP_MEDIAN_INTERVALS = 1000  # (the median of its first this many)
 DRIFT_WINDOWS = 6  # windows whose offsets the drift is fitted through
 DRIFT_SEARCH_S = 2.0  # each window searches +- this around the global offset
 MIN_OVERLAP_FRACTION = 0.5  # of the shorter trace: shorter overlaps correlate by chance
@@ -194,8 +195,11 @@ def frame_series(
     return out
 
 
-def _gap_threshold_s(t: np.ndarray, max_gap_s: float) -> float:
-    d = np.diff(t)
+def gap_threshold_s(t: np.ndarray, max_gap_s: float = MAX_GAP_S) -> float:
+    """A silence longer than this is a gap: max_gap_s, or GAP_MEDIAN_FACTOR times the median
+    of the signal's first GAP_MEDIAN_INTERVALS sample intervals (`t` sorted), whichever is
+    longer. Only the first intervals count, so that a stream can fix it early."""
+    d = np.diff(t[: GAP_MEDIAN_INTERVALS + 1])
     return max(max_gap_s, GAP_MEDIAN_FACTOR * float(np.median(d))) if d.size else max_gap_s
 
 
@@ -210,14 +214,21 @@ def resample_signal(
     t, y = t[order], y[order]
     if t.size == 0:
         return np.full(grid.shape, np.nan)
-    threshold = _gap_threshold_s(t, max_gap_s)
+    return raster_values(t, y, grid, kind, gap_threshold_s(t, max_gap_s))
+
+
+def raster_values(
+    t: np.ndarray, y: np.ndarray, grid: np.ndarray, kind: str, threshold_s: float
+) -> np.ndarray:
+    """`resample_signal` on time-sorted samples (at least one) with a given gap threshold:
+    the part a stream (rigval.analysis.raster) applies to each stretch of samples."""
     idx = np.searchsorted(t, grid + TIME_EPS_S, side="right") - 1  # last sample at/before
     inside = (idx >= 0) & (grid <= t[-1] + TIME_EPS_S)
     nxt = np.clip(idx + 1, 0, t.size - 1)
     prev = np.clip(idx, 0, t.size - 1)
     span = t[nxt] - t[prev]
     at_sample = np.abs(grid - t[prev]) <= TIME_EPS_S
-    ok = inside & ((span <= threshold) | at_sample)
+    ok = inside & ((span <= threshold_s) | at_sample)
     out = np.interp(grid, t, y) if kind == "float" else y[prev]
     return np.where(ok, out, np.nan)
 
@@ -229,7 +240,7 @@ def find_gaps(
     t = np.sort(np.asarray(t, dtype=np.float64))
     if t.size < 2:
         return []
-    threshold = _gap_threshold_s(t, max_gap_s)
+    threshold = gap_threshold_s(t, max_gap_s)
     i = np.flatnonzero(np.diff(t) > threshold)
     return [{"signal": name, "start_s": float(t[k] - t0), "end_s": float(t[k + 1] - t0)} for k in i]
 

@@ -92,20 +92,21 @@ def _session_dbcs(session, bus: str | None, db: Database | None) -> dict[str, Da
 
 
 class DecodedGroups:
-    """Iterate (bus, its decoded messages) for groups of about `group_frames` raw frames of
-    a bus, in file order: the session is read once, never more than a group per bus held.
-    A message's groups follow each other in time except where blocks overlap; a stable sort
-    of the joined groups then gives the order of decoding all at once. After the iteration,
-    `first_ns` is the session's first raw frame time (any bus), the t0 of time_s."""
+    """Iterate slices of a session, each {bus: its decoded messages} for about `group_frames`
+    raw frames of all buses together, in file order: the session is read once, never more
+    than a slice held. A message's slices follow each other in time except where blocks
+    overlap; a stable sort of the joined slices then gives the order of decoding all at
+    once. After the iteration, `first_ns` is the session's first raw frame time (any bus),
+    the t0 of time_s."""
 
     def __init__(self, session, dbcs: dict[str, Database], group_frames: int | None = None):
         self.session, self.dbcs = session, dbcs
         self.group_frames = GROUP_FRAMES if group_frames is None else group_frames
         self.first_ns = 0
 
-    def __iter__(self) -> Iterator[tuple[str, dict[str, signal_decoder.DecodedMessage]]]:
+    def __iter__(self) -> Iterator[dict[str, dict[str, signal_decoder.DecodedMessage]]]:
         groups: dict[str, list] = {name: [] for name in self.dbcs}
-        held = dict.fromkeys(self.dbcs, 0)
+        held = 0
         first = None
         for block in self.session.iter_blocks():
             if not block.length.size:
@@ -115,15 +116,17 @@ class DecodedGroups:
             if block.bus not in groups:
                 continue
             groups[block.bus].append(block)
-            held[block.bus] += block.length.size
-            if held[block.bus] >= self.group_frames:
-                yield block.bus, signal_decoder.decode_blocks(groups[block.bus],
-                                                              self.dbcs[block.bus])
-                groups[block.bus], held[block.bus] = [], 0
+            held += block.length.size
+            if held >= self.group_frames:
+                yield self._decoded(groups)
+                groups, held = {name: [] for name in self.dbcs}, 0
         self.first_ns = 0 if first is None else first
-        for name, blocks in groups.items():
-            if blocks:
-                yield name, signal_decoder.decode_blocks(blocks, self.dbcs[name])
+        if held:
+            yield self._decoded(groups)
+
+    def _decoded(self, groups: dict[str, list]) -> dict[str, dict[str, signal_decoder.DecodedMessage]]:
+        return {name: signal_decoder.decode_blocks(blocks, self.dbcs[name])
+                for name, blocks in groups.items() if blocks}
 
 
 def _time_order(ts: np.ndarray) -> np.ndarray | None:
@@ -167,9 +170,10 @@ def decode_recording(
     dbcs = _session_dbcs(session, bus, db)
     parts: dict[str, dict[str, list]] = {name: {} for name in dbcs}
     groups = DecodedGroups(session, dbcs)
-    for name, decoded in groups:
-        for message, m in decoded.items():
-            parts[name].setdefault(message, []).append(m)
+    for group in groups:
+        for name, decoded in group.items():
+            for message, m in decoded.items():
+                parts[name].setdefault(message, []).append(m)
     out: dict[str, pd.DataFrame] = {}
     for name, messages in parts.items():
         joined = {k: _joined_message(v) for k, v in messages.items()}
@@ -178,34 +182,33 @@ def decode_recording(
     return out
 
 
-def canonical_recording(session, dbcs: dict[str, Database], resolved: dict | None = None
-                        ) -> tuple[dict[str, dict[str, tuple[np.ndarray, np.ndarray]]], int]:
-    """Per bus, the `canonical_series` of a whole session decoded group by group, keeping
-    only the canonical samples (memory follows them, not the frames), and the number of
-    frames that matched a DBC message. Equal to canonical_series(decode_recording(...)).
-    `resolved`: per bus the signal sources (`resolve_signals`); default the DBCs' own."""
-    parts: dict[str, dict[str, list]] = {name: {} for name in dbcs}
-    frames = 0
-    groups = DecodedGroups(session, dbcs)
-    for name, decoded in groups:
-        frames += sum(m.timestamp_ns.size for m in decoded.values())
-        tables = _tables(decoded, 0)
-        sources = resolved[name] if resolved is not None else dbcs[name]
-        for signal, ts_y in canonical_series(tables, sources, "timestamp_ns").items():
-            parts[name].setdefault(signal, []).append(ts_y)
-        del decoded, tables  # freed before the next group is decoded
-    out: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]] = {}
-    for name, signals in parts.items():
-        out[name] = {}
-        for signal in list(signals):
-            pieces = signals.pop(signal)  # freed as joined: never both copies of everything
-            order = _time_order(np.concatenate([ts for ts, _ in pieces]))
-            ts = _joined([ts for ts, _ in pieces], order)
-            out[name][signal] = ((ts - groups.first_ns) / 1e9,
-                                 _joined([y for _, y in pieces], order))
-            del pieces, ts
+class CanonicalGroups:
+    """The canonical samples of a session, a slice (`DecodedGroups`) at a time: per slice a
+    list of (bus, canonical name, timestamp_ns, values in the canonical unit), so a caller
+    keeps what it derives from them (a raster, a plot), not the samples. `frames` counts the
+    frames that matched a DBC message. `resolved`: per bus the signal sources
+    (`resolve_signals`); default the DBCs' own."""
+
+    def __init__(self, session, dbcs: dict[str, Database], resolved: dict | None = None,
+                 group_frames: int | None = None):
+        self.groups = DecodedGroups(session, dbcs, group_frames)
+        self.resolved = resolved
+        self.frames = 0
+
+    def __iter__(self) -> Iterator[list[tuple[str, str, np.ndarray, np.ndarray]]]:
+        for group in self.groups:
+            pieces = []
+            for name, decoded in group.items():
+                self.frames += sum(m.timestamp_ns.size for m in decoded.values())
+                tables = _tables(decoded, 0)
+                sources = (self.resolved[name] if self.resolved is not None
+                           else self.groups.dbcs[name])
+                pieces += [(name, signal, ts, y) for signal, (ts, y)
+                           in canonical_series(tables, sources, "timestamp_ns").items()]
+            del group
+            yield pieces
+            del pieces
             _release_freed_memory()
-    return out, frames
 
 
 def to_long(decoded: dict[str, pd.DataFrame]) -> pd.DataFrame:

@@ -26,7 +26,9 @@ from rigval.analysis import (
 )
 from rigval.analysis.metrics import error_metrics, grade, iso18571
 from rigval.analysis.operating_points import MODEL_SOURCE, OperatingPoints, operating_points
+from rigval.analysis.raster import OutOfOrder, Raster, StreamRaster, raster_series
 from rigval.base.errors import RigvalError
+from rigval.base.signals import BY_NAME
 
 SCHEMA_VERSION = 1
 # Signal pairs rated rig vs sim.
@@ -158,10 +160,18 @@ def _as_series(data: pd.DataFrame | Series) -> Series:
     return align.frame_series(data) if isinstance(data, pd.DataFrame) else dict(data)
 
 
-def _span(series: Series) -> tuple[float, float]:
-    starts = [t[0] for t, _ in series.values() if t.size]
-    ends = [t[-1] for t, _ in series.values() if t.size]
-    return (min(starts), max(ends)) if starts else (0.0, 0.0)
+def _rig_raster(rig: pd.DataFrame | Series | Raster) -> Raster:
+    """The rig's canonical signals on the raster (time 0 at the first sample of any)."""
+    if isinstance(rig, Raster):
+        return rig
+    series = _as_series(rig)
+    return raster_series(((k, t, y) for k, (t, y) in series.items()),
+                         {name: _kind(name) for name in series})
+
+
+def _kind(name: str) -> str:
+    """How a canonical signal resamples (an unknown name: float)."""
+    return BY_NAME[name].kind if name in BY_NAME else "float"
 
 
 def _end_values(t: np.ndarray, y: np.ndarray) -> tuple[float, float]:
@@ -218,27 +228,39 @@ ALIGN_SIGNALS = ("target_speed_kmh", "vehicle_speed_kmh", "motor_speed_rpm")
 NEEDED_SIGNALS = ("vehicle_speed_kmh", "motor_speed_rpm")
 
 
-def _alignment(rig: Series, sim: Series, warnings: list[str]) -> tuple[align.Alignment, str | None]:
+def _alignment(rig: Raster, sim: Series, warnings: list[str]) -> tuple[align.Alignment, str | None]:
     for name in ALIGN_SIGNALS:
-        if name in rig and name in sim and rig[name][0].size > 20 and sim[name][0].size > 20:
+        if name in rig.columns and name in sim and sim[name][0].size > 20:
+            t, y = rig.series(name)
+            if t.size <= 20:
+                continue
             try:
-                return align.estimate_alignment(*rig[name], *sim[name]), name
+                return align.estimate_alignment(t, y, *sim[name]), name
             except ValueError as exc:
                 warnings.append(f"alignment on {name} failed ({exc})")
     warnings.append("no target, vehicle or motor speed on both sides: sim not time-aligned")
     return align.Alignment(0.0, 0.0, math.nan), None
 
 
-def _aligned_frame(
-    rig: Series, sim: pd.DataFrame | None, warnings: list[str]
-) -> tuple[pd.DataFrame, dict]:
-    """Rig and simulation (aligned onto the rig clock) resampled on one raster from the rig's
-    first sample, the target speed beside them; and the report's alignment keys."""
-    t_start, t_end = _span(rig)
-    rig = {k: (t - t_start, y) for k, (t, y) in rig.items()}
-    dt = align.RASTER_DT_S
-    grid = np.arange(int(np.floor((t_end - t_start) / dt + 1e-9)) + 1) * dt
+def _recorded_frame(rig: Raster, sim_series: Series) -> pd.DataFrame:
+    """The whole recording on the raster: time_s, the target speed (the rig's own, else
+    the aligned simulation's) and the rig columns (sharing the raster's arrays)."""
+    cols = {"time_s": rig.time_s}
+    target = rig.columns.get("target_speed_kmh")
+    if (target is None or not np.isfinite(target).any()) and "target_speed_kmh" in sim_series:
+        target = align.resample_series({"target_speed_kmh": sim_series["target_speed_kmh"]},
+                                       rig.time_s, max_gap_s=align.MAX_GAP_S)["target_speed_kmh"]
+    cols["target_speed_kmh"] = (np.asarray(target, dtype=float) if target is not None
+                                else np.full(rig.time_s.size, np.nan))
+    cols |= {f"rig.{k}": v for k, v in rig.columns.items()}
+    return pd.DataFrame(cols, copy=False)
 
+
+def _aligned_frame(
+    rig: Raster, sim: pd.DataFrame | None, warnings: list[str]
+) -> tuple[pd.DataFrame, Series, dict]:
+    """The recorded frame (`_recorded_frame`), the simulation aligned onto the rig clock
+    (resampled later, up to the end of test: `_with_sim`), and the report's alignment keys."""
     sim_series: Series = {}
     alignment = align.Alignment(0.0, 0.0, math.nan)
     align_signal = None
@@ -246,18 +268,10 @@ def _aligned_frame(
         sim_series = _as_series(sim)
         alignment, align_signal = _alignment(rig, sim_series, warnings)
         sim_series = {k: (alignment.sim_to_rig_time(t), y) for k, (t, y) in sim_series.items()}
+    recorded = _recorded_frame(rig, sim_series)
+    gaps = [g for key in rig.columns for g in rig.gaps.get(key, [])]
 
-    rig_cols = align.resample_series(rig, grid, prefix="rig.")
-    sim_cols = align.resample_series(sim_series, grid, prefix="sim.", max_gap_s=align.MAX_GAP_S)
-    aligned = pd.concat([pd.DataFrame({"time_s": grid}), rig_cols, sim_cols], axis=1)
-    target = None
-    for col in ("rig.target_speed_kmh", "sim.target_speed_kmh"):  # the rig's own target first
-        if col in aligned and np.isfinite(aligned[col]).any():
-            target = aligned[col].to_numpy(dtype=float)
-            break
-    aligned.insert(1, "target_speed_kmh", target if target is not None else np.nan)
-    gaps = [g for name, (t, _) in rig.items() for g in align.find_gaps(name, t)]
-
+    grid = rig.time_s
     offset = alignment.time_offset_s if sim is not None else None
     drift = alignment.drift_ppm if sim is not None else None
     section = {
@@ -269,14 +283,21 @@ def _aligned_frame(
             "drift_ppm": drift,
             "correlation": alignment.correlation if sim is not None else None,
             "signal": align_signal,
-            "raster_dt_s": dt,
+            "raster_dt_s": align.RASTER_DT_S,
             "max_gap_s": align.MAX_GAP_S,
             "gaps": gaps,
         },
     }
     if gaps:
         warnings.append(f"{len(gaps)} gap(s) in the rig signals: left as NaN, see alignment.gaps")
-    return aligned, section
+    return recorded, sim_series, section
+
+
+def _with_sim(rig: pd.DataFrame, sim_series: Series) -> pd.DataFrame:
+    """The rig frame (up to the end of test) with the aligned simulation resampled beside it."""
+    grid = rig["time_s"].to_numpy()
+    sim_cols = align.resample_series(sim_series, grid, prefix="sim.", max_gap_s=align.MAX_GAP_S)
+    return pd.concat([rig, sim_cols], axis=1)
 
 
 SOC_SOURCES = ("controller", "coulomb", "energy")  # the report's SOC: the first available
@@ -698,24 +719,29 @@ def _test_end(aligned: pd.DataFrame, rating: soc.BatteryRating) -> range_test.En
     )
 
 
-def _up_to(aligned: pd.DataFrame, end: range_test.EndOfTest) -> pd.DataFrame:
-    """The aligned frame up to the end of test (itself when the test ran to the end)."""
+def _up_to(recorded: pd.DataFrame, end: range_test.EndOfTest) -> pd.DataFrame:
+    """The recorded frame up to the end of test (a copy, so that the whole recording's
+    raster can be freed; itself when the test ran to the end)."""
     if end.reason == "end_of_recording":
-        return aligned
-    t = aligned["time_s"].to_numpy()
-    return aligned.iloc[: int(np.searchsorted(t, end.time_s + 1e-9))].reset_index(drop=True)
+        return recorded
+    t = recorded["time_s"].to_numpy()
+    return recorded.iloc[: int(np.searchsorted(t, end.time_s + 1e-9))].copy()
+
+
+def _measured_range_km(recorded: pd.DataFrame, end: range_test.EndOfTest) -> float | None:
+    """The rig's distance to the end of test when it ended before the recording did."""
+    if end.reason == "end_of_recording":
+        return None
+    d = _distance_trace_km(recorded, "rig")
+    return float(np.interp(end.time_s, recorded["time_s"].to_numpy(), d)) if d is not None else None
 
 
 def _range_test_section(
-    aligned: pd.DataFrame, end: range_test.EndOfTest, ranges: dict, warnings: list[str]
+    measured_km: float | None, end: range_test.EndOfTest, ranges: dict, warnings: list[str]
 ) -> dict:
     """The end of test and the measured range (distance to it, when the test reached
     depletion) beside the extrapolated and energy ranges."""
-    measured = None
     if end.reason != "end_of_recording":
-        d = _distance_trace_km(aligned, "rig")
-        if d is not None:
-            measured = float(np.interp(end.time_s, aligned["time_s"].to_numpy(), d))
         what = (
             "the rig SOC reached soc_min_pct"
             if end.reason == "soc_min"
@@ -725,7 +751,7 @@ def _range_test_section(
     return {
         "end_reason": end.reason,
         "end_time_s": end.time_s,
-        "measured_range_km": measured,
+        "measured_range_km": measured_km,
         "extrapolated_range_km": ranges["range_km"],
         "energy_range_km": ranges["range_energy_km"],
         "end_violation": end.violation,
@@ -748,14 +774,17 @@ def analyze_frames(
     Cycle driven once) finds the repetitions; default: the cycle the metadata names."""
     warnings = list(warnings or [])
     metadata = dict(metadata or {})
-    rig_series = _as_series(rig)
-    if not rig_series:
+    raster = _rig_raster(rig)
+    if not raster.columns:
         raise RigvalError("the rig trace holds no canonical signal")
     has_sim = sim is not None
-    recorded, alignment = _aligned_frame(rig_series, sim, warnings)
+    recorded, sim_series, alignment = _aligned_frame(raster, sim, warnings)
+    del raster
     rating = soc.battery_rating(vehicle)
     end = _test_end(recorded, rating)
-    aligned = _up_to(recorded, end)
+    measured_km = _measured_range_km(recorded, end)
+    aligned = _with_sim(_up_to(recorded, end), sim_series)
+    del recorded, sim_series  # the whole recording's raster, beyond the end of test
     soc_report, soc_trace = _soc_section(aligned, rating, warnings)
     distances = _distances_km(aligned, warnings)
     energy = _energy_section(aligned, distances)
@@ -769,7 +798,7 @@ def analyze_frames(
     ops = operating_points(aligned, vehicle)
     reps = _segments_section(aligned, segs, slices, rep_signals, soc_trace, drive, vehicle,
                              covered)
-    range_report = _range_test_section(recorded, end, ranges, warnings)
+    range_report = _range_test_section(measured_km, end, ranges, warnings)
 
     report = base_report()
     report.update(report_extra or {})
@@ -875,16 +904,64 @@ def _read_sim(sim: SimSource, metadata: dict, vehicle, warnings: list[str],
     return frame, f"file:{path}"
 
 
-def read_rig_signals(path, warnings: list[str], allow_gaps: bool = False,
-                     skip_damaged: bool = False, *, signal_map=None,
-                     needed: tuple[str, ...] = ()) -> tuple[Series, dict, dict]:
-    """Decode a recording - a file, a directory or the files of one session (its rotated
-    segments, continuity checked; `allow_gaps` reads past a missing one and warns) - into
-    canonical rig series, its session metadata, and file facts (with `signal_sources`). Each
-    canonical signal is taken from the bus that carries it (the first such bus).
-    `skip_damaged`: use the intact rest of a damaged recording, the gaps go to `warnings`.
-    `signal_map` (a SignalMap) wins over the one attached; without any of the `needed`
-    signals, a RigvalError names the DBC signals closest to them."""
+def _stream_raster(files, dbcs: dict, resolved: dict, group_frames: int | None
+                   ) -> tuple[Raster, int]:
+    """Decode the session slice by slice into a raster keyed (bus, canonical name); the
+    origin is fixed after the first slice that holds a canonical sample."""
+    from rigval.analysis.decode import CanonicalGroups
+
+    kinds = {(bus, src.canonical): _kind(src.canonical) for bus, sources in resolved.items()
+             for src in sources.values()}
+    stream = StreamRaster(kinds)
+    groups = CanonicalGroups(files, dbcs, resolved, group_frames)
+    for pieces in groups:
+        for bus, name, ts, y in pieces:
+            stream.add((bus, name), ts, y)
+        stream.start()
+    return stream.finish(), groups.frames
+
+
+def _rig_signals(files, dbcs: dict, resolved: dict, warnings: list[str]
+                 ) -> tuple[Raster, int, dict[str, str]]:
+    """The session's canonical signals rastered while decoding (memory: the raster and one
+    slice); a session whose samples come back in time is decoded in one slice instead.
+    Each canonical signal comes from the first bus that carries it; returns the raster
+    keyed by canonical name, the decoded frame count and each signal's bus."""
+    try:
+        raster, frames = _stream_raster(files, dbcs, resolved, None)
+    except OutOfOrder:
+        raster, frames = _stream_raster(files, dbcs, resolved, 2**62)
+    columns, gaps, samples, bus_of = {}, {}, {}, {}
+    for (bus, name), values in raster.columns.items():
+        if not raster.samples[(bus, name)]:
+            continue
+        if name in columns:
+            warnings.append(f"{name} decoded on several buses: using the first ({bus} ignored)")
+            continue
+        columns[name], gaps[name] = values, raster.gaps.get((bus, name), [])
+        samples[name], bus_of[name] = raster.samples[(bus, name)], bus
+    return Raster(raster.time_s, columns, gaps, samples, raster.origin), frames, bus_of
+
+
+@dataclass
+class RigSession:
+    """An opened recording ready to decode: its files, DBC per bus, the canonical signal
+    sources per bus (`resolve_signals`), session metadata and the signal map used."""
+
+    files: object  # SessionFiles
+    dbcs: dict
+    resolved: dict
+    metadata: dict
+    signal_map: object | None
+
+
+def open_rig_session(path, warnings: list[str], allow_gaps: bool = False,
+                     skip_damaged: bool = False, signal_map=None) -> RigSession:
+    """Open a recording - a file, a directory or the files of one session (its rotated
+    segments, continuity checked; `allow_gaps` reads past a missing one and warns) - for
+    its canonical signals; what it cannot decode goes to `warnings`. `skip_damaged`: use
+    the intact rest of a damaged recording. `signal_map` (a SignalMap) wins over the one
+    attached."""
     from rigval.acquisition import signal_map as sigmap
     from rigval.acquisition.session_files import open_session
     from rigval.acquisition.recording_format import (
@@ -892,7 +969,6 @@ def read_rig_signals(path, warnings: list[str], allow_gaps: bool = False,
         describe_undecodable,
         undecodable_counts,
     )
-    from rigval.analysis.decode import canonical_recording
 
     files = open_session(path, allow_gaps, skip_damaged)  # RigvalError: not a recording
     warnings.extend(files.gap_warnings())
@@ -912,19 +988,26 @@ def read_rig_signals(path, warnings: list[str], allow_gaps: bool = False,
     if not session:
         warnings.append("recording has no session metadata: cycle, schedule and vehicle unknown")
     used_map = signal_map or sigmap.attached_signal_map(files.first_index)
-    resolved = sigmap.resolve_signals(dbcs, used_map)
-    per_bus, frames = canonical_recording(files, dbcs, resolved)
-    series: Series = {}
-    sources: dict[str, dict] = {}
-    for bus, canonical in per_bus.items():
-        for name, (t, y) in canonical.items():
-            if name in series:
-                warnings.append(f"{name} decoded on several buses: using the first ({bus} ignored)")
-                continue
-            series[name] = (t, y)
-            source = next(s for s in resolved[bus].values() if s.canonical == name)
-            sources[name] = source.to_dict()
-    if needed and not any(name in series for name in needed):
+    return RigSession(files, dbcs, sigmap.resolve_signals(dbcs, used_map), session, used_map)
+
+
+def read_rig_signals(path, warnings: list[str], allow_gaps: bool = False,
+                     skip_damaged: bool = False, *, signal_map=None,
+                     needed: tuple[str, ...] = ()) -> tuple[Raster, dict, dict]:
+    """The rig's canonical signals of a recording (`open_rig_session`) on the raster, its
+    session metadata, and file facts (with `signal_sources`). Each canonical signal is
+    taken from the first bus that carries it; damaged parts skipped go to `warnings`;
+    without any of the `needed` signals, a RigvalError names the DBC signals closest to
+    them."""
+    from rigval.acquisition import signal_map as sigmap
+
+    rig = open_rig_session(path, warnings, allow_gaps, skip_damaged, signal_map)
+    files, dbcs, resolved, session, used_map = (rig.files, rig.dbcs, rig.resolved,
+                                                rig.metadata, rig.signal_map)
+    raster, frames, bus_of = _rig_signals(files, dbcs, resolved, warnings)
+    sources = {name: next(s for s in resolved[bus].values() if s.canonical == name).to_dict()
+               for name, bus in bus_of.items()}
+    if needed and not any(name in raster.columns for name in needed):
         hints = "; ".join(f"{name} ~ {', '.join(sigmap.closest_signals(name, dbcs)) or '-'}"
                           for name in needed)
         raise RigvalError(f"{files.label}: no {' or '.join(needed)} decoded (the analysis "
@@ -942,7 +1025,7 @@ def read_rig_signals(path, warnings: list[str], allow_gaps: bool = False,
     }
     if len(files.paths) > 1 or files.missing:
         info.update(files=[str(p) for p in files.paths], missing_files=files.missing)
-    return series, session, info
+    return raster, session, info
 
 
 def analyze_recording(
@@ -955,10 +1038,10 @@ def analyze_recording(
     replaces the recording's own; `skip_damaged`: analyse the intact rest of a damaged
     recording, gaps in the warnings; `signal_map` (a SignalMap) replaces the one attached."""
     warnings: list[str] = []
-    series, session, info = read_rig_signals(path, warnings, allow_gaps, skip_damaged,
+    raster, session, info = read_rig_signals(path, warnings, allow_gaps, skip_damaged,
                                              signal_map=signal_map, needed=NEEDED_SIGNALS)
     sources = info.pop("signal_sources")
-    missing = [s for s in RATED_SIGNALS if s not in series]
+    missing = [s for s in RATED_SIGNALS if s not in raster.columns]
     if missing:
         warnings.append(f"recording lacks {', '.join(missing)}")
     attached = info.pop("attached_files")
@@ -970,7 +1053,7 @@ def analyze_recording(
     veh = _load_vehicle(vehicle, session, warnings, attached)
     sim_frame, source = _read_sim(sim, session, veh, warnings, attached, once)
     return analyze_frames(
-        series,
+        raster,
         sim_frame,
         metadata=session,
         vehicle=veh,

@@ -17,7 +17,10 @@ from rigval.analysis.decode import (
     to_long,
     value_tables,
 )
+from rigval.analysis.pipeline import read_rig_signals
+from rigval.analysis.raster import StreamRaster
 from rigval.base.errors import RigvalError
+from rigval.base.signals import BY_NAME
 
 DATA = Path(__file__).parent / "data"
 RIG_DBC = Path(__file__).resolve().parents[2] / "acquisition" / "dbc" / "rig.dbc"
@@ -213,7 +216,6 @@ def _out_of_order(frames: RawFrames, block: int) -> RawFrames:
 
 @pytest.mark.parametrize("group_frames", [700, 10**9])
 def test_grouped_decode_equals_decoding_at_once(tmp_path, monkeypatch, group_frames):
-    from rigval.acquisition.session_files import open_session
     from rigval.analysis import decode
 
     monkeypatch.setattr(decode, "GROUP_FRAMES", group_frames)  # blocks of 500: 2 per group
@@ -226,10 +228,17 @@ def test_grouped_decode_equals_decoding_at_once(tmp_path, monkeypatch, group_fra
     assert from_file.keys() == in_memory.keys()
     for name, df in in_memory.items():
         pd.testing.assert_frame_equal(from_file[name], df)
-    per_bus, n = decode.canonical_recording(open_session(path), {"can0": db})
-    want = canonical_series(in_memory, db)
-    assert n == sum(len(df) for df in in_memory.values())
-    assert per_bus["can0"].keys() == want.keys() and want
-    for name, (t, y) in want.items():
-        np.testing.assert_array_equal(per_bus["can0"][name][0], t)
-        np.testing.assert_array_equal(per_bus["can0"][name][1], y)
+    # the analysis' raster, decoded slice by slice (here out of order: decoded again in one
+    # slice), equals the raster of the in-memory decode's canonical samples
+    rig, _, info = read_rig_signals(path, [])
+    want = canonical_series(in_memory, db, "timestamp_ns")
+    stream = StreamRaster({name: BY_NAME[name].kind for name in want})
+    for name, (ts, y) in want.items():
+        stream.add(name, ts, y)
+    expected = stream.finish()
+    assert info["decoded_frames"] == sum(len(df) for df in in_memory.values())
+    assert rig.columns.keys() == expected.columns.keys() and want
+    np.testing.assert_array_equal(rig.time_s, expected.time_s)
+    for name, values in expected.columns.items():
+        np.testing.assert_array_equal(rig.columns[name], values)
+        assert rig.samples[name] == want[name][0].size

@@ -10,7 +10,8 @@ import pytest
 from rigval.acquisition.interchange.export_frames import write_frames
 from rigval.acquisition.recording_reader import read_attachments
 from rigval.acquisition.signal_map import load_signal_map, parse_signal_map
-from rigval.analysis.pipeline import read_rig_signals
+from rigval.analysis.decode import CanonicalGroups
+from rigval.analysis.pipeline import open_rig_session, read_rig_signals
 from rigval.base.errors import RigvalError
 from rigval.cli.main import main
 from tests.acquisition.supplier_rig import (
@@ -20,6 +21,18 @@ from tests.acquisition.supplier_rig import (
     supplier_frames,
     write_files,
 )
+
+
+def native_signals(rec, signal_map=None) -> dict:
+    """The canonical samples as decoded (not rastered), times from the first of them."""
+    rig = open_rig_session(rec, [], signal_map=signal_map)
+    parts: dict = {}
+    for pieces in CanonicalGroups(rig.files, rig.dbcs, rig.resolved):
+        for _, name, ts, y in pieces:
+            parts.setdefault(name, []).append((ts, y))
+    t0 = min(int(p[0][0].min()) for p in parts.values())
+    return {name: ((np.concatenate([ts for ts, _ in p]) - t0) / 1e9,
+                   np.concatenate([y for _, y in p])) for name, p in parts.items()}
 
 
 def _import(tmp_path, *extra, frames=None, name="rec.mcap"):
@@ -35,7 +48,8 @@ def _import(tmp_path, *extra, frames=None, name="rec.mcap"):
 def test_import_attaches_the_map_and_analyze_converts_to_canonical_units(tmp_path, capsys):
     rec, smap = _import(tmp_path, "--signal-map", str(tmp_path / "signal-map.toml"))
     assert read_attachments(rec)["signal-map.toml"].decode() == SIGNAL_MAP
-    series, _, info = read_rig_signals(rec, [])
+    series = native_signals(rec)
+    _, _, info = read_rig_signals(rec, [])
     for name, want in hand_converted().items():
         t, y = series[name]
         np.testing.assert_allclose(y, want, rtol=1e-12, atol=1e-9, err_msg=name)
@@ -67,8 +81,9 @@ def test_an_explicit_map_wins_over_the_attached_one(tmp_path):
     rec, _ = _import(tmp_path, "--signal-map", str(tmp_path / "signal-map.toml"))
     other = tmp_path / "other.toml"
     other.write_text(SIGNAL_MAP.replace("scale = -1", "scale = 2"), encoding="utf-8")
-    attached, _, _ = read_rig_signals(rec, [])
-    explicit, _, info = read_rig_signals(rec, [], signal_map=load_signal_map(other))
+    attached = native_signals(rec)
+    explicit = native_signals(rec, load_signal_map(other))
+    _, _, info = read_rig_signals(rec, [], signal_map=load_signal_map(other))
     np.testing.assert_allclose(explicit["dc_current_a"][1], -2 * attached["dc_current_a"][1])
     assert info["signal_map"] == str(other)
 
@@ -131,5 +146,5 @@ def test_a_dbc_unit_that_does_not_convert_is_an_error_and_unit_overrides_it(tmp_
     # the supplier's unit string is wrong: `unit` corrects it (here: mA read as A)
     smap = parse_signal_map('[signals]\nmotor_speed_rpm = "INV_Mech.n_Mot"\n'
                             'dc_current_a = {signal = "INV_Elec.I_DC", unit = "A"}\n', "m.toml")
-    series, _, _ = read_rig_signals(rec, [], signal_map=smap)
+    series = native_signals(rec, smap)
     np.testing.assert_allclose(series["dc_current_a"][1], -hand_converted()["dc_current_a"] * 1000)
