@@ -494,9 +494,13 @@ def read_attachments(path: str | Path) -> dict[str, bytes]:
 
 def read_bus_config(path: str | Path) -> dict[str, dict[str, str]]:
     """Bus name -> its configuration record (interface, channel, bitrate, fd, dbc, ...)."""
-    return {name.removeprefix(BUS_METADATA_PREFIX): meta
-            for name, meta in read_metadata(path).items()
-            if name.startswith(BUS_METADATA_PREFIX)}
+    return bus_config(scan(path))
+
+
+def bus_config(index: RecordingIndex) -> dict[str, dict[str, str]]:
+    """`read_bus_config` of a scanned recording."""
+    return {m.name.removeprefix(BUS_METADATA_PREFIX): dict(m.metadata)
+            for m in index.metadata if m.name.startswith(BUS_METADATA_PREFIX)}
 
 
 @functools.lru_cache(maxsize=16)

@@ -4,7 +4,7 @@ Paths (files, directories) -> sessions: the files grouped by the `session_id` th
 writes (`rigval.acquisition.rotation`), each session's segments ordered by their `segment`
 number and checked for continuity (a missing segment is named by the `previous_file` of the
 one after it). A session is then read segment after segment with the reader's own functions:
-`iter_blocks` holds a few chunks at a time, `iter_frames` one segment.
+`iter_blocks` holds a few chunks at a time, `iter_frames` merges them into time order.
 """
 
 import re
@@ -19,6 +19,7 @@ from rigval.acquisition.raw_frames import RawFrames
 from rigval.acquisition.recording_damage import damage_lines, damage_summary
 from rigval.acquisition.recording_format import SESSION_METADATA, DecodedBlock
 from rigval.acquisition.rotation import PREVIOUS_FILE_KEY, SEGMENT_KEY, SESSION_ID_KEY
+from rigval.acquisition.time_order import block_counts, merge_blocks
 from rigval.base.errors import RigvalError
 
 RECORDING_SUFFIX = ".mcap"
@@ -119,10 +120,13 @@ class SessionFiles:
             yield from reader.iter_blocks(s.path, bus, s.index)
 
     def iter_frames(self, bus: str | list[str] | None = None) -> Iterator[RawFrames]:
-        """The raw frames of each segment in turn (time-sorted within it; a block never
-        spans two files, so the parts follow each other in time)."""
-        for s in self.segments:
-            yield reader.read_raw(s.path, bus, index=s.index)
+        """The raw frames of the whole session (of `bus`, if given) in time order, as parts
+        that follow each other in time, about a block per bus held at a time
+        (`time_order.merge_blocks`)."""
+        wanted = None if bus is None else {bus} if isinstance(bus, str) else set(bus)
+        names = [n for n in self.buses() if wanted is None or n in wanted]
+        counts = block_counts((s.index for s in self.segments), names)
+        return merge_blocks(self.iter_blocks(bus), names, counts)
 
     def damage_lines(self) -> list[str]:
         """One line per damaged chunk skipped so far (segments scanned with skip_damaged)."""

@@ -1,12 +1,17 @@
-"""`rigval replay`: put a recording's frames back on a bus with their original spacing."""
+"""`rigval replay`: put the frames of a recording or rotated session back on a bus with their
+original spacing, read as they are sent."""
 
 NAME = "replay"
-HELP = "replay a recording's raw frames onto a python-can bus (original spacing, --speed)"
+HELP = ("replay the raw frames of a recording or rotated session onto a python-can bus "
+        "(original spacing, --speed)")
 ORDER = 20
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("recording", metavar="FILE.mcap")
+    parser.add_argument("paths", nargs="+", metavar="PATH",
+                        help="recording, or a directory / the files of one rotated session")
+    parser.add_argument("--allow-gaps", action="store_true",
+                        help="replay a session with a missing segment (the gap is skipped)")
     parser.add_argument("--interface", required=True, help="python-can interface: virtual, "
                         "udp_multicast (private net namespace only), socketcan, ...")
     parser.add_argument("--channel", required=True, help="bus channel")
@@ -24,19 +29,18 @@ def run(args) -> int:
     import sys
     import threading
 
-    from rigval.acquisition.replay import load_for_replay, needs_fd, open_send_bus, send_frames
+    from rigval.acquisition.replay import ReplaySource, open_send_bus, send_frames
+    from rigval.base.errors import RigvalError
 
-    frames = load_for_replay(args.recording, args.bus, not args.no_error_frames)
     if not args.speed > 0:
-        from rigval.base.errors import RigvalError
-
         raise RigvalError(f"--speed must be > 0, got {args.speed}")
-    bus = open_send_bus(args.interface, args.channel, fd=needs_fd(frames))
+    source = ReplaySource(args.paths, args.bus, not args.no_error_frames, args.allow_gaps)
+    bus = open_send_bus(args.interface, args.channel, fd=source.needs_fd())
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     try:
-        stats = send_frames(bus, frames, speed=args.speed, loop=args.loop, stop=stop,
+        stats = send_frames(bus, source, speed=args.speed, loop=args.loop, stop=stop,
                             status=not args.quiet, label="rigval replay")
     finally:
         bus.shutdown()

@@ -12,7 +12,7 @@ from rigval.acquisition.interchange.messages import to_messages
 from rigval.acquisition.raw_frames import RawFrames
 from rigval.acquisition.recording_reader import read_raw
 from rigval.acquisition.recording_writer import write_recording
-from rigval.acquisition.replay import load_for_replay, send_frames
+from rigval.acquisition.replay import ReplaySource, send_frames
 from rigval.acquisition.virtual_rig.live import log_virtual
 from rigval.cli.main import main
 from tests.acquisition.format_suite import assert_frames_equal, random_frames
@@ -89,7 +89,7 @@ def test_loop_starts_over_until_stopped():
 
 
 def test_bus_selects_one_bus(rig_recording):
-    frames = load_for_replay(rig_recording, "dyno")
+    frames = RawFrames.concat(list(ReplaySource(rig_recording, "dyno")))
     assert frames.bus_names == ["dyno"] and len(frames) > 0
 
 
@@ -121,7 +121,7 @@ def test_replay_selections_keep_hardware_timestamps(tmp_path, monkeypatch):
     frames = random_frames(5000, seed=22, buses=("can0", "can1"), device=True)
     path = tmp_path / "dev.mcap"
     write_recording(path, frames, decode=False)
-    loaded = load_for_replay(path, error_frames=False)
+    loaded = RawFrames.concat(list(ReplaySource(path, error_frames=False)))
     kept = frames.take(~frames.is_error)
     assert 0 < len(kept) < len(frames)
     assert_frames_equal(loaded, kept, check_device_timestamps=True)
