@@ -139,3 +139,177 @@ def test_replay_selections_keep_hardware_timestamps(tmp_path, monkeypatch):
         bus.shutdown()
     assert stats.sent == len(kept) and len(blocks) == -(-len(kept) // replay.BLOCK_FRAMES)
     assert_frames_equal(RawFrames.concat(blocks), kept, check_device_timestamps=True)
+
+
+SESSION = FIXTURE.parent / "ece3-pt-dyno"  # a rotated session: several segments, two buses
+
+
+def _session_frames(paths) -> RawFrames:
+    """What a replay of `paths` must send: every segment read whole, in time order (stable:
+    a tie keeps file order)."""
+    from rigval.acquisition.session_files import open_session
+
+    frames = RawFrames.concat([read_raw(p) for p in open_session(paths).paths])
+    return frames.take(np.argsort(frames.timestamp_ns, kind="stable"))
+
+
+class _Capture:
+    """A bus that keeps what is sent, and calls `on_send` before each message."""
+
+    def __init__(self, on_send=None):
+        self.messages = []
+        self.on_send = on_send
+
+    def send(self, msg, timeout=None):
+        if self.on_send is not None:
+            self.on_send(self)
+        self.messages.append(msg)
+
+
+def _received(messages, bus_names=None) -> RawFrames:
+    """The Messages as RawFrames; with `bus_names`, channel = bus index (as replay sends
+    them: the virtual interface replaces the channel)."""
+    from rigval.acquisition.can_messages import frames_from_messages
+
+    frames = frames_from_messages(messages)
+    if bus_names is None:
+        return frames
+    return replace(frames, bus=np.array([m.channel for m in messages], np.uint16),
+                   bus_names=list(bus_names))
+
+
+def test_cli_replays_a_rotated_session_on_virtual_in_time_order(capsys):
+    """`rigval replay DIR/` sends every frame of every segment of both buses, in timestamp
+    order, unchanged (the virtual bus stamps frames as it receives them)."""
+    import can
+
+    want = _session_frames([SESSION])
+    assert len(set(want.bus.tolist())) == 2
+    rx = can.Bus(interface="virtual", channel="test-replay-session")
+    try:
+        assert main(["replay", str(SESSION), "--interface", "virtual", "--channel",
+                     "test-replay-session", "--speed", "1e6", "--quiet"]) == 0
+        messages = []
+        while (msg := rx.recv(0)) is not None:
+            messages.append(msg)
+    finally:
+        rx.shutdown()
+    assert f"{len(want)} frames sent (1 pass(es))" in capsys.readouterr().err
+    got = _received(messages)
+    assert_frames_equal(replace(got, timestamp_ns=want.timestamp_ns), want, check_buses=False)
+
+
+def test_session_replay_keeps_timestamps_and_buses():
+    """Sent Messages keep the recording's timestamps (the float seconds python-can carries)
+    and bus (as the channel index), frame for frame in time order."""
+    want = _session_frames([SESSION])
+    rx = _Capture()
+    stats = send_frames(rx, ReplaySource([SESSION]), speed=1e6)
+    got = _received(rx.messages, want.bus_names)
+    assert stats.sent == len(want) and stats.passes == 1
+    assert bool(np.all(np.diff(got.timestamp_ns) >= 0))
+    assert_frames_equal(got, want, timestamp_tolerance_ns=1_000)
+
+
+@pytest.mark.parametrize("layout", ["interleaved", "bus after bus"])
+def test_overlapping_blocks_of_two_buses_go_out_in_time_order(tmp_path, layout):
+    """Blocks of two buses whose time ranges overlap (the logger's layout), or one bus
+    written whole before the other: the frames still go out in timestamp order, each
+    frame once, hardware timestamps kept."""
+    from rigval.acquisition.recording_writer import RecordingWriter
+
+    frames = random_frames(6000, seed=31, buses=("pt", "dyno"), device=True)
+    path = tmp_path / "overlap.mcap"
+    per_bus = [np.array_split(np.flatnonzero(frames.bus == i), 7) for i in range(2)]
+    order = ([(b, k) for k in range(7) for b in (0, 1)] if layout == "interleaved"
+             else [(b, k) for b in (0, 1) for k in range(7)])
+    with RecordingWriter(path) as w:
+        for name in frames.bus_names:
+            w.add_bus(name, decode=False)
+        for b, k in order:
+            w.write_bus_frames(frames.bus_names[b], frames.take(per_bus[b][k]))
+    rx = _Capture()
+    parts = list(ReplaySource(path))
+    stats = send_frames(rx, parts, speed=1e9)
+    got = _received(rx.messages, frames.bus_names)
+    assert stats.sent == len(frames)
+    assert bool(np.all(np.diff(got.timestamp_ns) >= 0))
+    assert_frames_equal(got, frames, timestamp_tolerance_ns=1_000)
+    assert_frames_equal(RawFrames.concat(parts), frames, check_device_timestamps=True)
+    if layout == "interleaved":  # a block or so per bus held, not the file
+        assert len(parts) > 7
+
+
+def _count_blocks(monkeypatch) -> list[int]:
+    """Count the raw blocks the session reader hands out (one entry per block)."""
+    from rigval.acquisition import session_files
+
+    read: list[int] = []
+    original = session_files.reader.iter_blocks
+
+    def spy(*args, **kwargs):
+        for block in original(*args, **kwargs):
+            read.append(block.length.size)
+            yield block
+
+    monkeypatch.setattr(session_files.reader, "iter_blocks", spy)
+    return read
+
+
+def test_replay_reads_the_session_as_it_sends(monkeypatch):
+    """The first frame goes out after a few blocks were read, not the whole session."""
+    read = _count_blocks(monkeypatch)
+    source = ReplaySource([SESSION])
+    buses = len(source.session.buses())
+    at_first_send = []
+    rx = _Capture(lambda bus: at_first_send.append(len(read)) if not bus.messages else None)
+    stats = send_frames(rx, source, speed=1e9)
+    assert stats.sent == sum(read) and at_first_send == [at_first_send[0]]
+    assert at_first_send[0] <= 2 * buses < len(read) // 20
+
+
+def test_loop_reads_the_session_again_for_each_pass(monkeypatch):
+    """--loop: the second pass re-reads the session from its first block and sends the
+    same frames again."""
+    read = _count_blocks(monkeypatch)
+    source = ReplaySource([SESSION], bus="dyno")
+    want = RawFrames.concat(list(source))
+    blocks_per_pass = len(read)
+    read.clear()
+    stop = threading.Event()
+
+    def stop_after_two_passes(bus):
+        if len(bus.messages) == 2 * len(want) - 1:
+            stop.set()
+
+    rx = _Capture(stop_after_two_passes)
+    stats = send_frames(rx, source, speed=1e9, loop=True, stop=stop)
+    assert stats.passes == 2 and stats.sent == 2 * len(want) and len(read) == 2 * blocks_per_pass
+    first, second = (_received(rx.messages[k * len(want):(k + 1) * len(want)], ["dyno"])
+                     for k in range(2))
+    assert_frames_equal(first, want, timestamp_tolerance_ns=1_000)
+    assert_frames_equal(second, want, timestamp_tolerance_ns=1_000)
+
+
+def test_loop_needs_parts_it_can_read_again():
+    frames = random_frames(10, seed=3)
+    with pytest.raises(ValueError, match="iterate again"):
+        send_frames(_Capture(), iter([frames]), loop=True)
+
+
+def test_replay_cli_missing_segment_is_one_line_unless_allowed(tmp_path, capsys):
+    """A session with a missing segment: one line naming it, exit 2; --allow-gaps replays
+    the rest."""
+    import shutil
+
+    files = sorted(SESSION.glob("*.mcap"))
+    for f in files[:1] + files[2:]:
+        shutil.copy(f, tmp_path / f.name)
+    argv = ["replay", str(tmp_path), "--interface", "virtual", "--channel", "test-gap",
+            "--speed", "1e9", "--quiet"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert files[1].name in err and "\n" not in err
+    assert main([*argv, "--allow-gaps"]) == 0
+    want = sum(len(read_raw(f)) for f in files[:1] + files[2:])
+    assert f"{want} frames sent" in capsys.readouterr().err
