@@ -4,12 +4,11 @@
 import itertools
 import os
 from collections.abc import Iterable
-from dataclasses import replace
 from pathlib import Path
 
 import can
 
-from rigval.acquisition.interchange.formats import FORMATS, format_of, losses
+from rigval.acquisition.interchange.formats import FORMATS, FrameTally, format_of, losses
 from rigval.acquisition.interchange.messages import quiet_python_can, to_messages
 from rigval.acquisition.interchange.mf4_frames import write_mf4
 from rigval.acquisition.raw_frames import FLAG_ERROR, FLAG_FD, FLAG_REMOTE, RawFrames
@@ -40,12 +39,13 @@ def _writer(path: Path, key: str):
 
 
 def write_frames(path: str | Path, frames: RawFrames | Iterable[RawFrames], key: str) -> None:
-    """Write `frames` (or its parts one after another, e.g. a session's segments) to `path`
-    in format `key` (what the format cannot hold: `losses`). MF4 joins the parts first."""
+    """Write `frames` (or its time-sorted parts one after another, e.g. a session read
+    block by block) to `path` in format `key`, a part at a time (what the format cannot
+    hold: `losses`)."""
     path = Path(path)
     parts = [frames] if isinstance(frames, RawFrames) else frames
     if key == "mf4":
-        write_mf4(path, RawFrames.concat(list(parts)))
+        write_mf4(path, parts)
         return
     writer = _writer(path, key)
     try:
@@ -63,22 +63,22 @@ def write_frames(path: str | Path, frames: RawFrames | Iterable[RawFrames], key:
 def export_raw(recording, out: str | Path, to: str | None = None,
                bus: str | None = None) -> tuple[Path, list[str]]:
     """Export the raw frames (one bus or all) of `recording` - a file, a directory / the
-    files of one session, or an opened `SessionFiles` - written segment after segment, to
-    `out`; returns the path and what the format could not keep."""
+    files of one session, or an opened `SessionFiles` - to `out`, read and written in time
+    order a block or so at a time; returns the path and what the format could not keep."""
     out = Path(out)
     key = format_of(out, to)
     if not out.parent.is_dir():
         raise RigvalError(f"output directory does not exist: {out.parent}")
     session = open_session(recording)
-    segments = session.iter_frames(bus)
-    first = next((f for f in segments if len(f)), None)
+    blocks = session.iter_frames(bus)
+    first = next(blocks, None)
     if first is None:
         raise RigvalError(f"{session.label}: no raw frames to export")
-    counted: list[RawFrames] = []  # every part without its payload bytes: what losses counts
+    tally = FrameTally()
 
     def parts():
-        for frames in itertools.chain([first], segments):
-            counted.append(replace(frames, data=frames.data[:, :0]))
+        for frames in itertools.chain([first], blocks):
+            tally.add(frames)
             yield frames
 
     part = out.with_name(out.name + ".part" + FORMATS[key].suffix)
@@ -88,4 +88,4 @@ def export_raw(recording, out: str | Path, to: str | None = None,
     except BaseException:
         part.unlink(missing_ok=True)
         raise
-    return out, losses(RawFrames.concat(counted), key)
+    return out, losses(tally, key)

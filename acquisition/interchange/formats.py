@@ -1,10 +1,11 @@
 """What each CAN log format can hold (python-can 4.6 readers/writers, asammdf for MF4).
 
 Round trips are lossless for what a format holds (tests/acquisition/test_import_export.py
-runs the shared format suite with these flags); the rest is named in `losses()`.
+runs the shared format suite with these flags); the rest is named in `losses()`, from a
+`FrameTally` counted while the frames are written.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -47,28 +48,43 @@ def format_of(path: str | Path, given: str | None = None) -> str:
     return key
 
 
-def losses(frames: RawFrames, key: str) -> list[str]:
-    """What writing `frames` as format `key` cannot keep, one phrase each."""
+@dataclass
+class FrameTally:
+    """What `losses` needs to know of the frames written, counted part by part (no frames
+    kept): frames of each kind, frames with a device timestamp, the bus names."""
+
+    fd: int = 0
+    error: int = 0
+    remote: int = 0
+    device_timestamps: int = 0
+    bus_names: list[str] = field(default_factory=list)
+
+    def add(self, frames: RawFrames) -> None:
+        self.fd += int(np.count_nonzero(frames.flags & FLAG_FD))
+        self.error += int(np.count_nonzero(frames.flags & FLAG_ERROR))
+        self.remote += int(np.count_nonzero(frames.flags & FLAG_REMOTE))
+        dev = frames.device_timestamp_ns
+        self.device_timestamps += 0 if dev is None else int(np.count_nonzero(dev >= 0))
+        self.bus_names += [n for n in frames.bus_names if n not in self.bus_names]
+
+
+def losses(tally: FrameTally, key: str) -> list[str]:
+    """What writing the tallied frames as format `key` cannot keep, one phrase each."""
     f = FORMATS[key]
     out = []
-    n_fd = int(np.count_nonzero(frames.flags & FLAG_FD))
-    n_err = int(np.count_nonzero(frames.flags & FLAG_ERROR))
-    n_rtr = int(np.count_nonzero(frames.flags & FLAG_REMOTE))
-    if n_fd and not f.fd:
-        out.append(f"{n_fd} CAN FD frames lose their FD flags"
+    if tally.fd and not f.fd:
+        out.append(f"{tally.fd} CAN FD frames lose their FD flags"
                    + (" and are left out" if key == "trc" else ""))
-    if n_err and not f.error_frames:
-        out.append(f"{n_err} error frames lose their id and data"
+    if tally.error and not f.error_frames:
+        out.append(f"{tally.error} error frames lose their id and data"
                    + (" and are left out" if key == "trc" else ""))
-    if n_rtr and not f.remote_frames:
-        out.append(f"{n_rtr} remote frames " + ("are left out" if key == "trc"
-                                                 else "lose their DLC"))
-    dev = frames.device_timestamp_ns
-    n_dev = 0 if dev is None else int(np.count_nonzero(dev >= 0))
-    if n_dev:  # none of these formats has a second time per frame
-        out.append(f"{n_dev} frames lose their device (interface) timestamp")
-    if len(frames.bus_names) > 1 and not f.channels:
-        out.append(f"{len(frames.bus_names)} buses are merged into one")
+    if tally.remote and not f.remote_frames:
+        out.append(f"{tally.remote} remote frames " + ("are left out" if key == "trc"
+                                                       else "lose their DLC"))
+    if tally.device_timestamps:  # none of these formats has a second time per frame
+        out.append(f"{tally.device_timestamps} frames lose their device (interface) timestamp")
+    if len(tally.bus_names) > 1 and not f.channels:
+        out.append(f"{len(tally.bus_names)} buses are merged into one")
     if f.timestamp_resolution_ns > 1:
         out.append(f"timestamps are rounded to {f.timestamp_resolution_ns // 1000} us")
     if f.start_resolution_ns > 1:

@@ -256,8 +256,14 @@ def test_export_passes_hardware_timestamps_through_and_names_their_loss(
     assert frames.device_timestamp_ns is not None
     blocks = []
 
-    def spy(convert):
+    def tapped(parts):
+        for part in parts:
+            blocks.append(part)
+            yield part
+
+    def spy(convert):  # collects the RawFrames handed to it, or passed through its iterable
         def wrapped(*args):
+            args = [a if isinstance(a, RawFrames | str | Path) else tapped(a) for a in args]
             blocks.extend(a for a in args if isinstance(a, RawFrames))
             return convert(*args)
         return wrapped
@@ -274,3 +280,96 @@ def test_export_passes_hardware_timestamps_through_and_names_their_loss(
     assert_frames_equal(seen, want, check_device_timestamps=True)
     n_dev = int(np.count_nonzero(frames.device_timestamp_ns >= 0))
     assert f"{n_dev} frames lose their device (interface) timestamp" in lost
+
+
+def test_mf4_written_in_parts_equals_mf4_written_at_once(tmp_path, monkeypatch):
+    """MF4 extended batch by batch (the first batch without error or remote frames) holds
+    the same groups, samples and times as one append of everything."""
+    from asammdf import MDF
+
+    from rigval.acquisition.interchange import mf4_frames
+
+    plain = random_frames(700, seed=41, error=False, remote=False, buses=("a", "b"),
+                          min_step_ns=2_000)
+    rest = random_frames(9000, seed=42, buses=("a", "b"), min_step_ns=2_000)
+    rest.timestamp_ns += int(plain.timestamp_ns[-1] - rest.timestamp_ns[0]) + 5_000
+    frames = RawFrames.concat([plain, rest])
+    write_frames(tmp_path / "once.mf4", frames, "mf4")
+    monkeypatch.setattr(mf4_frames, "BATCH_FRAMES", 1000)
+    parts = [plain] + [rest.take(slice(lo, lo + 650)) for lo in range(0, len(rest), 650)]
+    write_frames(tmp_path / "parts.mf4", iter(parts), "mf4")
+    once, in_parts = MDF(str(tmp_path / "once.mf4")), MDF(str(tmp_path / "parts.mf4"))
+    try:
+        assert once.header.start_time == in_parts.header.start_time
+        for group in ("CAN_DataFrame", "CAN_ErrorFrame", "CAN_RemoteFrame"):
+            a, b = once.get(group), in_parts.get(group)
+            assert len(a.samples) == int(np.count_nonzero(
+                {"CAN_DataFrame": ~frames.is_error & ((frames.flags & FLAG_REMOTE) == 0),
+                 "CAN_ErrorFrame": frames.is_error,
+                 "CAN_RemoteFrame": (frames.flags & FLAG_REMOTE) != 0}[group]))
+            np.testing.assert_array_equal(b.timestamps, a.timestamps)
+            assert b.samples.dtype == a.samples.dtype
+            np.testing.assert_array_equal(b.samples, a.samples)
+    finally:
+        once.close()
+        in_parts.close()
+    back = read_can_file(tmp_path / "parts.mf4")
+    assert_frames_equal(back, read_can_file(tmp_path / "once.mf4"))
+    assert_frames_equal(back, frames, 1_000, check_buses=False)
+
+
+SESSION = FIXTURE.parent / "ece3-pt-dyno"  # a rotated session: several segments, two buses
+
+
+@pytest.mark.parametrize("key", ["blf", "mf4"])
+def test_export_of_a_rotated_session_streams_in_time_order(tmp_path, monkeypatch, key):
+    """A session of several segments and two buses exports in timestamp order, every frame
+    once, handed to the writer in parts of about a block, not a segment."""
+    from rigval.acquisition.session_files import open_session
+
+    session = open_session([SESSION])
+    want = RawFrames.concat([read_raw(p) for p in session.paths])
+    want = want.take(np.argsort(want.timestamp_ns, kind="stable"))
+    segment = min(len(read_raw(p)) for p in session.paths)
+    parts = []
+    original = export_frames.write_frames
+
+    def spy(path, frames, fmt):
+        def tapped():
+            for part in frames:
+                parts.append(len(part))
+                yield part
+        return original(path, tapped(), fmt)
+
+    monkeypatch.setattr(export_frames, "write_frames", spy)
+    out, _ = export_raw([SESSION], tmp_path / f"s.{key}")
+    back = read_can_file(out)
+    assert bool(np.all(np.diff(back.timestamp_ns) >= 0))
+    np.testing.assert_array_equal(back.bus, want.bus)
+    assert_frames_equal(back, want, 1_000, check_buses=False)
+    assert sum(parts) == len(want) and max(parts) < segment // 10
+
+
+def test_losses_counted_in_parts_name_what_the_format_cannot_keep():
+    """The tally of a session's parts counts as the whole would: FD, error and remote
+    frames, device timestamps and buses, in the notes of a format that cannot hold them."""
+    from rigval.acquisition.interchange.formats import FrameTally, losses
+
+    frames = random_frames(3000, seed=43, buses=("pt", "dyno"), device=True)
+    tally = FrameTally()
+    for lo in range(0, len(frames), 400):
+        tally.add(frames.take(slice(lo, lo + 400)))
+    n_fd = int(frames.is_fd.sum())
+    n_err = int(frames.is_error.sum())
+    n_rtr = int(np.count_nonzero(frames.flags & FLAG_REMOTE))
+    n_dev = int(np.count_nonzero(frames.device_timestamp_ns >= 0))
+    assert losses(tally, "csv") == [
+        f"{n_fd} CAN FD frames lose their FD flags",
+        f"{n_dev} frames lose their device (interface) timestamp",
+        "2 buses are merged into one"]
+    assert losses(tally, "trc") == [
+        f"{n_fd} CAN FD frames lose their FD flags and are left out",
+        f"{n_err} error frames lose their id and data and are left out",
+        f"{n_rtr} remote frames are left out",
+        f"{n_dev} frames lose their device (interface) timestamp",
+        "timestamps are rounded to 1 us"]
