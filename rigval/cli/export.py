@@ -10,6 +10,8 @@ ORDER = 41
 def add_arguments(parser) -> None:
     parser.add_argument("recording", nargs="+", metavar="PATH",
                         help="recording, or a directory / the files of one rotated session")
+    parser.add_argument("--allow-gaps", action="store_true",
+                        help="export a session with a missing segment (the gap is noted)")
     parser.add_argument("-o", "--out", required=True, metavar="OUT",
                         help="output file (format from --to or the suffix)")
     what = parser.add_mutually_exclusive_group()
@@ -37,7 +39,8 @@ def run(args) -> int:
 
     if args.raster is not None and not args.signals:
         raise RigvalError("--raster applies to --signals only")
-    session = open_session(args.recording, skip_damaged=args.skip_damaged)
+    session = open_session(args.recording, allow_gaps=args.allow_gaps,
+                           skip_damaged=args.skip_damaged)
     if args.signals:
         from rigval.acquisition.signal_map import load_signal_map
         from rigval.analysis.export_signals import export_signals
@@ -56,6 +59,7 @@ def run(args) -> int:
         out, lost = export_raw(session, args.out, args.to, args.bus)
         sys.stderr.write(f"rigval export: raw frames -> {out}\n")
         notes = [f"{item} (format limit)" for item in lost]
+    notes += session.gap_warnings()
     notes += [f"skipped damaged {line}" for line in session.damage_lines()]
     for note in notes:
         sys.stderr.write(f"rigval export: note: {note}\n")

@@ -36,6 +36,8 @@ def run(args) -> int:
         raise RigvalError(f"--speed must be > 0, got {args.speed}")
     source = ReplaySource(args.paths, args.bus, not args.no_error_frames, args.allow_gaps)
     bus = open_send_bus(args.interface, args.channel, fd=source.needs_fd())
+    for warning in source.session.gap_warnings():
+        sys.stderr.write(f"rigval replay: note: {warning}\n")
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())

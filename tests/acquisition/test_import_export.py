@@ -373,3 +373,23 @@ def test_losses_counted_in_parts_name_what_the_format_cannot_keep():
         f"{n_rtr} remote frames are left out",
         f"{n_dev} frames lose their device (interface) timestamp",
         "timestamps are rounded to 1 us"]
+
+
+def test_cli_export_of_a_session_with_a_missing_segment(tmp_path, capsys):
+    """A missing segment: one line naming it, exit 2, nothing written; --allow-gaps exports
+    the rest and notes the gap."""
+    import shutil
+
+    files = sorted(SESSION.glob("*.mcap"))
+    kept = files[:1] + files[2:]
+    for f in kept:
+        shutil.copy(f, tmp_path / f.name)
+    out = tmp_path / "out" / "s.blf"
+    out.parent.mkdir()
+    argv = ["export", str(tmp_path), "--to", "blf", "-o", str(out)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert files[1].name in err and "\n" not in err and not out.exists()
+    assert main([*argv, "--allow-gaps"]) == 0
+    assert f"note: segment file {files[1].name} is missing" in capsys.readouterr().err
+    assert len(read_can_file(out)) == sum(len(read_raw(f)) for f in kept)

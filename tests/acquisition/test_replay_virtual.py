@@ -312,4 +312,5 @@ def test_replay_cli_missing_segment_is_one_line_unless_allowed(tmp_path, capsys)
     assert files[1].name in err and "\n" not in err
     assert main([*argv, "--allow-gaps"]) == 0
     want = sum(len(read_raw(f)) for f in files[:1] + files[2:])
-    assert f"{want} frames sent" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert f"{want} frames sent" in err and f"segment file {files[1].name} is missing" in err
