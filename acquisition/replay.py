@@ -1,8 +1,10 @@
 """Put frames back on a python-can bus with their original spacing (`rigval replay`), and
 the paced sender the live virtual rig uses.
 
-Frame i is due `(t_i - t_0) / speed` after the start; the sender sleeps until the next frame
-is due and sends every frame that is due in one go, so pacing errors do not accumulate.
+Frame i is due `(t_i - t_0) / speed` after the start, t_0 the first frame of the whole
+recording or session (one clock across its parts, blocks and segments); the sender sleeps
+until the next frame is due and sends every frame that is due in one go, so pacing errors do
+not accumulate. The frames are read part by part as they are sent (`ReplaySource`), and
 python-can Messages are built a block at a time just ahead of sending.
 """
 
@@ -127,12 +129,12 @@ class _Clock:
         self.last_ns = int(timestamp_ns[-1])
         return self.start + self.recording_s(timestamp_ns) / self.speed
 
-    def recording_s(self, timestamp_ns: np.ndarray) -> np.ndarray:
+    def recording_s(self, timestamp_ns):
         """Seconds of recording since the pass's first frame."""
         return (timestamp_ns - self.first_ns) / 1e9
 
     def next_pass(self) -> None:
-        self.start += float(self.recording_s(np.array(self.last_ns))) / self.speed + self.gap_s
+        self.start += (self.last_ns - self.first_ns) / 1e9 / self.speed + self.gap_s
         self.first_ns = None
 
 

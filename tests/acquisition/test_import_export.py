@@ -10,15 +10,15 @@ import pytest
 
 from rigval.acquisition.interchange import export_frames
 from rigval.acquisition.interchange.export_frames import export_raw, write_frames
-from rigval.analysis.export_signals import export_signals
 from rigval.acquisition.interchange.formats import FORMATS
 from rigval.acquisition.interchange.import_frames import import_file, read_can_file
 from rigval.acquisition.raw_frames import FLAG_ERROR, FLAG_FD, FLAG_REMOTE, RawFrames
 from rigval.acquisition.recording_reader import read_attachments, read_bus_config, read_raw
 from rigval.acquisition.recording_writer import write_recording
 from rigval.analysis.decode import decode_recording
-from rigval.cli.main import main
+from rigval.analysis.export_signals import export_signals
 from rigval.base.errors import RigvalError
+from rigval.cli.main import main
 from tests.acquisition.format_suite import FormatRoundTrip, assert_frames_equal, random_frames
 
 FIXTURE = Path(__file__).resolve().parents[2] / "recordings" / "nedc-economic.mcap"
