@@ -10,31 +10,51 @@ rigval.acquisition.signal_map). It lives in the analysis because it resamples
 """
 
 import os
+from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from rigval.acquisition import signal_decoder
+from rigval.acquisition.raw_frames import RawFrames
 from rigval.acquisition.session_files import open_session
 from rigval.acquisition.signal_decoder import signal_kind
-from rigval.acquisition.signal_map import SignalMap, attached_signal_map, resolve_signals
-from rigval.analysis.align import resample_signal
-from rigval.analysis.decode import decode_recording
+from rigval.acquisition.signal_map import SignalMap, SignalSource, attached_signal_map, resolve_signals
+from rigval.analysis.decode import GROUP_FRAMES
+from rigval.analysis.raster import OutOfOrder, Raster, StreamRaster
 from rigval.base.errors import RigvalError
 
 SUFFIXES = (".parquet", ".csv")
+LONG_COLUMNS = ["timestamp_ns", "time_s", "signal", "value"]
 
 
-def signal_series(recording, names: str = "dbc", bus: str | None = None,
-                  signal_map: SignalMap | None = None
-                  ) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, str]]:
-    """Column name -> (timestamp_ns, time_s, values, kind) of every decoded signal of a
-    recording (a file, a directory / the files of one session, or an opened SessionFiles);
-    with canonical names, mapped signals are converted to the canonical unit (`signal_map`
-    wins over the recording's attached map)."""
+@dataclass(frozen=True)
+class Column:
+    """One exported signal: where it is decoded from, its column name and how it resamples."""
+
+    bus: str
+    message: str
+    signal: str
+    name: str
+    kind: str
+    source: SignalSource | None  # canonical unit conversion, with canonical names
+
+
+@dataclass(frozen=True)
+class ExportSummary:
+    rows: int
+    signals: int  # columns with at least one sample
+
+
+def signal_columns(session, names: str = "dbc", bus: str | None = None,
+                   signal_map: SignalMap | None = None) -> list[Column]:
+    """Every DBC signal of the session's buses (or of `bus`) as a column: `Message.Signal`,
+    or its canonical name where it has one (`signal_map` wins over the attached map);
+    prefixed `bus.` when several buses are exported."""
     if names not in ("dbc", "canonical"):
         raise RigvalError(f"names must be 'dbc' or 'canonical', got {names!r}")
-    session = open_session(recording)
     dbcs = session.bus_dbcs()
     if not dbcs:
         raise RigvalError(f"{session.label}: no DBC attached, nothing to decode (use rigval "
@@ -44,72 +64,172 @@ def signal_series(recording, names: str = "dbc", bus: str | None = None,
     resolved = {}
     if names == "canonical":
         resolved = resolve_signals(dbcs, signal_map or attached_signal_map(session.first_index))
-    out = {}
+    out = []
     for bus_name, db in dbcs.items():
         if bus is not None and bus_name != bus:
             continue
-        decoded = decode_recording(session, bus=bus_name, db=db)
         canon = resolved.get(bus_name, {})
         prefix = f"{bus_name}." if len(dbcs) > 1 and bus is None else ""
         for message in db.messages:
-            df = decoded.get(message.name)
-            if df is None or df.empty:
-                continue
             for sig in message.signals:
-                y = df[sig.name].to_numpy(dtype=np.float64, na_value=np.nan)
-                ok = np.isfinite(y)
-                name, values = f"{message.name}.{sig.name}", y[ok]
                 source = canon.get((message.name, sig.name))
-                if source is not None:
-                    name, values = source.canonical, source.apply(values)
-                out[prefix + name] = (df["timestamp_ns"].to_numpy()[ok],
-                                      df["time_s"].to_numpy()[ok], values, signal_kind(sig))
-    if not out:
-        raise RigvalError(f"{session.label}: no frame matches the attached DBC")
+                name = source.canonical if source is not None else f"{message.name}.{sig.name}"
+                out.append(Column(bus_name, message.name, sig.name, prefix + name,
+                                  signal_kind(sig), source))
     return out
 
 
-def signals_long(series) -> pd.DataFrame:
-    """One row per sample, time-sorted: timestamp_ns, time_s, signal, value."""
-    parts = [pd.DataFrame({"timestamp_ns": ts, "time_s": t, "signal": name, "value": y})
-             for name, (ts, t, y, _) in series.items()]
-    df = pd.concat(parts, ignore_index=True)
-    df["signal"] = df["signal"].astype("category")
+def _slices(session, group_frames: int) -> Iterator[RawFrames]:
+    """The session's raw frames (every bus) in time order, about group_frames at a time."""
+    held, n = [], 0
+    for part in session.iter_frames():
+        held.append(part)
+        n += len(part)
+        if n >= group_frames:
+            yield RawFrames.concat(held)
+            held, n = [], 0
+    if held:
+        yield RawFrames.concat(held)
+
+
+def _samples(session, columns: list[Column], group_frames: int = GROUP_FRAMES
+             ) -> Iterator[tuple[int, int, list[tuple[Column, np.ndarray, np.ndarray]]]]:
+    """Per time-ordered slice of the session: its first and last frame times, and (column,
+    timestamp_ns, values) of each column's samples in it."""
+    dbcs = session.bus_dbcs()
+    by_bus: dict[str, list[Column]] = {}
+    for c in columns:
+        by_bus.setdefault(c.bus, []).append(c)
+    several = len(session.buses()) > 1
+    for frames in _slices(session, group_frames):
+        out = []
+        for bus, cols in by_bus.items():
+            decoded = signal_decoder.decode_frames(frames, dbcs[bus],
+                                                   bus=bus if several else None)
+            for c in cols:
+                m = decoded.get(c.message)
+                if m is None:
+                    continue
+                y = m.floats(c.signal)
+                ok = np.isfinite(y)
+                if ok.any():
+                    values = c.source.apply(y[ok]) if c.source is not None else y[ok]
+                    out.append((c, m.timestamp_ns[ok], values))
+        yield int(frames.timestamp_ns[0]), int(frames.timestamp_ns[-1]), out
+
+
+class _TableWriter:
+    """Rows appended to a .parquet (row groups) or .csv file as they come."""
+
+    def __init__(self, path: Path, parquet: bool):
+        self.path, self.parquet = path, parquet
+        self._writer = None
+        self.rows = 0
+
+    def write(self, df: pd.DataFrame) -> None:
+        if self.parquet:
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+
+            table = pa.Table.from_pandas(df, preserve_index=False)
+            if self._writer is None:
+                self._writer = pq.ParquetWriter(self.path, table.schema)
+            self._writer.write_table(table)
+        else:
+            df.to_csv(self.path, mode="a" if self.rows else "w", header=not self.rows,
+                      index=False)
+        self.rows += len(df)
+
+    def close(self) -> None:
+        if self._writer is not None:
+            self._writer.close()
+
+
+def _long_rows(samples, first_ns: int, categories: list[str]) -> pd.DataFrame:
+    parts = [pd.DataFrame({"timestamp_ns": ts, "signal": c.name, "value": y})
+             for c, ts, y in samples]
+    df = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(
+        {"timestamp_ns": np.empty(0, np.int64), "signal": [], "value": np.empty(0)})
+    df["signal"] = pd.Categorical(df["signal"], categories=categories)
+    df.insert(1, "time_s", (df["timestamp_ns"].to_numpy() - first_ns) / 1e9)
     return df.sort_values(["timestamp_ns", "signal"], kind="stable", ignore_index=True)
 
 
-def signals_wide(series, raster_s: float) -> pd.DataFrame:
-    """One row per raster time (from the first sample), one column per signal."""
-    if not (raster_s > 0 and np.isfinite(raster_s)):
-        raise RigvalError(f"--raster must be > 0 s, got {raster_s}")
-    end = max(float(t[-1]) for _, t, _, _ in series.values())
-    grid = np.arange(0.0, end + 0.5 * raster_s, raster_s)
-    columns = {"time_s": grid}
-    for name, (_, t, y, kind) in series.items():
-        columns[name] = resample_signal(t, y, grid, kind)
-    return pd.DataFrame(columns)
+def _write_long(session, columns: list[Column], writer: _TableWriter) -> int:
+    """One row per sample, time-sorted, slice by slice; rows at a slice's last frame time
+    wait for the next slice (frames of that same time may follow). Returns the signals."""
+    categories = sorted({c.name for c in columns})
+    seen: set[str] = set()
+    first_ns, carry = None, None
+    for start_ns, last_ns, samples in _samples(session, columns):
+        first_ns = start_ns if first_ns is None else first_ns  # time_s: from the first frame
+        seen.update(c.name for c, _, _ in samples)
+        rows = _long_rows(samples, first_ns, categories)
+        if carry is not None:
+            rows = pd.concat([carry, rows], ignore_index=True).sort_values(
+                ["timestamp_ns", "signal"], kind="stable", ignore_index=True)
+        later = rows["timestamp_ns"].to_numpy() >= last_ns
+        carry = rows[later]
+        writer.write(rows[~later])
+    if carry is not None and len(carry):
+        writer.write(carry.reset_index(drop=True))
+    return len(seen)
+
+
+def _raster(session, columns: list[Column], raster_s: float, group_frames: int) -> Raster:
+    """The columns on the raster from the session's first frame."""
+    stream = None
+    for start_ns, _, samples in _samples(session, columns, group_frames):
+        stream = stream or StreamRaster({c.name: c.kind for c in columns}, dt_s=raster_s,
+                                        origin=start_ns)
+        for c, ts, y in samples:
+            stream.add(c.name, ts, y)
+    if stream is None:
+        raise RigvalError(f"{session.label}: no frames to export")
+    return stream.finish()
+
+
+def _write_wide(session, columns: list[Column], raster_s: float, writer: _TableWriter) -> int:
+    """One row per raster time from the session's first frame, one column per signal
+    (rastered while decoding; a session whose samples come back in time: in one slice)."""
+    try:
+        raster = _raster(session, columns, raster_s, GROUP_FRAMES)
+    except OutOfOrder:
+        raster = _raster(session, columns, raster_s, 2**62)
+    names = [n for n in dict.fromkeys(c.name for c in columns) if raster.samples.get(n)]
+    writer.write(pd.DataFrame({"time_s": raster.time_s} | {n: raster.columns[n] for n in names}))
+    return len(names)
 
 
 def export_signals(recording, out: str | Path, raster_s: float | None = None,
                    names: str = "dbc", bus: str | None = None,
-                   signal_map: SignalMap | None = None) -> tuple[Path, pd.DataFrame]:
-    """Write the decoded signals of `recording` (as `signal_series` takes it) to `out`
-    (.parquet or .csv), atomically."""
+                   signal_map: SignalMap | None = None) -> tuple[Path, ExportSummary]:
+    """Write the decoded signals of `recording` (a file, a directory / the files of one
+    session, or an opened SessionFiles) to `out` (.parquet or .csv), atomically, decoding
+    a slice of the session at a time: memory follows a slice (long) or the raster (wide)."""
     out = Path(out)
     if out.suffix.lower() not in SUFFIXES:
         raise RigvalError(f"{out}: signals export writes .parquet or .csv")
     if not out.parent.is_dir():
         raise RigvalError(f"output directory does not exist: {out.parent}")
-    series = signal_series(recording, names, bus, signal_map)
-    df = signals_long(series) if raster_s is None else signals_wide(series, raster_s)
+    if raster_s is not None and not (raster_s > 0 and np.isfinite(raster_s)):
+        raise RigvalError(f"--raster must be > 0 s, got {raster_s}")
+    session = open_session(recording)
+    columns = signal_columns(session, names, bus, signal_map)
     part = out.with_name(out.name + ".part")
+    writer = _TableWriter(part, out.suffix.lower() == ".parquet")
     try:
-        if out.suffix.lower() == ".parquet":
-            df.to_parquet(part, index=False)
-        else:
-            df.to_csv(part, index=False)
+        try:
+            if raster_s is None:
+                signals = _write_long(session, columns, writer)
+            else:
+                signals = _write_wide(session, columns, raster_s, writer)
+        finally:
+            writer.close()
+        if not signals:
+            raise RigvalError(f"{session.label}: no frame matches the attached DBC")
         os.replace(part, out)
     except BaseException:
         part.unlink(missing_ok=True)
         raise
-    return out, df
+    return out, ExportSummary(writer.rows, signals)

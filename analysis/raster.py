@@ -123,10 +123,11 @@ class StreamRaster:
     caller starts after a first slice of every source has come in."""
 
     def __init__(self, kinds: dict[Hashable, str] | None = None, *, dt_s: float = align.RASTER_DT_S,
-                 max_gap_s: float = align.MAX_GAP_S, ns: bool = True):
+                 max_gap_s: float = align.MAX_GAP_S, ns: bool = True,
+                 origin: float | int | None = None):
         self.kinds = kinds or {}
         self.dt_s, self.max_gap_s, self.ns = dt_s, max_gap_s, ns
-        self.origin: float | int | None = None
+        self.origin = origin  # given: no pieces held
         self._held: list[tuple[Hashable, np.ndarray, np.ndarray]] = []
         self._signals: dict[Hashable, _Signal] = {}
 

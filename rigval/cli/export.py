@@ -45,10 +45,10 @@ def run(args) -> int:
         from rigval.acquisition.signal_map import load_signal_map
         from rigval.analysis.export_signals import export_signals
 
-        out, df = export_signals(session, args.out, args.raster, args.names, args.bus,
-                                 load_signal_map(args.signal_map))
-        shape = (f"{len(df)} rows x {df.shape[1] - 1} signals" if args.raster
-                 else f"{len(df)} samples of {df['signal'].nunique()} signals")
+        out, done = export_signals(session, args.out, args.raster, args.names, args.bus,
+                                   load_signal_map(args.signal_map))
+        shape = (f"{done.rows} rows x {done.signals} signals" if args.raster
+                 else f"{done.rows} samples of {done.signals} signals")
         sys.stderr.write(f"rigval export: {shape} -> {out}\n")
         notes = []
     else:

@@ -21,6 +21,8 @@ from rigval.base.errors import RigvalError
 from rigval.cli.main import main
 from tests.acquisition.format_suite import FormatRoundTrip, assert_frames_equal, random_frames
 
+RECORDINGS = Path(__file__).resolve().parents[2] / "recordings"
+
 FIXTURE = Path(__file__).resolve().parents[2] / "recordings" / "nedc-economic.mcap"
 
 
@@ -124,13 +126,15 @@ def test_import_relative_timestamps_use_start_time(tmp_path):
 
 def test_signals_long_and_wide(tmp_path, fixture_slice):
     path, _ = fixture_slice
-    out, long = export_signals(path, tmp_path / "s.parquet")
+    out, done = export_signals(path, tmp_path / "s.parquet")
+    long = pd.read_parquet(out)
     assert list(long.columns) == ["timestamp_ns", "time_s", "signal", "value"]
     assert "MCU_Power.DcVoltage" in set(long["signal"])
-    back = pd.read_parquet(out)
-    assert len(back) == len(long)
-    out, wide = export_signals(path, tmp_path / "w.csv", raster_s=0.1, names="canonical")
+    assert done.rows == len(long) and done.signals == long["signal"].nunique()
+    out, done = export_signals(path, tmp_path / "w.csv", raster_s=0.1, names="canonical")
+    wide = pd.read_csv(out)
     assert {"time_s", "dc_voltage_v", "gear", "MCU_Status.MCU_Counter"} <= set(wide.columns)
+    assert (done.rows, done.signals) == (len(wide), wide.shape[1] - 1)
     np.testing.assert_allclose(np.diff(wide["time_s"]), 0.1)
     v = long[long["signal"] == "MCU_Power.DcVoltage"]
     t = wide["time_s"].to_numpy()[5:50]
@@ -139,7 +143,38 @@ def test_signals_long_and_wide(tmp_path, fixture_slice):
     gear = long[long["signal"] == "TCU_Status.Gear"]
     held = gear["value"].to_numpy()[np.searchsorted(gear["time_s"], t + 1e-4, "right") - 1]
     np.testing.assert_array_equal(wide["gear"].to_numpy()[5:50], held)
-    assert pd.read_csv(out).shape == wide.shape
+
+
+@pytest.mark.parametrize("group_frames", [997, 10**9])
+def test_signals_export_in_slices_equals_decoding_at_once(tmp_path, monkeypatch, group_frames):
+    """The session (4 segments, 2 buses) exported a slice at a time gives what decoding it
+    whole gives: every sample, in (timestamp, signal) order; the raster of each whole signal."""
+    from rigval.acquisition.session_files import open_session
+    from rigval.analysis import align
+    from rigval.analysis import export_signals as es
+
+    monkeypatch.setattr(es, "GROUP_FRAMES", group_frames)
+    session = RECORDINGS / "ece3-pt-dyno"
+    out, _ = export_signals(session, tmp_path / "s.parquet")
+    got = pd.read_parquet(out)
+    decoded = decode_recording(open_session(session))
+    parts = [pd.DataFrame({"timestamp_ns": df["timestamp_ns"], "time_s": df["time_s"],
+                           "signal": f"{key.replace('/', '.')}.{sig}",
+                           "value": df[sig].to_numpy(dtype=float, na_value=np.nan)})
+             for key, df in decoded.items() for sig in df.columns[2:]]
+    want = pd.concat(parts, ignore_index=True).dropna(subset=["value"])
+    want = want.sort_values(["timestamp_ns", "signal"], kind="stable", ignore_index=True)
+    pd.testing.assert_frame_equal(got.astype({"signal": str}), want, check_dtype=False)
+
+    out, _ = export_signals(session, tmp_path / "w.parquet", raster_s=0.5)
+    wide = pd.read_parquet(out)
+    grid = wide["time_s"].to_numpy()
+    np.testing.assert_array_equal(grid, np.arange(grid.size) * 0.5)
+    for name in ("pt.MCU_Power.DcVoltage", "dyno.DYNO_Shaft.HalfshaftTorque"):
+        w = want[want["signal"] == name]
+        np.testing.assert_array_equal(
+            wide[name].to_numpy(),
+            align.resample_signal(w["time_s"].to_numpy(), w["value"].to_numpy(), grid, "float"))
 
 
 def test_foreign_file_is_a_one_line_error(tmp_path):
