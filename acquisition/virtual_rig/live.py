@@ -1,7 +1,12 @@
-"""The virtual rig and the logger in one process on python-can's `virtual` bus: nothing
-touches the network. Used by `rigval demo` and the tests that log a live rig or a replay.
+"""The live virtual rig: its traffic sent paced on python-can buses as it is generated
+(`send_traffic`), and the rig and the logger in one process on python-can's `virtual` bus:
+nothing touches the network. Used by `rigval rig`, `rigval demo` and the tests that log a
+live rig or a replay.
 """
 
+import math
+import queue
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -16,9 +21,82 @@ from rigval.acquisition.logger import LoggingSession, SessionOptions
 from rigval.acquisition.replay import SendStats, send_frames
 from rigval.acquisition.rig_profile import BusConfig
 from rigval.acquisition.virtual_rig.session import BUS_NAME, RigRun, session_metadata
+from rigval.acquisition.virtual_rig.traffic import WINDOW_S, Traffic
 from rigval.base.errors import RigvalError
 
 DRAIN_TIMEOUT_S = 10.0
+QUEUE_WINDOWS = 2  # windows generated ahead of each bus's sender: memory is a few windows
+
+
+def send_traffic(buses: list[can.BusABC], traffic: Traffic, *, speed: float = 1.0,
+                 stop: threading.Event | None = None, status: bool = False,
+                 label: str = "virtual rig", window_s: float = WINDOW_S) -> SendStats:
+    """Send `traffic` on `buses` (one per `traffic.bus_names`, or one for all), generated
+    window by window (of `window_s` rig seconds),
+    a paced sender thread per bus fed by a short queue: each window goes out through
+    `send_frames`, started when its first frame is due, `(t - t_first) / speed` after the
+    start, so the pacing does not drift across windows. `stop` ends it early."""
+    if not (speed > 0 and math.isfinite(speed)):
+        raise RigvalError(f"--speed must be > 0, got {speed}")
+    if len(buses) not in (1, len(traffic.bus_names)):
+        raise RigvalError(f"{len(buses)} buses for the traffic's {len(traffic.bus_names)}")
+    stop = stop or threading.Event()
+    feeds = [queue.Queue(maxsize=QUEUE_WINDOWS) for _ in buses]
+    results = [SendStats() for _ in buses]
+    crashed: list[BaseException] = []
+    origin: dict[str, float] = {}  # the first frame's rig time and its wall-clock start
+
+    def sender(i: int) -> None:
+        total = results[i]
+        while (part := feeds[i].get()) is not None:
+            if stop.is_set():
+                continue  # drain: the generator never blocks on a stopped sender
+            try:
+                due = origin["wall"] + (int(part.timestamp_ns[0]) - origin["ns"]) / 1e9 / speed
+                while not stop.is_set() and (wait := due - time.perf_counter()) > 0:
+                    time.sleep(min(wait, 0.05))
+                done = send_frames(buses[i], part, speed=speed, stop=stop, label=label)
+            except BaseException as exc:  # noqa: BLE001 - re-raised in the caller's thread
+                crashed.append(exc)
+                stop.set()
+                continue
+            total.sent += done.sent
+            total.skipped += done.skipped
+            total.max_late_s = max(total.max_late_s, done.max_late_s)
+            total.errors.extend(done.errors[:5 - len(total.errors)])
+
+    threads = [threading.Thread(target=sender, args=(i,), name=f"rig-send-{name}", daemon=True)
+               for i, name in enumerate(traffic.bus_names[:len(buses)])]
+    for t in threads:
+        t.start()
+    try:
+        for window in traffic.windows(window_s):
+            if stop.is_set():
+                break
+            if not origin:
+                origin.update(ns=int(window.timestamp_ns[0]), wall=time.perf_counter())
+            for i, feed in enumerate(feeds):
+                part = window if len(feeds) == 1 else window.take(window.bus == i)
+                if len(part):
+                    feed.put(part)
+            if status:
+                end = "\r" if sys.stderr.isatty() else "\n"
+                rig_s = (int(window.timestamp_ns[-1]) - traffic.start_ns) / 1e9
+                sys.stderr.write(f"{label}: {rig_s:8.1f} / {traffic.duration_s:.1f} s of rig "
+                                 f"time generated{end}")
+                sys.stderr.flush()
+    finally:
+        for feed in feeds:
+            feed.put(None)
+        for t in threads:
+            t.join()
+    if status and sys.stderr.isatty():
+        sys.stderr.write("\n")
+    if crashed:
+        raise crashed[0]
+    return SendStats(sent=sum(r.sent for r in results), skipped=sum(r.skipped for r in results),
+                     passes=1, max_late_s=max(r.max_late_s for r in results),
+                     errors=[e for r in results for e in r.errors][:5])
 
 
 def log_virtual(send: Callable[[can.BusABC], SendStats], out: Path, channel: str, *,
@@ -80,7 +158,6 @@ def log_rig_run(run: RigRun, out: Path, channel: str, speed: float, *, decode: b
     and log it into `out`; a logger error stops the sending."""
     stop = threading.Event()
     return log_virtual(
-        lambda bus: send_frames(bus, run.traffic.frames, speed=speed, status=status,
-                                label="virtual rig", stop=stop),
+        lambda bus: send_traffic([bus], run.traffic, speed=speed, status=status, stop=stop),
         out, channel, metadata={**session_metadata(run), SPEED_KEY: repr(float(speed))},
         files=run.files, decode=decode, preserve_timestamps=True, logger_failed=stop)

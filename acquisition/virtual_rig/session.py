@@ -7,7 +7,7 @@ byte-identical (no wall clock, no host name; chunks close by size, never by time
 
 import hashlib
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -51,8 +51,8 @@ class RigRun:
 def build_run(cycle, schedule="general", vehicle=None, config: RigConfig | None = None,
               start_ns: int = FIXTURE_START_NS, duration_s: float | None = None,
               dbc: str | Path | None = None, repeats: int = 1) -> RigRun:
-    """Run the plant on `cycle` driven `repeats` times (a range test) and generate the whole
-    session's traffic (fast: vectorised)."""
+    """Run the plant on `cycle` driven `repeats` times (a range test) and set up the
+    session's traffic (generated as it is consumed: `Traffic.windows`)."""
     config = config or RigConfig()
     if duration_s is not None and not (math.isfinite(duration_s) and duration_s > 0):
         raise RigvalError(f"duration must be > 0 s, got {duration_s}")
@@ -108,26 +108,43 @@ class _FixedTimeWriter(RecordingWriter):
 def _bus_specs(run: RigRun, decode: bool) -> list[dict]:
     """Every bus of the run's traffic, each with rig.dbc attached (the same file, once)."""
     return [{"name": name, "dbcs": [(run.dbc_name, run.dbc_text)], "config": BUS_CONFIG,
-             "decode": decode} for name in run.traffic.frames.bus_names]
+             "decode": decode} for name in run.traffic.bus_names]
 
 
-def _blocks(run: RigRun, block_s: float) -> Iterator[list[tuple[str, RawFrames]]]:
-    """The run's frames in periods of `block_s` rig seconds: per period, a block per bus."""
-    frames = run.traffic.frames
-    ts = frames.timestamp_ns
+def _blocks(run: RigRun, block_s: float,
+            progress: Callable[[float], None] | None = None
+            ) -> Iterator[list[tuple[str, RawFrames]]]:
+    """The run's frames in periods of `block_s` rig seconds from the session start, as the
+    traffic streams them: per period, a block per bus. `progress(rig_s)` hears how far the
+    blocks have come."""
+    traffic = run.traffic
+    names = traffic.bus_names
     step = int(block_s * 1e9)
-    edges = np.searchsorted(ts, np.arange(int(ts[0]), int(ts[-1]) + step, step))
-    edges = np.append(edges, len(frames))
-    names = frames.bus_names
-    for lo, hi in zip(edges[:-1], edges[1:], strict=True):
-        if hi <= lo:
-            continue
-        part = frames.take(slice(lo, hi))
-        if len(names) == 1:
-            yield [(names[0], part)]
-            continue
-        yield [(name, part.take(part.bus == i)) for i, name in enumerate(names)
-               if np.any(part.bus == i)]
+    if step <= 0:
+        raise RigvalError(f"block must be > 0 s, got {block_s}")
+    held: RawFrames | None = None  # the last period of a window: the next may continue it
+    for window in traffic.windows():
+        frames = window if held is None else RawFrames.concat([held, window])
+        period = (frames.timestamp_ns - traffic.start_ns) // step
+        edges = np.flatnonzero(np.diff(period)) + 1
+        bounds = [0, *edges.tolist()]
+        for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
+            yield _by_bus(frames.take(slice(lo, hi)), names)
+        held = frames.take(slice(bounds[-1], len(frames)))
+        if progress is not None:
+            progress((int(held.timestamp_ns[0]) - traffic.start_ns) / 1e9)
+    if held is not None:
+        yield _by_bus(held, names)
+        if progress is not None:
+            progress(traffic.duration_s)
+
+
+def _by_bus(part: RawFrames, names: list[str]) -> list[tuple[str, RawFrames]]:
+    """One period's frames as a block per bus that has any."""
+    if len(names) == 1:
+        return [(names[0], part)]
+    return [(name, part.take(part.bus == i)) for i, name in enumerate(names)
+            if np.any(part.bus == i)]
 
 
 def _file_stats(blocks: list[tuple[str, RawFrames]], into: dict[str, dict]) -> None:
@@ -139,8 +156,10 @@ def _file_stats(blocks: list[tuple[str, RawFrames]], into: dict[str, dict]) -> N
 
 
 def record_direct(path: str | Path, run: RigRun, *, decode: bool = True,
-                  block_s: float = 1.0) -> Path:
-    """Write `run` as a rigval recording (blocks of `block_s` rig seconds) into `path`.
+                  block_s: float = 1.0, progress: Callable[[float], None] | None = None
+                  ) -> Path:
+    """Write `run` as a rigval recording (blocks of `block_s` rig seconds) into `path`, as
+    the traffic streams (`progress(rig_s)` hears how far).
 
     A write error (full disk) stops with the RecordingWriter's one line and leaves the
     file as written, readable up to its last whole chunk."""
@@ -153,7 +172,7 @@ def record_direct(path: str | Path, run: RigRun, *, decode: bool = True,
         for spec in _bus_specs(run, decode):
             writer.add_bus(spec["name"], dbcs=spec["dbcs"], config=spec["config"],
                            decode=decode)
-        for blocks in _blocks(run, block_s):
+        for blocks in _blocks(run, block_s, progress):
             for bus, frames in blocks:
                 writer.write_bus_frames(bus, frames)
             _file_stats(blocks, stats)
@@ -163,7 +182,8 @@ def record_direct(path: str | Path, run: RigRun, *, decode: bool = True,
 
 
 def record_rotated(out: str | Path, run: RigRun, rotate_s: float, *, decode: bool = True,
-                   block_s: float = 1.0) -> list[Path]:
+                   block_s: float = 1.0, progress: Callable[[float], None] | None = None
+                   ) -> list[Path]:
     """Write `run` into segments of `rotate_s` rig seconds through the logger's rotation
     (`RotatingRecording`: names, segment metadata, sequences), deterministically as
     `record_direct`; `out` a directory or FILE.mcap (then FILE-NNNN.mcap)."""
@@ -181,7 +201,7 @@ def record_rotated(out: str | Path, run: RigRun, rotate_s: float, *, decode: boo
     sequences: dict[str, int] = {}
     stats: dict[str, dict] = {}
     try:
-        for blocks in _blocks(run, block_s):
+        for blocks in _blocks(run, block_s, progress):
             now["ns"] = int(blocks[0][1].timestamp_ns[0])
             if recording.should_rollover():
                 recording.do_rollover(stats)

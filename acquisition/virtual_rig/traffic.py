@@ -2,10 +2,17 @@
 with sensor noise, DBC quantisation (cantools' rules, vectorised), the logger's clock
 (offset + drift), send jitter, error frames and lost frames. Deterministic per seed.
 
-Per message, all its samples are computed and encoded at once (numpy), no per-frame Python.
+The traffic streams: `Traffic.windows` generates it window by window of rig time, each
+window's frames computed and encoded at once per message (numpy, no per-frame Python).
+Every random quantity has its own stream per message (`_stream`), drawn in frame order, so
+a frame's draws do not depend on the window size: windows of any length give the same
+frames as the whole session at once.
 """
 
-from dataclasses import dataclass, field
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from cantools.database.can import Database
@@ -43,6 +50,7 @@ SOURCES = {
     "PSU_Status": {"SupplyVoltage": "supply_voltage_v", "SupplyCurrent": "supply_current_a",
                    "SupplyEnergy": "supply_energy_kwh", "SupplyOutputTemp": "supply_temp_c"},
 }
+SPEED_FROM_SHAFT = "VCU_Driver"  # also measures the output shaft: its vehicle speed
 HELD = {"gear", "target_gear", "shift_in_progress", "clutch1_state", "clutch2_state",
         "shift_phase"}  # sampled as the last value, never interpolated
 RIPPLED = {"dc_voltage_v", "supply_voltage_v"}
@@ -51,15 +59,17 @@ DYNO_SPEED_CONTROL, DYNO_ROAD_LOAD = 1, 3
 PSU_ON = 2
 PSU_CURRENT_LIMIT_A = 600.0  # assumption: the supply's configured current limit
 
-
-@dataclass
-class Traffic:
-    """All frames of a session (time-sorted, rig clock) and what the rig did to them."""
-
-    frames: RawFrames
-    start_ns: int
-    duration_s: float
-    stats: dict = field(default_factory=dict)  # frames, error_frames, lost_frames
+WINDOW_S = 30.0  # rig seconds generated at once: memory is one window's frames
+# The send jitter is Gaussian, cut at 6 sigma (P = 2e-9 per frame): a frame's time lies
+# within that bound of its nominal time, so a window knows which frames can reach it.
+JITTER_BOUND_SIGMA = 6.0
+EDGE_MARGIN_S = 1e-6  # float and nanosecond rounding at a window edge
+ERROR_SLOT_S = 1.0  # error frames: a Poisson count per slot of rig time, then their times
+# random streams, spawn keys (message key, quantity); error frames have their own key
+PHASE, JITTER, LOST, NOISE = 0, 1, 2, 3
+ERROR_KEY = 1 << 32
+ERROR_COUNTS, ERROR_TIMES = 0, 1
+LOST_COUNT_BLOCK = 1 << 20  # frames per draw when counting the lost frames up front
 
 
 def rig_duration_s(plant: Plant, config: RigConfig) -> float:
@@ -68,76 +78,239 @@ def rig_duration_s(plant: Plant, config: RigConfig) -> float:
     return true_s * (1.0 + config.clock_drift_ppm * 1e-6)
 
 
+def _stream(seed: int, *key: int) -> np.random.Generator:
+    """The independent random stream `key` of a seed (a SeedSequence spawn key)."""
+    return np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=key)))
+
+
+@dataclass
+class _Rows:
+    """Generated frames with their place in the session's order: (time, part, index)."""
+
+    part: np.ndarray
+    index: np.ndarray
+    frames: RawFrames
+
+    @staticmethod
+    def concat(rows: list["_Rows"]) -> "_Rows":
+        return _Rows(np.concatenate([r.part for r in rows]),
+                     np.concatenate([r.index for r in rows]),
+                     RawFrames.concat([r.frames for r in rows]))
+
+    def take(self, rows: np.ndarray) -> "_Rows":
+        return _Rows(self.part[rows], self.index[rows], self.frames.take(rows))
+
+
+class _MessageSource:
+    """One cyclic message's frames, generated in frame order batch by batch; its phase,
+    send jitter, lost-frame draw and each measured quantity's noise have their own stream,
+    and its rolling counters and multiplexer pages count frames across batches."""
+
+    def __init__(self, message: DbcMessage, part: int, bus: int, traffic: "Traffic"):
+        self.message, self.part, self.bus, self.traffic = message, part, bus, traffic
+        config = traffic.config
+        key = message.frame_id | (int(message.is_extended_frame) << 31)
+        self.seed_key = (config.seed, key)
+        self.cycle_s = message.cycle_time / 1000.0
+        self.phase_s = float(_stream(config.seed, key, PHASE).uniform(0.0, self.cycle_s))
+        total_s = traffic.duration_s
+        self.n = (int(np.floor((total_s - self.phase_s) / self.cycle_s)) + 1
+                  if total_s > self.phase_s else 0)
+        self.jitter = _stream(config.seed, key, JITTER)
+        self.lost = _stream(config.seed, key, LOST)
+        self.noise = [_stream(config.seed, key, NOISE + i)
+                      for i in range(len(_measured_columns(message.name)))]
+        self.flags = (FLAG_EXTENDED if message.is_extended_frame else 0) | (
+            FLAG_FD | FLAG_BRS if message.is_fd else 0)
+        self.next = 0
+
+    def lost_frames(self) -> int:
+        """How many of the session's frames the bus loses (a fresh copy of the lost stream)."""
+        rng, p = _stream(*self.seed_key, LOST), self.traffic.config.lost_frame_probability
+        return sum(int(np.count_nonzero(rng.random(min(LOST_COUNT_BLOCK, self.n - lo)) < p))
+                   for lo in range(0, self.n, LOST_COUNT_BLOCK))
+
+    def until(self, horizon_s: float) -> _Rows | None:
+        """The frames not generated yet whose nominal time is <= horizon_s (lost ones out)."""
+        end = self.n if math.isinf(horizon_s) else min(
+            self.n, max(int(np.floor((horizon_s - self.phase_s) / self.cycle_s)) + 1, 0))
+        if end <= self.next:
+            return None
+        k = np.arange(self.next, end)
+        self.next = end
+        config, traffic = self.traffic.config, self.traffic
+        bound = JITTER_BOUND_SIGMA * config.send_jitter_s
+        jitter = np.clip(self.jitter.normal(0.0, config.send_jitter_s, k.size), -bound, bound)
+        tau = np.clip(self.phase_s + k * self.cycle_s + jitter, 0.0, None)
+        t_true = tau / (1.0 + config.clock_drift_ppm * 1e-6) - config.clock_offset_s
+        physical = _physical_values(self.message, traffic.plant, traffic.columns, config,
+                                    t_true, k, self.noise)
+        payload = encode_columns(self.message, physical, k.size)
+        keep = ~(self.lost.random(k.size) < config.lost_frame_probability)
+        n = int(keep.sum())
+        data = np.zeros((n, traffic.width), np.uint8)
+        data[:, :payload.shape[1]] = payload[keep]
+        length = self.message.length
+        frames = RawFrames(
+            timestamp_ns=traffic.start_ns + np.round(tau[keep] * 1e9).astype(np.int64),
+            arbitration_id=np.full(n, self.message.frame_id, np.uint32),
+            flags=np.full(n, self.flags, np.uint8),
+            dlc=np.full(n, np.searchsorted(FD_DLC_TO_LEN, length), np.uint8),
+            length=np.full(n, length, np.uint8), data=data,
+            bus=np.full(n, self.bus, np.uint16), bus_names=traffic.bus_names)
+        return _Rows(np.full(n, self.part), k[keep], frames)
+
+
+class _ErrorSource:
+    """Bus error frames, a Poisson process of `error_frames_per_s`: a count per slot of
+    ERROR_SLOT_S rig seconds (all drawn up front: they are the stats) and their times
+    within the slot, drawn slot after slot; dealt to the buses in turn."""
+
+    def __init__(self, part: int, traffic: "Traffic"):
+        self.part, self.traffic = part, traffic
+        config, total_s = traffic.config, traffic.duration_s
+        n_slots = max(math.ceil(total_s / ERROR_SLOT_S), 0)
+        self.slot_start_s = np.arange(n_slots) * ERROR_SLOT_S
+        self.slot_s = np.minimum(total_s - self.slot_start_s, ERROR_SLOT_S)
+        self.counts = _stream(config.seed, ERROR_KEY, ERROR_COUNTS).poisson(
+            config.error_frames_per_s * self.slot_s)
+        self.times = _stream(config.seed, ERROR_KEY, ERROR_TIMES)
+        self.next_slot = 0
+        self.next_index = 0
+
+    def until(self, horizon_s: float) -> _Rows | None:
+        """The error frames of the slots not generated yet that start before horizon_s."""
+        end = int(np.searchsorted(self.slot_start_s, horizon_s, side="left"))
+        slots = np.arange(self.next_slot, max(end, self.next_slot))
+        self.next_slot = max(end, self.next_slot)
+        counts = self.counts[slots]
+        n = int(counts.sum())
+        if n == 0:
+            return None
+        u = self.times.random(n)
+        tau = np.sort(np.repeat(self.slot_start_s[slots], counts)
+                      + u * np.repeat(self.slot_s[slots], counts))
+        index = np.arange(self.next_index, self.next_index + n)
+        self.next_index += n
+        traffic = self.traffic
+        frames = RawFrames(
+            timestamp_ns=traffic.start_ns + np.round(tau * 1e9).astype(np.int64),
+            arbitration_id=np.zeros(n, np.uint32), flags=np.full(n, FLAG_ERROR, np.uint8),
+            dlc=np.zeros(n, np.uint8), length=np.zeros(n, np.uint8),
+            data=np.zeros((n, traffic.width), np.uint8),
+            bus=(index % len(traffic.bus_names)).astype(np.uint16),
+            bus_names=traffic.bus_names)
+        return _Rows(np.full(n, self.part), index, frames)
+
+
+class Traffic:
+    """A session's frames (time-sorted, rig clock) and what the rig did to them (`stats`:
+    frames, error_frames, lost_frames - counted up front, without generating the frames).
+
+    `windows` streams them; `frames` is the whole session at once (short runs, tests)."""
+
+    def __init__(self, plant: Plant, db: Database, config: RigConfig, start_ns: int,
+                 duration_s: float, bus_name: str):
+        self.plant, self.config = plant, config
+        self.columns = {c: plant.frame[c].to_numpy() for c in plant.frame.columns}  # views
+        self.start_ns, self.duration_s = int(start_ns), float(duration_s)
+        self.messages = [m for m in sorted(db.messages, key=lambda m: m.frame_id)
+                         if m.cycle_time]
+        unknown = sorted(set(config.message_buses) - {m.name for m in db.messages})
+        if unknown:
+            raise RigvalError(f"message_buses: no message {unknown[0]!r} in the DBC")
+        self.bus_names = (config.bus_names([m.name for m in self.messages])
+                          if config.message_buses else [bus_name])
+        self.width = max((m.length for m in self.messages), default=0)
+        sources = self._sources()
+        errors = int(sources[-1].counts.sum())
+        lost = sum(s.lost_frames() for s in sources[:-1])
+        sent = sum(s.n for s in sources[:-1])
+        self.stats = {"frames": sent - lost + errors, "error_frames": errors,
+                      "lost_frames": lost}
+
+    def _sources(self) -> list:
+        """Fresh generators of every message's frames (in frame-id order), then the errors."""
+        buses = [self.bus_names.index(self.config.bus_of(m.name))
+                 if self.config.message_buses else 0 for m in self.messages]
+        return [*(_MessageSource(m, i, b, self) for i, (m, b) in
+                  enumerate(zip(self.messages, buses, strict=True))),
+                _ErrorSource(len(self.messages), self)]
+
+    def windows(self, window_s: float = WINDOW_S) -> Iterator[RawFrames]:
+        """The frames in windows of `window_s` rig seconds, lazily, each time-sorted (ties:
+        by message, then frame); empty windows are skipped. Frames whose jitter carries
+        them past a window's edge are held back for the next one, so the windows joined
+        are the whole session's frames whatever the window size."""
+        if not (math.isfinite(window_s) and window_s > 0):
+            raise RigvalError(f"traffic window must be > 0 s, got {window_s}")
+        sources = self._sources()
+        reach_s = JITTER_BOUND_SIGMA * self.config.send_jitter_s + EDGE_MARGIN_S
+        last_s = self.duration_s + reach_s
+        held: list[_Rows] = []
+        w = 1
+        while True:
+            edge_s = w * window_s
+            final = edge_s > last_s
+            horizon_s = math.inf if final else edge_s + reach_s
+            rows = held + [r for s in sources if (r := s.until(horizon_s)) is not None]
+            if rows:
+                merged = _Rows.concat(rows)
+                ts = merged.frames.timestamp_ns
+                order = np.lexsort((merged.index, merged.part, ts))
+                cut = (order.size if final else int(np.searchsorted(
+                    ts[order], self.start_ns + round(edge_s * 1e9), side="left")))
+                held = [merged.take(order[cut:])] if cut < order.size else []
+                if cut:
+                    yield merged.frames.take(order[:cut])
+            if final:
+                return
+            w += 1
+
+    @cached_property
+    def frames(self) -> RawFrames:
+        """Every frame of the session in one RawFrames (memory grows with the session)."""
+        parts = list(self.windows())
+        return RawFrames.concat(parts) if parts else self._empty()
+
+    def _empty(self) -> RawFrames:
+        return RawFrames(np.zeros(0, np.int64), np.zeros(0, np.uint32), np.zeros(0, np.uint8),
+                         np.zeros(0, np.uint8), np.zeros(0, np.uint8),
+                         np.zeros((0, self.width), np.uint8), np.zeros(0, np.uint16),
+                         list(self.bus_names))
+
+
 def generate_traffic(plant: Plant, db: Database, config: RigConfig, start_ns: int,
                      duration_s: float | None = None, bus_name: str = "rig") -> Traffic:
-    """Frames of every cyclic message of `db` over `duration_s` of rig clock from start_ns,
-    each on its bus (`config.message_buses`; without one, all on `bus_name`)."""
+    """The traffic of every cyclic message of `db` over `duration_s` of rig clock from
+    start_ns, each on its bus (`config.message_buses`; without one, all on `bus_name`)."""
     total_s = rig_duration_s(plant, config) if duration_s is None else float(duration_s)
-    rng = np.random.default_rng(config.seed)
-    messages = [m for m in sorted(db.messages, key=lambda m: m.frame_id) if m.cycle_time]
-    unknown = sorted(set(config.message_buses) - {m.name for m in db.messages})
-    if unknown:
-        raise RigvalError(f"message_buses: no message {unknown[0]!r} in the DBC")
-    bus_names = (config.bus_names([m.name for m in messages]) if config.message_buses
-                 else [bus_name])
-    parts = [_message_frames(m, plant, config, total_s, rng) for m in messages]
-    parts.append(_error_frames(config, total_s, rng))
-    # each message's frames on its bus; error frames taken in turn by the buses
-    bus_of_part = [bus_names.index(config.bus_of(m.name)) if config.message_buses else 0
-                   for m in messages]
-    buses = np.concatenate([np.full(p[0].size, b, np.uint16)
-                            for p, b in zip(parts[:-1], bus_of_part, strict=True)]
-                           + [np.arange(parts[-1][0].size, dtype=np.uint16) % len(bus_names)])
-    taus = np.concatenate([p[0] for p in parts])
-    width = max(p[4].shape[1] for p in parts)
-    data = np.concatenate([np.pad(p[4], ((0, 0), (0, width - p[4].shape[1]))) for p in parts])
-    ids = np.concatenate([p[1] for p in parts])
-    flags = np.concatenate([p[2] for p in parts])
-    lengths = np.concatenate([p[3] for p in parts])
-    lost = rng.random(taus.size) < config.lost_frame_probability
-    lost &= (flags & FLAG_ERROR) == 0
-    keep = ~lost
-    ts = start_ns + np.round(taus[keep] * 1e9).astype(np.int64)
-    order = np.argsort(ts, kind="stable")
-    lengths = lengths[keep][order]
-    frames = RawFrames(
-        timestamp_ns=ts[order], arbitration_id=ids[keep][order], flags=flags[keep][order],
-        dlc=np.searchsorted(FD_DLC_TO_LEN, lengths).astype(np.uint8), length=lengths,
-        data=data[keep][order], bus=buses[keep][order], bus_names=bus_names)
-    errors = int(np.count_nonzero(frames.flags & FLAG_ERROR))
-    stats = {"frames": len(frames), "error_frames": errors, "lost_frames": int(lost.sum())}
-    return Traffic(frames, int(start_ns), total_s, stats)
+    return Traffic(plant, db, config, start_ns, total_s, bus_name)
 
 
-def _message_frames(message: DbcMessage, plant: Plant, config: RigConfig, total_s: float,
-                    rng: np.random.Generator):
-    cycle_s = message.cycle_time / 1000.0
-    phase = rng.uniform(0.0, cycle_s)
-    n = int(np.floor((total_s - phase) / cycle_s)) + 1 if total_s > phase else 0
-    tau = phase + np.arange(n) * cycle_s + rng.normal(0.0, config.send_jitter_s, n)
-    tau = np.clip(tau, 0.0, None)
-    t_true = tau / (1.0 + config.clock_drift_ppm * 1e-6) - config.clock_offset_s
-    physical = _physical_values(message, plant, config, t_true, rng)
-    payload = encode_columns(message, physical, n)
-    flags = (FLAG_EXTENDED if message.is_extended_frame else 0) | (
-        FLAG_FD | FLAG_BRS if message.is_fd else 0)
-    return (tau, np.full(n, message.frame_id, np.uint32), np.full(n, flags, np.uint8),
-            np.full(n, message.length, np.uint8), payload)
+def _measured_columns(name: str) -> list[str]:
+    """The plant columns a message's sensors measure, in the order of their noise streams."""
+    columns = list(SOURCES.get(name, {}).values())
+    return [*columns, "output_shaft_speed_rpm"] if name == SPEED_FROM_SHAFT else columns
 
 
-def _sample(plant: Plant, column: str, t_true: np.ndarray) -> np.ndarray:
-    grid = plant.frame["time_s"].to_numpy()
-    y = plant.frame[column].to_numpy()
+def _sample(columns: dict[str, np.ndarray], column: str, t_true: np.ndarray) -> np.ndarray:
+    """The plant's `column` at t_true: held or interpolated on the plant's grid, searched
+    only where t_true lies (np.interp copies a read-only pandas array whole)."""
+    grid, y = columns["time_s"], columns[column]
+    lo = max(int(np.searchsorted(grid, t_true.min(), side="right")) - 1, 0)
+    hi = int(np.searchsorted(grid, t_true.max(), side="left")) + 1
+    grid, y = grid[lo:hi], y[lo:hi]
     if column in HELD:
         k = np.clip(np.searchsorted(grid, t_true, side="right") - 1, 0, grid.size - 1)
         return y[k]
     return np.interp(t_true, grid, y)
 
 
-def _measured(plant: Plant, config: RigConfig, column: str, t_true: np.ndarray,
-              rng: np.random.Generator) -> np.ndarray:
+def _measured(columns: dict[str, np.ndarray], config: RigConfig, column: str,
+              t_true: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     """What the sensor sends: the true value at the sample time, ripple and noise added."""
-    y = _sample(plant, column, t_true).astype(np.float64)
+    y = _sample(columns, column, t_true).astype(np.float64)
     if column in RIPPLED:
         y = y + config.ripple_v * np.sin(2.0 * np.pi * config.ripple_hz * t_true)
     sigma = config.noise.get(column, 0.0)
@@ -146,22 +319,26 @@ def _measured(plant: Plant, config: RigConfig, column: str, t_true: np.ndarray,
     return y
 
 
-def _physical_values(message: DbcMessage, plant: Plant, config: RigConfig,
-                     t_true: np.ndarray, rng: np.random.Generator) -> dict[str, np.ndarray]:
+def _physical_values(message: DbcMessage, plant: Plant, columns: dict[str, np.ndarray],
+                     config: RigConfig, t_true: np.ndarray, k: np.ndarray,
+                     noise: list[np.random.Generator]) -> dict[str, np.ndarray]:
+    """Every signal of frames k of `message` (sampled at t_true from the plant's
+    `columns`), noise from `noise`."""
     n = t_true.size
     running = t_true >= 0.0
-    values = {sig: _measured(plant, config, col, t_true, rng)
-              for sig, col in SOURCES.get(message.name, {}).items()}
     name = message.name
+    measured = [_measured(columns, config, col, t_true, rng)
+                for col, rng in zip(_measured_columns(name), noise, strict=True)]
+    values = dict(zip(SOURCES.get(name, {}), measured, strict=False))
     if name == "MCU_Status":
         values["MCU_State"] = np.where(running, MCU_RUNNING, MCU_READY)
     elif name == "MCU_Power":  # the MCU computes power from its own measurements
         values["DcPower"] = values["DcVoltage"] * values["DcCurrent"] / 1e3
-    elif name == "VCU_Driver":  # vehicle speed from the measured output-shaft speed (sec 6)
-        shaft = _measured(plant, config, "output_shaft_speed_rpm", t_true, rng)
+    elif name == SPEED_FROM_SHAFT:  # vehicle speed from the measured output-shaft speed
+        shaft = measured[-1]
         values["VehicleSpeed"] = shaft / RPM_PER_RAD_S * plant.rig_vehicle.wheel_radius_m * 3.6
     elif name == "VCU_Energy":
-        values["EnergyMux"] = np.arange(n) % 2
+        values["EnergyMux"] = k % 2
     elif name == "DYNO_Shaft":
         values["DynoState"] = np.where(running, DYNO_ROAD_LOAD, DYNO_SPEED_CONTROL)
     elif name == "PSU_Status":
@@ -169,15 +346,7 @@ def _physical_values(message: DbcMessage, plant: Plant, config: RigConfig,
         values["SupplyState"] = np.full(n, PSU_ON)
         values["SupplyVoltageSetpoint"] = np.full(n, config.supply_voltage_v)
         values["SupplyCurrentLimit"] = np.full(n, PSU_CURRENT_LIMIT_A)
-    for sig in message.signals:  # rolling counters: +1 per frame sent
+    for sig in message.signals:  # rolling counters: +1 per frame sent (lost ones too)
         if sig.name.endswith("Counter"):
-            values[sig.name] = np.arange(n) % (1 << sig.length)
+            values[sig.name] = k % (1 << sig.length)
     return values
-
-
-def _error_frames(config: RigConfig, total_s: float, rng: np.random.Generator):
-    """Bus error frames at random times (a Poisson process of `error_frames_per_s`)."""
-    n = int(rng.poisson(config.error_frames_per_s * total_s))
-    tau = np.sort(rng.uniform(0.0, total_s, n))
-    return (tau, np.zeros(n, np.uint32), np.full(n, FLAG_ERROR, np.uint8), np.zeros(n, np.uint8),
-            np.zeros((n, 0), np.uint8))

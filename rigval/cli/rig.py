@@ -3,6 +3,8 @@
 NAME = "rig"
 HELP = "run the virtual rig: CAN traffic per rig.dbc on a bus, or straight into a recording"
 ORDER = 20
+PROGRESS_PERIOD_S = 10.0  # wall seconds between progress lines when stderr is no terminal
+TTY_PERIOD_S = 0.2  # ... and between updates of the line on a terminal
 
 
 def add_arguments(parser) -> None:
@@ -68,61 +70,91 @@ def run(args) -> int:
     import time
     from pathlib import Path
 
-    from rigval.acquisition.replay import SendStats, needs_fd, open_send_bus, send_frames
+    from rigval.acquisition.replay import open_send_bus
     from rigval.acquisition.virtual_rig import (
         FIXTURE_START_NS,
         build_run,
         record_direct,
         record_rotated,
     )
+    from rigval.acquisition.virtual_rig.live import send_traffic
     from rigval.base.errors import RigvalError
 
     config = rig_config(args)
     start_ns = FIXTURE_START_NS if args.out else time.time_ns()
     run_ = build_run(args.cycle, args.schedule, args.vehicle, config, start_ns, args.duration,
                      repeats=args.repeat)
-    stats = run_.traffic.stats
+    traffic = run_.traffic
+    stats = traffic.stats
     if args.rotate_s is not None and not args.out:
         raise RigvalError("--rotate-s needs --out")
     if args.out:
-        if args.rotate_s is not None:
-            files = record_rotated(Path(args.out), run_, args.rotate_s, decode=args.decoded)
-            where = f"{len(files)} segments in {files[0].parent}"
-        else:
-            where = str(record_direct(Path(args.out), run_, decode=args.decoded))
+        progress = None if args.quiet else _Progress(traffic.duration_s)
+        try:
+            if args.rotate_s is not None:
+                files = record_rotated(Path(args.out), run_, args.rotate_s,
+                                       decode=args.decoded, progress=progress)
+                where = f"{len(files)} segments in {files[0].parent}"
+            else:
+                where = str(record_direct(Path(args.out), run_, decode=args.decoded,
+                                          progress=progress))
+        finally:
+            if progress is not None:
+                progress.end()
         sys.stderr.write(f"rigval rig: {stats['frames']} frames ({stats['error_frames']} error "
                          f"frames, {stats['lost_frames']} lost) written to {where}\n")
         return 0
-    frames = run_.traffic.frames
-    names = frames.bus_names
+    names = traffic.bus_names
     if len(names) > 1 and args.interface != "virtual":
         raise RigvalError("--two-buses live needs --interface virtual (a channel per bus)")
     channels = [args.channel] if len(names) == 1 else [f"{args.channel}-{n}" for n in names]
-    buses = [open_send_bus(args.interface, ch, fd=needs_fd(frames), preserve_timestamps=True)
-             for ch in channels]
+    buses = [open_send_bus(args.interface, ch, fd=any(m.is_fd for m in traffic.messages),
+                           preserve_timestamps=True) for ch in channels]
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    results = {}
-
-    def send(i: int) -> None:  # one paced sender per bus; frames keep their rig-time stamps
-        part = frames if len(names) == 1 else frames.take(frames.bus == i)
-        results[i] = send_frames(buses[i], part, speed=args.speed, stop=stop,
-                                 status=not args.quiet and i == 0, label="rigval rig")
-
-    threads = [threading.Thread(target=send, args=(i,)) for i in range(len(buses))]
     try:
-        for t in threads:
-            t.start()
-        for t in threads:
-            t.join()
+        sent = send_traffic(buses, traffic, speed=args.speed, stop=stop,
+                            status=not args.quiet, label="rigval rig")
     finally:
         for bus in buses:
             bus.shutdown()
-    sent = SendStats(sent=sum(r.sent for r in results.values()),
-                     skipped=sum(r.skipped for r in results.values()))
     sys.stderr.write(f"rigval rig: {sent.sent} frames sent on {args.interface} "
                      f"{', '.join(channels)} ({run_.plant.cycle.name}, {run_.plant.schedule.name}, "
                      f"seed {config.seed}, x{args.speed:g}); {stats['lost_frames']} frames "
                      f"dropped as lost, {sent.skipped} refused by the interface\n")
     return 0
+
+
+class _Progress:
+    """`rigval rig: T / TOTAL s of rig time written` on stderr: on a terminal one line
+    updated in place, else a line every PROGRESS_PERIOD_S of wall clock (none for a short
+    run, so its stderr stays the outcome's one line)."""
+
+    def __init__(self, total_s: float):
+        import sys
+        import time
+
+        self.total_s, self.tty = total_s, sys.stderr.isatty()
+        self.last = time.monotonic()
+        self.open_line = False  # a terminal line in progress: end it before anything else
+
+    def __call__(self, rig_s: float) -> None:
+        import sys
+        import time
+
+        now = time.monotonic()
+        if now - self.last < (TTY_PERIOD_S if self.tty else PROGRESS_PERIOD_S):
+            return
+        self.last = now
+        text = f"rigval rig: {rig_s:8.1f} / {self.total_s:.1f} s of rig time written"
+        sys.stderr.write(f"\r{text}" if self.tty else f"{text}\n")
+        sys.stderr.flush()
+        self.open_line = self.tty
+
+    def end(self) -> None:
+        import sys
+
+        if self.open_line:
+            sys.stderr.write("\n")
+            self.open_line = False

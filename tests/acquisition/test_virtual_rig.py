@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from rigval.acquisition.dbc import load_dbc, rig_dbc_path
-from rigval.acquisition.raw_frames import FLAG_ERROR
+from rigval.acquisition.raw_frames import FLAG_ERROR, RawFrames
 from rigval.acquisition.recording_reader import read_metadata, read_raw
-from rigval.acquisition.virtual_rig import RigConfig, build_run, record_direct
+from rigval.acquisition.virtual_rig import TWO_BUSES, RigConfig, build_run, record_direct
 from rigval.acquisition.virtual_rig.encode import encode_columns
 from rigval.acquisition.virtual_rig.plant import rig_schedule, run_plant
 from rigval.analysis.decode import decode_frames
@@ -323,3 +323,119 @@ def test_rig_repeat_below_one_is_one_line_exit_2(repeats, tmp_path):
     assert proc.stderr.strip().splitlines() == [
         f"rigval rig: error: cycle repeats must be a whole number >= 1, got {int(repeats)}"]
     assert not out.exists()
+
+
+FAULTY = RigConfig(seed=11, error_frames_per_s=15.0, lost_frame_probability=0.01,
+                   send_jitter_s=0.003, message_buses=dict(TWO_BUSES))
+COLUMNS = ("timestamp_ns", "arbitration_id", "flags", "dlc", "length", "data", "bus")
+
+
+@pytest.fixture(scope="module")
+def faulty_run():
+    """20 s on two buses with many error and lost frames and a 3 ms jitter (frames cross
+    window edges; jitter > half the 10 ms cycle reorders a message's own frames)."""
+    return build_run("nedc", "general", None, FAULTY, START_NS, duration_s=20.0)
+
+
+@pytest.mark.parametrize("window_s", [0.001, 0.0037, 0.01, 0.015, 0.25, 1.0, 7.3, 19.99, 60.0])
+def test_windows_of_any_size_give_the_whole_sessions_frames(faulty_run, window_s):
+    traffic = faulty_run.traffic
+    whole = list(traffic.windows(1000.0))
+    assert len(whole) == 1
+    whole = whole[0]
+    stats = traffic.stats
+    assert stats["frames"] == len(whole) and stats["lost_frames"] > 10
+    assert stats["error_frames"] == int(np.count_nonzero(whole.flags & FLAG_ERROR)) > 100
+    assert set(np.unique(whole.bus)) == {0, 1} and whole.bus_names == ["pt", "dyno"]
+    assert np.all(np.diff(whole.timestamp_ns) >= 0)
+    parts = list(traffic.windows(window_s))
+    assert all(len(p) for p in parts)
+    for p, q in zip(parts[:-1], parts[1:], strict=True):  # disjoint windows, in order
+        assert p.timestamp_ns[-1] <= q.timestamp_ns[0]
+    got = RawFrames.concat(parts)
+    for column in COLUMNS:
+        np.testing.assert_array_equal(getattr(got, column), getattr(whole, column),
+                                      err_msg=column)
+    assert got.bus_names == whole.bus_names
+
+
+def test_the_recording_is_the_same_whatever_the_window(tmp_path, faulty_run, monkeypatch):
+    """Byte for byte: the file written from 0.37 s windows is the one from the default
+    windows (the 1 s write blocks are cut from the session start, not from the windows)."""
+    from rigval.acquisition.virtual_rig.traffic import Traffic
+
+    a = record_direct(tmp_path / "a.mcap", faulty_run)
+    traffic = faulty_run.traffic
+    monkeypatch.setattr(traffic, "windows", lambda: Traffic.windows(traffic, 0.37))
+    b = record_direct(tmp_path / "b.mcap", faulty_run)
+    assert a.read_bytes() == b.read_bytes()
+    frames = read_raw(a)
+    for column in ("timestamp_ns", "arbitration_id", "flags", "length", "data"):
+        np.testing.assert_array_equal(getattr(frames, column),
+                                      getattr(traffic.frames, column), err_msg=column)
+
+
+def test_two_builds_of_a_run_record_the_same_bytes(tmp_path):
+    paths = [record_direct(tmp_path / f"{i}.mcap",
+                           build_run("udds", "economic", None, FAULTY, START_NS, duration_s=15.0))
+             for i in range(2)]
+    assert paths[0].read_bytes() == paths[1].read_bytes()
+    other = build_run("udds", "economic", None, replace(FAULTY, seed=12), START_NS,
+                      duration_s=15.0)
+    assert record_direct(tmp_path / "o.mcap", other).read_bytes() != paths[0].read_bytes()
+
+
+def test_windows_are_generated_lazily_one_at_a_time(monkeypatch):
+    """The generator encodes only what the next window needs: after the first of 2 s, no
+    more frames than 2 s of traffic plus one look-ahead frame per message; no window holds
+    more than window_s times the frame rate (plus the frames held back at its edges)."""
+    from rigval.acquisition.virtual_rig import traffic as traffic_module
+
+    run = build_run("nedc", "general", None, FAULTY, START_NS, duration_s=120.0)
+    traffic = run.traffic
+    rate_per_s = sum(1000.0 / m.cycle_time for m in traffic.messages) + 15.0
+    encoded = []
+    real_encode = traffic_module.encode_columns
+    monkeypatch.setattr(traffic_module, "encode_columns",
+                        lambda m, physical, n: encoded.append(n) or real_encode(m, physical, n))
+    windows = traffic.windows(2.0)
+    assert encoded == []  # nothing before the first window is asked for
+    first = next(windows)
+    per_window = 2.0 * rate_per_s
+    assert sum(encoded) <= per_window + len(traffic.messages)
+    assert len(first) <= per_window + len(traffic.messages)
+    sizes = [len(first), *(len(w) for w in windows)]
+    assert len(sizes) == 60
+    assert max(sizes) <= 1.2 * per_window  # Poisson error counts vary around 15/s
+    assert sum(sizes) == traffic.stats["frames"]
+
+
+def test_live_traffic_streams_window_by_window_on_two_buses():
+    """send_traffic on two virtual channels, 0.5 s windows: each bus receives its frames of
+    the whole session, in order, with their rig-time stamps."""
+    import can
+
+    from rigval.acquisition.virtual_rig.live import send_traffic
+
+    run = build_run("nedc", "general", None, replace(FAULTY, error_frames_per_s=2.0),
+                    START_NS, duration_s=3.0)
+    traffic = run.traffic
+    names = traffic.bus_names
+    rx = [can.Bus(interface="virtual", channel=f"test-stream-{n}") for n in names]
+    tx = [can.Bus(interface="virtual", channel=f"test-stream-{n}", preserve_timestamps=True)
+          for n in names]
+    try:
+        stats = send_traffic(tx, traffic, speed=50.0, window_s=0.5)
+        got = [[], []]
+        for i, bus in enumerate(rx):
+            while (msg := bus.recv(0)) is not None:
+                got[i].append(round(msg.timestamp * 1e9))
+    finally:
+        for bus in rx + tx:
+            bus.shutdown()
+    whole = traffic.frames
+    assert stats.sent == len(whole) and stats.skipped == 0
+    for i in range(len(names)):
+        want = whole.timestamp_ns[whole.bus == i]
+        assert len(got[i]) == len(want)
+        np.testing.assert_allclose(got[i], want, atol=1e3, rtol=0)  # float seconds
