@@ -1,6 +1,7 @@
 """Long sessions: `rigval analyze` and `rigval info` on the virtual rig's two-bus recording
 of UDDS repeated 1, 4 and 16 times (and 64, a 24 h session, with RIGVAL_BENCH_LONG_64=1),
-each command a child process: its seconds and peak RSS (from os.wait4).
+each command a child process: its seconds and peak RSS (from os.wait4), and those of the
+`rigval rig` that records the session (`rig_s`, `rig_peak_mb`).
 
 Each session is a range test as a user records it (`rigval rig --cycle udds --repeat N
 --two-buses --out`), analysed with `--sim auto`: the simulation of the same N repetitions
@@ -41,12 +42,12 @@ def _child(args: list[str], ok: tuple[int, ...] = (0,)) -> tuple[float, float]:
     return seconds, usage.ru_maxrss / 1024  # KiB on Linux
 
 
-def _session(tmp: Path, reps: int) -> Path:
-    """The recording of UDDS x reps on two buses."""
+def _session(tmp: Path, reps: int) -> tuple[Path, float, float]:
+    """The recording of UDDS x reps on two buses, and the rig's seconds and peak RSS (MB)."""
     mcap = tmp / f"udds-{reps}.mcap"
-    _child(["rig", "--cycle", "udds", "--repeat", str(reps), "--two-buses", "--out", str(mcap),
-            "--quiet"])
-    return mcap
+    seconds, peak_mb = _child(["rig", "--cycle", "udds", "--repeat", str(reps), "--two-buses",
+                               "--out", str(mcap), "--quiet"])
+    return mcap, seconds, peak_mb
 
 
 def run() -> dict:
@@ -54,13 +55,14 @@ def run() -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         for reps in REPS:
-            mcap = _session(tmp, reps)
+            mcap, rig_s, rig_mb = _session(tmp, reps)
             analyze_s, analyze_mb = _child(["analyze", str(mcap),
                                             "--out", str(tmp / f"report-{reps}")],
                                            ok=(0, 1))  # 1: a criterion failed
             info_s, info_mb = _child(["info", str(mcap)])
             out[f"udds_x{reps}"] = {
                 "file_mb": round(mcap.stat().st_size / 1e6, 1),
+                "rig_s": round(rig_s, 2), "rig_peak_mb": round(rig_mb),
                 "analyze_s": round(analyze_s, 2), "analyze_peak_mb": round(analyze_mb),
                 "info_s": round(info_s, 2), "info_peak_mb": round(info_mb)}
             mcap.unlink()

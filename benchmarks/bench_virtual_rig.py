@@ -21,8 +21,8 @@ def run() -> dict:
     build_run("nedc", "economic", duration_s=1.0)  # numba compile / cache load, not timed
     t0 = time.perf_counter()
     run_ = build_run("nedc", "economic", None, RigConfig())
+    frames = len(run_.traffic.frames)  # the traffic is generated when asked for
     traffic_s = time.perf_counter() - t0
-    frames = len(run_.traffic.frames)
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         path = record_direct(Path(tmp) / "nedc.mcap", run_, decode=False)  # as the fixtures

@@ -1,8 +1,9 @@
 """The virtual rig: the simulator as the plant, with the rig's differences, and its CAN
 traffic per rig.dbc - recorded directly to MCAP or sent on any python-can bus.
 
-See docs/virtual-rig.md. Entry points: `build_run` (plant + traffic), `record_direct` /
-`record_rotated` (fixtures, deterministic), `rigval.acquisition.replay.send_frames` (live, paced by --speed).
+See docs/virtual-rig.md. Entry points: `build_run` (plant + traffic, generated window by
+window as it is consumed), `record_direct` / `record_rotated` (fixtures, deterministic),
+`live.send_traffic` (live, paced by --speed).
 """
 
 from rigval.acquisition.virtual_rig.config import TWO_BUSES, RigConfig
