@@ -59,7 +59,7 @@ DYNO_SPEED_CONTROL, DYNO_ROAD_LOAD = 1, 3
 PSU_ON = 2
 PSU_CURRENT_LIMIT_A = 600.0  # assumption: the supply's configured current limit
 
-WINDOW_S = 30.0  # rig seconds generated at once: memory is one window's frames
+WINDOW_S = 30.0  # rig seconds generated at once: memory is a window of frames (live: a few)
 # The send jitter is Gaussian, cut at 6 sigma (P = 2e-9 per frame): a frame's time lies
 # within that bound of its nominal time, so a window knows which frames can reach it.
 JITTER_BOUND_SIGMA = 6.0
