@@ -22,12 +22,13 @@ from rigval.acquisition.raw_frames import RawFrames
 from rigval.acquisition.session_files import open_session
 from rigval.acquisition.signal_decoder import signal_kind
 from rigval.acquisition.signal_map import SignalMap, SignalSource, attached_signal_map, resolve_signals
-from rigval.analysis.decode import GROUP_FRAMES
 from rigval.analysis.raster import OutOfOrder, Raster, StreamRaster
 from rigval.base.errors import RigvalError
 
 SUFFIXES = (".parquet", ".csv")
-LONG_COLUMNS = ["timestamp_ns", "time_s", "signal", "value"]
+# Raw frames decoded at a time: a long export's rows (~5 per frame, ~100 B each while sorted
+# and converted to Arrow) stay near 50 MB (UDDS x16: peak 404 MB; 875 MB at 500,000).
+SLICE_FRAMES = 100_000
 
 
 @dataclass(frozen=True)
@@ -92,7 +93,7 @@ def _slices(session, group_frames: int) -> Iterator[RawFrames]:
         yield RawFrames.concat(held)
 
 
-def _samples(session, columns: list[Column], group_frames: int = GROUP_FRAMES
+def _samples(session, columns: list[Column], group_frames: int
              ) -> Iterator[tuple[int, int, list[tuple[Column, np.ndarray, np.ndarray]]]]:
     """Per time-ordered slice of the session: its first and last frame times, and (column,
     timestamp_ns, values) of each column's samples in it."""
@@ -161,7 +162,7 @@ def _write_long(session, columns: list[Column], writer: _TableWriter) -> int:
     categories = sorted({c.name for c in columns})
     seen: set[str] = set()
     first_ns, carry = None, None
-    for start_ns, last_ns, samples in _samples(session, columns):
+    for start_ns, last_ns, samples in _samples(session, columns, SLICE_FRAMES):
         first_ns = start_ns if first_ns is None else first_ns  # time_s: from the first frame
         seen.update(c.name for c, _, _ in samples)
         rows = _long_rows(samples, first_ns, categories)
@@ -193,7 +194,7 @@ def _write_wide(session, columns: list[Column], raster_s: float, writer: _TableW
     """One row per raster time from the session's first frame, one column per signal
     (rastered while decoding; a session whose samples come back in time: in one slice)."""
     try:
-        raster = _raster(session, columns, raster_s, GROUP_FRAMES)
+        raster = _raster(session, columns, raster_s, SLICE_FRAMES)
     except OutOfOrder:
         raster = _raster(session, columns, raster_s, 2**62)
     names = [n for n in dict.fromkeys(c.name for c in columns) if raster.samples.get(n)]

@@ -12,7 +12,7 @@ from rigval.base.errors import RigvalError
 from rigval.base.signals import SIM_RESULT_COLUMNS
 from rigval.sims.shift_schedule import ShiftSchedule, resolve_schedule
 from rigval.sims.simulate import check_step_s, loop_arrays, pack_params
-from rigval.sims.step_loop import OUT_GEAR, OUT_SPEED, SUMMARY_NAMES, run_loop
+from rigval.sims.step_loop import OUT_GEAR, OUT_SPEED, SUMMARY_NAMES, run_loop, start_state
 from rigval.sims.vehicle import Vehicle, load_vehicle
 
 MAX_TEST_S = 120.0  # give up if the car has not reached the end speed by then
@@ -33,7 +33,9 @@ def accel_time_s(vehicle: Vehicle | str | Path | None = None,
                       stop_speed_mps=end_kmh / KMH_PER_MPS)
     zeros = np.zeros(n)
     out = np.zeros((n, len(SIM_RESULT_COLUMNS)))
-    s, rows = run_loop(prm, zeros, zeros, zeros, *loop_arrays(vehicle, schedule), 1, out)
+    state, s = start_state(prm, 0.0)
+    rows = run_loop(prm, 0, n, zeros, zeros, zeros, *loop_arrays(vehicle, schedule), 1, out,
+                    state, s)
     summary = dict(zip(SUMMARY_NAMES, s, strict=True))
     t = summary["t_stop_s"]
     if not math.isfinite(t):

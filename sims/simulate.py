@@ -21,8 +21,21 @@ from rigval.sims import motor as motor_model
 from rigval.sims.battery import forced_convection_w_m2_k
 from rigval.sims.cycles import Cycle, load_cycle
 from rigval.sims.shift_schedule import ShiftSchedule, resolve_schedule
-from rigval.sims.step_loop import OUT_TIME, SUMMARY_NAMES, LoopParams, run_loop
+from rigval.sims.step_loop import (
+    L_ENDED,
+    L_ROW,
+    OUT_TIME,
+    SUMMARY_NAMES,
+    LoopParams,
+    run_loop,
+    start_state,
+)
 from rigval.sims.vehicle import Vehicle, load_vehicle
+
+# Steps whose inputs (target, feed-forward, grade) are prepared at a time: a range test of
+# many repetitions (24 h at 10 ms: 8.6 M steps) then needs ~50 MB of inputs, not ~500 MB,
+# and stops preparing them where its SOC floor ends the run.
+CHUNK_STEPS = 1_000_000
 
 
 @dataclass
@@ -125,19 +138,31 @@ def simulate(vehicle: Vehicle | str | Path | None, cycle: Cycle | str | Path,
         raise RigvalError(f"soc0_pct {soc0_pct} outside {ba.soc_min_pct}..{ba.soc_max_pct} %")
 
     n_steps = int(round(cycle.duration_s / dt_s))
-    t = cycle.time_s[0] + np.arange(n_steps + 1) * dt_s
-    v_tgt = cycle.speed_at(t)
     preview_s = vehicle.driver.preview_s
-    a_ff = (cycle.speed_at(t + preview_s) - v_tgt) / preview_s
-    grade = cycle.grade_at(t) if grade_pct is None else np.full(t.shape, float(grade_pct))
-    grade_rad = np.arctan(grade / 100.0)
-    prm = pack_params(vehicle, dt_s, soc0_pct, v0_mps=float(v_tgt[0]),
+    t0_s = float(cycle.time_s[0])
+    prm = pack_params(vehicle, dt_s, soc0_pct, v0_mps=float(cycle.speed_at(np.array([t0_s]))[0]),
                       braking_schedule=braking is not None, end_at_soc_floor=end_at_soc_floor)
-    out = np.zeros((n_steps // stride + 1, len(SIM_RESULT_COLUMNS)))
-    s, rows = run_loop(prm, v_tgt, a_ff, grade_rad, *loop_arrays(vehicle, schedule, braking),
-                       stride, out)
+    tables = loop_arrays(vehicle, schedule, braking)
+    state, s = start_state(prm, prm.v0_mps)
+    n = n_steps + 1
+    chunk = stride * max(CHUNK_STEPS // stride, 1)  # chunks start on output rows
+    outs = []
+    for k0 in range(0, n, chunk):  # inputs a chunk at a time: memory bounded by a chunk
+        t = t0_s + np.arange(k0, min(k0 + chunk + 1, n)) * dt_s  # + the next step's target
+        v_tgt = cycle.speed_at(t)
+        a_ff = (cycle.speed_at(t + preview_s) - v_tgt) / preview_s
+        grade = cycle.grade_at(t) if grade_pct is None else np.full(t.shape, float(grade_pct))
+        rows = -(-min(chunk, n - k0) // stride)
+        out = np.zeros((rows, len(SIM_RESULT_COLUMNS)))
+        state[L_ROW] = 0
+        written = run_loop(prm, k0, n, v_tgt, a_ff, np.arctan(grade / 100.0), *tables, stride,
+                           out, state, s)
+        outs.append(out[:written])
+        if state[L_ENDED]:
+            break
+    out = np.concatenate(outs)
     out[:, OUT_TIME] += cycle.time_s[0]
-    frame = pd.DataFrame(out[:rows], columns=list(SIM_RESULT_COLUMNS))
+    frame = pd.DataFrame(out, columns=list(SIM_RESULT_COLUMNS))
     frame["gear"] = frame["gear"].astype(np.int64)
     summary = _summary(vehicle, cycle, schedule, dict(zip(SUMMARY_NAMES, s, strict=True)),
                        soc0_pct, dt_s)

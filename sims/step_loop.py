@@ -307,48 +307,82 @@ def _record(out, row, t, vt, v, throttle, brake, gear, n_rpm, torque, eta_m, vol
     out[row, OUT_DISTANCE] = dist / 1000.0
 
 
+# The loop's state between two runs of steps (`run_loop` on consecutive chunks of a cycle).
+STATE_NAMES = (
+    "v_mps", "soc_pct", "temp_c", "distance_m", "integral_m", "prev_err_mps", "gear",
+    "target_gear", "shift_left_s", "since_shift_s", "row", "ended",
+)
+L_V = STATE_NAMES.index("v_mps")
+L_SOC = STATE_NAMES.index("soc_pct")
+L_TEMP = STATE_NAMES.index("temp_c")
+L_DIST = STATE_NAMES.index("distance_m")
+L_INTEG = STATE_NAMES.index("integral_m")
+L_PREV_ERR = STATE_NAMES.index("prev_err_mps")
+L_GEAR = STATE_NAMES.index("gear")
+L_TARGET_GEAR = STATE_NAMES.index("target_gear")
+L_SHIFT_LEFT = STATE_NAMES.index("shift_left_s")
+L_SINCE_SHIFT = STATE_NAMES.index("since_shift_s")
+L_ROW = STATE_NAMES.index("row")
+L_ENDED = STATE_NAMES.index("ended")
+
+
+def start_state(prm: LoopParams, v_tgt0_mps: float) -> tuple[np.ndarray, np.ndarray]:
+    """The loop's state at t = 0 and an empty summary, for the first `run_loop`."""
+    state = np.zeros(len(STATE_NAMES))
+    state[[L_V, L_SOC, L_TEMP]] = prm.v0_mps, prm.soc0_pct, prm.temp0_c
+    state[L_PREV_ERR] = v_tgt0_mps - prm.v0_mps
+    state[[L_GEAR, L_TARGET_GEAR, L_SINCE_SHIFT]] = 1, 1, 1e9
+    s = np.zeros(len(SUMMARY_NAMES))
+    s[S_T_STOP] = np.nan
+    s[S_T_SOC_FLOOR] = np.nan
+    return state, s
+
+
 @njit(cache=True)
-def run_loop(prm, v_tgt, a_ff, grade_rad, ratios, deltas, coef, map_n, map_t, map_eta,
+def run_loop(prm, k0, n, v_tgt, a_ff, grade_rad, ratios, deltas, coef, map_n, map_t, map_eta,
              soc_frac_tab, ocv_tab, rdis_tab, rchg_tab, up_v, up_a, up_off, dn_v, dn_a, dn_off,
-             bup_v, bup_a, bup_off, bdn_v, bdn_a, bdn_off, stride, out):
-    """Integrate len(v_tgt) - 1 steps; fill out[::stride] rows; return the summary array.
+             bup_v, bup_a, bup_off, bdn_v, bdn_a, bdn_off, stride, out, state, s):
+    """Integrate steps k0 .. of a run of n steps (inputs from index k0 on, plus the next
+    step's target when there is one), filling out[::stride] rows from state[L_ROW], with
+    the state and the summary `s` carried in and out; state[L_ENDED] = 1 once the run ends.
 
     With prm.braking_schedule the TCU decides with the b* (braking) lines while braking.
     soc_frac_tab is the battery's SOC table as fractions (soc_table_pct / 100).
     """
-    n = v_tgt.shape[0]
+    m = min(v_tgt.shape[0], n - k0)  # steps in this chunk
     dt = prm.dt_s
     n_gears = ratios.shape[0]
     full = prm.full_throttle
-    s = np.zeros(len(SUMMARY_NAMES))
-    s[S_T_STOP] = np.nan
-    s[S_T_SOC_FLOOR] = np.nan
 
-    v = prm.v0_mps
-    soc = prm.soc0_pct
-    temp = prm.temp0_c
-    dist = 0.0
-    integ = 0.0
-    prev_err = v_tgt[0] - v
-    gear = 1
-    target_gear = 1
-    shift_left_s = 0.0
-    since_shift_s = 1e9
-    row = 0
-    for k in range(n):
+    v = state[L_V]
+    soc = state[L_SOC]
+    temp = state[L_TEMP]
+    dist = state[L_DIST]
+    integ = state[L_INTEG]
+    prev_err = state[L_PREV_ERR]
+    gear = int(state[L_GEAR])
+    target_gear = int(state[L_TARGET_GEAR])
+    shift_left_s = state[L_SHIFT_LEFT]
+    since_shift_s = state[L_SINCE_SHIFT]
+    row = int(state[L_ROW])
+    ended = False
+    for j in range(m):
+        k = k0 + j
+        if j == m - 1 and k != n - 1:
+            break  # the last input is the next chunk's first step: its target only
         t = k * dt
         i_g, delta = ratios[gear - 1], deltas[gear - 1]
         n_rpm, t_max = _motor_speed_limit(prm, v, i_g)
-        th = grade_rad[k]
+        th = grade_rad[j]
         cos_th, sin_th = math.cos(th), math.sin(th)
         f_drive_max = t_max * i_g * prm.driveline_efficiency / prm.wheel_radius_m
 
-        err = v_tgt[k] - v
+        err = v_tgt[j] - v
         if full:
             throttle, brake = 1.0, 0.0
         else:
-            vt_next = v_tgt[k + 1] if k + 1 < n else v_tgt[k]
-            throttle, brake, integ = _driver(prm, v, v_tgt[k], vt_next, a_ff[k], sin_th, cos_th,
+            vt_next = v_tgt[j + 1] if k + 1 < n else v_tgt[j]
+            throttle, brake, integ = _driver(prm, v, v_tgt[j], vt_next, a_ff[j], sin_th, cos_th,
                                              delta, f_drive_max, err, prev_err, integ)
         prev_err = err
 
@@ -388,7 +422,7 @@ def run_loop(prm, v_tgt, a_ff, grade_rad, ratios, deltas, coef, map_n, map_t, ma
         volt, current = _pack_terminal(prm, p_dc, cell_ocv, r_cell)
 
         if k % stride == 0 and row < out.shape[0]:
-            _record(out, row, t, v_tgt[k], v, throttle, brake, gear, n_rpm, torque, eta_m,
+            _record(out, row, t, v_tgt[j], v, throttle, brake, gear, n_rpm, torque, eta_m,
                     volt, current, soc, temp, dist)
             row += 1
 
@@ -397,8 +431,10 @@ def run_loop(prm, v_tgt, a_ff, grade_rad, ratios, deltas, coef, map_n, map_t, ma
         s[S_STEPS] = k + 1
         if full and v >= prm.stop_speed_mps:
             s[S_T_STOP] = t
+            ended = True
             break
         if k == n - 1:
+            ended = True
             break
 
         # --- integrate to t_{k+1} ---
@@ -410,6 +446,7 @@ def run_loop(prm, v_tgt, a_ff, grade_rad, ratios, deltas, coef, map_n, map_t, ma
             dist += 0.5 * (v + v_new) * dt
             v = v_new
             s[S_STEPS] = k + 2
+            ended = True
             break
         dist += 0.5 * (v + v_new) * dt
         v = v_new
@@ -417,6 +454,7 @@ def run_loop(prm, v_tgt, a_ff, grade_rad, ratios, deltas, coef, map_n, map_t, ma
         if prm.end_at_soc_floor and soc <= prm.soc_min_pct and current > 0.0:
             # the pack's window is used up: the run ends here, it never draws what it lacks
             s[S_T_SOC_FLOOR] = t + dt
+            ended = True
             break
         since_shift_s += dt
         if shift_left_s > 0.0:
@@ -424,7 +462,19 @@ def run_loop(prm, v_tgt, a_ff, grade_rad, ratios, deltas, coef, map_n, map_t, ma
             if shift_left_s <= 1e-12:
                 shift_left_s = 0.0
                 gear = target_gear
+    state[L_V] = v
+    state[L_SOC] = soc
+    state[L_TEMP] = temp
+    state[L_DIST] = dist
+    state[L_INTEG] = integ
+    state[L_PREV_ERR] = prev_err
+    state[L_GEAR] = gear
+    state[L_TARGET_GEAR] = target_gear
+    state[L_SHIFT_LEFT] = shift_left_s
+    state[L_SINCE_SHIFT] = since_shift_s
+    state[L_ROW] = row
+    state[L_ENDED] = 1.0 if ended else 0.0
     s[S_DISTANCE] = dist
     s[S_SOC_END] = soc
     s[S_TEMP_END] = temp
-    return s, row
+    return row

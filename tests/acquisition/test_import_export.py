@@ -153,7 +153,7 @@ def test_signals_export_in_slices_equals_decoding_at_once(tmp_path, monkeypatch,
     from rigval.analysis import align
     from rigval.analysis import export_signals as es
 
-    monkeypatch.setattr(es, "GROUP_FRAMES", group_frames)
+    monkeypatch.setattr(es, "SLICE_FRAMES", group_frames)
     session = RECORDINGS / "ece3-pt-dyno"
     out, _ = export_signals(session, tmp_path / "s.parquet")
     got = pd.read_parquet(out)

@@ -166,3 +166,23 @@ def test_a_run_that_keeps_its_soc_window_reports_no_floor():
 def test_cycle_repeats_must_be_a_whole_number(repeats):
     with pytest.raises(RigvalError, match="cycle repeats must be a whole number"):
         load_cycle("nedc", repeats=repeats)
+
+
+@pytest.mark.parametrize("chunk_steps", [1, 7, 770, 9999])
+def test_a_run_in_chunks_of_steps_is_bit_identical(monkeypatch, chunk_steps):
+    """The loop carries its state from chunk to chunk: preparing the inputs a chunk at a
+    time (memory) changes no bit of the trace or the summary, up to the SOC floor too."""
+    from rigval.sims import simulate as sim_module
+
+    ba = VEH.battery
+    cycle = Cycle("bursts", np.array([0.0, 20.0, 60.0, 80.0, 130.0]),
+                  np.array([0.0, 25.0, 25.0, 0.0, 0.0]), np.array([0.0, 0.0, 3.0, 3.0, 0.0]))
+    runs = {"ends": dict(output_dt_s=0.03), "floor": dict(soc0_pct=ba.soc_min_pct + 0.02)}
+    whole = {k: simulate(VEH, cycle, "economic", **kw) for k, kw in runs.items()}
+    assert whole["floor"].summary["soc_floor_reached"] and not whole["ends"].summary[
+        "soc_floor_reached"]
+    monkeypatch.setattr(sim_module, "CHUNK_STEPS", chunk_steps)
+    for key, kw in runs.items():
+        part = simulate(VEH, cycle, "economic", **kw)
+        assert part.summary == whole[key].summary
+        np.testing.assert_array_equal(part.frame.to_numpy(), whole[key].frame.to_numpy())
