@@ -18,8 +18,8 @@ SPEED_KEY = "speed"
 
 
 def bus_seconds(flags: np.ndarray, length: np.ndarray, bitrate: int,
-                data_bitrate: int | None = None) -> float:
-    """Total seconds the frames occupy the bus."""
+                data_bitrate: int | None = None, counts: np.ndarray | None = None) -> float:
+    """Total seconds the frames occupy the bus (`counts`: each row stands for that many)."""
     if not bitrate or flags.size == 0:
         return 0.0
     n_bits = np.where(flags & FLAG_REMOTE, 0, length.astype(np.float64) * 8)
@@ -32,7 +32,7 @@ def bus_seconds(flags: np.ndarray, length: np.ndarray, bitrate: int,
     data_rate = np.where((flags & FLAG_BRS) != 0, float(data_bitrate or bitrate), float(bitrate))
     fd_time = fd_nominal / bitrate + fd_data / data_rate
     seconds = np.where(fd, fd_time, classic / bitrate)
-    return float(seconds.sum())
+    return float(seconds.sum() if counts is None else (seconds * counts).sum())
 
 
 def load_bitrates(config: Mapping[str, str], session: Mapping[str, str]

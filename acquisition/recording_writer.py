@@ -18,6 +18,7 @@ import numpy as np
 from cantools.database.can import Database
 
 import rigval
+from rigval.acquisition.bus_tally import BusTally
 from rigval.acquisition.can_messages import frames_from_messages
 from rigval.acquisition.dbc import canonical_names, load_dbc_texts
 from rigval.acquisition.decoded_layer import DecodedSchema, encode_pages, message_schema
@@ -27,6 +28,7 @@ from rigval.acquisition.recording_format import (
     ATTACHMENT_KEY_SUFFIX,
     BUS_METADATA_PREFIX,
     BUS_STATS_PREFIX,
+    BUS_TALLY_PREFIX,
     DBC_MEDIA_TYPE,
     DBC_STRICT_KEY,
     FORMAT_VERSION,
@@ -64,6 +66,7 @@ class _Bus:
         self.stats: dict[str, str] | None = None  # `write_bus_stats`, written at close
         self.pending: list[RawFrames] = []  # blocks not yet decoded (decoded in batches)
         self.pending_frames = 0
+        self.tally = BusTally()  # what `rigval info` shows, stored at close
 
 
 class RecordingWriter:
@@ -246,6 +249,8 @@ class RecordingWriter:
 
         self._guard(lambda: self._w.add_message(RAW_GROUP, state.raw_channel, first, payload,
                                                 sequence=seq))
+        state.tally.add_sequence(seq, n)
+        state.tally.add(ts, frames.arbitration_id, frames.flags, frames.length)
         if state.db is not None:
             state.pending.append(frames)
             state.pending_frames += n
@@ -309,7 +314,8 @@ class RecordingWriter:
 
     def _write_stats(self) -> None:
         """The `bus_stats.<bus>` records: the given stats plus, where frames did not fit
-        their DBC message, `undecodable_frames` and `undecodable.<message>`."""
+        their DBC message, `undecodable_frames` and `undecodable.<message>`; and the
+        `bus_tally.<bus>` records `rigval info` answers from."""
         for name, state in self._buses.items():
             record = dict(state.stats or {})
             counts = self.undecodable_frames(name) if state.db is not None else {}
@@ -318,6 +324,8 @@ class RecordingWriter:
                 record.update({f"{UNDECODABLE_PREFIX}{m}": str(n) for m, n in counts.items()})
             if record:
                 self.add_metadata(f"{BUS_STATS_PREFIX}{name}", record)
+            if state.tally.ordered:  # else `rigval info` sorts the bus's frames itself
+                self.add_metadata(f"{BUS_TALLY_PREFIX}{name}", state.tally.finish().to_record())
 
     def close(self) -> None:
         """Finish the file (summary, footer). After a write error, only close the handle."""

@@ -16,7 +16,7 @@ import numpy as np
 from rigval.acquisition.mcap_chunks import ChunkRecords
 from rigval.acquisition.mcap_records import McapRecordWriter
 from rigval.acquisition.recording_damage import damage_lines, damage_summary
-from rigval.acquisition.recording_format import BUS_STATS_PREFIX, PROFILE
+from rigval.acquisition.recording_format import BUS_STATS_PREFIX, BUS_TALLY_PREFIX, PROFILE
 from rigval.acquisition.recording_reader import iter_chunks, raw_layer_stats, scan
 from rigval.acquisition.recording_writer import LIBRARY
 from rigval.base.errors import RigvalError
@@ -54,7 +54,7 @@ def recover(src: str | Path, dst: str | Path) -> RecoverResult:
         for channel in index.channels.values():
             writer.add_channel_record(channel)
         for m in index.metadata:
-            if not m.name.startswith(BUS_STATS_PREFIX):
+            if not m.name.startswith((BUS_STATS_PREFIX, BUS_TALLY_PREFIX)):  # recounted
                 writer.add_metadata(m.name, dict(m.metadata))
         for a in index.attachments:
             writer.add_attachment(a.name, a.media_type, bytes(a.data), a.log_time)

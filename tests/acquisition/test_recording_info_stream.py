@@ -1,7 +1,14 @@
-"""`rigval info` read block by block: reception gaps against hand-made intervals (the median
-found among the long intervals too), per-ID counts, and blocks out of time order."""
+"""`rigval info` from the writer's stored figures and read block by block: reception gaps
+against hand-made intervals (the median found among the long intervals too), per-ID counts,
+blocks out of time order, and the stored figures equal to reading the frames."""
+
+from pathlib import Path
 
 import numpy as np
+import pytest
+
+from rigval.acquisition import recording_info
+from rigval.acquisition.recording_reader import scan
 
 from rigval.acquisition.raw_frames import FLAG_ERROR, FLAG_EXTENDED, RawFrames
 from rigval.acquisition.recording_info import summarize
@@ -9,6 +16,15 @@ from rigval.acquisition.recording_writer import RecordingWriter, write_recording
 
 START_NS = 1_700_000_000_000_000_000
 MS = 1_000_000
+RECORDINGS = Path(__file__).resolve().parents[2] / "recordings"
+
+
+@pytest.fixture(params=["stored", "read"])
+def figures_from(request, monkeypatch):
+    """Summaries from the writer's `bus_tally` records, or from reading every block."""
+    if request.param == "read":
+        monkeypatch.setattr(recording_info, "_stored_figures", lambda *args: None)
+    return request.param
 
 
 def _frames(intervals_ns: list[np.ndarray], names: tuple[str, ...]) -> RawFrames:
@@ -48,7 +64,7 @@ def _gap(intervals: np.ndarray, i: int) -> dict:
     return {"at_s": int(intervals[:i].sum()) / 1e9, "length_s": int(intervals[i]) / 1e9}
 
 
-def test_gaps_ids_and_errors_from_blocks(tmp_path):
+def test_gaps_ids_and_errors(tmp_path, figures_from):
     intervals, names = _sessions_intervals()
     frames = _frames(intervals, names)
     path = tmp_path / "gaps.mcap"
@@ -70,7 +86,7 @@ def test_gaps_ids_and_errors_from_blocks(tmp_path):
     assert summarize(path, max_gaps=0)["buses"]["fast"]["gaps"] == []
 
 
-def test_blocks_out_of_time_order_summarise_as_sorted(tmp_path):
+def test_blocks_out_of_time_order_summarise_as_sorted(tmp_path, figures_from):
     intervals, names = _sessions_intervals()
     frames = _frames(intervals, names)
     in_order = tmp_path / "sorted.mcap"
@@ -87,3 +103,24 @@ def test_blocks_out_of_time_order_summarise_as_sorted(tmp_path):
     want, got = summarize(in_order)["buses"], summarize(shuffled)["buses"]
     assert got == want
     assert got["slow"]["gaps"] == [_gap(intervals[1], 120)]
+    tallied = {m.name for m in scan(shuffled).metadata if m.name.startswith("bus_tally.")}
+    assert tallied == set()  # out of order: the writer stores no figures, info sorts
+
+
+@pytest.mark.parametrize("recording", ["nedc-economic.mcap", "ece3-pt-dyno"])
+def test_stored_figures_equal_reading_every_frame(recording, monkeypatch):
+    """A rig recording (error and lost frames, CAN FD, bus load) and a 4-segment, 2-bus
+    session: the summary from the stored records is the summary from the frames, and it
+    reads no raw block."""
+    from rigval.acquisition.session_files import open_session, summarize_session
+
+    def summary():
+        return summarize_session(open_session(RECORDINGS / recording))
+
+    with monkeypatch.context() as m:
+        m.setattr(recording_info, "_stored_figures", lambda *args: None)
+        want = summary()
+    monkeypatch.setattr(recording_info, "iter_blocks", None)  # reading a block would fail
+    got = summary()
+    assert got == want
+    assert all(b["bus_load_pct"] for part in got["segments"] for b in part["buses"].values())
