@@ -769,7 +769,8 @@ def analyze_frames(
     cycle=None,
 ) -> AnalysisResult:
     """The whole analysis on canonical signals: `rig` as a DataFrame with time_s (rig time
-    base, s) or name -> (time_s, values); `sim` a simulator frame (SIM_RESULT_COLUMNS).
+    base, s), name -> (time_s, values), or already on the raster (`read_rig_signals`);
+    `sim` a simulator frame (SIM_RESULT_COLUMNS).
     Every figure is computed up to the end of test (range_test.end_time_s). `cycle` (a
     Cycle driven once) finds the repetitions; default: the cycle the metadata names."""
     warnings = list(warnings or [])
@@ -940,7 +941,7 @@ def _rig_signals(files, dbcs: dict, resolved: dict, warnings: list[str]
             continue
         columns[name], gaps[name] = values, raster.gaps.get((bus, name), [])
         samples[name], bus_of[name] = raster.samples[(bus, name)], bus
-    return Raster(raster.time_s, columns, gaps, samples, raster.origin), frames, bus_of
+    return Raster(raster.time_s, columns, gaps, samples), frames, bus_of
 
 
 @dataclass

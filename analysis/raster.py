@@ -30,7 +30,6 @@ class Raster:
     columns: dict[Hashable, np.ndarray]
     gaps: dict[Hashable, list[dict]] = field(default_factory=dict)
     samples: dict[Hashable, int] = field(default_factory=dict)
-    origin: float = 0.0  # what time 0 is, in the units of the times added (ns or s)
 
     def series(self, key: Hashable) -> tuple[np.ndarray, np.ndarray]:
         """(time_s, values) of the finite raster values of one signal."""
@@ -156,15 +155,13 @@ class StreamRaster:
     def finish(self) -> Raster:
         """The raster of everything added: the grid ends at the last sample of any signal."""
         self.start()
-        if self.origin is None:
-            self.origin = 0
         ends = [s.last_s for s in self._signals.values() if s.samples]
         end = max(ends) if ends else 0.0
         n_grid = int(np.floor(end / self.dt_s + 1e-9)) + 1 if ends else 0
         columns = {key: s.finish(n_grid) for key, s in self._signals.items()}
         gaps = {key: s.gaps for key, s in self._signals.items()}
         samples = {key: s.samples for key, s in self._signals.items()}
-        return Raster(np.arange(n_grid) * self.dt_s, columns, gaps, samples, self.origin)
+        return Raster(np.arange(n_grid) * self.dt_s, columns, gaps, samples)
 
 
 def _label(key: Hashable) -> str:
