@@ -1,4 +1,5 @@
-"""`simulate(vehicle, cycle, schedule)`: one forward-facing fixed-step run -> SimResult.
+"""`simulate(vehicle, cycle, schedule)`: one forward-facing fixed-step run -> SimResult;
+`iter_simulation`: the same run chunk by chunk (a long run's memory bounded by a chunk).
 
 The per-step work is the numba loop in `rigval.sims.step_loop`; this module prepares its arrays
 from the vehicle, cycle and schedule, and turns its output into the canonical DataFrame
@@ -8,6 +9,7 @@ from the vehicle, cycle and schedule, and turns its output into the canonical Da
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -119,7 +121,25 @@ def simulate(vehicle: Vehicle | str | Path | None, cycle: Cycle | str | Path,
     `braking_schedule` (e.g. "regen") decides the gear while braking; default: `schedule`.
     The run ends where the SOC reaches the pack's floor unless not `end_at_soc_floor` (a rig
     on a DC supply: the SOC then holds at the floor and the cycle runs to its end).
+    The frame is `iter_simulation`'s chunks joined.
     """
+    *chunks, summary = iter_simulation(vehicle, cycle, schedule, dt_s, output_dt_s, soc0_pct,
+                                       grade_pct, braking_schedule, end_at_soc_floor)
+    frame = pd.concat(chunks, ignore_index=True) if len(chunks) > 1 else chunks[0]
+    return SimResult(frame, summary)
+
+
+def iter_simulation(vehicle: Vehicle | str | Path | None, cycle: Cycle | str | Path,
+                    schedule: ShiftSchedule | str | Path = "general", dt_s: float = 0.01,
+                    output_dt_s: float | None = None, soc0_pct: float = 95.0,
+                    grade_pct: float | None = None,
+                    braking_schedule: ShiftSchedule | str | Path | None = None,
+                    end_at_soc_floor: bool = True, chunk_steps: int | None = None
+                    ) -> Iterator[pd.DataFrame | dict]:
+    """`simulate`'s run as it goes: its frame chunk by chunk (`chunk_steps` steps each,
+    default CHUNK_STEPS), then its summary dict; the chunks joined are `simulate`'s frame,
+    bit for bit. The arguments are checked at the call (RigvalError), the steps run as the
+    chunks are asked for."""
     if not isinstance(vehicle, Vehicle):
         vehicle = load_vehicle(vehicle)
     if not isinstance(cycle, Cycle):
@@ -136,7 +156,20 @@ def simulate(vehicle: Vehicle | str | Path | None, cycle: Cycle | str | Path,
     ba = vehicle.battery
     if not ba.soc_min_pct <= soc0_pct <= ba.soc_max_pct:
         raise RigvalError(f"soc0_pct {soc0_pct} outside {ba.soc_min_pct}..{ba.soc_max_pct} %")
+    steps = CHUNK_STEPS if chunk_steps is None else int(chunk_steps)
+    if steps < 1:
+        raise RigvalError(f"chunk_steps must be >= 1, got {chunk_steps!r}")
+    chunk = stride * max(steps // stride, 1)  # chunks start on output rows
+    return _run(vehicle, cycle, schedule, braking, dt_s, stride, soc0_pct, grade_pct,
+                end_at_soc_floor, chunk)
 
+
+def _run(vehicle: Vehicle, cycle: Cycle, schedule: ShiftSchedule, braking: ShiftSchedule | None,
+         dt_s: float, stride: int, soc0_pct: float, grade_pct: float | None,
+         end_at_soc_floor: bool, chunk: int) -> Iterator[pd.DataFrame | dict]:
+    """The one loop driver: inputs prepared `chunk` steps at a time (memory bounded by a
+    chunk), the loop's state carried between them; yields each chunk's rows, then the
+    summary."""
     n_steps = int(round(cycle.duration_s / dt_s))
     preview_s = vehicle.driver.preview_s
     t0_s = float(cycle.time_s[0])
@@ -145,29 +178,31 @@ def simulate(vehicle: Vehicle | str | Path | None, cycle: Cycle | str | Path,
     tables = loop_arrays(vehicle, schedule, braking)
     state, s = start_state(prm, prm.v0_mps)
     n = n_steps + 1
-    chunk = stride * max(CHUNK_STEPS // stride, 1)  # chunks start on output rows
-    outs = []
-    for k0 in range(0, n, chunk):  # inputs a chunk at a time: memory bounded by a chunk
+    for k0 in range(0, n, chunk):
         t = t0_s + np.arange(k0, min(k0 + chunk + 1, n)) * dt_s  # + the next step's target
         v_tgt = cycle.speed_at(t)
         a_ff = (cycle.speed_at(t + preview_s) - v_tgt) / preview_s
         grade = cycle.grade_at(t) if grade_pct is None else np.full(t.shape, float(grade_pct))
-        rows = -(-min(chunk, n - k0) // stride)
+        # the steps this chunk runs: `chunk`, or all that are left when the next chunk
+        # would hold the last step only (the loop runs that step here, with its target)
+        steps = n - k0 if n - k0 <= chunk + 1 else chunk
+        rows = -(-steps // stride)
         out = np.zeros((rows, len(SIM_RESULT_COLUMNS)))
         state[L_ROW] = 0
         written = run_loop(prm, k0, n, v_tgt, a_ff, np.arctan(grade / 100.0), *tables, stride,
                            out, state, s)
-        outs.append(out[:written])
+        if written or k0 == 0:  # the first chunk even when empty: the frame's columns
+            out = out[:written]
+            out[:, OUT_TIME] += cycle.time_s[0]
+            frame = pd.DataFrame(out, columns=list(SIM_RESULT_COLUMNS))
+            frame["gear"] = frame["gear"].astype(np.int64)
+            yield frame
         if state[L_ENDED]:
             break
-    out = np.concatenate(outs)
-    out[:, OUT_TIME] += cycle.time_s[0]
-    frame = pd.DataFrame(out, columns=list(SIM_RESULT_COLUMNS))
-    frame["gear"] = frame["gear"].astype(np.int64)
     summary = _summary(vehicle, cycle, schedule, dict(zip(SUMMARY_NAMES, s, strict=True)),
                        soc0_pct, dt_s)
     summary["braking_schedule"] = braking.name if braking is not None else None
-    return SimResult(frame, summary)
+    yield summary
 
 
 def _summary(vehicle: Vehicle, cycle: Cycle, schedule: ShiftSchedule, s: dict, soc0_pct: float,

@@ -6,7 +6,9 @@ Returns true physical values on the simulator's timeline; noise, quantisation, t
 clock and the bus come later (`rigval.acquisition.virtual_rig.traffic`).
 """
 
+from collections.abc import Iterator
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 import pandas as pd
@@ -16,7 +18,7 @@ from rigval.acquisition.virtual_rig.config import RigConfig
 from rigval.base.constants import RPM_PER_RAD_S
 from rigval.sims.cycles import Cycle, load_cycle
 from rigval.sims.shift_schedule import ShiftLine, ShiftSchedule, resolve_schedule
-from rigval.sims.simulate import simulate
+from rigval.sims.simulate import iter_simulation
 from rigval.sims.vehicle import Vehicle, load_vehicle
 
 NO_FEEDFORWARD_PREVIEW_S = 1e6  # the sim's feed-forward slope over 1e6 s is ~0: PI only
@@ -26,19 +28,19 @@ MOTOR_THERMAL = (0.015, 900.0)  # K/W, s: +6 K at 400 W of motor loss
 INVERTER_THERMAL = (0.04, 120.0)
 INVERTER_LOSS_SHARE = 0.3  # assumption: share of the DC -> shaft loss in the inverter
 SUPPLY_TEMP = (25.0, 0.0001)  # degC at no load, K/W of output power
-
-
-@dataclass
-class Plant:
-    """True rig values on the simulator timeline (`frame`, 10 ms rows) and what made them:
-    the requested schedule and vehicle, and the rig's versions the plant actually ran."""
-
-    frame: pd.DataFrame
-    cycle: Cycle
-    schedule: ShiftSchedule
-    vehicle: Vehicle
-    rig_vehicle: Vehicle
-    rig_schedule: ShiftSchedule
+# Steps simulated and turned into plant rows at a time: 5 min of rows (31 columns, ~8 MB),
+# so the plant's memory is a chunk whatever the session's length.
+CHUNK_STEPS = 30_000
+COMPLETE_ROWS = 10  # rows marked "shift complete" from the row where the new gear engages
+# The plant's columns: the simulator's, the shift marks, then the rig's drive, electrics
+# and temperatures.
+SIM_COLUMNS = ("time_s", "target_speed_kmh", "vehicle_speed_kmh", "accel_pedal_pct",
+               "brake_pedal_pct", "gear", "motor_speed_rpm", "motor_torque_nm", "battery_temp_c")
+AFTER_MARKS = ("halfshaft_torque_nm", "output_shaft_speed_rpm", "dc_voltage_v", "dc_current_a",
+               "dc_power_kw", "supply_voltage_v", "supply_current_a", "supply_power_kw",
+               "supply_energy_kwh", "energy_used_kwh", "soc_pct", "distance_km",
+               "range_estimate_km", "drive_loss_w", "motor_temp_c", "inverter_temp_c",
+               "supply_temp_c")
 
 
 def rig_vehicle(vehicle: Vehicle, config: RigConfig) -> Vehicle:
@@ -72,128 +74,236 @@ def rig_schedule(schedule: ShiftSchedule, config: RigConfig) -> ShiftSchedule:
                    downshift=tuple(moved(line, -h) for line in schedule.downshift))
 
 
+@dataclass
+class Plant:
+    """The rig's plant for a cycle: what makes it (the requested schedule and vehicle, and
+    the rig's versions the plant runs) and its true values on the simulator timeline
+    (10 ms rows), streamed by `chunks`; `frame` is them all at once (short runs, tests)."""
+
+    cycle: Cycle
+    schedule: ShiftSchedule
+    vehicle: Vehicle
+    rig_vehicle: Vehicle
+    rig_schedule: ShiftSchedule
+    config: RigConfig
+
+    def chunks(self, chunk_steps: int = CHUNK_STEPS) -> Iterator[pd.DataFrame]:
+        """The plant rows, simulated and computed `chunk_steps` steps at a time (memory: a
+        chunk); joined they are the whole-trace plant, bit for bit."""
+        config = self.config
+        # the rig's 380 V supply has no SOC window: the plant drives the whole cycle, and the
+        # analysis ends a range test where the rig SOC (from DC current) reaches the floor
+        soc0_pct = min(config.soc0_pct, self.vehicle.battery.soc_max_pct)
+        sim = iter_simulation(self.rig_vehicle, self.cycle, self.rig_schedule,
+                              dt_s=config.plant_dt_s, soc0_pct=soc0_pct,
+                              end_at_soc_floor=False, chunk_steps=chunk_steps)
+        return _plant_rows(sim, self)
+
+    @cached_property
+    def frame(self) -> pd.DataFrame:
+        """Every plant row in one frame (memory grows with the session: ~250 B a row)."""
+        return pd.concat(list(self.chunks()), ignore_index=True)
+
+
 def run_plant(cycle: Cycle | str, schedule: ShiftSchedule | str = "general",
               vehicle: Vehicle | str | None = None, config: RigConfig | None = None) -> Plant:
-    """Simulate the rig on `cycle`: the sim's mechanics, the rig's electrics and SOC."""
+    """The rig's plant on `cycle`: the sim's mechanics, the rig's electrics and SOC, its
+    inputs checked now (RigvalError) and its rows computed as `Plant.chunks` streams them."""
     config = config or RigConfig()
     config.check()
     vehicle = vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle)
     cycle = cycle if isinstance(cycle, Cycle) else load_cycle(cycle)
     schedule = resolve_schedule(schedule, vehicle)
-    rig = rig_vehicle(vehicle, config)
-    tcu = rig_schedule(schedule, config)
+    plant = Plant(cycle, schedule, vehicle, rig_vehicle(vehicle, config),
+                  rig_schedule(schedule, config), config)
+    plant.chunks()  # checks the simulator's inputs; no step runs until a chunk is asked for
+    return plant
+
+
+def _plant_rows(sim: Iterator[pd.DataFrame | dict], plant: Plant) -> Iterator[pd.DataFrame]:
+    """The simulator's chunks turned into plant rows, every running quantity carried from
+    chunk to chunk (integrals, thermal filters) and the shift marks held back until the
+    rows after them are known."""
+    config, rig = plant.config, plant.rig_vehicle
     dt = config.plant_dt_s
-    # the rig's 380 V supply has no SOC window: the plant drives the whole cycle, and the
-    # analysis ends a range test where the rig SOC (from DC current) reaches the floor
-    soc0_pct = min(config.soc0_pct, vehicle.battery.soc_max_pct)
-    sim = simulate(rig, cycle, tcu, dt_s=dt, soc0_pct=soc0_pct, end_at_soc_floor=False)
-    f = sim.frame
-    out = pd.DataFrame({
-        "time_s": f["time_s"].to_numpy(),
-        "target_speed_kmh": f["target_speed_kmh"].to_numpy(),
-        "vehicle_speed_kmh": f["vehicle_speed_kmh"].to_numpy(),
-        "accel_pedal_pct": f["accel_pedal_pct"].to_numpy(),
-        "brake_pedal_pct": f["brake_pedal_pct"].to_numpy(),
-        "gear": f["gear"].to_numpy(np.int64),
-        "motor_speed_rpm": f["motor_speed_rpm"].to_numpy(),
-        "motor_torque_nm": f["motor_torque_nm"].to_numpy(),
-        "battery_temp_c": f["battery_temp_c"].to_numpy(),
-    })
-    _add_transmission(out, rig)
-    _add_electrics(out, config, rig, f, dt)
-    _add_temperatures(out, dt, config.ambient_temp_c)
-    return Plant(out, cycle, schedule, vehicle, rig, tcu)
+    electrics = _Electrics(config, rig, dt)
+    motor = _FirstOrder(dt, *MOTOR_THERMAL)
+    inverter = _FirstOrder(dt, *INVERTER_THERMAL)
+    t0_s = float(plant.cycle.time_s[0])
+    # the rows' own spacing, as the time column has it (a one-row run: 10 ms)
+    row_dt = (dt + t0_s) - t0_s if round(plant.cycle.duration_s / dt) > 0 else 0.01
+    marks = _ShiftMarks(max(int(round(rig.transmission.shift_duration_s / row_dt)), 1))
+    for part in sim:
+        if isinstance(part, dict):
+            break  # the simulator's summary: the plant has its own figures
+        rows = {name: part[name].to_numpy() for name in SIM_COLUMNS}
+        _add_drive(rows, rig)
+        electrics.add(rows, part)
+        _add_temperatures(rows, motor, inverter, config.ambient_temp_c)
+        ready = marks.push(rows)
+        if ready is not None:
+            yield ready
+    ready = marks.push(None)
+    if ready is not None:
+        yield ready
 
 
-def _add_transmission(out: pd.DataFrame, rig: Vehicle) -> None:
-    """Target gear, shift phases, clutch states, half-shaft torque and output-shaft speed."""
+def _add_drive(rows: dict[str, np.ndarray], rig: Vehicle) -> None:
+    """Half-shaft torque and output-shaft speed (the dyno's side of the transmission)."""
     tr = rig.transmission
-    gear = out["gear"].to_numpy()
-    n = gear.size
-    dt = float(out["time_s"].iloc[1] - out["time_s"].iloc[0]) if n > 1 else 0.01
-    steps = max(int(round(tr.shift_duration_s / dt)), 1)
+    ratio = np.asarray(tr.ratios)[np.clip(rows["gear"], 1, tr.n_gears) - 1]
+    torque = rows["motor_torque_nm"]
+    eta = tr.efficiency
+    rows["halfshaft_torque_nm"] = np.where(torque >= 0, torque * ratio * eta, torque * ratio / eta)
+    v_mps = rows["vehicle_speed_kmh"] / 3.6
+    rows["output_shaft_speed_rpm"] = v_mps / rig.wheel_radius_m * RPM_PER_RAD_S
+
+
+class _ShiftMarks:
+    """Target gear, shift phases and clutch states, rows held back until final: a gear
+    change at row k (the sim engages the new gear at the end of the handover) marks rows
+    k - steps .. k - 1 as shifting and k .. k + COMPLETE_ROWS - 1 as complete, so a row
+    is final once `steps` rows after it are known; the COMPLETE_ROWS gears before the
+    held rows are kept as context. Overlapping marks overwrite in the order of the
+    changes, as over the whole trace."""
+
+    def __init__(self, steps: int):
+        self.steps = steps
+        self.held: dict[str, np.ndarray] | None = None
+        self.before = np.zeros(0, np.int64)  # the gears of the rows just before `held`
+        self.first = 0  # row index of held's first row
+
+    def push(self, rows: dict[str, np.ndarray] | None) -> pd.DataFrame | None:
+        """Add rows (None: the end of the run); the rows now final, marked, if any."""
+        if rows is not None:
+            self.held = rows if self.held is None else {
+                name: np.concatenate([self.held[name], rows[name]]) for name in self.held}
+        if self.held is None:
+            return None
+        n_held = self.held["gear"].size
+        ready = n_held if rows is None else max(n_held - self.steps, 0)
+        if ready == 0:
+            return None
+        gear = np.concatenate([self.before, self.held["gear"]])
+        base = self.first - self.before.size
+        marked = _marks(gear, base, self.steps)
+        lo, hi = self.before.size, self.before.size + ready
+        out = {name: self.held[name][:ready] for name in SIM_COLUMNS}
+        out.update({name: column[lo:hi] for name, column in marked.items()})
+        out.update({name: self.held[name][:ready] for name in AFTER_MARKS})
+        self.before = gear[max(hi - COMPLETE_ROWS, 0):hi]
+        self.held = {name: column[ready:] for name, column in self.held.items()}
+        self.first += ready
+        return pd.DataFrame(out)
+
+
+def _marks(gear: np.ndarray, base: int, steps: int) -> dict[str, np.ndarray]:
+    """The shift marks of rows base .. base + gear.size - 1 from their gears: final for
+    the rows with COMPLETE_ROWS rows before them and `steps` after (or the run's ends)."""
     target = gear.copy()
-    phase = np.zeros(n, np.int64)
-    shifting = np.zeros(n, np.int64)
+    phase = np.zeros(gear.size, np.int64)
+    shifting = np.zeros(gear.size, np.int64)
     clutch1 = np.where(gear == 1, 2, 0)
     clutch2 = np.where(gear >= 2, 2, 0)
-    # the sim engages the new gear at the end of the handover: the shift began `steps` before
     for k in np.flatnonzero(np.diff(gear) != 0) + 1:
-        lo = max(k - steps, 0)
+        lo = max(base + k - steps, 0) - base  # the shift began `steps` rows before
+        mid = lo + (k - lo) // 2
+        lo, mid = max(lo, 0), max(mid, 0)  # rows before `gear`'s first: not marked here
         target[lo:k] = gear[k]
         shifting[lo:k] = 1
-        mid = lo + (k - lo) // 2
         phase[lo:mid] = 1  # torque phase
         phase[mid:k] = 2  # inertia phase
-        phase[k:min(k + 10, n)] = 3  # complete
+        phase[k:k + COMPLETE_ROWS] = 3  # complete
         clutch1[lo:k] = 1
         clutch2[lo:k] = 1
-    ratio = np.asarray(tr.ratios)[np.clip(gear, 1, tr.n_gears) - 1]
-    torque = out["motor_torque_nm"].to_numpy()
-    eta = tr.efficiency
-    out["target_gear"] = target
-    out["shift_in_progress"] = shifting
-    out["shift_phase"] = phase
-    out["clutch1_state"] = clutch1
-    out["clutch2_state"] = clutch2
-    out["halfshaft_torque_nm"] = np.where(torque >= 0, torque * ratio * eta, torque * ratio / eta)
-    v_mps = out["vehicle_speed_kmh"].to_numpy() / 3.6
-    out["output_shaft_speed_rpm"] = v_mps / rig.wheel_radius_m * RPM_PER_RAD_S
+    return {"target_gear": target, "shift_in_progress": shifting, "shift_phase": phase,
+            "clutch1_state": clutch1, "clutch2_state": clutch2}
 
 
-def _add_electrics(out: pd.DataFrame, config: RigConfig, rig: Vehicle, f: pd.DataFrame,
-                   dt: float) -> None:
+class _Electrics:
     """380 V supply with droop: the inverter draws the sim's DC power from it, and the VCU
-    counts the DC current into its simulated SOC (paper sec 6, coulomb form)."""
-    p_w = f["dc_voltage_v"].to_numpy() * f["dc_current_a"].to_numpy()
-    v0 = config.supply_voltage_v
-    r = config.supply_droop_ohm + config.cable_resistance_ohm
-    # V = V0 - R I and P = V I  ->  I = (V0 - sqrt(V0^2 - 4 R P)) / (2 R)
-    disc = np.maximum(v0 * v0 - 4.0 * r * p_w, 0.0)
-    current = (v0 - np.sqrt(disc)) / (2.0 * r) if r > 0 else p_w / v0
-    supply_v = v0 - config.supply_droop_ohm * current  # ripple: added at each sample time
-    link_v = supply_v - config.cable_resistance_ohm * current
-    battery = rig.battery
-    counted = np.where(current > 0, current, current * battery.charge_coulombic_efficiency)
-    charge_ah = np.concatenate([[0.0], np.cumsum(0.5 * (counted[1:] + counted[:-1]) * dt)]) / 3600
-    soc = config.soc0_pct - 100.0 * charge_ah / battery.capacity_ah
-    power_link = link_v * current
-    power_supply = supply_v * current
-    out["dc_voltage_v"] = link_v
-    out["dc_current_a"] = current
-    out["dc_power_kw"] = power_link / 1e3
-    out["supply_voltage_v"] = supply_v
-    out["supply_current_a"] = current
-    out["supply_power_kw"] = power_supply / 1e3
-    out["supply_energy_kwh"] = _cumulative(power_supply, dt) / 3.6e6
-    out["energy_used_kwh"] = _cumulative(power_link, dt) / 3.6e6
-    out["soc_pct"] = soc
-    out["distance_km"] = _cumulative(out["vehicle_speed_kmh"].to_numpy() / 3.6, dt) / 1e3
-    used = config.soc0_pct - soc
-    window = soc - battery.soc_min_pct
-    with np.errstate(divide="ignore", invalid="ignore"):
-        estimate = np.where(used > 0.05, out["distance_km"].to_numpy() * window / used, 0.0)
-    out["range_estimate_km"] = np.clip(estimate, 0.0, 999.0)
-    shaft_w = out["motor_speed_rpm"].to_numpy() / RPM_PER_RAD_S * out["motor_torque_nm"].to_numpy()
-    out["drive_loss_w"] = np.abs(power_link - shaft_w)
+    counts the DC current into its simulated SOC (paper sec 6, coulomb form); the charge,
+    energies and distance integrated across chunks."""
+
+    def __init__(self, config: RigConfig, rig: Vehicle, dt: float):
+        self.config, self.battery = config, rig.battery
+        self.charge, self.supply, self.link, self.distance = (_RunningIntegral(dt)
+                                                               for _ in range(4))
+
+    def add(self, rows: dict[str, np.ndarray], f: pd.DataFrame) -> None:
+        config, battery = self.config, self.battery
+        p_w = f["dc_voltage_v"].to_numpy() * f["dc_current_a"].to_numpy()
+        v0 = config.supply_voltage_v
+        r = config.supply_droop_ohm + config.cable_resistance_ohm
+        # V = V0 - R I and P = V I  ->  I = (V0 - sqrt(V0^2 - 4 R P)) / (2 R)
+        disc = np.maximum(v0 * v0 - 4.0 * r * p_w, 0.0)
+        current = (v0 - np.sqrt(disc)) / (2.0 * r) if r > 0 else p_w / v0
+        supply_v = v0 - config.supply_droop_ohm * current  # ripple: added at each sample time
+        link_v = supply_v - config.cable_resistance_ohm * current
+        counted = np.where(current > 0, current, current * battery.charge_coulombic_efficiency)
+        charge_ah = self.charge(counted) / 3600
+        soc = config.soc0_pct - 100.0 * charge_ah / battery.capacity_ah
+        power_link = link_v * current
+        power_supply = supply_v * current
+        rows["dc_voltage_v"] = link_v
+        rows["dc_current_a"] = current
+        rows["dc_power_kw"] = power_link / 1e3
+        rows["supply_voltage_v"] = supply_v
+        rows["supply_current_a"] = current
+        rows["supply_power_kw"] = power_supply / 1e3
+        rows["supply_energy_kwh"] = self.supply(power_supply) / 3.6e6
+        rows["energy_used_kwh"] = self.link(power_link) / 3.6e6
+        rows["soc_pct"] = soc
+        rows["distance_km"] = self.distance(rows["vehicle_speed_kmh"] / 3.6) / 1e3
+        used = config.soc0_pct - soc
+        window = soc - battery.soc_min_pct
+        with np.errstate(divide="ignore", invalid="ignore"):
+            estimate = np.where(used > 0.05, rows["distance_km"] * window / used, 0.0)
+        rows["range_estimate_km"] = np.clip(estimate, 0.0, 999.0)
+        shaft_w = rows["motor_speed_rpm"] / RPM_PER_RAD_S * rows["motor_torque_nm"]
+        rows["drive_loss_w"] = np.abs(power_link - shaft_w)
 
 
-def _cumulative(rate: np.ndarray, dt: float) -> np.ndarray:
-    """Trapezoidal running integral of a uniformly sampled rate."""
-    return np.concatenate([[0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]) * dt)])
+class _RunningIntegral:
+    """Trapezoidal running integral of a uniformly sampled rate from 0 at the first row,
+    fed chunk by chunk: one sequential cumsum carried on, so the chunks give the whole
+    trace's sums bit for bit."""
+
+    def __init__(self, dt: float):
+        self.dt = dt
+        self.last_rate: float | None = None
+        self.total = 0.0
+
+    def __call__(self, rate: np.ndarray) -> np.ndarray:
+        if rate.size == 0:
+            return np.zeros(0)
+        if self.last_rate is None:
+            out = np.concatenate([[0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]) * self.dt)])
+        else:
+            r = np.concatenate([[self.last_rate], rate])
+            out = np.cumsum(np.concatenate([[self.total], 0.5 * (r[1:] + r[:-1]) * self.dt]))[1:]
+        self.last_rate, self.total = rate[-1], out[-1]
+        return out
 
 
-def _first_order(loss_w: np.ndarray, dt: float, k_per_w: float, tau_s: float) -> np.ndarray:
-    """Temperature rise of a first-order thermal model driven by a loss, from 0 K."""
-    a = np.exp(-dt / tau_s)
-    return lfilter([k_per_w * (1.0 - a)], [1.0, -a], loss_w)
+class _FirstOrder:
+    """Temperature rise of a first-order thermal model driven by a loss, from 0 K, fed
+    chunk by chunk (the filter's state carried)."""
+
+    def __init__(self, dt: float, k_per_w: float, tau_s: float):
+        a = np.exp(-dt / tau_s)
+        self.b, self.a = [k_per_w * (1.0 - a)], [1.0, -a]
+        self.state = np.zeros(1)
+
+    def __call__(self, loss_w: np.ndarray) -> np.ndarray:
+        rise, self.state = lfilter(self.b, self.a, loss_w, zi=self.state)
+        return rise
 
 
-def _add_temperatures(out: pd.DataFrame, dt: float, coolant_c: float) -> None:
-    loss = out["drive_loss_w"].to_numpy()
-    out["motor_temp_c"] = coolant_c + _first_order(loss * (1 - INVERTER_LOSS_SHARE), dt,
-                                                   *MOTOR_THERMAL)
-    out["inverter_temp_c"] = coolant_c + _first_order(loss * INVERTER_LOSS_SHARE, dt,
-                                                      *INVERTER_THERMAL)
-    out["supply_temp_c"] = SUPPLY_TEMP[0] + SUPPLY_TEMP[1] * np.abs(
-        out["supply_power_kw"].to_numpy() * 1e3)
+def _add_temperatures(rows: dict[str, np.ndarray], motor: _FirstOrder, inverter: _FirstOrder,
+                      coolant_c: float) -> None:
+    loss = rows["drive_loss_w"]
+    rows["motor_temp_c"] = coolant_c + motor(loss * (1 - INVERTER_LOSS_SHARE))
+    rows["inverter_temp_c"] = coolant_c + inverter(loss * INVERTER_LOSS_SHARE)
+    rows["supply_temp_c"] = SUPPLY_TEMP[0] + SUPPLY_TEMP[1] * np.abs(
+        rows["supply_power_kw"] * 1e3)

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
+import pandas as pd
 from cantools.database.can import Database
 from cantools.database.can import Message as DbcMessage
 
@@ -64,6 +65,7 @@ WINDOW_S = 30.0  # rig seconds generated at once: memory is a window of frames (
 # within that bound of its nominal time, so a window knows which frames can reach it.
 JITTER_BOUND_SIGMA = 6.0
 EDGE_MARGIN_S = 1e-6  # float and nanosecond rounding at a window edge
+PLANT_MARGIN_S = 1.0  # plant rows kept past a window's sample times (float rounding)
 ERROR_SLOT_S = 1.0  # error frames: a Poisson count per slot of rig time, then their times
 # random streams, spawn keys (message key, quantity); error frames have their own key
 PHASE, JITTER, LOST, NOISE = 0, 1, 2, 3
@@ -76,6 +78,47 @@ def rig_duration_s(plant: Plant, config: RigConfig) -> float:
     """Rig-clock length of a whole session: pre-roll, the cycle, post-roll, with drift."""
     true_s = config.clock_offset_s + plant.cycle.duration_s + config.post_roll_s
     return true_s * (1.0 + config.clock_drift_ppm * 1e-6)
+
+
+def true_time_s(rig_s: np.ndarray | float, config: RigConfig) -> np.ndarray | float:
+    """The simulator's (true) time of a rig-clock time: the clock's drift and offset undone."""
+    return rig_s / (1.0 + config.clock_drift_ppm * 1e-6) - config.clock_offset_s
+
+
+class _PlantRows:
+    """The plant rows the traffic samples next, a sliding buffer over the streaming plant:
+    `cover` pulls chunks until the rows reach past a window's last sample time and drops
+    those that no later window can sample (windows only move forward in time)."""
+
+    def __init__(self, chunks: Iterator[pd.DataFrame], config: RigConfig):
+        self.chunks, self.config = chunks, config
+        self.columns: dict[str, np.ndarray] = {}
+        self.exhausted = False
+
+    def cover(self, lo_rig_s: float, hi_rig_s: float) -> None:
+        """Hold the rows sampled between rig times lo_rig_s and hi_rig_s, and all after
+        them: from the last row at or before that true time (and PLANT_MARGIN_S earlier),
+        through the first row at or after it (or the plant's end)."""
+        lo_s = true_time_s(lo_rig_s, self.config) - PLANT_MARGIN_S
+        hi_s = true_time_s(hi_rig_s, self.config) + PLANT_MARGIN_S
+        if self.columns:
+            grid = self.columns["time_s"]
+            drop = max(int(np.searchsorted(grid, lo_s, side="right")) - 1, 0)
+            if drop:
+                self.columns = {c: v[drop:] for c, v in self.columns.items()}
+        parts = [self.columns] if self.columns else []
+        last_s = self.columns["time_s"][-1] if self.columns else -math.inf
+        while not self.exhausted and last_s < hi_s:
+            chunk = next(self.chunks, None)
+            if chunk is None:
+                self.exhausted = True
+            elif len(chunk):
+                parts.append({c: chunk[c].to_numpy() for c in chunk.columns})
+                last_s = parts[-1]["time_s"][-1]
+        if len(parts) > 1:
+            self.columns = {c: np.concatenate([p[c] for p in parts]) for c in parts[0]}
+        elif parts:
+            self.columns = parts[0]
 
 
 def _stream(seed: int, *key: int) -> np.random.Generator:
@@ -106,8 +149,10 @@ class _MessageSource:
     send jitter, lost-frame draw and each measured quantity's noise have their own stream,
     and its rolling counters and multiplexer pages count frames across batches."""
 
-    def __init__(self, message: DbcMessage, part: int, bus: int, traffic: "Traffic"):
+    def __init__(self, message: DbcMessage, part: int, bus: int, traffic: "Traffic",
+                 plant_rows: "_PlantRows | None"):
         self.message, self.part, self.bus, self.traffic = message, part, bus, traffic
+        self.plant_rows = plant_rows  # None: a source that only counts (Traffic.stats)
         config = traffic.config
         key = message.frame_id | (int(message.is_extended_frame) << 31)
         self.seed_key = (config.seed, key)
@@ -142,9 +187,9 @@ class _MessageSource:
         bound = JITTER_BOUND_SIGMA * config.send_jitter_s
         jitter = np.clip(self.jitter.normal(0.0, config.send_jitter_s, k.size), -bound, bound)
         tau = np.clip(self.phase_s + k * self.cycle_s + jitter, 0.0, None)
-        t_true = tau / (1.0 + config.clock_drift_ppm * 1e-6) - config.clock_offset_s
-        physical = _physical_values(self.message, traffic.plant, traffic.columns, config,
-                                    t_true, k, self.noise)
+        t_true = true_time_s(tau, config)
+        physical = _physical_values(self.message, traffic.plant, self.plant_rows.columns,
+                                    config, t_true, k, self.noise)
         payload = encode_columns(self.message, physical, k.size)
         keep = ~(self.lost.random(k.size) < config.lost_frame_probability)
         n = int(keep.sum())
@@ -212,7 +257,6 @@ class Traffic:
     def __init__(self, plant: Plant, db: Database, config: RigConfig, start_ns: int,
                  duration_s: float, bus_name: str):
         self.plant, self.config = plant, config
-        self.columns = {c: plant.frame[c].to_numpy() for c in plant.frame.columns}  # views
         self.start_ns, self.duration_s = int(start_ns), float(duration_s)
         self.messages = [m for m in sorted(db.messages, key=lambda m: m.frame_id)
                          if m.cycle_time]
@@ -222,18 +266,19 @@ class Traffic:
         self.bus_names = (config.bus_names([m.name for m in self.messages])
                           if config.message_buses else [bus_name])
         self.width = max((m.length for m in self.messages), default=0)
-        sources = self._sources()
+        sources = self._sources(None)
         errors = int(sources[-1].counts.sum())
         lost = sum(s.lost_frames() for s in sources[:-1])
         sent = sum(s.n for s in sources[:-1])
         self.stats = {"frames": sent - lost + errors, "error_frames": errors,
                       "lost_frames": lost}
 
-    def _sources(self) -> list:
-        """Fresh generators of every message's frames (in frame-id order), then the errors."""
+    def _sources(self, plant_rows: "_PlantRows | None") -> list:
+        """Fresh generators of every message's frames (in frame-id order, sampling
+        `plant_rows`), then the errors."""
         buses = [self.bus_names.index(self.config.bus_of(m.name))
                  if self.config.message_buses else 0 for m in self.messages]
-        return [*(_MessageSource(m, i, b, self) for i, (m, b) in
+        return [*(_MessageSource(m, i, b, self, plant_rows) for i, (m, b) in
                   enumerate(zip(self.messages, buses, strict=True))),
                 _ErrorSource(len(self.messages), self)]
 
@@ -244,15 +289,21 @@ class Traffic:
         are the whole session's frames whatever the window size."""
         if not (math.isfinite(window_s) and window_s > 0):
             raise RigvalError(f"traffic window must be > 0 s, got {window_s}")
-        sources = self._sources()
+        plant_rows = _PlantRows(self.plant.chunks(), self.config)
+        sources = self._sources(plant_rows)
         reach_s = JITTER_BOUND_SIGMA * self.config.send_jitter_s + EDGE_MARGIN_S
         last_s = self.duration_s + reach_s
         held: list[_Rows] = []
         w = 1
+        done_s = -math.inf  # every frame of nominal time <= done_s is generated
         while True:
             edge_s = w * window_s
             final = edge_s > last_s
             horizon_s = math.inf if final else edge_s + reach_s
+            # the plant rows this window's frames sample: their send times lie within
+            # reach_s of nominal times in (done_s, horizon_s], and none is after the session
+            plant_rows.cover(done_s - reach_s, min(horizon_s, self.duration_s) + reach_s)
+            done_s = horizon_s
             rows = held + [r for s in sources if (r := s.until(horizon_s)) is not None]
             if rows:
                 merged = _Rows.concat(rows)
