@@ -87,16 +87,16 @@ class Plant:
     rig_schedule: ShiftSchedule
     config: RigConfig
 
-    def chunks(self, chunk_steps: int = CHUNK_STEPS) -> Iterator[pd.DataFrame]:
-        """The plant rows, simulated and computed `chunk_steps` steps at a time (memory: a
-        chunk); joined they are the whole-trace plant, bit for bit."""
+    def chunks(self, chunk_steps: int | None = None) -> Iterator[pd.DataFrame]:
+        """The plant rows, simulated and computed `chunk_steps` steps at a time (default
+        CHUNK_STEPS; memory: a chunk); joined they are the whole-trace plant, bit for bit."""
         config = self.config
         # the rig's 380 V supply has no SOC window: the plant drives the whole cycle, and the
         # analysis ends a range test where the rig SOC (from DC current) reaches the floor
         soc0_pct = min(config.soc0_pct, self.vehicle.battery.soc_max_pct)
         sim = iter_simulation(self.rig_vehicle, self.cycle, self.rig_schedule,
                               dt_s=config.plant_dt_s, soc0_pct=soc0_pct,
-                              end_at_soc_floor=False, chunk_steps=chunk_steps)
+                              end_at_soc_floor=False, chunk_steps=chunk_steps or CHUNK_STEPS)
         return _plant_rows(sim, self)
 
     @cached_property

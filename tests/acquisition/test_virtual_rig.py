@@ -6,6 +6,7 @@ import sys
 from dataclasses import replace
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from rigval.acquisition.dbc import load_dbc, rig_dbc_path
@@ -18,6 +19,7 @@ from rigval.analysis.decode import decode_frames
 from rigval.analysis.shift_events import detect_shifts
 from rigval.base.errors import RigvalError
 from rigval.cli.main import main
+from rigval.sims.cycles import Cycle
 from rigval.sims.shift_schedule import resolve_schedule, speed_only_schedule
 from rigval.sims.simulate import simulate
 from rigval.sims.vehicle import load_vehicle
@@ -439,3 +441,98 @@ def test_live_traffic_streams_window_by_window_on_two_buses():
         want = whole.timestamp_ns[whole.bus == i]
         assert len(got[i]) == len(want)
         np.testing.assert_allclose(got[i], want, atol=1e3, rtol=0)  # float seconds
+
+
+@pytest.fixture(scope="module")
+def close_shifts_plant():
+    """A three-gear car on a speed-only schedule with its lines 1 km/h apart and no
+    inhibit time: every ramp shifts 1-2-3 and back, the next shift engaging 60 rows (one
+    shift time) after the last, so its marks overwrite the last one's "complete" rows;
+    regen on every stop."""
+    veh = load_vehicle()
+    car = replace(veh, transmission=replace(veh.transmission, ratios=(12.0, 8.45, 5.36),
+                                            rotating_mass_factors=(1.10, 1.08, 1.05)))
+    t = np.concatenate([np.array([0.0, 6.0, 8.0, 12.0]) + 14.0 * i for i in range(3)] + [[42.0]])
+    v = np.concatenate([[0.0, 40.0, 40.0, 0.0]] * 3 + [[0.0]])
+    schedule = speed_only_schedule([18.0, 19.0], [9.0, 10.0], "close")
+    return run_plant(Cycle("ramps", t, v), schedule, car,
+                     RigConfig(min_time_between_shifts_s=0.0))
+
+
+@pytest.mark.parametrize("chunk_steps", [2, 7, 59, 60, 61, 997])
+def test_streamed_plant_rows_are_the_whole_trace_plant(close_shifts_plant, chunk_steps):
+    """Every column bit for bit, whatever the chunk: the integrals (SOC, energies,
+    distance) and thermal filters carried across chunks, the shift marks held back until
+    the rows after them are known, overlapping marks overwritten in the same order. A
+    chunk of plant rows is at most a chunk of steps (or one shift's held-back rows)."""
+    plant = close_shifts_plant
+    whole = pd.concat(list(plant.chunks(10**9)), ignore_index=True)  # one simulator chunk
+    steps = round(plant.rig_vehicle.transmission.shift_duration_s / 0.01)
+    changes = np.flatnonzero(np.diff(whole.gear.to_numpy()) != 0) + 1
+    assert len(changes) >= 10 and np.diff(changes).min() < steps + 10  # marks overlap
+    assert (whole.dc_current_a < 0).any() and (whole.shift_phase == 3).any()
+    parts = list(plant.chunks(chunk_steps))
+    assert max(len(p) for p in parts) <= max(chunk_steps + 1, steps)
+    got = pd.concat(parts, ignore_index=True)
+    assert list(got.columns) == list(whole.columns) and len(got) == len(whole)
+    for column in whole.columns:
+        assert got[column].dtype == whole[column].dtype, column
+        assert np.array_equal(got[column].to_numpy(), whole[column].to_numpy()), column
+    assert np.array_equal(plant.frame.to_numpy(), whole.to_numpy())
+
+
+def test_traffic_samples_the_plant_through_a_small_sliding_buffer(monkeypatch):
+    """With a fast-running, offset clock and 3 ms jitter, windows of 0.7 s over plant
+    chunks of 37 steps give the frames of a plant computed whole; the buffer holds a
+    window's rows plus margins and a chunk, never the session's (6000 rows)."""
+    from rigval.acquisition.virtual_rig import plant as plant_module
+    from rigval.acquisition.virtual_rig import traffic as traffic_module
+
+    config = replace(FAULTY, clock_drift_ppm=-3000.0, clock_offset_s=4.0)
+    traffic = build_run("nedc", "general", None, config, START_NS, duration_s=60.0).traffic
+    monkeypatch.setattr(plant_module, "CHUNK_STEPS", 10**9)
+    want = RawFrames.concat(list(traffic.windows(1000.0)))
+    held = []
+    cover = traffic_module._PlantRows.cover
+
+    def watched(rows, lo_rig_s, hi_rig_s):
+        cover(rows, lo_rig_s, hi_rig_s)
+        held.append(rows.columns["time_s"].size)
+
+    monkeypatch.setattr(traffic_module._PlantRows, "cover", watched)
+    monkeypatch.setattr(plant_module, "CHUNK_STEPS", 37)
+    got = RawFrames.concat(list(traffic.windows(0.7)))
+    for column in COLUMNS:
+        np.testing.assert_array_equal(getattr(got, column), getattr(want, column),
+                                      err_msg=column)
+    margin_s = traffic_module.PLANT_MARGIN_S
+    assert len(held) > 80 and max(held) <= (0.7 + 2 * margin_s + 0.1) / 0.01 + 37 + 2
+
+
+def test_the_rig_out_and_live_paths_never_build_the_whole_plant_or_traffic(tmp_path,
+                                                                             monkeypatch):
+    """`rig --out`, `--rotate-s` and the live sender stream: neither Plant.frame nor
+    Traffic.frames is asked for."""
+    import can
+
+    from rigval.acquisition.virtual_rig.live import send_traffic
+    from rigval.acquisition.virtual_rig.plant import Plant
+    from rigval.acquisition.virtual_rig.traffic import Traffic
+
+    def whole(self):
+        raise AssertionError("the whole session was built")
+
+    monkeypatch.setattr(Plant, "frame", property(whole))
+    monkeypatch.setattr(Traffic, "frames", property(whole))
+    for extra in ([], ["--rotate-s", "8"]):
+        out = tmp_path / f"r{len(extra)}.mcap"
+        assert main(["rig", "--cycle", "udds", "--duration", "20", "--two-buses", "--quiet",
+                     "--out", str(out), *extra]) == 0
+    assert (tmp_path / "r0.mcap").exists() and (tmp_path / "r2-0003.mcap").exists()
+    run = build_run("nedc", "general", None, RigConfig(), START_NS, duration_s=2.0)
+    bus = can.Bus(interface="virtual", channel="test-no-whole", preserve_timestamps=True)
+    try:
+        stats = send_traffic([bus], run.traffic, speed=50.0)
+    finally:
+        bus.shutdown()
+    assert stats.sent == run.traffic.stats["frames"] > 0

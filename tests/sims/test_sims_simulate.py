@@ -4,13 +4,14 @@ import dataclasses as dc
 import math
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from rigval.base.errors import RigvalError
 from rigval.base.signals import SIM_RESULT_COLUMNS
 from rigval.sims import dynamics, motor
 from rigval.sims.cycles import Cycle, load_cycle
-from rigval.sims.simulate import simulate
+from rigval.sims.simulate import iter_simulation, simulate
 from tests.sims.reference_car import reference_car
 
 VEH = reference_car()  # fixed MODEL-NOTES values: the shipped file is calibrated
@@ -168,16 +169,19 @@ def test_cycle_repeats_must_be_a_whole_number(repeats):
         load_cycle("nedc", repeats=repeats)
 
 
-@pytest.mark.parametrize("chunk_steps", [1, 7, 770, 9999])
+@pytest.mark.parametrize("chunk_steps", [1, 7, 770, 1000, 9999])
 def test_a_run_in_chunks_of_steps_is_bit_identical(monkeypatch, chunk_steps):
     """The loop carries its state from chunk to chunk: preparing the inputs a chunk at a
-    time (memory) changes no bit of the trace or the summary, up to the SOC floor too."""
+    time (memory) changes no bit of the trace or the summary, up to the SOC floor too, and
+    at the step rate where the run's last step would be a chunk of its own (13000 steps in
+    chunks of 1 or 1000: the last row is kept)."""
     from rigval.sims import simulate as sim_module
 
     ba = VEH.battery
     cycle = Cycle("bursts", np.array([0.0, 20.0, 60.0, 80.0, 130.0]),
                   np.array([0.0, 25.0, 25.0, 0.0, 0.0]), np.array([0.0, 0.0, 3.0, 3.0, 0.0]))
-    runs = {"ends": dict(output_dt_s=0.03), "floor": dict(soc0_pct=ba.soc_min_pct + 0.02)}
+    runs = {"ends": dict(output_dt_s=0.03), "floor": dict(soc0_pct=ba.soc_min_pct + 0.02),
+            "steps": dict()}
     whole = {k: simulate(VEH, cycle, "economic", **kw) for k, kw in runs.items()}
     assert whole["floor"].summary["soc_floor_reached"] and not whole["ends"].summary[
         "soc_floor_reached"]
@@ -186,3 +190,23 @@ def test_a_run_in_chunks_of_steps_is_bit_identical(monkeypatch, chunk_steps):
         part = simulate(VEH, cycle, "economic", **kw)
         assert part.summary == whole[key].summary
         np.testing.assert_array_equal(part.frame.to_numpy(), whole[key].frame.to_numpy())
+
+
+def test_iter_simulation_streams_the_run_chunk_by_chunk():
+    """The chunks (at most chunk_steps rows, the last one may take the run's last step
+    too), then the summary: joined, simulate's frame bit for bit; bad arguments raise at
+    the call, before any step."""
+    cycle = Cycle("bursts", np.array([0.0, 20.0, 60.0, 80.0, 130.0]),
+                  np.array([0.0, 25.0, 25.0, 0.0, 0.0]), np.array([0.0, 0.0, 3.0, 3.0, 0.0]))
+    whole = simulate(VEH, cycle, "economic")
+    *chunks, summary = iter_simulation(VEH, cycle, "economic", chunk_steps=999)
+    assert len(chunks) == 14 and max(len(c) for c in chunks) <= 1000
+    assert summary == whole.summary
+    joined = pd.concat(chunks, ignore_index=True)
+    assert list(joined.columns) == list(whole.frame.columns)
+    assert (joined.dtypes == whole.frame.dtypes).all()
+    np.testing.assert_array_equal(joined.to_numpy(), whole.frame.to_numpy())
+    with pytest.raises(RigvalError, match="dt_s must be"):
+        iter_simulation(VEH, cycle, "economic", dt_s=0.0)
+    with pytest.raises(RigvalError, match="chunk_steps must be >= 1"):
+        iter_simulation(VEH, cycle, "economic", chunk_steps=0)
