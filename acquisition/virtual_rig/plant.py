@@ -1,9 +1,11 @@
 """The rig's plant: the simulator run with the rig's controller, shift timing and shift
-hysteresis, then the
-rig's own electrics (380 V supply, no battery), sensors-free "true" values on a 10 ms grid.
+hysteresis, then the rig's own electrics (380 V supply, no battery), sensors-free "true"
+values on a 10 ms grid.
 
-Returns true physical values on the simulator's timeline; noise, quantisation, the logger
-clock and the bus come later (`rigval.acquisition.virtual_rig.traffic`).
+Streams: `Plant.chunks` turns the simulator's chunks (`iter_simulation`) into plant rows
+chunk by chunk, so memory is a chunk whatever the session's length. Returns true physical
+values on the simulator's timeline; noise, quantisation, the logger clock and the bus come
+later (`rigval.acquisition.virtual_rig.traffic`).
 """
 
 from collections.abc import Iterator

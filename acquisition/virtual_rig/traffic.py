@@ -3,7 +3,8 @@ with sensor noise, DBC quantisation (cantools' rules, vectorised), the logger's 
 (offset + drift), send jitter, error frames and lost frames. Deterministic per seed.
 
 The traffic streams: `Traffic.windows` generates it window by window of rig time, each
-window's frames computed and encoded at once per message (numpy, no per-frame Python).
+window's frames computed and encoded at once per message (numpy, no per-frame Python),
+sampling the streaming plant (`Plant.chunks`) through a sliding buffer of its rows.
 Every random quantity has its own stream per message (`_stream`), drawn in frame order, so
 a frame's draws do not depend on the window size: windows of any length give the same
 frames as the whole session at once.
@@ -252,7 +253,8 @@ class Traffic:
     """A session's frames (time-sorted, rig clock) and what the rig did to them (`stats`:
     frames, error_frames, lost_frames - counted up front, without generating the frames).
 
-    `windows` streams them; `frames` is the whole session at once (short runs, tests)."""
+    `windows` streams them (and the plant); `frames` is the whole session at once (short
+    runs, tests)."""
 
     def __init__(self, plant: Plant, db: Database, config: RigConfig, start_ns: int,
                  duration_s: float, bus_name: str):
@@ -346,8 +348,9 @@ def _measured_columns(name: str) -> list[str]:
 
 
 def _sample(columns: dict[str, np.ndarray], column: str, t_true: np.ndarray) -> np.ndarray:
-    """The plant's `column` at t_true: held or interpolated on the plant's grid, searched
-    only where t_true lies (np.interp copies a read-only pandas array whole)."""
+    """The plant's `column` at t_true: held or interpolated on the plant's grid (the rows
+    in `columns`), on the rows around t_true only: the same neighbours whatever rows the
+    buffer holds beyond them."""
     grid, y = columns["time_s"], columns[column]
     lo = max(int(np.searchsorted(grid, t_true.min(), side="right")) - 1, 0)
     hi = int(np.searchsorted(grid, t_true.max(), side="left")) + 1
