@@ -233,6 +233,7 @@ class _Electrics:
                                                                for _ in range(4))
 
     def add(self, rows: dict[str, np.ndarray], f: pd.DataFrame) -> None:
+        """Add a chunk's electrics to its `rows`, from the simulator's chunk `f`."""
         config, battery = self.config, self.battery
         p_w = f["dc_voltage_v"].to_numpy() * f["dc_current_a"].to_numpy()
         v0 = config.supply_voltage_v
@@ -304,6 +305,7 @@ class _FirstOrder:
 
 def _add_temperatures(rows: dict[str, np.ndarray], motor: _FirstOrder, inverter: _FirstOrder,
                       coolant_c: float) -> None:
+    """Motor and inverter temperatures from their share of the drive loss; the supply's."""
     loss = rows["drive_loss_w"]
     rows["motor_temp_c"] = coolant_c + motor(loss * (1 - INVERTER_LOSS_SHARE))
     rows["inverter_temp_c"] = coolant_c + inverter(loss * INVERTER_LOSS_SHARE)

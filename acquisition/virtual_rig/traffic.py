@@ -81,7 +81,7 @@ def rig_duration_s(plant: Plant, config: RigConfig) -> float:
     return true_s * (1.0 + config.clock_drift_ppm * 1e-6)
 
 
-def true_time_s(rig_s: np.ndarray | float, config: RigConfig) -> np.ndarray | float:
+def _true_time_s(rig_s: np.ndarray | float, config: RigConfig) -> np.ndarray | float:
     """The simulator's (true) time of a rig-clock time: the clock's drift and offset undone."""
     return rig_s / (1.0 + config.clock_drift_ppm * 1e-6) - config.clock_offset_s
 
@@ -100,8 +100,8 @@ class _PlantRows:
         """Hold the rows sampled between rig times lo_rig_s and hi_rig_s, and all after
         them: from the last row at or before that true time (and PLANT_MARGIN_S earlier),
         through the first row at or after it (or the plant's end)."""
-        lo_s = true_time_s(lo_rig_s, self.config) - PLANT_MARGIN_S
-        hi_s = true_time_s(hi_rig_s, self.config) + PLANT_MARGIN_S
+        lo_s = _true_time_s(lo_rig_s, self.config) - PLANT_MARGIN_S
+        hi_s = _true_time_s(hi_rig_s, self.config) + PLANT_MARGIN_S
         if self.columns:
             grid = self.columns["time_s"]
             drop = max(int(np.searchsorted(grid, lo_s, side="right")) - 1, 0)
@@ -151,7 +151,7 @@ class _MessageSource:
     and its rolling counters and multiplexer pages count frames across batches."""
 
     def __init__(self, message: DbcMessage, part: int, bus: int, traffic: "Traffic",
-                 plant_rows: "_PlantRows | None"):
+                 plant_rows: _PlantRows | None):
         self.message, self.part, self.bus, self.traffic = message, part, bus, traffic
         self.plant_rows = plant_rows  # None: a source that only counts (Traffic.stats)
         config = traffic.config
@@ -188,7 +188,7 @@ class _MessageSource:
         bound = JITTER_BOUND_SIGMA * config.send_jitter_s
         jitter = np.clip(self.jitter.normal(0.0, config.send_jitter_s, k.size), -bound, bound)
         tau = np.clip(self.phase_s + k * self.cycle_s + jitter, 0.0, None)
-        t_true = true_time_s(tau, config)
+        t_true = _true_time_s(tau, config)
         physical = _physical_values(self.message, traffic.plant, self.plant_rows.columns,
                                     config, t_true, k, self.noise)
         payload = encode_columns(self.message, physical, k.size)
@@ -275,7 +275,7 @@ class Traffic:
         self.stats = {"frames": sent - lost + errors, "error_frames": errors,
                       "lost_frames": lost}
 
-    def _sources(self, plant_rows: "_PlantRows | None") -> list:
+    def _sources(self, plant_rows: _PlantRows | None) -> list:
         """Fresh generators of every message's frames (in frame-id order, sampling
         `plant_rows`), then the errors."""
         buses = [self.bus_names.index(self.config.bus_of(m.name))
