@@ -933,7 +933,8 @@ def _rig_signals(files, dbcs: dict, resolved: dict, warnings: list[str]
     except OutOfOrder:
         raster, frames = _stream_raster(files, dbcs, resolved, 2**62)
     columns, gaps, samples, bus_of = {}, {}, {}, {}
-    for (bus, name), values in raster.columns.items():
+    order = {bus: i for i, bus in enumerate(dbcs)}  # the buses' order, not the slices'
+    for (bus, name), values in sorted(raster.columns.items(), key=lambda kv: order[kv[0][0]]):
         if not raster.samples[(bus, name)]:
             continue
         if name in columns:

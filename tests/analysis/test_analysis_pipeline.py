@@ -235,3 +235,34 @@ def test_virtual_rig_recording_recovers_the_rig_clock(tmp_path):
     # the sim drives the whole cycle, the rig its first 400 s: each rig shift has its match
     assert rep["shifts"]["matches"] >= 1 and rep["shifts"]["unmatched_rig"] == 0
     assert rep["j2951"]["rmsse_kmh"] < 1.3
+
+
+def test_a_signal_on_two_buses_comes_from_the_first_declared_bus(tmp_path, monkeypatch):
+    """Both buses carry the rig messages; bus `b` is written whole before `a`, so the first
+    slices decoded hold only `b`: the analysis still takes `a` (declared first) and warns."""
+    from rigval.acquisition.dbc import rig_dbc_path
+    from rigval.acquisition.recording_writer import RecordingWriter
+    from rigval.analysis import decode
+    from rigval.analysis.pipeline import read_rig_signals
+
+    from .synthetic_recording import build_frames
+
+    sim = _nedc_sim().iloc[:3000]
+    fast = sim.assign(vehicle_speed_kmh=sim["vehicle_speed_kmh"] + 5.0)
+    dbc = [("rig.dbc", rig_dbc_path().read_text())]
+    path = tmp_path / "two.mcap"
+    with RecordingWriter(path) as w:
+        w.add_bus("a", dbcs=dbc, decode=False)
+        w.add_bus("b", dbcs=dbc, decode=False)
+        for bus, frame in (("b", fast), ("a", sim)):
+            frames = build_frames(frame)
+            for lo in range(0, len(frames), 500):
+                w.write_bus_frames(bus, frames.take(slice(lo, lo + 500)))
+    warnings: list[str] = []
+    monkeypatch.setattr(decode, "GROUP_FRAMES", 1000)  # the first slices: bus b's only
+    raster, _, info = read_rig_signals(path, warnings)
+    assert "vehicle_speed_kmh decoded on several buses: using the first (b ignored)" in warnings
+    assert info["signal_sources"]["vehicle_speed_kmh"]["bus"] == "a"
+    t, v = raster.series("vehicle_speed_kmh")
+    want = np.interp(t, sim["time_s"] - sim["time_s"].iloc[0], sim["vehicle_speed_kmh"])
+    assert np.abs(v - want).max() < 1.0  # bus a's speed, not b's 5 km/h more
