@@ -776,6 +776,7 @@ def analyze_frames(
     warnings = list(warnings or [])
     metadata = dict(metadata or {})
     raster = _rig_raster(rig)
+    del rig  # a whole recording's raster is freed past the end of test (analyze_recording)
     if not raster.columns:
         raise RigvalError("the rig trace holds no canonical signal")
     has_sim = sim is not None
@@ -1054,8 +1055,10 @@ def analyze_recording(
         once = read_cycle_csv(*attached["cycle"])
     veh = _load_vehicle(vehicle, session, warnings, attached)
     sim_frame, source = _read_sim(sim, session, veh, warnings, attached, once)
+    handed = [raster]
+    del raster  # analyze_frames holds the only reference: the raster is freed inside it
     return analyze_frames(
-        raster,
+        handed.pop(),
         sim_frame,
         metadata=session,
         vehicle=veh,
