@@ -121,15 +121,20 @@ class BusTally:
         first_frame = f.first_ns is None
         f.frames += ts.size
         f.error_frames += int(np.count_nonzero(flags & FLAG_ERROR))
-        keys = ids.astype(np.uint64) | (((flags & FLAG_EXTENDED) != 0).astype(np.uint64)
-                                        << np.uint64(32))
-        for k, c in zip(*np.unique(keys, return_counts=True), strict=True):
-            f.per_id[int(k)] = f.per_id.get(int(k), 0) + int(c)
-        # the frame kinds the bus time is rated from; the first frame of the bus fills no time
-        kind = (flags[first_frame:] & _KIND_FLAGS).astype(np.int64) << 8 | length[first_frame:]
-        for k, c in zip(*np.unique(kind, return_counts=True), strict=True):
-            key = (int(k) >> 8, int(k) & 0xFF)
-            f.kinds[key] = f.kinds.get(key, 0) + int(c)
+        # one count of (id | extended << 32, kind flags, length): frames per ID, and the frame
+        # kinds the bus time is rated from (the first frame of the bus fills no time)
+        ident = ids.astype(np.uint64) | (((flags & FLAG_EXTENDED) != 0).astype(np.uint64)
+                                         << np.uint64(32))
+        key = (ident << np.uint64(16) | (flags & _KIND_FLAGS).astype(np.uint64) << np.uint64(8)
+               | length.astype(np.uint64))
+        if first_frame:
+            first_kind = (int(key[0]) >> 8 & 0xFF, int(key[0]) & 0xFF)
+            f.kinds[first_kind] = f.kinds.get(first_kind, 0) - 1
+        for k, c in zip(*np.unique(key, return_counts=True), strict=True):
+            k, c = int(k), int(c)
+            f.per_id[k >> 16] = f.per_id.get(k >> 16, 0) + c
+            kind = (k >> 8 & 0xFF, k & 0xFF)
+            f.kinds[kind] = f.kinds.get(kind, 0) + c
         before = ts if f.last_ns is None else np.concatenate([[f.last_ns], ts])
         dt = np.diff(before)
         fast = dt <= _FAST_NS
@@ -145,6 +150,7 @@ class BusTally:
         """The figures, with the GAPS_KEPT longest pauses longer than GAP_MIN_S and 10x the
         median interval."""
         f = self.figures
+        f.kinds = {kind: n for kind, n in f.kinds.items() if n}  # the first frame's may be 0
         f.gaps = []
         if f.frames >= 3:
             at = np.concatenate(self.slow_at)
