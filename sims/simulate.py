@@ -25,7 +25,6 @@ from rigval.sims.cycles import Cycle, load_cycle
 from rigval.sims.shift_schedule import ShiftSchedule, resolve_schedule
 from rigval.sims.step_loop import (
     L_ENDED,
-    L_ROW,
     OUT_TIME,
     SUMMARY_NAMES,
     LoopParams,
@@ -188,7 +187,6 @@ def _run(vehicle: Vehicle, cycle: Cycle, schedule: ShiftSchedule, braking: Shift
         steps = n - k0 if n - k0 <= chunk + 1 else chunk
         rows = -(-steps // stride)
         out = np.zeros((rows, len(SIM_RESULT_COLUMNS)))
-        state[L_ROW] = 0
         written = run_loop(prm, k0, n, v_tgt, a_ff, np.arctan(grade / 100.0), *tables, stride,
                            out, state, s)
         if written or k0 == 0:  # the first chunk even when empty: the frame's columns

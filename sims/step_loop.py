@@ -310,7 +310,7 @@ def _record(out, row, t, vt, v, throttle, brake, gear, n_rpm, torque, eta_m, vol
 # The loop's state between two runs of steps (`run_loop` on consecutive chunks of a cycle).
 STATE_NAMES = (
     "v_mps", "soc_pct", "temp_c", "distance_m", "integral_m", "prev_err_mps", "gear",
-    "target_gear", "shift_left_s", "since_shift_s", "row", "ended",
+    "target_gear", "shift_left_s", "since_shift_s", "ended",
 )
 L_V = STATE_NAMES.index("v_mps")
 L_SOC = STATE_NAMES.index("soc_pct")
@@ -322,7 +322,6 @@ L_GEAR = STATE_NAMES.index("gear")
 L_TARGET_GEAR = STATE_NAMES.index("target_gear")
 L_SHIFT_LEFT = STATE_NAMES.index("shift_left_s")
 L_SINCE_SHIFT = STATE_NAMES.index("since_shift_s")
-L_ROW = STATE_NAMES.index("row")
 L_ENDED = STATE_NAMES.index("ended")
 
 
@@ -343,8 +342,9 @@ def run_loop(prm, k0, n, v_tgt, a_ff, grade_rad, ratios, deltas, coef, map_n, ma
              soc_frac_tab, ocv_tab, rdis_tab, rchg_tab, up_v, up_a, up_off, dn_v, dn_a, dn_off,
              bup_v, bup_a, bup_off, bdn_v, bdn_a, bdn_off, stride, out, state, s):
     """Integrate steps k0 .. of a run of n steps (inputs from index k0 on, plus the next
-    step's target when there is one), filling out[::stride] rows from state[L_ROW], with
-    the state and the summary `s` carried in and out; state[L_ENDED] = 1 once the run ends.
+    step's target when there is one), filling out with the rows of the steps k % stride == 0
+    and returning how many, with the state and the summary `s` carried in and out;
+    state[L_ENDED] = 1 once the run ends.
 
     With prm.braking_schedule the TCU decides with the b* (braking) lines while braking.
     soc_frac_tab is the battery's SOC table as fractions (soc_table_pct / 100).
@@ -364,7 +364,7 @@ def run_loop(prm, k0, n, v_tgt, a_ff, grade_rad, ratios, deltas, coef, map_n, ma
     target_gear = int(state[L_TARGET_GEAR])
     shift_left_s = state[L_SHIFT_LEFT]
     since_shift_s = state[L_SINCE_SHIFT]
-    row = int(state[L_ROW])
+    row = 0
     ended = False
     for j in range(m):
         k = k0 + j
@@ -472,7 +472,6 @@ def run_loop(prm, k0, n, v_tgt, a_ff, grade_rad, ratios, deltas, coef, map_n, ma
     state[L_TARGET_GEAR] = target_gear
     state[L_SHIFT_LEFT] = shift_left_s
     state[L_SINCE_SHIFT] = since_shift_s
-    state[L_ROW] = row
     state[L_ENDED] = 1.0 if ended else 0.0
     s[S_DISTANCE] = dist
     s[S_SOC_END] = soc
