@@ -245,6 +245,12 @@ def find_gaps(
     return [{"signal": name, "start_s": float(t[k] - t0), "end_s": float(t[k + 1] - t0)} for k in i]
 
 
+def resample_kind(name: str) -> str:
+    """How a canonical signal resamples: its kind ("float" interpolates, "int"/"enum"
+    hold); a name outside the vocabulary resamples as float."""
+    return BY_NAME[name].kind if name in BY_NAME else "float"
+
+
 def resample_series(
     series: dict[str, tuple[np.ndarray, np.ndarray]],
     grid: np.ndarray,
@@ -255,6 +261,6 @@ def resample_series(
     """Resample every (t, y) series onto `grid` with its canonical kind (unknown -> float)."""
     cols = {}
     for name, (t, y) in series.items():
-        kind = BY_NAME[name].kind if name in BY_NAME else "float"
+        kind = resample_kind(name)
         cols[prefix + name] = resample_signal(t, y, grid, kind, max_gap_s=max_gap_s)
     return pd.DataFrame(cols, index=pd.RangeIndex(grid.size))

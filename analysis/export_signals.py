@@ -22,7 +22,7 @@ from rigval.acquisition.raw_frames import RawFrames
 from rigval.acquisition.session_files import open_session
 from rigval.acquisition.signal_decoder import signal_kind
 from rigval.acquisition.signal_map import SignalMap, SignalSource, attached_signal_map, resolve_signals
-from rigval.analysis.raster import OutOfOrder, Raster, StreamRaster
+from rigval.analysis.raster import ONE_SLICE, OutOfOrder, Raster, StreamRaster
 from rigval.base.errors import RigvalError
 
 SUFFIXES = (".parquet", ".csv")
@@ -196,7 +196,7 @@ def _write_wide(session, columns: list[Column], raster_s: float, writer: _TableW
     try:
         raster = _raster(session, columns, raster_s, SLICE_FRAMES)
     except OutOfOrder:
-        raster = _raster(session, columns, raster_s, 2**62)
+        raster = _raster(session, columns, raster_s, ONE_SLICE)
     names = [n for n in dict.fromkeys(c.name for c in columns) if raster.samples.get(n)]
     writer.write(pd.DataFrame({"time_s": raster.time_s} | {n: raster.columns[n] for n in names}))
     return len(names)

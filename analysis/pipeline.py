@@ -26,9 +26,8 @@ from rigval.analysis import (
 )
 from rigval.analysis.metrics import error_metrics, grade, iso18571
 from rigval.analysis.operating_points import MODEL_SOURCE, OperatingPoints, operating_points
-from rigval.analysis.raster import OutOfOrder, Raster, StreamRaster, raster_series
+from rigval.analysis.raster import ONE_SLICE, OutOfOrder, Raster, StreamRaster, raster_series
 from rigval.base.errors import RigvalError
-from rigval.base.signals import BY_NAME
 
 SCHEMA_VERSION = 1
 # Signal pairs rated rig vs sim.
@@ -166,12 +165,7 @@ def _rig_raster(rig: pd.DataFrame | Series | Raster) -> Raster:
         return rig
     series = _as_series(rig)
     return raster_series(((k, t, y) for k, (t, y) in series.items()),
-                         {name: _kind(name) for name in series})
-
-
-def _kind(name: str) -> str:
-    """How a canonical signal resamples (an unknown name: float)."""
-    return BY_NAME[name].kind if name in BY_NAME else "float"
+                         {name: align.resample_kind(name) for name in series})
 
 
 def _end_values(t: np.ndarray, y: np.ndarray) -> tuple[float, float]:
@@ -912,7 +906,8 @@ def _stream_raster(files, dbcs: dict, resolved: dict, group_frames: int | None
     origin is fixed after the first slice that holds a canonical sample."""
     from rigval.analysis.decode import CanonicalGroups
 
-    kinds = {(bus, src.canonical): _kind(src.canonical) for bus, sources in resolved.items()
+    kinds = {(bus, src.canonical): align.resample_kind(src.canonical)
+             for bus, sources in resolved.items()
              for src in sources.values()}
     stream = StreamRaster(kinds)
     groups = CanonicalGroups(files, dbcs, resolved, group_frames)
@@ -932,7 +927,7 @@ def _rig_signals(files, dbcs: dict, resolved: dict, warnings: list[str]
     try:
         raster, frames = _stream_raster(files, dbcs, resolved, None)
     except OutOfOrder:
-        raster, frames = _stream_raster(files, dbcs, resolved, 2**62)
+        raster, frames = _stream_raster(files, dbcs, resolved, ONE_SLICE)
     columns, gaps, samples, bus_of = {}, {}, {}, {}
     order = {bus: i for i, bus in enumerate(dbcs)}  # the buses' order, not the slices'
     for (bus, name), values in sorted(raster.columns.items(), key=lambda kv: order[kv[0][0]]):

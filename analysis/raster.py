@@ -16,6 +16,11 @@ import numpy as np
 from rigval.analysis import align
 
 
+# Frames per slice that decode a whole session in one: a caller's answer to OutOfOrder (the
+# decode sorts each message; memory then follows the session, not a slice).
+ONE_SLICE = 2**62
+
+
 class OutOfOrder(Exception):
     """A signal's samples came back in time behind samples already rastered."""
 
