@@ -21,8 +21,13 @@ from rigval.acquisition import signal_decoder
 from rigval.acquisition.raw_frames import RawFrames
 from rigval.acquisition.session_files import open_session
 from rigval.acquisition.signal_decoder import signal_kind
-from rigval.acquisition.signal_map import SignalMap, SignalSource, attached_signal_map, resolve_signals
-from rigval.analysis.raster import ONE_SLICE, OutOfOrder, Raster, StreamRaster
+from rigval.acquisition.signal_map import (
+    SignalMap,
+    SignalSource,
+    attached_signal_map,
+    resolve_signals,
+)
+from rigval.analysis.raster import ONE_SLICE, OutOfOrderError, Raster, StreamRaster
 from rigval.base.errors import RigvalError
 
 SUFFIXES = (".parquet", ".csv")
@@ -195,7 +200,7 @@ def _write_wide(session, columns: list[Column], raster_s: float, writer: _TableW
     (rastered while decoding; a session whose samples come back in time: in one slice)."""
     try:
         raster = _raster(session, columns, raster_s, SLICE_FRAMES)
-    except OutOfOrder:
+    except OutOfOrderError:
         raster = _raster(session, columns, raster_s, ONE_SLICE)
     names = [n for n in dict.fromkeys(c.name for c in columns) if raster.samples.get(n)]
     writer.write(pd.DataFrame({"time_s": raster.time_s} | {n: raster.columns[n] for n in names}))

@@ -26,7 +26,7 @@ from rigval.analysis import (
 )
 from rigval.analysis.metrics import error_metrics, grade, iso18571
 from rigval.analysis.operating_points import MODEL_SOURCE, OperatingPoints, operating_points
-from rigval.analysis.raster import ONE_SLICE, OutOfOrder, Raster, StreamRaster, raster_series
+from rigval.analysis.raster import ONE_SLICE, OutOfOrderError, Raster, StreamRaster, raster_series
 from rigval.base.errors import RigvalError
 
 SCHEMA_VERSION = 1
@@ -926,7 +926,7 @@ def _rig_signals(files, dbcs: dict, resolved: dict, warnings: list[str]
     keyed by canonical name, the decoded frame count and each signal's bus."""
     try:
         raster, frames = _stream_raster(files, dbcs, resolved, None)
-    except OutOfOrder:
+    except OutOfOrderError:
         raster, frames = _stream_raster(files, dbcs, resolved, ONE_SLICE)
     columns, gaps, samples, bus_of = {}, {}, {}, {}
     order = {bus: i for i, bus in enumerate(dbcs)}  # the buses' order, not the slices'
@@ -961,12 +961,12 @@ def open_rig_session(path, warnings: list[str], allow_gaps: bool = False,
     the intact rest of a damaged recording. `signal_map` (a SignalMap) wins over the one
     attached."""
     from rigval.acquisition import signal_map as sigmap
-    from rigval.acquisition.session_files import open_session
     from rigval.acquisition.recording_format import (
         BUS_STATS_PREFIX,
         describe_undecodable,
         undecodable_counts,
     )
+    from rigval.acquisition.session_files import open_session
 
     files = open_session(path, allow_gaps, skip_damaged)  # RigvalError: not a recording
     warnings.extend(files.gap_warnings())

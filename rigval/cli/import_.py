@@ -1,7 +1,7 @@
 """`rigval import`: another tool's CAN log -> a rigval recording (DBC attached, decoded)."""
 
-from rigval.cli.log import add_session_file_options, session_files
 from rigval.cli import add_signal_map_option
+from rigval.cli.log import add_session_file_options, session_files
 
 NAME = "import"
 HELP = "convert a CAN log (.log candump -L, .asc, .blf, .trc, .csv, .mf4) into a recording"

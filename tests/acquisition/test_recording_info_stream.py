@@ -8,10 +8,9 @@ import numpy as np
 import pytest
 
 from rigval.acquisition import recording_info
-from rigval.acquisition.recording_reader import scan
-
 from rigval.acquisition.raw_frames import FLAG_ERROR, FLAG_EXTENDED, RawFrames
 from rigval.acquisition.recording_info import summarize
+from rigval.acquisition.recording_reader import scan
 from rigval.acquisition.recording_writer import RecordingWriter, write_recording
 
 START_NS = 1_700_000_000_000_000_000

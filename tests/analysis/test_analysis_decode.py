@@ -9,7 +9,13 @@ import pandas as pd
 import pytest
 
 from rigval.acquisition.dbc import canonical_names, load_dbc
-from rigval.acquisition.raw_frames import FD_DLC_TO_LEN, FLAG_EXTENDED, FLAG_FD, FLAG_REMOTE, RawFrames
+from rigval.acquisition.raw_frames import (
+    FD_DLC_TO_LEN,
+    FLAG_EXTENDED,
+    FLAG_FD,
+    FLAG_REMOTE,
+    RawFrames,
+)
 from rigval.analysis.decode import (
     canonical_series,
     decode_frames,

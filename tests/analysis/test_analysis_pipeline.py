@@ -9,8 +9,8 @@ import pandas as pd
 import pytest
 
 from rigval.analysis.pipeline import analyze_frames, analyze_recording, write_outputs
-from rigval.cli.main import main
 from rigval.base.errors import RigvalError
+from rigval.cli.main import main
 
 from .synthetic_recording import write_synthetic_recording
 

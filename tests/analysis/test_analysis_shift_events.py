@@ -4,7 +4,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from rigval.analysis.shift_events import detect_shifts, gear_agreement_pct, match_shifts, shift_analysis
+from rigval.analysis.shift_events import (
+    detect_shifts,
+    gear_agreement_pct,
+    match_shifts,
+    shift_analysis,
+)
 
 
 def test_detect_up_and_down_skipping_neutral_and_nan():

@@ -7,8 +7,8 @@ import sys
 import pandas as pd
 import pytest
 
-from rigval.cli.main import main
 from rigval.base.signals import SIM_RESULT_COLUMNS
+from rigval.cli.main import main
 
 SIM_KEYS = {"cycle", "schedule", "distance_km", "dc_energy_kwh", "consumption_wh_per_km",
             "soc_start_pct", "soc_end_pct", "range_km", "upshifts", "downshifts", "rmsse_kmh",

@@ -5,8 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from rigval.cli.main import main
 from rigval.base.errors import RigvalError
+from rigval.cli.main import main
 from rigval.sims import shift_schedule as ss
 from rigval.sims.dynamic_schedule import dynamic_schedule
 from rigval.sims.economic_schedule import economic_schedule

@@ -5,7 +5,13 @@ import xml.etree.ElementTree as ET
 import pandas as pd
 import pytest
 
-from rigval.analysis.batch import expand_paths, local_cluster, longest_first, run_batch, session_names
+from rigval.analysis.batch import (
+    expand_paths,
+    local_cluster,
+    longest_first,
+    run_batch,
+    session_names,
+)
 from rigval.analysis.reports.criteria import parse_criteria
 from rigval.base.errors import RigvalError
 

@@ -7,11 +7,11 @@ import pytest
 from rerun.chunk import RrdReader
 
 from rigval.acquisition.dbc import load_dbc, rig_dbc_path
+from rigval.acquisition.live_view import RerunLiveSink
 from rigval.acquisition.raw_frames import RawFrames
 from rigval.acquisition.synthetic_traffic import rig_frames
 from rigval.analysis.decode import canonical_series, decode_frames
 from rigval.base.errors import RigvalError
-from rigval.acquisition.live_view import RerunLiveSink
 
 
 def _blocks(frames: RawFrames, period_ns: int) -> list[RawFrames]:
