@@ -100,8 +100,8 @@ def _slices(session, group_frames: int) -> Iterator[RawFrames]:
 
 def _samples(session, columns: list[Column], group_frames: int
              ) -> Iterator[tuple[int, int, list[tuple[Column, np.ndarray, np.ndarray]]]]:
-    """Per time-ordered slice of the session: its first and last frame times, and (column,
-    timestamp_ns, values) of each column's samples in it."""
+    """Per slice of the session (in time order, unless its blocks are not): its first and
+    last frame times, and (column, timestamp_ns, values) of each column's samples in it."""
     dbcs = session.bus_dbcs()
     by_bus: dict[str, list[Column]] = {}
     for c in columns:
@@ -121,7 +121,7 @@ def _samples(session, columns: list[Column], group_frames: int
                 if ok.any():
                     values = c.source.apply(y[ok]) if c.source is not None else y[ok]
                     out.append((c, m.timestamp_ns[ok], values))
-        yield int(frames.timestamp_ns[0]), int(frames.timestamp_ns[-1]), out
+        yield int(frames.timestamp_ns.min()), int(frames.timestamp_ns.max()), out
 
 
 class _TableWriter:
@@ -161,22 +161,28 @@ def _long_rows(samples, first_ns: int, categories: list[str]) -> pd.DataFrame:
     return df.sort_values(["timestamp_ns", "signal"], kind="stable", ignore_index=True)
 
 
-def _write_long(session, columns: list[Column], writer: _TableWriter) -> int:
+def _write_long(session, columns: list[Column], writer: _TableWriter, slice_frames: int) -> int:
     """One row per sample, time-sorted, slice by slice; rows at a slice's last frame time
-    wait for the next slice (frames of that same time may follow). Returns the signals."""
+    wait for the next slice (frames of that same time may follow). Returns the signals;
+    OutOfOrderError when a slice holds a sample before one already written."""
     categories = sorted({c.name for c in columns})
     seen: set[str] = set()
-    first_ns, carry = None, None
-    for start_ns, last_ns, samples in _samples(session, columns, SLICE_FRAMES):
+    first_ns, carry, written_ns = None, None, None
+    for start_ns, last_ns, samples in _samples(session, columns, slice_frames):
         first_ns = start_ns if first_ns is None else first_ns  # time_s: from the first frame
         seen.update(c.name for c, _, _ in samples)
         rows = _long_rows(samples, first_ns, categories)
         if carry is not None:
             rows = pd.concat([carry, rows], ignore_index=True).sort_values(
                 ["timestamp_ns", "signal"], kind="stable", ignore_index=True)
-        later = rows["timestamp_ns"].to_numpy() >= last_ns
+        ts = rows["timestamp_ns"].to_numpy()
+        if written_ns is not None and ts.size and ts[0] < written_ns:
+            raise OutOfOrderError(f"a sample at {ts[0]} ns after {written_ns} ns")
+        later = ts >= last_ns
         carry = rows[later]
-        writer.write(rows[~later])
+        if not later.all():
+            writer.write(rows[~later])
+            written_ns = int(ts[~later][-1])
     if carry is not None and len(carry):
         writer.write(carry.reset_index(drop=True))
     return len(seen)
@@ -195,13 +201,11 @@ def _raster(session, columns: list[Column], raster_s: float, group_frames: int) 
     return stream.finish()
 
 
-def _write_wide(session, columns: list[Column], raster_s: float, writer: _TableWriter) -> int:
-    """One row per raster time from the session's first frame, one column per signal
-    (rastered while decoding; a session whose samples come back in time: in one slice)."""
-    try:
-        raster = _raster(session, columns, raster_s, SLICE_FRAMES)
-    except OutOfOrderError:
-        raster = _raster(session, columns, raster_s, ONE_SLICE)
+def _write_wide(session, columns: list[Column], raster_s: float, writer: _TableWriter,
+                slice_frames: int) -> int:
+    """One row per raster time from the session's first frame, one column per signal,
+    rastered while decoding."""
+    raster = _raster(session, columns, raster_s, slice_frames)
     names = [n for n in dict.fromkeys(c.name for c in columns) if raster.samples.get(n)]
     writer.write(pd.DataFrame({"time_s": raster.time_s} | {n: raster.columns[n] for n in names}))
     return len(names)
@@ -223,19 +227,25 @@ def export_signals(recording, out: str | Path, raster_s: float | None = None,
     session = open_session(recording)
     columns = signal_columns(session, names, bus, signal_map)
     part = out.with_name(out.name + ".part")
-    writer = _TableWriter(part, out.suffix.lower() == ".parquet")
-    try:
+
+    def write(slice_frames: int) -> tuple[int, int]:
+        writer = _TableWriter(part, out.suffix.lower() == ".parquet")  # (re)starts the file
         try:
             if raster_s is None:
-                signals = _write_long(session, columns, writer)
-            else:
-                signals = _write_wide(session, columns, raster_s, writer)
+                return _write_long(session, columns, writer, slice_frames), writer.rows
+            return _write_wide(session, columns, raster_s, writer, slice_frames), writer.rows
         finally:
             writer.close()
+
+    try:
+        try:
+            signals, rows = write(SLICE_FRAMES)
+        except OutOfOrderError:  # samples that come back in time: decoded in one slice
+            signals, rows = write(ONE_SLICE)
         if not signals:
             raise RigvalError(f"{session.label}: no frame matches the attached DBC")
         os.replace(part, out)
     except BaseException:
         part.unlink(missing_ok=True)
         raise
-    return out, ExportSummary(writer.rows, signals)
+    return out, ExportSummary(rows, signals)

@@ -177,6 +177,29 @@ def test_signals_export_in_slices_equals_decoding_at_once(tmp_path, monkeypatch,
             align.resample_signal(w["time_s"].to_numpy(), w["value"].to_numpy(), grid, "float"))
 
 
+@pytest.mark.parametrize("raster_s", [None, 0.5])
+def test_signals_export_of_blocks_out_of_time_order(tmp_path, fixture_slice, monkeypatch,
+                                                    raster_s):
+    """Blocks written out of time order (odd blocks first): the export, in slices of 997
+    frames, is the export of the same frames written in order, long rows still sorted."""
+    from rigval.acquisition.recording_writer import RecordingWriter
+    from rigval.analysis import export_signals as es
+
+    monkeypatch.setattr(es, "SLICE_FRAMES", 997)
+    path, frames = fixture_slice
+    dbc = read_attachments(path)["rig.dbc"].decode()
+    shuffled = tmp_path / "shuffled.mcap"
+    with RecordingWriter(shuffled) as w:
+        w.add_bus("rig", dbcs=[("rig.dbc", dbc)], decode=False)
+        blocks = [slice(lo, lo + 500) for lo in range(0, len(frames), 500)]
+        for block in blocks[1::2] + blocks[0::2]:
+            w.write_bus_frames("rig", frames.take(block))
+    suffix = ".parquet"
+    want = pd.read_parquet(export_signals(path, tmp_path / f"a{suffix}", raster_s)[0])
+    got = pd.read_parquet(export_signals(shuffled, tmp_path / f"b{suffix}", raster_s)[0])
+    pd.testing.assert_frame_equal(got, want)
+
+
 def test_foreign_file_is_a_one_line_error(tmp_path):
     bad = tmp_path / "junk.blf"
     bad.write_bytes(b"this is not a BLF file" * 10)
