@@ -26,7 +26,13 @@ from rigval.analysis import (
 )
 from rigval.analysis.metrics import error_metrics, grade, iso18571
 from rigval.analysis.operating_points import MODEL_SOURCE, OperatingPoints, operating_points
-from rigval.analysis.raster import ONE_SLICE, OutOfOrderError, Raster, StreamRaster, raster_series
+from rigval.analysis.raster import Raster, raster_series
+from rigval.analysis.rig_signals import (  # noqa: F401  (public names kept importable here)
+    AttachedFiles,
+    RigSession,
+    open_rig_session,
+    read_rig_signals,
+)
 from rigval.base.errors import RigvalError
 
 SCHEMA_VERSION = 1
@@ -812,27 +818,6 @@ def analyze_frames(
     return AnalysisResult(report, aligned, shifts, ops, warnings)
 
 
-AttachedFiles = dict[str, tuple[str, str]]  # kind -> (file name, text)
-
-
-def _attached_files(index, session: dict) -> AttachedFiles:
-    """The cycle, vehicle, motor map and schedule files a scanned recording (`index`, a
-    session's first segment: every segment attaches the same) carries, as text."""
-    from rigval.acquisition.recording_format import ATTACHMENT_KEY_SUFFIX, attached_session_files
-
-    if not any(key.endswith(ATTACHMENT_KEY_SUFFIX) for key in session):
-        return {}
-    path = index.path
-    attachments = {a.name: bytes(a.data) for a in index.attachments}
-    out: AttachedFiles = {}
-    for kind, (name, data) in attached_session_files(session, attachments, str(path)).items():
-        try:
-            out[kind] = (name, data.decode("utf-8"))
-        except UnicodeDecodeError:
-            raise RigvalError(f"{path}: {kind} attachment {name!r} is not UTF-8 text") from None
-    return out
-
-
 def _load_vehicle(vehicle, metadata: dict, warnings: list[str], attached: AttachedFiles):
     """The vehicle model: the given file, else the attached one, else the file the metadata
     names, else the shipped one (None without sims)."""
@@ -898,132 +883,6 @@ def _read_sim(sim: SimSource, metadata: dict, vehicle, warnings: list[str],
     if "time_s" not in frame:
         raise RigvalError(f"{path}: simulation result has no time_s column")
     return frame, f"file:{path}"
-
-
-def _stream_raster(files, dbcs: dict, resolved: dict, group_frames: int | None
-                   ) -> tuple[Raster, int]:
-    """Decode the session slice by slice into a raster keyed (bus, canonical name); the
-    origin is fixed after the first slice that holds a canonical sample."""
-    from rigval.analysis.decode import CanonicalGroups
-
-    kinds = {(bus, src.canonical): align.resample_kind(src.canonical)
-             for bus, sources in resolved.items()
-             for src in sources.values()}
-    stream = StreamRaster(kinds)
-    groups = CanonicalGroups(files, dbcs, resolved, group_frames)
-    for pieces in groups:
-        for bus, name, ts, y in pieces:
-            stream.add((bus, name), ts, y)
-        stream.start()
-    return stream.finish(), groups.frames
-
-
-def _rig_signals(files, dbcs: dict, resolved: dict, warnings: list[str]
-                 ) -> tuple[Raster, int, dict[str, str]]:
-    """The session's canonical signals rastered while decoding (memory: the raster and one
-    slice); a session whose samples come back in time is decoded in one slice instead.
-    Each canonical signal comes from the first bus that carries it; returns the raster
-    keyed by canonical name, the decoded frame count and each signal's bus."""
-    try:
-        raster, frames = _stream_raster(files, dbcs, resolved, None)
-    except OutOfOrderError:
-        raster, frames = _stream_raster(files, dbcs, resolved, ONE_SLICE)
-    columns, gaps, samples, bus_of = {}, {}, {}, {}
-    order = {bus: i for i, bus in enumerate(dbcs)}  # the buses' order, not the slices'
-    for (bus, name), values in sorted(raster.columns.items(), key=lambda kv: order[kv[0][0]]):
-        if not raster.samples[(bus, name)]:
-            continue
-        if name in columns:
-            warnings.append(f"{name} decoded on several buses: using the first ({bus} ignored)")
-            continue
-        columns[name], gaps[name] = values, raster.gaps.get((bus, name), [])
-        samples[name], bus_of[name] = raster.samples[(bus, name)], bus
-    return Raster(raster.time_s, columns, gaps, samples), frames, bus_of
-
-
-@dataclass
-class RigSession:
-    """An opened recording ready to decode: its files, DBC per bus, the canonical signal
-    sources per bus (`resolve_signals`), session metadata and the signal map used."""
-
-    files: object  # SessionFiles
-    dbcs: dict
-    resolved: dict
-    metadata: dict
-    signal_map: object | None
-
-
-def open_rig_session(path, warnings: list[str], allow_gaps: bool = False,
-                     skip_damaged: bool = False, signal_map=None) -> RigSession:
-    """Open a recording - a file, a directory or the files of one session (its rotated
-    segments, continuity checked; `allow_gaps` reads past a missing one and warns) - for
-    its canonical signals; what it cannot decode goes to `warnings`. `skip_damaged`: use
-    the intact rest of a damaged recording. `signal_map` (a SignalMap) wins over the one
-    attached."""
-    from rigval.acquisition import signal_map as sigmap
-    from rigval.acquisition.recording_format import (
-        BUS_STATS_PREFIX,
-        describe_undecodable,
-        undecodable_counts,
-    )
-    from rigval.acquisition.session_files import open_session
-
-    files = open_session(path, allow_gaps, skip_damaged)  # RigvalError: not a recording
-    warnings.extend(files.gap_warnings())
-    dbcs = files.bus_dbcs()
-    if not dbcs:
-        raise RigvalError(f"{files.label}: no DBC attached to any bus, nothing can be decoded")
-    undecodable: dict[str, dict[str, int]] = {}
-    for seg in files.segments:  # every segment counts its own frames
-        for m in seg.index.metadata:
-            if m.name.startswith(BUS_STATS_PREFIX):
-                bus = undecodable.setdefault(m.name.removeprefix(BUS_STATS_PREFIX), {})
-                for message, n in undecodable_counts(dict(m.metadata)).items():
-                    bus[message] = bus.get(message, 0) + n
-    warnings += [describe_undecodable(bus, counts) for bus, counts in undecodable.items()
-                 if counts]
-    session = files.metadata()
-    if not session:
-        warnings.append("recording has no session metadata: cycle, schedule and vehicle unknown")
-    used_map = signal_map or sigmap.attached_signal_map(files.first_index)
-    return RigSession(files, dbcs, sigmap.resolve_signals(dbcs, used_map), session, used_map)
-
-
-def read_rig_signals(path, warnings: list[str], allow_gaps: bool = False,
-                     skip_damaged: bool = False, *, signal_map=None,
-                     needed: tuple[str, ...] = ()) -> tuple[Raster, dict, dict]:
-    """The rig's canonical signals of a recording (`open_rig_session`) on the raster, its
-    session metadata, and file facts (with `signal_sources`). Each canonical signal is
-    taken from the first bus that carries it; damaged parts skipped go to `warnings`;
-    without any of the `needed` signals, a RigvalError names the DBC signals closest to
-    them."""
-    from rigval.acquisition import signal_map as sigmap
-
-    rig = open_rig_session(path, warnings, allow_gaps, skip_damaged, signal_map)
-    files, dbcs, resolved, session, used_map = (rig.files, rig.dbcs, rig.resolved,
-                                                rig.metadata, rig.signal_map)
-    raster, frames, bus_of = _rig_signals(files, dbcs, resolved, warnings)
-    sources = {name: next(s for s in resolved[bus].values() if s.canonical == name).to_dict()
-               for name, bus in bus_of.items()}
-    if needed and not any(name in raster.columns for name in needed):
-        hints = "; ".join(f"{name} ~ {', '.join(sigmap.closest_signals(name, dbcs)) or '-'}"
-                          for name in needed)
-        raise RigvalError(f"{files.label}: no {' or '.join(needed)} decoded (the analysis "
-                          f"aligns and measures distance on it); map one with --signal-map; "
-                          f"closest DBC signals: {hints}")
-    warnings += [f"damaged recording: skipped {line}" for line in files.damage_lines()]
-    info = {
-        "path": str(files.paths[0]),
-        "decoded_frames": frames,
-        "buses": list(dbcs),
-        "truncated": not files.complete,
-        "signal_map": used_map.name if used_map else None,
-        "signal_sources": sources,
-        "attached_files": _attached_files(files.first_index, session),
-    }
-    if len(files.paths) > 1 or files.missing:
-        info.update(files=[str(p) for p in files.paths], missing_files=files.missing)
-    return raster, session, info
 
 
 def analyze_recording(
