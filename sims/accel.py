@@ -10,9 +10,11 @@ import numpy as np
 from rigval.base.constants import KMH_PER_MPS
 from rigval.base.errors import RigvalError
 from rigval.base.signals import SIM_RESULT_COLUMNS
+from rigval.sims.loop_layout import OUT_GEAR, OUT_SPEED, SUMMARY_NAMES, start_state
+from rigval.sims.loop_params import ChunkInputs, loop_tables, pack_params
 from rigval.sims.shift_schedule import ShiftSchedule, resolve_schedule
-from rigval.sims.simulate import check_step_s, loop_arrays, pack_params
-from rigval.sims.step_loop import OUT_GEAR, OUT_SPEED, SUMMARY_NAMES, run_loop, start_state
+from rigval.sims.simulate import check_step_s
+from rigval.sims.step_loop import run_loop
 from rigval.sims.vehicle import Vehicle, load_vehicle
 
 MAX_TEST_S = 120.0  # give up if the car has not reached the end speed by then
@@ -29,12 +31,12 @@ def accel_time_s(vehicle: Vehicle | str | Path | None = None,
         raise RigvalError(f"end speed {end_kmh} km/h out of range")
     check_step_s(dt_s, "dt_s")
     n = int(round(MAX_TEST_S / dt_s)) + 1
-    prm = pack_params(vehicle, dt_s, soc0_pct, full_throttle=True,
+    prm = pack_params(vehicle, dt_s, soc0_pct, n, full_throttle=True,
                       stop_speed_mps=end_kmh / KMH_PER_MPS)
     zeros = np.zeros(n)
     out = np.zeros((n, len(SIM_RESULT_COLUMNS)))
     state, s = start_state(prm, 0.0)
-    rows = run_loop(prm, 0, n, zeros, zeros, zeros, *loop_arrays(vehicle, schedule), 1, out,
+    rows = run_loop(prm, loop_tables(vehicle, schedule), ChunkInputs(0, zeros, zeros, zeros), out,
                     state, s)
     summary = dict(zip(SUMMARY_NAMES, s, strict=True))
     t = summary["t_stop_s"]

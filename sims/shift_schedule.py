@@ -19,6 +19,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import tomli_w
@@ -55,6 +56,18 @@ class ShiftLine:
         return np.where(v == sv[-1], sa[-1], out)
 
 
+class CompiledSchedule(NamedTuple):
+    """A schedule's lines as flat arrays for the step loop: every line's points one after
+    another, line k's points at offsets[k]:offsets[k + 1]."""
+
+    up_speed_kmh: np.ndarray
+    up_throttle: np.ndarray
+    up_offsets: np.ndarray
+    down_speed_kmh: np.ndarray
+    down_throttle: np.ndarray
+    down_offsets: np.ndarray
+
+
 @dataclass(frozen=True)
 class ShiftSchedule:
     """Up-shift line k takes gear k+1 -> k+2; down-shift line k takes gear k+2 -> k+1."""
@@ -78,14 +91,14 @@ class ShiftSchedule:
             return gear - 1
         return gear
 
-    def compiled(self) -> tuple[np.ndarray, ...]:
-        """Flat arrays for the step loop: up_v, up_a, up_offsets, down_v, down_a, down_offsets."""
+    def compiled(self) -> CompiledSchedule:
+        """The lines as flat arrays for the step loop (`CompiledSchedule`)."""
         def flat(lines):
             v = np.concatenate([ln.speed_kmh for ln in lines]).astype(float)
             a = np.concatenate([ln.throttle for ln in lines]).astype(float)
             off = np.concatenate(([0], np.cumsum([len(ln.speed_kmh) for ln in lines])))
             return v, a, off.astype(np.int64)
-        return (*flat(self.upshift), *flat(self.downshift))
+        return CompiledSchedule(*flat(self.upshift), *flat(self.downshift))
 
 
 @njit(cache=True)

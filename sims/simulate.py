@@ -19,18 +19,11 @@ import pandas as pd
 from rigval.base.constants import KMH_PER_MPS
 from rigval.base.errors import RigvalError
 from rigval.base.signals import SIM_RESULT_COLUMNS
-from rigval.sims import motor as motor_model
-from rigval.sims.battery import forced_convection_w_m2_k
 from rigval.sims.cycles import Cycle, load_cycle
+from rigval.sims.loop_layout import L_ENDED, OUT_TIME, SUMMARY_NAMES, start_state
+from rigval.sims.loop_params import ChunkInputs, loop_tables, pack_params
 from rigval.sims.shift_schedule import ShiftSchedule, resolve_schedule
-from rigval.sims.step_loop import (
-    L_ENDED,
-    OUT_TIME,
-    SUMMARY_NAMES,
-    LoopParams,
-    run_loop,
-    start_state,
-)
+from rigval.sims.step_loop import run_loop
 from rigval.sims.vehicle import Vehicle, load_vehicle
 
 # Steps whose inputs (target, feed-forward, grade) are prepared at a time: a range test of
@@ -39,68 +32,28 @@ from rigval.sims.vehicle import Vehicle, load_vehicle
 CHUNK_STEPS = 1_000_000
 
 
+@dataclass(frozen=True)
+class SimRun:
+    """One run's inputs, resolved and checked (`sim_run`): what the loop driver takes."""
+
+    vehicle: Vehicle
+    cycle: Cycle
+    schedule: ShiftSchedule
+    braking: ShiftSchedule | None  # decides the gear while braking; None: `schedule`
+    dt_s: float
+    stride: int  # steps per output row
+    soc0_pct: float
+    grade_pct: float | None  # a constant grade; None: the cycle's
+    end_at_soc_floor: bool
+    chunk: int  # steps whose inputs are prepared at a time, a whole number of rows
+
+
 @dataclass
 class SimResult:
     """A run's canonical trace (`frame`) and its summary figures (`summary`)."""
 
     frame: pd.DataFrame
     summary: dict
-
-
-def pack_params(vehicle: Vehicle, dt_s: float, soc0_pct: float, v0_mps: float = 0.0,
-                full_throttle: bool = False, stop_speed_mps: float = math.inf,
-                braking_schedule: bool = False, end_at_soc_floor: bool = True) -> LoopParams:
-    """The step loop's scalar parameters, each as the float or bool `LoopParams` declares."""
-    rl, mo, tr, rg, ba, dr = (vehicle.road_load, vehicle.motor, vehicle.transmission,
-                              vehicle.regen, vehicle.battery, vehicle.driver)
-    th = ba.thermal
-    values = {
-        "dt_s": dt_s, "mass_kg": vehicle.mass_kg, "gravity_m_s2": rl.gravity_m_s2,
-        "rolling_resistance": rl.rolling_resistance,
-        "drag_area_half_rho_kg_m": 0.5 * rl.air_density_kg_m3 * rl.drag_coefficient * rl.frontal_area_m2,
-        "wheel_radius_m": vehicle.wheel_radius_m, "driveline_efficiency": tr.efficiency,
-        "peak_torque_nm": mo.peak_torque_nm, "peak_power_w": mo.peak_power_kw * 1e3,
-        "max_speed_rpm": mo.max_speed_rpm, "generating_torque_scale": mo.generating_torque_scale,
-        "inverter_efficiency": mo.inverter_efficiency,
-        "motor_model_table": mo.efficiency.model == "table",
-        "regen_max_power_w": rg.max_power_kw * 1e3, "regen_max_torque_fraction": rg.max_torque_fraction,
-        "regen_brake_share": rg.brake_share,
-        "regen_fade_start_mps": rg.fade_start_kmh / KMH_PER_MPS,
-        "regen_fade_end_mps": rg.fade_end_kmh / KMH_PER_MPS,
-        "brake_max_decel_m_s2": rg.brake_max_decel_m_s2, "shift_duration_s": tr.shift_duration_s,
-        "min_shift_interval_s": tr.min_time_between_shifts_s,
-        "torque_interruption": tr.torque_interruption,
-        "kp_per_s": dr.kp_per_s, "ki_per_s2": dr.ki_per_s2, "kd": dr.kd,
-        "integral_limit_m": dr.integral_limit_m,
-        "cells_series": ba.cells_series, "cells_parallel": ba.cells_parallel,
-        "capacity_ah": ba.capacity_ah, "soc_min_pct": ba.soc_min_pct, "soc_max_pct": ba.soc_max_pct,
-        "charge_efficiency": ba.charge_coulombic_efficiency, "aux_power_w": ba.aux_power_w,
-        "soc0_pct": soc0_pct, "cell_mass_kg": th.cell_mass_kg, "cell_cp_j_kg_k": th.cell_specific_heat_j_kg_k,
-        "cell_area_m2": th.cell_cooling_area_m2, "ambient_c": th.ambient_temp_c,
-        "temp0_c": th.initial_temp_c, "cooling_threshold_c": th.cooling_threshold_c,
-        "h_free_w_m2_k": th.free_convection_w_m2_k,
-        "h_forced_w_m2_k": forced_convection_w_m2_k(th),
-        "full_throttle": full_throttle, "stop_speed_mps": stop_speed_mps, "v0_mps": v0_mps,
-        "braking_schedule": braking_schedule, "end_at_soc_floor": end_at_soc_floor,
-    }
-    return LoopParams(**{name: kind(values[name])
-                         for name, kind in LoopParams.__annotations__.items()})
-
-
-def loop_arrays(vehicle: Vehicle, schedule: ShiftSchedule,
-                braking: ShiftSchedule | None = None) -> tuple:
-    """Vehicle/schedule tables for the loop: ratios .. battery tables, then shift lines
-    (driving, then braking: the driving lines again when there is no braking schedule)."""
-    mo, tr, ba = vehicle.motor, vehicle.transmission, vehicle.battery
-    table = motor_model.efficiency_map(mo)
-    if table is None:  # a 2x2 dummy keeps the loop signature fixed
-        table = motor_model.MotorMap(np.array([0.0, 1.0]), np.array([0.0, 1.0]), np.zeros((2, 2)))
-    return (np.asarray(tr.ratios, float), np.asarray(tr.rotating_mass_factors, float),
-            motor_model.parametric_coefficients(mo.efficiency),
-            table.speed_rpm, table.torque_nm, np.ascontiguousarray(table.efficiency),
-            np.asarray(ba.soc_table_fraction, float), np.asarray(ba.ocv_table_v, float),
-            np.asarray(ba.r_discharge_table_ohm, float), np.asarray(ba.r_charge_table_ohm, float),
-            *schedule.compiled(), *(braking or schedule).compiled())
 
 
 def check_step_s(value_s: float, name: str) -> None:
@@ -122,8 +75,8 @@ def simulate(vehicle: Vehicle | str | Path | None, cycle: Cycle | str | Path,
     on a DC supply: the SOC then holds at the floor and the cycle runs to its end).
     The frame is `iter_simulation`'s chunks joined.
     """
-    *chunks, summary = iter_simulation(vehicle, cycle, schedule, dt_s, output_dt_s, soc0_pct,
-                                       grade_pct, braking_schedule, end_at_soc_floor)
+    *chunks, summary = _run(sim_run(vehicle, cycle, schedule, dt_s, output_dt_s, soc0_pct,
+                                    grade_pct, braking_schedule, end_at_soc_floor, None))
     frame = pd.concat(chunks, ignore_index=True) if len(chunks) > 1 else chunks[0]
     return SimResult(frame, summary)
 
@@ -139,6 +92,16 @@ def iter_simulation(vehicle: Vehicle | str | Path | None, cycle: Cycle | str | P
     default CHUNK_STEPS), then its summary dict; the chunks joined are `simulate`'s frame,
     bit for bit. The arguments are checked at the call (RigvalError), the steps run as the
     chunks are asked for."""
+    return _run(sim_run(vehicle, cycle, schedule, dt_s, output_dt_s, soc0_pct, grade_pct,
+                        braking_schedule, end_at_soc_floor, chunk_steps))
+
+
+def sim_run(vehicle: Vehicle | str | Path | None, cycle: Cycle | str | Path,
+            schedule: ShiftSchedule | str | Path, dt_s: float, output_dt_s: float | None,
+            soc0_pct: float, grade_pct: float | None,
+            braking_schedule: ShiftSchedule | str | Path | None, end_at_soc_floor: bool,
+            chunk_steps: int | None) -> SimRun:
+    """`iter_simulation`'s arguments resolved (names and files loaded) and checked, once."""
     if not isinstance(vehicle, Vehicle):
         vehicle = load_vehicle(vehicle)
     if not isinstance(cycle, Cycle):
@@ -159,35 +122,35 @@ def iter_simulation(vehicle: Vehicle | str | Path | None, cycle: Cycle | str | P
     if steps < 1:
         raise RigvalError(f"chunk_steps must be >= 1, got {chunk_steps!r}")
     chunk = stride * max(steps // stride, 1)  # chunks start on output rows
-    return _run(vehicle, cycle, schedule, braking, dt_s, stride, soc0_pct, grade_pct,
-                end_at_soc_floor, chunk)
+    return SimRun(vehicle, cycle, schedule, braking, dt_s, stride, soc0_pct, grade_pct,
+                  end_at_soc_floor, chunk)
 
 
-def _run(vehicle: Vehicle, cycle: Cycle, schedule: ShiftSchedule, braking: ShiftSchedule | None,
-         dt_s: float, stride: int, soc0_pct: float, grade_pct: float | None,
-         end_at_soc_floor: bool, chunk: int) -> Iterator[pd.DataFrame | dict]:
-    """The one loop driver: inputs prepared `chunk` steps at a time (memory bounded by a
+def _run(run: SimRun) -> Iterator[pd.DataFrame | dict]:
+    """The one loop driver: inputs prepared `run.chunk` steps at a time (memory bounded by a
     chunk), the loop's state carried between them; yields each chunk's rows, then the
     summary."""
-    n_steps = int(round(cycle.duration_s / dt_s))
+    vehicle, cycle, schedule, braking = run.vehicle, run.cycle, run.schedule, run.braking
+    dt_s, stride, soc0_pct, chunk = run.dt_s, run.stride, run.soc0_pct, run.chunk
+    n = int(round(cycle.duration_s / dt_s)) + 1  # the steps, t_0 .. t_(n - 1)
     preview_s = vehicle.driver.preview_s
     t0_s = float(cycle.time_s[0])
-    prm = pack_params(vehicle, dt_s, soc0_pct, v0_mps=float(cycle.speed_at(np.array([t0_s]))[0]),
-                      braking_schedule=braking is not None, end_at_soc_floor=end_at_soc_floor)
-    tables = loop_arrays(vehicle, schedule, braking)
+    prm = pack_params(vehicle, dt_s, soc0_pct, n, stride,
+                      v0_mps=float(cycle.speed_at(np.array([t0_s]))[0]),
+                      braking_schedule=braking is not None, end_at_soc_floor=run.end_at_soc_floor)
+    tables = loop_tables(vehicle, schedule, braking)
     state, s = start_state(prm, prm.v0_mps)
-    n = n_steps + 1
     for k0 in range(0, n, chunk):
         t = t0_s + np.arange(k0, min(k0 + chunk + 1, n)) * dt_s  # + the next step's target
         v_tgt = cycle.speed_at(t)
         a_ff = (cycle.speed_at(t + preview_s) - v_tgt) / preview_s
-        grade = cycle.grade_at(t) if grade_pct is None else np.full(t.shape, float(grade_pct))
+        grade = cycle.grade_at(t) if run.grade_pct is None else np.full(t.shape, float(run.grade_pct))
         # the steps this chunk runs: `chunk`, or all that are left when the next chunk
         # would hold the last step only (the loop runs that step here, with its target)
         steps = n - k0 if n - k0 <= chunk + 1 else chunk
         rows = -(-steps // stride)
         out = np.zeros((rows, len(SIM_RESULT_COLUMNS)))
-        written = run_loop(prm, k0, n, v_tgt, a_ff, np.arctan(grade / 100.0), *tables, stride,
+        written = run_loop(prm, tables, ChunkInputs(k0, v_tgt, a_ff, np.arctan(grade / 100.0)),
                            out, state, s)
         if written or k0 == 0:  # the first chunk even when empty: the frame's columns
             out = out[:written]

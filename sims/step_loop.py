@@ -1,116 +1,52 @@
 """The compiled forward-facing step loop: driver -> TCU -> motor -> driveline -> car -> battery.
 
-One explicit-Euler step per dt. Scalar parameters travel in one `LoopParams` named tuple
-(built by `rigval.sims.simulate.pack_params`); tables travel as arrays. Row k of the output
-holds the state at t_k and the commands applied over [t_k, t_k + dt). The output and summary
-column indices are looked up by name in their lists, so adding a column cannot desynchronise
-them. Table lookups stay in `run_loop`: every array handed to a helper costs reference-count
-updates per call, which made the loop 2.4x slower (measured); the helpers take scalars.
+One explicit-Euler step per dt. `run_loop` takes its inputs grouped (`rigval.sims.loop_params`:
+the run's scalars, the tables, a chunk's targets) and writes the columns of
+`rigval.sims.loop_layout`. Row k of the output holds the state at t_k and the commands applied
+over [t_k, t_k + dt). Table lookups stay in `run_loop`: every array handed to a helper costs
+reference-count updates per call, which made the loop 2.4x slower (measured); the helpers
+take scalars.
 """
 
 import math
-from typing import NamedTuple
 
-import numpy as np
 from numba import njit
 
 from rigval.base.constants import RPM_PER_RAD_S
-from rigval.base.signals import SIM_RESULT_COLUMNS
 from rigval.sims.battery import cell_temp_step_c, current_from_power_scalar, soc_step_pct
+from rigval.sims.loop_layout import (
+    L_DIST,
+    L_ENDED,
+    L_GEAR,
+    L_INTEG,
+    L_PREV_ERR,
+    L_SHIFT_LEFT,
+    L_SINCE_SHIFT,
+    L_SOC,
+    L_TARGET_GEAR,
+    L_TEMP,
+    L_V,
+    S_DC_CHARGE,
+    S_DC_DISCHARGE,
+    S_DC_ENERGY,
+    S_DISTANCE,
+    S_DOWNSHIFTS,
+    S_DRIVELINE_LOSS,
+    S_FRICTION_BRAKE,
+    S_MAX_ABS_ERR,
+    S_MOTOR_LOSS,
+    S_REGEN_WHEEL,
+    S_SOC_END,
+    S_SQ_ERR,
+    S_STEPS,
+    S_T_SOC_FLOOR,
+    S_T_STOP,
+    S_TEMP_END,
+    S_UPSHIFTS,
+    record_row,
+)
 from rigval.sims.motor import bilinear_scalar, max_torque_scalar, parametric_loss_w
 from rigval.sims.shift_schedule import decide_scalar
-
-
-class LoopParams(NamedTuple):
-    """The loop's scalar parameters (SI unless the name says), built by `pack_params`."""
-
-    dt_s: float
-    mass_kg: float
-    gravity_m_s2: float
-    rolling_resistance: float
-    drag_area_half_rho_kg_m: float  # 1/2 rho C_D A
-    wheel_radius_m: float
-    driveline_efficiency: float
-    peak_torque_nm: float
-    peak_power_w: float
-    max_speed_rpm: float
-    generating_torque_scale: float
-    inverter_efficiency: float
-    motor_model_table: bool  # the measured map, else the parametric model
-    regen_max_power_w: float
-    regen_max_torque_fraction: float
-    regen_brake_share: float
-    regen_fade_start_mps: float
-    regen_fade_end_mps: float
-    brake_max_decel_m_s2: float
-    shift_duration_s: float
-    min_shift_interval_s: float
-    torque_interruption: bool
-    kp_per_s: float
-    ki_per_s2: float
-    kd: float
-    integral_limit_m: float
-    cells_series: float
-    cells_parallel: float
-    capacity_ah: float
-    soc_min_pct: float
-    soc_max_pct: float
-    charge_efficiency: float
-    aux_power_w: float
-    soc0_pct: float
-    cell_mass_kg: float
-    cell_cp_j_kg_k: float
-    cell_area_m2: float
-    ambient_c: float
-    temp0_c: float
-    cooling_threshold_c: float
-    h_free_w_m2_k: float
-    h_forced_w_m2_k: float
-    full_throttle: bool  # the 0-100 test: pedal down, stop at stop_speed_mps
-    stop_speed_mps: float
-    v0_mps: float
-    braking_schedule: bool  # the b* lines decide the gear while braking
-    end_at_soc_floor: bool  # the run ends where the SOC reaches soc_min_pct
-
-
-OUT_TIME = SIM_RESULT_COLUMNS.index("time_s")
-OUT_TARGET_SPEED = SIM_RESULT_COLUMNS.index("target_speed_kmh")
-OUT_SPEED = SIM_RESULT_COLUMNS.index("vehicle_speed_kmh")
-OUT_ACCEL_PEDAL = SIM_RESULT_COLUMNS.index("accel_pedal_pct")
-OUT_BRAKE_PEDAL = SIM_RESULT_COLUMNS.index("brake_pedal_pct")
-OUT_GEAR = SIM_RESULT_COLUMNS.index("gear")
-OUT_MOTOR_SPEED = SIM_RESULT_COLUMNS.index("motor_speed_rpm")
-OUT_MOTOR_TORQUE = SIM_RESULT_COLUMNS.index("motor_torque_nm")
-OUT_MOTOR_EFFICIENCY = SIM_RESULT_COLUMNS.index("motor_efficiency")
-OUT_DC_VOLTAGE = SIM_RESULT_COLUMNS.index("dc_voltage_v")
-OUT_DC_CURRENT = SIM_RESULT_COLUMNS.index("dc_current_a")
-OUT_DC_POWER = SIM_RESULT_COLUMNS.index("dc_power_kw")
-OUT_SOC = SIM_RESULT_COLUMNS.index("soc_pct")
-OUT_BATTERY_TEMP = SIM_RESULT_COLUMNS.index("battery_temp_c")
-OUT_DISTANCE = SIM_RESULT_COLUMNS.index("distance_km")
-
-SUMMARY_NAMES = (
-    "steps", "distance_m", "dc_energy_j", "dc_discharge_j", "dc_charge_j", "regen_wheel_j",
-    "friction_brake_j", "sq_err_sum", "max_abs_err_mps", "upshifts", "downshifts", "soc_end",
-    "temp_end", "t_stop_s", "motor_loss_j", "driveline_loss_j", "t_soc_floor_s",
-)
-S_STEPS = SUMMARY_NAMES.index("steps")
-S_DISTANCE = SUMMARY_NAMES.index("distance_m")
-S_DC_ENERGY = SUMMARY_NAMES.index("dc_energy_j")
-S_DC_DISCHARGE = SUMMARY_NAMES.index("dc_discharge_j")
-S_DC_CHARGE = SUMMARY_NAMES.index("dc_charge_j")
-S_REGEN_WHEEL = SUMMARY_NAMES.index("regen_wheel_j")
-S_FRICTION_BRAKE = SUMMARY_NAMES.index("friction_brake_j")
-S_SQ_ERR = SUMMARY_NAMES.index("sq_err_sum")
-S_MAX_ABS_ERR = SUMMARY_NAMES.index("max_abs_err_mps")
-S_UPSHIFTS = SUMMARY_NAMES.index("upshifts")
-S_DOWNSHIFTS = SUMMARY_NAMES.index("downshifts")
-S_SOC_END = SUMMARY_NAMES.index("soc_end")
-S_TEMP_END = SUMMARY_NAMES.index("temp_end")
-S_T_STOP = SUMMARY_NAMES.index("t_stop_s")
-S_MOTOR_LOSS = SUMMARY_NAMES.index("motor_loss_j")
-S_DRIVELINE_LOSS = SUMMARY_NAMES.index("driveline_loss_j")
-S_T_SOC_FLOOR = SUMMARY_NAMES.index("t_soc_floor_s")
 
 
 @njit(cache=True)
@@ -287,68 +223,23 @@ def _accumulate_energies(s, prm, volt, current, v, f_trac, f_brake, f_regen, p_e
 
 
 @njit(cache=True)
-def _record(out, row, t, vt, v, throttle, brake, gear, n_rpm, torque, eta_m, volt, current,
-            soc, temp, dist):
-    """Write one output row (rigval.base.signals.SIM_RESULT_COLUMNS units)."""
-    out[row, OUT_TIME] = t
-    out[row, OUT_TARGET_SPEED] = vt * 3.6
-    out[row, OUT_SPEED] = v * 3.6
-    out[row, OUT_ACCEL_PEDAL] = throttle * 100.0
-    out[row, OUT_BRAKE_PEDAL] = brake * 100.0
-    out[row, OUT_GEAR] = gear
-    out[row, OUT_MOTOR_SPEED] = n_rpm
-    out[row, OUT_MOTOR_TORQUE] = torque
-    out[row, OUT_MOTOR_EFFICIENCY] = eta_m
-    out[row, OUT_DC_VOLTAGE] = volt
-    out[row, OUT_DC_CURRENT] = current
-    out[row, OUT_DC_POWER] = volt * current / 1000.0
-    out[row, OUT_SOC] = soc
-    out[row, OUT_BATTERY_TEMP] = temp
-    out[row, OUT_DISTANCE] = dist / 1000.0
+def run_loop(prm, tables, chunk, out, state, s):
+    """Integrate steps chunk.k0 .. of a run of prm.steps steps (the chunk's inputs from step
+    k0 on, plus the next step's target when there is one), filling out with the rows of the
+    steps k % prm.stride == 0 and returning how many, with the state and the summary `s`
+    carried in and out; state[L_ENDED] = 1 once the run ends.
 
-
-# The loop's state between two runs of steps (`run_loop` on consecutive chunks of a cycle).
-STATE_NAMES = (
-    "v_mps", "soc_pct", "temp_c", "distance_m", "integral_m", "prev_err_mps", "gear",
-    "target_gear", "shift_left_s", "since_shift_s", "ended",
-)
-L_V = STATE_NAMES.index("v_mps")
-L_SOC = STATE_NAMES.index("soc_pct")
-L_TEMP = STATE_NAMES.index("temp_c")
-L_DIST = STATE_NAMES.index("distance_m")
-L_INTEG = STATE_NAMES.index("integral_m")
-L_PREV_ERR = STATE_NAMES.index("prev_err_mps")
-L_GEAR = STATE_NAMES.index("gear")
-L_TARGET_GEAR = STATE_NAMES.index("target_gear")
-L_SHIFT_LEFT = STATE_NAMES.index("shift_left_s")
-L_SINCE_SHIFT = STATE_NAMES.index("since_shift_s")
-L_ENDED = STATE_NAMES.index("ended")
-
-
-def start_state(prm: LoopParams, v_tgt0_mps: float) -> tuple[np.ndarray, np.ndarray]:
-    """The loop's state at t = 0 and an empty summary, for the first `run_loop`."""
-    state = np.zeros(len(STATE_NAMES))
-    state[[L_V, L_SOC, L_TEMP]] = prm.v0_mps, prm.soc0_pct, prm.temp0_c
-    state[L_PREV_ERR] = v_tgt0_mps - prm.v0_mps
-    state[[L_GEAR, L_TARGET_GEAR, L_SINCE_SHIFT]] = 1, 1, 1e9
-    s = np.zeros(len(SUMMARY_NAMES))
-    s[S_T_STOP] = np.nan
-    s[S_T_SOC_FLOOR] = np.nan
-    return state, s
-
-
-@njit(cache=True)
-def run_loop(prm, k0, n, v_tgt, a_ff, grade_rad, ratios, deltas, coef, map_n, map_t, map_eta,
-             soc_frac_tab, ocv_tab, rdis_tab, rchg_tab, up_v, up_a, up_off, dn_v, dn_a, dn_off,
-             bup_v, bup_a, bup_off, bdn_v, bdn_a, bdn_off, stride, out, state, s):
-    """Integrate steps k0 .. of a run of n steps (inputs from index k0 on, plus the next
-    step's target when there is one), filling out with the rows of the steps k % stride == 0
-    and returning how many, with the state and the summary `s` carried in and out;
-    state[L_ENDED] = 1 once the run ends.
-
-    With prm.braking_schedule the TCU decides with the b* (braking) lines while braking.
-    soc_frac_tab is the battery's SOC table as fractions (soc_table_pct / 100).
+    prm, tables, chunk: `LoopParams`, `LoopTables`, `ChunkInputs` (rigval.sims.loop_params).
+    With prm.braking_schedule the TCU decides with tables.braking's lines while braking.
     """
+    k0, v_tgt, a_ff, grade_rad = chunk
+    n, stride = prm.steps, prm.stride
+    ratios, deltas, coef = tables.ratios, tables.rotating_mass_factors, tables.motor_coefficients
+    map_n, map_t, map_eta = tables.map_speed_rpm, tables.map_torque_nm, tables.map_efficiency
+    soc_frac_tab, ocv_tab = tables.soc_fraction, tables.ocv_v
+    rdis_tab, rchg_tab = tables.r_discharge_ohm, tables.r_charge_ohm
+    up_v, up_a, up_off, dn_v, dn_a, dn_off = tables.driving
+    bup_v, bup_a, bup_off, bdn_v, bdn_a, bdn_off = tables.braking
     m = min(v_tgt.shape[0], n - k0)  # steps in this chunk
     dt = prm.dt_s
     n_gears = ratios.shape[0]
@@ -422,8 +313,8 @@ def run_loop(prm, k0, n, v_tgt, a_ff, grade_rad, ratios, deltas, coef, map_n, ma
         volt, current = _pack_terminal(prm, p_dc, cell_ocv, r_cell)
 
         if k % stride == 0 and row < out.shape[0]:
-            _record(out, row, t, v_tgt[j], v, throttle, brake, gear, n_rpm, torque, eta_m,
-                    volt, current, soc, temp, dist)
+            record_row(out, row, t, v_tgt[j], v, throttle, brake, gear, n_rpm, torque, eta_m,
+                       volt, current, soc, temp, dist)
             row += 1
 
         s[S_SQ_ERR] += err * err
