@@ -120,24 +120,6 @@ def bilinear_scalar(xg, yg, z, x, y):
             + (1 - fx) * fy * z[i, j + 1] + fx * fy * z[i + 1, j + 1])
 
 
-def default_map_grid(motor: Motor) -> tuple[np.ndarray, np.ndarray]:
-    """The shipped map's grid: 250 rpm steps; 5 Nm torque steps, 1 Nm steps within +-5 Nm."""
-    speed = np.arange(0.0, motor.max_speed_rpm + 1.0, 250.0)
-    half = np.concatenate((np.arange(0.0, 5.0), np.arange(5.0, motor.peak_torque_nm, 5.0),
-                           [motor.peak_torque_nm]))
-    return speed, np.unique(np.concatenate((-half, half)))
-
-
-def parametric_motor_map(motor: Motor, speed_rpm=None, torque_nm=None) -> MotorMap:
-    """Tabulate the parametric model (default grid: `default_map_grid`), both quadrants."""
-    grid_speed, grid_torque = default_map_grid(motor)
-    speed_rpm = grid_speed if speed_rpm is None else speed_rpm
-    torque_nm = grid_torque if torque_nm is None else torque_nm
-    s, t = np.meshgrid(speed_rpm, torque_nm, indexing="ij")
-    eta = parametric_efficiency(s, t, parametric_coefficients(motor.efficiency))
-    return MotorMap(np.asarray(speed_rpm, float), np.asarray(torque_nm, float), eta)
-
-
 def save_motor_map(m: MotorMap, path: str | Path) -> None:
     """Write a map as long-format CSV: speed_rpm, torque_nm, efficiency (one row per node)."""
     with open(path, "w", newline="", encoding="utf-8") as f:
