@@ -4,6 +4,8 @@ NAME = "schedule"
 HELP = "compute a dynamic/economic/general shift schedule for a vehicle (save, plot, JSON)"
 ORDER = 31
 
+# the registry's names (rigval.sims.shift_schedule.resolve_schedule), listed here so that
+# building the parser imports no schedule module; a test keeps the two equal
 KINDS = ("dynamic", "economic", "general", "regen")
 
 
@@ -17,29 +19,12 @@ def add_arguments(parser) -> None:
     parser.add_argument("--json", action="store_true", help="print the schedule as JSON")
 
 
-def build(kind: str, vehicle):
-    """The schedule of `kind` for a loaded vehicle (and, for economic, the unadjusted one)."""
-    from rigval.sims.dynamic_schedule import dynamic_schedule
-    from rigval.sims.economic_schedule import economic_schedule
-    from rigval.sims.shift_schedule import general_schedule
-
-    if kind == "dynamic":
-        return dynamic_schedule(vehicle), None
-    if kind == "economic":
-        return economic_schedule(vehicle), economic_schedule(vehicle, adjusted=False)
-    if kind == "regen":
-        from rigval.sims.regen_schedule import regen_schedule
-
-        return regen_schedule(vehicle), None
-    return general_schedule(vehicle), None
-
-
 def run(args) -> int:
     import json
     from pathlib import Path
 
     from rigval.base.errors import RigvalError
-    from rigval.sims.shift_schedule import save_schedule, to_dict
+    from rigval.sims.shift_schedule import resolve_schedule, save_schedule, to_dict
     from rigval.sims.vehicle import load_vehicle
 
     out = Path(args.out) if args.out else None
@@ -49,13 +34,13 @@ def run(args) -> int:
     if plot is not None and plot.suffix.lower() != ".png":
         raise RigvalError(f"--plot {plot}: use a .png file name")
     vehicle = load_vehicle(args.vehicle)
-    schedule, raw = build(args.kind, vehicle)
+    schedule = resolve_schedule(args.kind, vehicle)
     if out is not None:
         save_schedule(schedule, out)
     if plot is not None:
         from rigval.sims.schedule_plots import plot_schedule
 
-        plot_schedule(schedule, plot, before=raw)
+        plot_schedule(schedule, plot, before=_unadjusted(args.kind, vehicle))
     if args.json:
         print(json.dumps(to_dict(schedule), indent=2))
         return 0
@@ -71,3 +56,13 @@ def run(args) -> int:
         if path is not None:
             print(f"wrote {path}")
     return 0
+
+
+def _unadjusted(kind: str, vehicle):
+    """The economic schedule's down-shift points before eq (2) (Fig 5), drawn under its
+    lines (Fig 6); None for the other kinds."""
+    if kind != "economic":
+        return None
+    from rigval.sims.economic_schedule import economic_schedule
+
+    return economic_schedule(vehicle, adjusted=False)

@@ -1,12 +1,14 @@
 """Computed schedules as data (save/load round trips, bad files), `rigval schedule`, PNG plots."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from rigval.base.errors import RigvalError
 from rigval.cli.main import main
+from rigval.cli.schedule import KINDS
 from rigval.sims import shift_schedule as ss
 from rigval.sims.dynamic_schedule import dynamic_schedule
 from rigval.sims.economic_schedule import economic_schedule
@@ -81,6 +83,17 @@ def test_cli_schedule_writes_file_and_plot(tmp_path, capsys):
     assert main(["schedule", "--kind", "dynamic", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["kind"] == "dynamic" and doc["pair"][0]["up"][0][1] == 1.0
+
+
+def test_cli_schedule_kinds_are_the_registry_names(capsys):
+    """`--kind` lists the registry's names (general, and each sims/N_schedule.py) and the
+    command builds through the registry: "regen" is its braking schedule."""
+    modules = Path(ss.__file__).parent.glob("*_schedule.py")
+    registry = {p.stem.removesuffix("_schedule") for p in modules} - {"shift"} | {"general"}
+    assert set(KINDS) == registry
+    assert main(["schedule", "--kind", "regen", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["kind"] == "regen" and doc["params"]["generating"] is True
 
 
 def test_cli_schedule_bad_suffix_exits_2(tmp_path, capsys):
