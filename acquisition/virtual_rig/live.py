@@ -32,10 +32,10 @@ def send_traffic(buses: list[can.BusABC], traffic: Traffic, *, speed: float = 1.
                  stop: threading.Event | None = None, status: bool = False,
                  label: str = "virtual rig", window_s: float = WINDOW_S) -> SendStats:
     """Send `traffic` on `buses` (one per `traffic.bus_names`, or one for all), generated
-    window by window (of `window_s` rig seconds),
-    a paced sender thread per bus fed by a short queue: each window goes out through
-    `send_frames`, started when its first frame is due, `(t - t_first) / speed` after the
-    start, so the pacing does not drift across windows. `stop` ends it early."""
+    window by window (of `window_s` rig seconds), a paced sender thread per bus fed by a
+    short queue: each window goes out through `send_frames`, started when its first frame
+    is due, `(t - t_first) / speed` after the start, so the pacing does not drift across
+    windows. `stop` ends it early."""
     if not (speed > 0 and math.isfinite(speed)):
         raise RigvalError(f"--speed must be > 0, got {speed}")
     if len(buses) not in (1, len(traffic.bus_names)):
@@ -47,7 +47,6 @@ def send_traffic(buses: list[can.BusABC], traffic: Traffic, *, speed: float = 1.
     origin: dict[str, float] = {}  # the first frame's rig time and its wall-clock start
 
     def sender(i: int) -> None:
-        total = results[i]
         while (part := feeds[i].get()) is not None:
             if stop.is_set():
                 continue  # drain: the generator never blocks on a stopped sender
@@ -60,10 +59,7 @@ def send_traffic(buses: list[can.BusABC], traffic: Traffic, *, speed: float = 1.
                 crashed.append(exc)
                 stop.set()
                 continue
-            total.sent += done.sent
-            total.skipped += done.skipped
-            total.max_late_s = max(total.max_late_s, done.max_late_s)
-            total.errors.extend(done.errors[:5 - len(total.errors)])
+            results[i] = _summed([results[i], done])
 
     threads = [threading.Thread(target=sender, args=(i,), name=f"rig-send-{name}", daemon=True)
                for i, name in enumerate(traffic.bus_names[:len(buses)])]
@@ -80,11 +76,7 @@ def send_traffic(buses: list[can.BusABC], traffic: Traffic, *, speed: float = 1.
                 if len(part):
                     feed.put(part)
             if status:
-                end = "\r" if sys.stderr.isatty() else "\n"
-                rig_s = (int(window.timestamp_ns[-1]) - traffic.start_ns) / 1e9
-                sys.stderr.write(f"{label}: {rig_s:8.1f} / {traffic.duration_s:.1f} s of rig "
-                                 f"time generated{end}")
-                sys.stderr.flush()
+                _print_status(label, traffic, window)
     finally:
         for feed in feeds:
             feed.put(None)
@@ -94,9 +86,23 @@ def send_traffic(buses: list[can.BusABC], traffic: Traffic, *, speed: float = 1.
         sys.stderr.write("\n")
     if crashed:
         raise crashed[0]
-    return SendStats(sent=sum(r.sent for r in results), skipped=sum(r.skipped for r in results),
-                     passes=1, max_late_s=max(r.max_late_s for r in results),
-                     errors=[e for r in results for e in r.errors][:5])
+    return _summed(results, passes=1)
+
+
+def _summed(parts: list[SendStats], passes: int = 0) -> SendStats:
+    """Sends added up: frames sent and skipped, the latest a frame went out, 5 errors."""
+    return SendStats(sent=sum(p.sent for p in parts), skipped=sum(p.skipped for p in parts),
+                     passes=passes, max_late_s=max(p.max_late_s for p in parts),
+                     errors=[e for p in parts for e in p.errors][:5])
+
+
+def _print_status(label: str, traffic: Traffic, window) -> None:
+    """How much rig time is generated, on one refreshed line on a terminal."""
+    end = "\r" if sys.stderr.isatty() else "\n"
+    rig_s = (int(window.timestamp_ns[-1]) - traffic.start_ns) / 1e9
+    sys.stderr.write(f"{label}: {rig_s:8.1f} / {traffic.duration_s:.1f} s of rig time "
+                     f"generated{end}")
+    sys.stderr.flush()
 
 
 def log_virtual(send: Callable[[can.BusABC], SendStats], out: Path, channel: str, *,
