@@ -76,7 +76,10 @@ class LoggingSession:
         self._status_period = 0.5 if sys.stderr.isatty() else 10.0
         self._stop = threading.Event()
         self.error: str | None = None
-        dbcs = {b.name: b.dbc_texts() for b in buses}  # checked before any bus opens
+        dbc_warnings: list[str] = []
+        dbcs = {b.name: b.dbc_texts(dbc_warnings) for b in buses}  # checked before any bus opens
+        for warning in dbc_warnings:
+            self._log(f"warning: {warning}")
         attachments = []
         if options.signal_map is not None:
             resolve_signals({b: load_dbc_texts(t) for b, t in dbcs.items() if t},

@@ -58,12 +58,13 @@ class BusConfig:
                 for f in self.filters)
         return out
 
-    def dbc_texts(self) -> list[tuple[str, str]]:
-        """(file name, text) of each DBC, each checked by cantools (as strictly as `strict`)."""
+    def dbc_texts(self, warnings: list[str] | None = None) -> list[tuple[str, str]]:
+        """(file name, text) of each DBC, each checked by cantools (as strictly as `strict`;
+        what `strict=False` drops goes to `warnings`)."""
         out = []
         for path in self.dbc:
             text = read_dbc_text(path)
-            load_dbc_text(text, str(path), strict=self.strict)
+            load_dbc_text(text, str(path), strict=self.strict, warnings=warnings)
             out.append((path.name, text))
         return out
 

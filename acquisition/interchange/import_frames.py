@@ -112,7 +112,7 @@ def import_file(source: str | Path, out: str | Path, dbcs: list[str | Path] | No
     texts, warnings = [], []
     for dbc in [rig_dbc_path()] if dbcs is None else dbcs:
         text = read_dbc_text(dbc)
-        db = load_dbc_text(text, str(dbc), strict=strict)
+        db = load_dbc_text(text, str(dbc), strict=strict, warnings=warnings)
         if any(key in present for key in message_keys(db)):
             texts.append((Path(dbc).name, text))
         else:

@@ -16,7 +16,8 @@ def add_arguments(parser) -> None:
                         help="DBC to attach and decode with (repeatable; default: the "
                         "shipped rig.dbc; 'none': raw only)")
     parser.add_argument("--no-strict", action="store_true", help="accept DBCs cantools loads "
-                        "with strict=False (overlapping signals, signals past the message end)")
+                        "with strict=False (overlapping signals, signals past the message end; "
+                        "dlc-0 pseudo-messages and unused VAL_ entries dropped with a warning)")
     parser.add_argument("--bus", metavar="NAME", help="put every frame on this bus (default: "
                         "one bus per channel, can<N>)")
     parser.add_argument("--start-time", metavar="ISO",

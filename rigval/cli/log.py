@@ -22,7 +22,8 @@ def add_arguments(parser) -> None:
     src.add_argument("--dbc", action="append", default=[],
                      help="DBC file for the decoded layer ('rig' = the shipped rig.dbc)")
     src.add_argument("--no-strict", action="store_true", help="accept DBCs cantools loads "
-                     "with strict=False (overlapping signals, signals past the message end)")
+                     "with strict=False (overlapping signals, signals past the message end; "
+                     "dlc-0 pseudo-messages and unused VAL_ entries dropped with a warning)")
     parser.add_argument("--out", required=True, metavar="DIR|FILE.mcap",
                         help="output directory (time-stamped names) or file")
     parser.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
