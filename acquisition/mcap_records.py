@@ -109,6 +109,7 @@ class McapRecordWriter:
             channel_message_counts=self._counts,
         )
         self.last_close_monotonic = time.monotonic()
+        self.first_chunk_end: int | None = None  # file offset past the first whole chunk
         self._write(MAGIC)
         self._write_record(Header(profile=profile, library=library))
 
@@ -280,6 +281,8 @@ class McapRecordWriter:
             message_index_length=len(index_data), compression=self._compression,
             compressed_size=len(data), uncompressed_size=len(raw)))
         self._stats.chunk_count += 1
+        if self.first_chunk_end is None:
+            self.first_chunk_end = self._offset
 
     def finish(self) -> None:
         """Close the open chunks, write DataEnd, the summary section and the footer."""

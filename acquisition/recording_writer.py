@@ -75,7 +75,8 @@ class RecordingWriter:
 
     def __init__(self, path: str | os.PathLike | BinaryIO, *, chunk_s: float = 0.5,
                  chunk_bytes: int = 4 << 20, fsync: bool = False):
-        if isinstance(path, str | os.PathLike):
+        self._owns_path = isinstance(path, str | os.PathLike)
+        if self._owns_path:
             self.path = Path(path)
             try:
                 self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
@@ -105,7 +106,26 @@ class RecordingWriter:
             return action()
         except OSError as exc:
             self._broken = True
-            raise RigvalError(f"write to {self.path} failed: {exc.strerror or exc}") from None
+            left = "" if self._holds_a_chunk() else "; nothing was recorded, no file is left"
+            raise RigvalError(f"write to {self.path} failed: {exc.strerror or exc}{left}"
+                              ) from None
+
+    def _holds_a_chunk(self) -> bool:
+        """After a write error: whether the file holds a whole chunk (`rigval recover` reads
+        it); a file of this writer's own that holds none is removed."""
+        writer = getattr(self, "_w", None)
+        end = writer.first_chunk_end if writer is not None else None
+        if not self._owns_path:
+            return True  # a stream the caller opened: the caller decides
+        with contextlib.suppress(OSError):
+            self._file.close()
+        try:
+            if end is not None and self.path.stat().st_size >= end:
+                return True
+            self.path.unlink()
+        except OSError:
+            return True  # cannot tell or cannot remove: the file stays, as before
+        return False
 
     @property
     def bytes_written(self) -> int:

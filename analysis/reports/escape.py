@@ -3,16 +3,16 @@
 One helper per output syntax, used by every renderer: `markdown_text` (report.md, the Rerun
 text panels), `html_text` and `html_href` (report.html, summary.html), `plain_text` (JUnit
 XML, whose markup ElementTree escapes). Each drops the control characters XML 1.0 forbids
-(and DEL, C1 controls, lone surrogates), so no output carries terminal escapes or bytes a
-reader rejects.
+(and DEL, C1 controls, lone surrogates: `rigval.base.text`, whose `terminal_text` shows them
+escaped on the terminal), so no output carries terminal escapes or bytes a reader rejects.
 """
 
 import html
 import re
 from urllib.parse import quote
 
-# C0 controls but tab/LF/CR, DEL, C1 controls, lone surrogates, and the non-characters U+FFFE/F.
-_CONTROL = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\x7f-\x9f\ud800-\udfff\ufffe\uffff]")
+from rigval.base.text import CONTROL_CHARACTERS
+
 _LINE_BREAK = re.compile("\r\n?|\n|\u2028|\u2029")
 _MD_ENTITIES = {"&": "&amp;", "<": "&lt;", ">": "&gt;"}
 # Inline Markdown/GFM syntax: entities and HTML, backslash, code, emphasis (an `_` between two
@@ -27,7 +27,7 @@ _MD_BLOCK_START = re.compile(r"^(\s*)([-+=])(?=[\s+=-]|$)|^(\s*\d{1,9})([.)])(?=
 def plain_text(value: object) -> str:
     """`value` as a string without the control characters no report may carry; as such an
     XML 1.0 attribute or text value (ElementTree escapes `<`, `&` and quotes)."""
-    return _CONTROL.sub("", str(value))
+    return CONTROL_CHARACTERS.sub("", str(value))
 
 
 def markdown_text(value: object) -> str:

@@ -15,6 +15,7 @@ from types import ModuleType
 import rigval
 import rigval.cli
 from rigval.base.errors import RigvalError
+from rigval.base.text import escaped_output
 
 
 def _subcommand_modules() -> list[ModuleType]:
@@ -48,12 +49,19 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; user mistakes print one line and return exit code 2."""
+    """Run the command line; user mistakes print one line and return exit code 2. What it
+    prints shows control characters escaped (`rigval.base.text.escaped_output`)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "_run", None):
         parser.print_help()
         return 2
+    with escaped_output():
+        return _run(args)
+
+
+def _run(args) -> int:
+    """The subcommand, its errors as one line each."""
     try:
         code = int(args._run(args) or 0)
         sys.stdout.flush()  # a closed pipe shows here, inside the handler below
