@@ -9,7 +9,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--out", default="campaign", metavar="DIR",
                         help="folder for the recordings (default ./campaign)")
     parser.add_argument("--cycles", default="nedc,udds", metavar="LIST",
-                        help="comma-separated cycles: nedc, udds, hwfet or CSV files "
+                        help="comma-separated cycles: nedc, udds, hwfet, us06, wltc3b or CSV files "
                         "(default nedc,udds)")
     parser.add_argument("--schedules", default="dynamic,economic,general", metavar="LIST",
                         help="comma-separated shift schedules (default dynamic,economic,general)")

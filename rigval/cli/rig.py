@@ -8,7 +8,7 @@ TTY_PERIOD_S = 0.2  # ... and between updates of the line on a terminal
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("--cycle", default="nedc", help="nedc, udds, hwfet or a cycle CSV "
+    parser.add_argument("--cycle", default="nedc", help="nedc, udds, hwfet, us06, wltc3b or a cycle CSV "
                         "(default nedc)")
     parser.add_argument("--repeat", type=int, default=1, metavar="N",
                         help="drive the cycle N times back to back: a range test to depletion "

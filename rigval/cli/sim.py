@@ -6,7 +6,7 @@ ORDER = 30
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("--cycle", default="nedc", metavar="nedc|udds|hwfet|FILE.csv",
+    parser.add_argument("--cycle", default="nedc", metavar="nedc|udds|hwfet|us06|wltc3b|FILE.csv",
                         help="drive cycle (default nedc); a CSV needs time_s and speed_mph, speed_kmh or speed_mps")
     parser.add_argument("--schedule", default="general", metavar="general|FILE",
                         help="shift schedule: a built-in name or a .toml/.csv schedule file")

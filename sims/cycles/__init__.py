@@ -1,8 +1,10 @@
-"""Drive cycles: NEDC generated from UNECE R83/R101, UDDS/HWFET from 40 CFR 86, user CSVs.
+"""Drive cycles: NEDC generated from UNECE R83/R101, UDDS/HWFET/US06 from 40 CFR 86, WLTC
+class 3b from UN GTR No. 15, user CSVs.
 
-`load_cycle("nedc" | "udds" | "hwfet" | "path/to/file.csv") -> Cycle`. Speeds are m/s
-inside; `Cycle.speed_at(t)` samples the piecewise-linear target at any time. The shipped
-UDDS/HWFET tables (mph, as EPA publishes them) go through the same reader as user files.
+`load_cycle("nedc" | "udds" | "hwfet" | "us06" | "wltc3b" | "path/to/file.csv") -> Cycle`.
+Speeds are m/s inside; `Cycle.speed_at(t)` samples the piecewise-linear target at any time.
+The shipped tables (mph as EPA publishes its cycles, km/h as the GTR does) go through the
+same reader as user files; their sources are in docs/model.md.
 """
 
 from __future__ import annotations
@@ -33,11 +35,13 @@ BUILTIN = {
     "nedc": nedc,
     "udds": lambda: read_cycle_csv(HERE / "udds.csv", name="udds"),
     "hwfet": lambda: read_cycle_csv(HERE / "hwfet.csv", name="hwfet"),
+    "us06": lambda: read_cycle_csv(HERE / "us06.csv", name="us06"),
+    "wltc3b": lambda: read_cycle_csv(HERE / "wltc3b.csv", name="wltc3b"),
 }
 
 
 def load_cycle(name_or_path: str | Path, repeats: int = 1) -> Cycle:
-    """A built-in cycle by name (nedc, udds, hwfet) or a user CSV by path, driven `repeats`
+    """A built-in cycle by name (`BUILTIN`) or a user CSV by path, driven `repeats`
     times back to back (a range test)."""
     key = str(name_or_path).lower()
     if key in BUILTIN:
