@@ -2,6 +2,7 @@
 range in the spirit of SAE J1634 (usable DC energy / DC energy per km)."""
 
 from rigval.analysis.soc import SOC_WINDOW_PCT
+from rigval.sims.soc_window import soc_window_range_km
 
 
 def extrapolated_range_km(
@@ -11,13 +12,14 @@ def extrapolated_range_km(
     *,
     soc_window_pct: tuple[float, float] = SOC_WINDOW_PCT,
 ) -> float:
-    """Paper Table 3: range = D * (SOC_max - SOC_min) / (SOC_start - SOC_end)."""
-    used = soc_start_pct - soc_end_pct
-    if not used > 0:
+    """Paper Table 3 over the SOC window (`soc_window_range_km`); ValueError when the SOC
+    did not fall."""
+    range_km = soc_window_range_km(distance_km, soc_start_pct, soc_end_pct, soc_window_pct)
+    if range_km is None:
         raise ValueError(
             f"SOC did not fall ({soc_start_pct:.3f} -> {soc_end_pct:.3f} %): no range to extrapolate"
         )
-    return distance_km * (soc_window_pct[1] - soc_window_pct[0]) / used
+    return range_km
 
 
 def usable_energy_kwh(

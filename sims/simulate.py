@@ -23,6 +23,7 @@ from rigval.sims import motor as motor_model
 from rigval.sims.battery import forced_convection_w_m2_k
 from rigval.sims.cycles import Cycle, load_cycle
 from rigval.sims.shift_schedule import ShiftSchedule, resolve_schedule
+from rigval.sims.soc_window import soc_window_range_km
 from rigval.sims.step_loop import (
     L_ENDED,
     OUT_TIME,
@@ -208,8 +209,6 @@ def _summary(vehicle: Vehicle, cycle: Cycle, schedule: ShiftSchedule, s: dict, s
     ba = vehicle.battery
     distance_km = s["distance_m"] / 1000.0
     energy_kwh = s["dc_energy_j"] / 3.6e6
-    dsoc = soc0_pct - s["soc_end"]
-    window = ba.soc_max_pct - ba.soc_min_pct
     floor = not math.isnan(s["t_soc_floor_s"])
     return {
         "cycle": cycle.name,
@@ -227,7 +226,8 @@ def _summary(vehicle: Vehicle, cycle: Cycle, schedule: ShiftSchedule, s: dict, s
         "soc_start_pct": soc0_pct,
         "soc_end_pct": s["soc_end"],
         # at the floor the run ended: the range is the distance driven; else extrapolated
-        "range_km": distance_km if floor else (distance_km * window / dsoc if dsoc > 0 else None),
+        "range_km": distance_km if floor else soc_window_range_km(
+            distance_km, soc0_pct, s["soc_end"], (ba.soc_min_pct, ba.soc_max_pct)),
         "soc_floor_reached": floor,
         "soc_floor_time_s": cycle.time_s[0] + s["t_soc_floor_s"] if floor else None,
         "soc_floor_distance_km": distance_km if floor else None,

@@ -1,7 +1,8 @@
 """Figures the acceptance criteria need that report.json may not carry: the simulation's range.
 
 The simulated range uses the paper's Table 3 extrapolation on the sim's SOC and distance in
-the aligned traces, the same formula as the rig's `range_km`.
+the aligned traces over the vehicle's SOC window (the report's `soc.window_pct`): the one
+formula of the rig's `range_km` (`rigval.sims.soc_window.soc_window_range_km`).
 """
 
 from typing import Any
@@ -9,20 +10,23 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-# Usable SOC window of the range extrapolation (paper Table 3: SOC 95 -> 10 %).
-SOC_WINDOW_PCT = (10.0, 95.0)
+from rigval.analysis.soc import SOC_WINDOW_PCT
+from rigval.sims.soc_window import soc_window_range_km
 
 
-def extrapolated_range_km(distance_km: float, soc_start_pct: float, soc_end_pct: float) -> float:
-    """R = D * (95 - 10) / (SOC_start - SOC_end); NaN when SOC did not fall."""
-    drop = soc_start_pct - soc_end_pct
-    if not np.isfinite(drop) or drop <= 0 or not np.isfinite(distance_km):
+def extrapolated_range_km(distance_km: float, soc_start_pct: float, soc_end_pct: float,
+                          soc_window_pct: tuple[float, float] = SOC_WINDOW_PCT) -> float:
+    """`soc_window_range_km`, NaN when it is undefined (SOC did not fall, non-finite input)."""
+    if not np.isfinite([distance_km, soc_start_pct, soc_end_pct]).all():
         return float("nan")
-    return float(distance_km * (SOC_WINDOW_PCT[1] - SOC_WINDOW_PCT[0]) / drop)
+    range_km = soc_window_range_km(distance_km, soc_start_pct, soc_end_pct, soc_window_pct)
+    return float("nan") if range_km is None else float(range_km)
 
 
-def sim_range_km(aligned: pd.DataFrame) -> float:
-    """The simulation's extrapolated range from sim.soc_pct and sim.vehicle_speed_kmh; NaN if absent."""
+def sim_range_km(aligned: pd.DataFrame,
+                 soc_window_pct: tuple[float, float] = SOC_WINDOW_PCT) -> float:
+    """The simulation's extrapolated range from sim.soc_pct and sim.vehicle_speed_kmh over
+    the SOC window; NaN if absent."""
     if "sim.soc_pct" not in aligned or "time_s" not in aligned:
         return float("nan")
     soc = aligned["sim.soc_pct"].to_numpy(dtype=np.float64)
@@ -38,13 +42,15 @@ def sim_range_km(aligned: pd.DataFrame) -> float:
         dist = float(np.trapezoid(v, t) / 3600.0)
     else:
         return float("nan")
-    return extrapolated_range_km(dist, float(soc[ok][0]), float(soc[ok][-1]))
+    return extrapolated_range_km(dist, float(soc[ok][0]), float(soc[ok][-1]), soc_window_pct)
 
 
 def range_vs_sim(report: dict[str, Any], aligned: pd.DataFrame) -> dict[str, Any]:
-    """{'sim_range_km', 'difference_pct'}: (sim - rig) / rig like energy.difference_pct."""
+    """{'sim_range_km', 'difference_pct'}: (sim - rig) / rig like energy.difference_pct; the
+    window is the analysed vehicle's (`soc.window_pct`), the paper's for a report without it."""
     rig = report.get("range_km")
-    sim = sim_range_km(aligned)
+    window = tuple((report.get("soc") or {}).get("window_pct") or SOC_WINDOW_PCT)
+    sim = sim_range_km(aligned, window)
     diff = None
     if isinstance(rig, int | float) and np.isfinite(rig) and rig > 0 and np.isfinite(sim):
         diff = float((sim - rig) / rig * 100.0)

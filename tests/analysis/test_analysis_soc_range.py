@@ -59,3 +59,46 @@ def test_integral_bridges_nan_and_rating_defaults():
     assert cumulative_integral(t, y)[-1] == pytest.approx(4.0)
     r = battery_rating()
     assert (r.capacity_ah, r.energy_kwh, r.soc_min_pct, r.soc_max_pct) == (66.0, 24.55, 10.0, 95.0)
+
+
+# One range formula over the vehicle's SOC window: window (20, 90) % is 70 points, so
+# 10 km for 90 -> 80 % (10 points) extrapolates to 10 * 70 / 10 = 70 km, not the paper
+# window's 10 * 85 / 10 = 85 km.
+NARROW_WINDOW_PCT = (20.0, 90.0)
+
+
+def test_one_range_formula_uses_the_given_soc_window():
+    from rigval.sims.soc_window import soc_window_range_km
+
+    assert soc_window_range_km(10.0, 90.0, 80.0, NARROW_WINDOW_PCT) == pytest.approx(70.0)
+    assert soc_window_range_km(10.0, 80.0, 80.0, NARROW_WINDOW_PCT) is None
+    assert extrapolated_range_km(10.0, 90.0, 80.0, soc_window_pct=NARROW_WINDOW_PCT) == \
+        pytest.approx(70.0)
+    assert extrapolated_range_km(10.0, 90.0, 80.0) == pytest.approx(85.0)
+
+
+def test_simulated_range_in_the_reports_uses_the_report_window():
+    import pandas as pd
+
+    from rigval.analysis.reports.derived import range_vs_sim
+
+    t = np.arange(0.0, 3601.0, 1.0)  # 10 km/h for 1 h: 10 km; SOC 90 -> 80 %
+    aligned = pd.DataFrame({"time_s": t, "sim.vehicle_speed_kmh": np.full_like(t, 10.0),
+                            "sim.soc_pct": np.linspace(90.0, 80.0, t.size)})
+    report = {"range_km": 56.0, "soc": {"window_pct": list(NARROW_WINDOW_PCT)}}
+    out = range_vs_sim(report, aligned)
+    assert out["sim_range_km"] == pytest.approx(70.0)
+    assert out["difference_pct"] == pytest.approx(25.0)  # (70 - 56) / 56
+    assert range_vs_sim({"range_km": 56.0}, aligned)["sim_range_km"] == pytest.approx(85.0)
+
+
+def test_simulator_summary_range_uses_the_vehicle_window(tmp_path):
+    from rigval.sims.cycles import load_cycle
+    from rigval.sims.simulate import simulate
+    from rigval.sims.vehicle import load_vehicle
+    from tests.analysis.vehicle_file import vehicle_file
+
+    path = vehicle_file(tmp_path, "narrow.toml", soc_min_pct="20.0", soc_max_pct="90.0")
+    s = simulate(load_vehicle(path), load_cycle("nedc"), "general", soc0_pct=90.0).summary
+    assert not s["soc_floor_reached"]
+    assert s["range_km"] == pytest.approx(s["distance_km"] * 70.0 / (90.0 - s["soc_end_pct"]))
