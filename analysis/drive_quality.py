@@ -1,9 +1,10 @@
 """Drive quality of a rig (or driver) against the target cycle: SAE J2951 ratings and the
-40 CFR 600.109 speed-tolerance violations."""
+40 CFR 600.109 speed-tolerance violations, and the report's sections of them."""
 
 from dataclasses import asdict, dataclass
 
 import numpy as np
+import pandas as pd
 from scipy.ndimage import maximum_filter1d, minimum_filter1d
 
 from rigval.base.constants import KMH_PER_MPS
@@ -156,3 +157,58 @@ def speed_tolerance_violations(
             }
         )
     return violations
+
+
+def road_load(vehicle) -> dict:
+    """SAE J2951 road-load coefficients from the vehicle model: F0 = m g f, F2 = rho Cd A / 2."""
+    rl = vehicle.road_load
+    return {
+        "f0_n": vehicle.mass_kg * rl.gravity_m_s2 * rl.rolling_resistance,
+        "f1_n_per_mps": 0.0,
+        "f2_n_per_mps2": 0.5 * rl.air_density_kg_m3 * rl.drag_coefficient * rl.frontal_area_m2,
+        "etw_kg": vehicle.mass_kg,
+    }
+
+
+def speed_pair(aligned: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """(time_s, target, rig speed) where both speeds are finite; None with 10 samples or fewer."""
+    if "rig.vehicle_speed_kmh" not in aligned:
+        return None
+    target = aligned["target_speed_kmh"].to_numpy(dtype=float)
+    v = aligned["rig.vehicle_speed_kmh"].to_numpy(dtype=float)
+    ok = np.isfinite(v) & np.isfinite(target)
+    if ok.sum() <= 10:
+        return None
+    return aligned["time_s"].to_numpy()[ok], target[ok], v[ok]
+
+
+def j2951_section(aligned: pd.DataFrame, vehicle) -> dict | None:
+    """SAE J2951 of the rig's speed on a frame (report dict); None without a vehicle or speeds."""
+    pair = speed_pair(aligned)
+    if pair is None or vehicle is None:
+        return None
+    return j2951(*pair, **road_load(vehicle)).to_dict()
+
+
+def drive_quality_section(aligned: pd.DataFrame, vehicle, warnings: list[str]) -> dict:
+    """The rig's speed against the target: SAE J2951 (needs the vehicle's road load) and the
+    speed-tolerance violations."""
+    out: dict = {"j2951": None, "speed_violations": None}
+    target = aligned["target_speed_kmh"].to_numpy(dtype=float)
+    if not np.isfinite(target).any() or "rig.vehicle_speed_kmh" not in aligned:
+        warnings.append("no target speed or rig vehicle speed: drive quality not rated")
+        return out
+    pair = speed_pair(aligned)
+    if pair is None:
+        return out
+    if vehicle is not None:
+        out["j2951"] = j2951(*pair, **road_load(vehicle)).to_dict()
+    else:
+        warnings.append("no vehicle model: SAE J2951 (needs road load) not computed")
+    found = speed_tolerance_violations(*pair)
+    out["speed_violations"] = {
+        "count": len(found),
+        "total_s": float(sum(x["duration_s"] for x in found)),
+        "violations": found,
+    }
+    return out

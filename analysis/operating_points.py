@@ -212,3 +212,17 @@ def operating_points(
     else:
         emap = recorded_map(aligned, speed_edges, torque_edges)
     return OperatingPoints(speed_edges, torque_edges, times, energies, summaries, emap)
+
+
+def operating_points_section(ops: OperatingPoints | None, vehicle) -> dict | None:
+    """The operating-point grid and per-side summaries (mean efficiency, motoring and
+    generating energy) for report.json; the weights stay in AnalysisResult.operating_points."""
+    if ops is None:
+        return None
+    return {
+        "speed_edges_rpm": ops.speed_edges_rpm.tolist(),
+        "torque_edges_nm": ops.torque_edges_nm.tolist(),
+        "rig": ops.summary.get("rig"),
+        "sim": ops.summary.get("sim"),
+        "efficiency_source": MODEL_SOURCE if vehicle is not None else None,
+    }

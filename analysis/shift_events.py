@@ -84,14 +84,23 @@ def gear_agreement_pct(rig_gear: np.ndarray, sim_gear: np.ndarray) -> float:
     return float(100.0 * np.mean(a[both] == b[both])) if both.any() else float("nan")
 
 
+def gear_events(aligned: pd.DataFrame) -> dict[str, pd.DataFrame]:
+    """`detect_shifts` of each side ("rig", "sim") with a gear trace in the aligned frame."""
+    t = aligned["time_s"].to_numpy()
+    return {side: detect_shifts(t, aligned[f"{side}.gear"].to_numpy())
+            for side in ("rig", "sim") if f"{side}.gear" in aligned}
+
+
 def shift_analysis(
-    aligned: pd.DataFrame, *, window_s: float = MATCH_WINDOW_S
+    aligned: pd.DataFrame, *, window_s: float = MATCH_WINDOW_S,
+    events: dict[str, pd.DataFrame] | None = None,
 ) -> tuple[pd.DataFrame, dict]:
-    """Detect, match and summarise shifts on an aligned frame (rig.gear, sim.gear,
-    rig./sim.vehicle_speed_kmh): the events table and the report's `shifts` section."""
+    """Detect (unless given: `gear_events`), match and summarise shifts on an aligned frame
+    (rig.gear, sim.gear, rig./sim.vehicle_speed_kmh): the events table and the report's
+    `shifts` section."""
     t = aligned["time_s"].to_numpy(dtype=float)
-    rig = detect_shifts(t, aligned["rig.gear"].to_numpy())
-    sim = detect_shifts(t, aligned["sim.gear"].to_numpy())
+    found = events or gear_events(aligned)
+    rig, sim = found["rig"], found["sim"]
     events = match_shifts(rig, sim, window_s=window_s)
     for side in ("rig", "sim"):
         col = f"{side}.vehicle_speed_kmh"
@@ -123,3 +132,13 @@ def shift_analysis(
         ),
     }
     return events, summary
+
+
+def shifts_section(aligned: pd.DataFrame, has_sim: bool, warnings: list[str],
+                   events: dict[str, pd.DataFrame] | None = None) -> tuple[pd.DataFrame, dict | None]:
+    """Rig and simulated shift events matched (table, report section); none without gears."""
+    if "rig.gear" in aligned and "sim.gear" in aligned:
+        return shift_analysis(aligned, events=events)
+    if has_sim:
+        warnings.append("gear missing in the rig or sim trace: shifts not compared")
+    return pd.DataFrame(columns=MATCH_COLUMNS), None
