@@ -321,6 +321,17 @@ def _reused(
     }
 
 
+def _start_next(client, running, todo: deque, futures: dict, task: tuple, batch_id: str) -> None:
+    """Hand each idle worker thread the next recording of `todo` (`process_recording` of
+    it with `task`: out, criteria, analyze), keyed unique on a shared scheduler."""
+    for _ in range(min(_threads(client) - running.count(), len(todo))):
+        p, n = todo.popleft()
+        future = client.submit(process_recording, p, n, *task, pure=False,
+                               key=f"rigval-{n}-{batch_id}")
+        futures[future] = (p, n)
+        running.add(future)
+
+
 def _analyse(
     pending: list[tuple[Path, str]],
     out: Path,
@@ -344,24 +355,8 @@ def _analyse(
         todo = deque(longest_first([p for p, _ in pending], [n for _, n in pending]))
         running = as_completed()
         futures: dict[Any, tuple[Session, str]] = {}
-
-        def start_next() -> None:
-            for _ in range(min(_threads(client) - running.count(), len(todo))):
-                p, n = todo.popleft()
-                future = client.submit(
-                    process_recording,
-                    p,
-                    n,
-                    out,
-                    crit,
-                    analyze,
-                    pure=False,
-                    key=f"rigval-{n}-{batch_id}",
-                )
-                futures[future] = (p, n)
-                running.add(future)
-
-        start_next()
+        task = (out, crit, analyze)
+        _start_next(client, running, todo, futures, task, batch_id)
         with tqdm(
             total=len(pending),
             desc="rigval batch",
@@ -375,7 +370,7 @@ def _analyse(
                     outcomes[n] = future.result()
                 except Exception as exc:  # the worker died (e.g. out of memory): keep going
                     outcomes[n] = error_outcome(n, p, f"{type(exc).__name__}: {exc}")
-                start_next()
+                _start_next(client, running, todo, futures, task, batch_id)
                 bar.update(1)
                 bar.set_postfix_str(f"{n}: {outcomes[n].row['status']}")
     finally:

@@ -211,6 +211,46 @@ def corridor_score(reference: np.ndarray, comparison: np.ndarray) -> float:
     return float(np.mean(c))
 
 
+def _phase(ref: np.ndarray, cmp_: np.ndarray) -> tuple[int, float, float]:
+    """The shift (up to 20 % of the length, ties to the smallest |shift|) with the highest
+    Pearson r: (shift in samples, its r, the phase score)."""
+    n = ref.shape[0]
+    max_lag = min(int(math.floor(PHASE_MAX_SHIFT_FRACTION * n)), n - 2)
+    rho = _pearson_by_lag(ref, cmp_, max_lag)
+    lags = np.arange(-max_lag, max_lag + 1)
+    if np.all(np.isnan(rho)):
+        shift, rho_e = 0, float("nan")
+    else:
+        best = np.nanmax(rho)
+        # ties (to rounding) go to the smallest |shift|
+        candidates = np.flatnonzero(rho >= best - 1e-12)
+        shift = int(lags[candidates[np.argmin(np.abs(lags[candidates]))]])
+        rho_e = float(rho[shift + max_lag])
+    threshold = PHASE_MAX_SHIFT_FRACTION * n
+    return shift, rho_e, _score(abs(shift), threshold, PHASE_EXPONENT_KP)
+
+
+def _magnitude_slope(ref: np.ndarray, cmp_: np.ndarray, shift: int,
+                     dt_s: float) -> tuple[float, float]:
+    """Magnitude (banded DTW) and slope scores on the phase-corrected, overlapping parts."""
+    m = ref.shape[0] - abs(shift)
+    ref_s = ref[max(0, -shift) : max(0, -shift) + m]
+    cmp_s = cmp_[max(0, shift) : max(0, shift) + m]
+    half_width = max(int(math.ceil(DTW_BAND_FRACTION * m)) - 1, 0)
+    steps = np.empty((m, 2 * half_width + 1), dtype=np.uint8)
+    err, norm = _banded_dtw_l1(
+        np.ascontiguousarray(cmp_s), np.ascontiguousarray(ref_s), half_width, steps
+    )
+    del steps
+    magnitude = _score(_ratio(err, norm), MAGNITUDE_EPS_M, MAGNITUDE_EXPONENT_KM)
+    if m < MIN_SAMPLES:
+        return magnitude, 0.0
+    d_ref = _smoothed_derivative(ref_s, dt_s)
+    d_cmp = _smoothed_derivative(cmp_s, dt_s)
+    slope_err = _ratio(float(np.sum(np.abs(d_cmp - d_ref))), float(np.sum(np.abs(d_ref))))
+    return magnitude, _score(slope_err, SLOPE_EPS_S, SLOPE_EXPONENT_KS)
+
+
 def iso18571(time_s: np.ndarray, reference: np.ndarray, comparison: np.ndarray) -> ISO18571Result:
     """Rate `comparison` (simulation) against `reference` (measurement) per ISO/TS 18571.
 
@@ -232,42 +272,8 @@ def iso18571(time_s: np.ndarray, reference: np.ndarray, comparison: np.ndarray) 
         raise ValueError("ISO/TS 18571 needs a uniform, increasing time raster")
 
     corridor = corridor_score(ref, cmp_)
-
-    # Phase: the shift (up to 20 % of the length) with the highest Pearson r.
-    max_lag = int(math.floor(PHASE_MAX_SHIFT_FRACTION * n))
-    max_lag = min(max_lag, n - 2)
-    rho = _pearson_by_lag(ref, cmp_, max_lag)
-    lags = np.arange(-max_lag, max_lag + 1)
-    if np.all(np.isnan(rho)):
-        shift, rho_e = 0, float("nan")
-    else:
-        best = np.nanmax(rho)
-        # ties (to rounding) go to the smallest |shift|
-        candidates = np.flatnonzero(rho >= best - 1e-12)
-        shift = int(lags[candidates[np.argmin(np.abs(lags[candidates]))]])
-        rho_e = float(rho[shift + max_lag])
-    threshold = PHASE_MAX_SHIFT_FRACTION * n
-    phase = _score(abs(shift), threshold, PHASE_EXPONENT_KP)
-
-    # Magnitude and slope on the phase-corrected (overlapping) parts.
-    m = n - abs(shift)
-    ref_s = ref[max(0, -shift) : max(0, -shift) + m]
-    cmp_s = cmp_[max(0, shift) : max(0, shift) + m]
-    half_width = max(int(math.ceil(DTW_BAND_FRACTION * m)) - 1, 0)
-    steps = np.empty((m, 2 * half_width + 1), dtype=np.uint8)
-    err, norm = _banded_dtw_l1(
-        np.ascontiguousarray(cmp_s), np.ascontiguousarray(ref_s), half_width, steps
-    )
-    del steps
-    magnitude = _score(_ratio(err, norm), MAGNITUDE_EPS_M, MAGNITUDE_EXPONENT_KM)
-
-    if m >= MIN_SAMPLES:
-        d_ref = _smoothed_derivative(ref_s, dt_s)
-        d_cmp = _smoothed_derivative(cmp_s, dt_s)
-        slope_err = _ratio(float(np.sum(np.abs(d_cmp - d_ref))), float(np.sum(np.abs(d_ref))))
-        slope = _score(slope_err, SLOPE_EPS_S, SLOPE_EXPONENT_KS)
-    else:
-        slope = 0.0
+    shift, rho_e, phase = _phase(ref, cmp_)
+    magnitude, slope = _magnitude_slope(ref, cmp_, shift, dt_s)
 
     overall = (
         WEIGHTS["corridor"] * corridor
