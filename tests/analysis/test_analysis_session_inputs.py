@@ -87,7 +87,7 @@ def test_bad_metadata_and_an_unknown_cycle():
     warnings: list[str] = []
     assert resolve_inputs({"cycle": "wltp"}, warnings).cycle is None
     assert warnings == ["cycle 'wltp' not loaded (unknown cycle 'wltp': choose nedc, udds, "
-                        "hwfet or a CSV file): repetitions not looked for"]
+                        "hwfet, us06, wltc3b or a CSV file): repetitions not looked for"]
 
 
 def test_one_cycle_object_goes_to_the_simulation_and_the_segmentation(tmp_path, monkeypatch):
