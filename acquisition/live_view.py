@@ -34,9 +34,8 @@ class RerunLiveSink:
 
     dbc: a cantools Database for every bus, or {bus name: Database}.
     signal_map: a SignalMap naming (and converting) canonical signals beyond the DBC's
-        CanonicalName attributes (rigval.acquisition.signal_map.resolve_signals).
-    names: {(message, signal): canonical name} overriding/adding to those, unconverted;
-        signals without a name are logged as live/dbc/<Message>/<Signal> only when
+        CanonicalName attributes (rigval.acquisition.signal_map.resolve_signals); signals
+        without a canonical name are logged as live/dbc/<Message>/<Signal> only when
         `unmapped=True`.
     spawn: start a viewer and stream to it; rrd_path: also (or only) save to this file;
     connect: stream to a running viewer/server at this gRPC URL instead of spawning one.
@@ -45,7 +44,6 @@ class RerunLiveSink:
     def __init__(
         self,
         dbc,
-        names: Mapping[tuple[str, str], str] | None = None,
         *,
         signal_map: SignalMap | None = None,
         spawn: bool = False,
@@ -71,9 +69,6 @@ class RerunLiveSink:
         self._sources: dict[tuple[str, str], SignalSource] = {}
         for sources in resolve_signals(self._dbcs, signal_map).values():
             self._sources.update(sources)
-        for (message, signal), name in (names or {}).items():
-            self._sources[(message, signal)] = SignalSource(name, None, message, signal, "",
-                                                            1.0, 0.0, "names")
         self._unmapped = unmapped
         self._min_step_s = 1.0 / max_rate_hz
         self._flush_period_s = flush_period_s

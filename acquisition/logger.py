@@ -27,7 +27,7 @@ from rigval.acquisition.recording_format import SessionFiles
 from rigval.acquisition.recording_process import RecordingProcess
 from rigval.acquisition.rig_profile import BusConfig
 from rigval.acquisition.rotation import RotatingRecording, make_namer
-from rigval.acquisition.signal_map import SignalMap, resolve_signals, signal_map_attachment
+from rigval.acquisition.signal_map import SignalMap, resolve_signals, signal_map_files
 from rigval.base.errors import RigvalError
 
 
@@ -77,11 +77,10 @@ class LoggingSession:
         self._stop = threading.Event()
         self.error: str | None = None
         dbcs = {b.name: b.dbc_texts() for b in buses}  # checked before any bus opens
-        attachments = []
         if options.signal_map is not None:
             resolve_signals({b: load_dbc_texts(t) for b, t in dbcs.items() if t},
                             options.signal_map)
-            attachments.append(signal_map_attachment(options.signal_map))
+        files = {**options.files, **signal_map_files(options.signal_map)}
         rotating = bool(options.rotate_bytes or options.rotate_s)
         start = datetime.now(UTC)
         namer = make_namer(Path(options.out), rotating, start)  # checks the output path
@@ -94,15 +93,13 @@ class LoggingSession:
         specs = [{"name": b.name, "dbcs": dbcs[b.name], "config": b.metadata(),
                   "decode": options.decode, "strict": b.strict} for b in buses]
         bounds = {"rotate_bytes": options.rotate_bytes, "rotate_s": options.rotate_s,
-                  "chunk_s": options.chunk_s, "fsync": options.fsync,
-                  "attachments": attachments}
+                  "chunk_s": options.chunk_s, "fsync": options.fsync, "files": files}
         try:  # before any receive thread starts: the recording process may be forked
             if options.recording_process:
                 self.recording = RecordingProcess(Path(options.out), rotating, start, specs,
-                                                  meta, files=options.files, **bounds)
+                                                  meta, **bounds)
             else:
-                self.recording = RotatingRecording(namer, specs, meta, files=options.files,
-                                                   **bounds)
+                self.recording = RotatingRecording(namer, specs, meta, **bounds)
         except Exception:
             for r in self.receivers:
                 r.stop(0.2)

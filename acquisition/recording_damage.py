@@ -6,7 +6,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from rigval.acquisition.mcap_chunks import DamagedChunk
-from rigval.acquisition.recording_format import BUS_STATS_PREFIX
+from rigval.acquisition.recording_format import stored_stats
 
 
 def damage_entry(index, damaged: DamagedChunk, frames_lost: dict[str, int] | None = None
@@ -39,8 +39,7 @@ def damage_entries(index) -> list[dict]:
 
 def lost_frames(index) -> dict[str, int]:
     """Bus -> frames its `bus_stats` record counts beyond the frames last read (damage)."""
-    stored = {m.name.removeprefix(BUS_STATS_PREFIX): m.metadata.get("frames", "")
-              for m in index.metadata if m.name.startswith(BUS_STATS_PREFIX)}
+    stored = {bus: record.get("frames", "") for bus, record in stored_stats(index).items()}
     out = {}
     for bus, read in index.frames_read.items():
         frames = stored.get(bus, "")

@@ -19,30 +19,28 @@ RAW_SCHEMA_NAME = "rigval.RawCanBlock"
 RAW_TOPIC_PREFIX = "/can/"  # raw layer: /can/<bus>/raw ; decoded: /can/<bus>/<Message>
 RAW_TOPIC_SUFFIX = "/raw"
 DBC_MEDIA_TYPE = "application/x-dbc"
-# The user files a session's simulation reads, attached by kind: the `session` record keeps
-# `<kind>` = the file's name and `<kind>_attachment` = the attachment's name.
+# The files a session attaches besides its DBCs (acquisition/attachments.py), by kind: the
+# `session` record keeps `<kind>` = the file's name and `<kind>_attachment` = the attachment's
+# name; a bus's DBCs are named by its `bus.<name>` record's `dbc` key.
 SESSION_FILE_MEDIA_TYPES = {
+    "signal_map": "application/toml",  # the signal map (acquisition/signal_map.py)
     "cycle": "rigval/cycle",  # drive cycle CSV
     "vehicle": "rigval/vehicle",  # vehicle TOML
     "motor_map": "rigval/motor-map",  # the motor-map CSV the vehicle TOML references
     "schedule": "rigval/schedule",  # shift schedule .toml or .csv
 }
 ATTACHMENT_KEY_SUFFIX = "_attachment"
-SIGNAL_MAP_ATTACHMENT = "signal-map.toml"  # the session's signal map (acquisition/signal_map.py)
-SIGNAL_MAP_MEDIA_TYPE = "application/toml"
+SIGNAL_MAP_ATTACHMENT = "signal-map.toml"  # the signal map's attachment name (and file name)
 
 # Metadata record names (Metadata.name) and the keys rigval writes.
 SESSION_METADATA = "session"  # cycle, schedule, rig, operator, test, notes, host, ...
 CYCLE_REPEATS_KEY = "cycle_repeats"  # session key: a range test drove `cycle` N times
 BUS_METADATA_PREFIX = "bus."  # bus.<name>: interface, channel, bitrate, fd, dbc, ...
-BUS_TALLY_PREFIX = "bus_tally."  # bus_tally.<name>: the writer's figures for rigval info (bus_tally.py)
-BUS_STATS_PREFIX = "bus_stats."  # bus_stats.<name>: frames, error_frames, lost_frames, ...
+BUS_STATS_PREFIX = "bus_stats."  # bus_stats.<name>: the bus's tally and statistics (bus_tally.py)
 UNDECODABLE_PREFIX = "undecodable."  # bus_stats key: frames that do not fit that DBC message
+BUS_TALLY_PREFIX = "bus_tally."  # previous format (read only): the tally in a record of its own
+TALLY_VERSION_KEY = "tally_version"  # bus_stats key: present when the record holds a whole tally
 DBC_STRICT_KEY = "dbc_strict"  # bus.<name> key: "false" when the DBCs were loaded leniently
-SESSION_KEYS = (
-    "cycle", "schedule", "rig", "operator", "test", "notes", "host",
-    "rigval_version", "start_time", "vehicle",
-)
 
 _RAW_FIELDS = (  # (name, number, type) of rigval.RawCanBlock; documented in the spec
     ("bus", 1, "string"),
@@ -77,31 +75,25 @@ def decoded_topic(bus: str, message: str) -> str:
 SessionFiles = dict[str, tuple[str, bytes]]  # kind -> (file name, content)
 
 
-def attachment_kind(media_type: str) -> str:
-    """What an attachment is, from its media type: dbc, cycle, vehicle, ... (else the type)."""
-    kinds = {DBC_MEDIA_TYPE: "dbc", **{v: k for k, v in SESSION_FILE_MEDIA_TYPES.items()}}
-    return kinds.get(media_type, media_type)
-
-
-def attached_session_files(session: dict[str, str], attachments: dict[str, bytes],
-                           where: str = "recording") -> SessionFiles:
-    """The session files a recording carries (kind -> its file name and content), from its
-    `session` record and attachments by name; a named but missing attachment is an error."""
-    out: SessionFiles = {}
-    for kind in SESSION_FILE_MEDIA_TYPES:
-        name = session.get(kind + ATTACHMENT_KEY_SUFFIX)
-        if not name:
-            continue
-        if name not in attachments:
-            raise RigvalError(f"{where}: {kind} attachment {name!r} is missing")
-        out[kind] = (session.get(kind) or name, attachments[name])
-    return out
-
-
 def undecodable_counts(stats: dict[str, str]) -> dict[str, int]:
     """DBC message -> frames that do not fit it, from a `bus_stats.<bus>` record."""
     return {k.removeprefix(UNDECODABLE_PREFIX): int(v) for k, v in stats.items()
             if k.startswith(UNDECODABLE_PREFIX)}
+
+
+def stored_stats(index) -> dict[str, dict[str, str]]:
+    """Bus -> its stored `bus_stats.<bus>` record; a previous-format `bus_tally.<bus>` record
+    is merged into it (its `version` read as TALLY_VERSION_KEY, its frame counts win)."""
+    out: dict[str, dict[str, str]] = {}
+    for m in index.metadata:
+        if m.name.startswith(BUS_STATS_PREFIX):
+            bus = m.name.removeprefix(BUS_STATS_PREFIX)
+            out[bus] = {**dict(m.metadata), **out.get(bus, {})}
+        elif m.name.startswith(BUS_TALLY_PREFIX):
+            bus = m.name.removeprefix(BUS_TALLY_PREFIX)
+            old = {(TALLY_VERSION_KEY if k == "version" else k): v for k, v in m.metadata.items()}
+            out[bus] = {**out.get(bus, {}), **old}
+    return out
 
 
 def describe_undecodable(bus: str, counts: dict[str, int]) -> str:

@@ -44,8 +44,7 @@ class RecordingProcess:
     def __init__(self, out: Path, rotating: bool, start: datetime, buses: Sequence[dict],
                  metadata: Mapping[str, str], *, rotate_bytes: int | None = None,
                  rotate_s: float | None = None, chunk_s: float = 0.5,
-                 fsync: bool = False, files: SessionFiles | None = None,
-                 attachments: Sequence[tuple[str, bytes, str]] = ()):
+                 fsync: bool = False, files: SessionFiles | None = None):
         self.rotate_bytes = rotate_bytes
         self.rotate_s = rotate_s
         self.files: list[Path] = []
@@ -58,7 +57,7 @@ class RecordingProcess:
         spec = {"out": Path(out), "rotating": rotating, "start": start, "buses": list(buses),
                 "metadata": dict(metadata), "rotate_bytes": rotate_bytes,
                 "rotate_s": rotate_s, "chunk_s": chunk_s, "fsync": fsync,
-                "files": dict(files or {}), "attachments": list(attachments)}
+                "files": dict(files or {})}
         self._process = ctx.Process(
             target=_serve, args=(child_commands, child_status, spec,
                                  (self._commands, self._status)),
@@ -185,8 +184,7 @@ def _serve(commands, status, spec: dict, parent_ends: tuple) -> None:
         recording = RotatingRecording(
             make_namer(spec["out"], spec["rotating"], spec["start"]), spec["buses"],
             spec["metadata"], rotate_bytes=spec["rotate_bytes"], rotate_s=spec["rotate_s"],
-            chunk_s=spec["chunk_s"], fsync=spec["fsync"], files=spec["files"],
-            attachments=spec["attachments"])
+            chunk_s=spec["chunk_s"], fsync=spec["fsync"], files=spec["files"])
     except Exception as exc:  # noqa: BLE001 - every failure goes back as one line
         report("error", _text(exc))
         return

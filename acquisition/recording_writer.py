@@ -8,7 +8,7 @@ SIGKILL loses at most that much), and the file stays readable after a write erro
 import contextlib
 import os
 import time
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import BinaryIO
@@ -18,6 +18,7 @@ import numpy as np
 from cantools.database.can import Database
 
 import rigval
+from rigval.acquisition.attachments import attach
 from rigval.acquisition.bus_tally import BusTally
 from rigval.acquisition.can_messages import frames_from_messages
 from rigval.acquisition.dbc import canonical_names, load_dbc_texts
@@ -28,13 +29,10 @@ from rigval.acquisition.recording_format import (
     ATTACHMENT_KEY_SUFFIX,
     BUS_METADATA_PREFIX,
     BUS_STATS_PREFIX,
-    BUS_TALLY_PREFIX,
-    DBC_MEDIA_TYPE,
     DBC_STRICT_KEY,
     FORMAT_VERSION,
     PROFILE,
     RAW_SCHEMA_NAME,
-    SESSION_FILE_MEDIA_TYPES,
     SESSION_METADATA,
     UNDECODABLE_PREFIX,
     SessionFiles,
@@ -63,10 +61,10 @@ class _Bus:
         self.decode = False  # write the decoded layer (else only count undecodable frames)
         self.decoded: dict[str, tuple[int, DecodedSchema]] = {}  # message -> channel, schema
         self.undecodable: dict[str, int] = {}  # message -> frames that do not fit it
-        self.stats: dict[str, str] | None = None  # `write_bus_stats`, written at close
+        self.stats: dict[str, str] = {}  # `write_bus_stats`, written at close
         self.pending: list[RawFrames] = []  # blocks not yet decoded (decoded in batches)
         self.pending_frames = 0
-        self.tally = BusTally()  # what `rigval info` shows, stored at close
+        self.tally = BusTally()  # the bus's figures, stored at close in `bus_stats.<bus>`
 
 
 class RecordingWriter:
@@ -129,8 +127,7 @@ class RecordingWriter:
         check_bus_name(name)
         if name in self._buses:
             raise RigvalError(f"bus {name!r} declared twice")
-        names = [self.attach_file(fname, text.encode("utf-8"), DBC_MEDIA_TYPE)
-                 for fname, text in dbcs]
+        names = [attach(self, "dbc", fname, text) for fname, text in dbcs]
         meta = {k: str(v) for k, v in (config or {}).items()}
         meta["dbc"] = ",".join(names)
         meta["decoded"] = "true" if decode and names else "false"
@@ -176,7 +173,8 @@ class RecordingWriter:
     def attach_file(self, fname: str, data: bytes, media_type: str) -> str:
         """Attach a file's content under its file name (no directories) and return that
         name: the same content of the same media type is attached once, a different one
-        with the same name becomes `name-2.ext`, ..."""
+        with the same name becomes `name-2.ext`, ... (`attachments.attach` attaches a file
+        of a kind through this)."""
         name = Path(fname).name
         if name in self._attached and self._attached[name] != (data, media_type):
             stem, _, ext = name.rpartition(".")
@@ -201,8 +199,7 @@ class RecordingWriter:
         meta = dict(data)
         for kind, (fname, content) in (files or {}).items():
             meta[kind] = Path(fname).name
-            meta[kind + ATTACHMENT_KEY_SUFFIX] = self.attach_file(
-                fname, content, SESSION_FILE_MEDIA_TYPES[kind])
+            meta[kind + ATTACHMENT_KEY_SUFFIX] = attach(self, kind, fname, content)
         self.add_metadata(SESSION_METADATA, meta)
 
     def add_attachment(self, name: str, data: bytes, media_type: str) -> None:
@@ -308,24 +305,23 @@ class RecordingWriter:
         self._guard(self._w.close_chunks)
 
     def write_bus_stats(self, bus: str, stats: Mapping[str, object]) -> None:
-        """Per-bus statistics (metadata `bus_stats.<bus>`), written at close with the
-        writer's undecodable counts."""
+        """The caller's statistics of a bus (lost_frames, reconnects, ...), stored at close
+        in its `bus_stats.<bus>` record beside the writer's own tally (whose frames and
+        error frames win: they count what the file holds)."""
         self._buses[bus].stats = {k: str(v) for k, v in stats.items()}
 
     def _write_stats(self) -> None:
-        """The `bus_stats.<bus>` records: the given stats plus, where frames did not fit
-        their DBC message, `undecodable_frames` and `undecodable.<message>`; and the
-        `bus_tally.<bus>` records `rigval info` answers from."""
+        """One `bus_stats.<bus>` record per bus: the given stats, the writer's tally
+        (`bus_tally.BusFigures.to_record`) and, where frames did not fit their DBC message,
+        `undecodable_frames` and `undecodable.<message>`."""
         for name, state in self._buses.items():
-            record = dict(state.stats or {})
+            record = dict(state.stats)
             counts = self.undecodable_frames(name) if state.db is not None else {}
             if counts:
                 record["undecodable_frames"] = str(sum(counts.values()))
                 record.update({f"{UNDECODABLE_PREFIX}{m}": str(n) for m, n in counts.items()})
-            if record:
-                self.add_metadata(f"{BUS_STATS_PREFIX}{name}", record)
-            if state.tally.ordered:  # else `rigval info` sorts the bus's frames itself
-                self.add_metadata(f"{BUS_TALLY_PREFIX}{name}", state.tally.finish().to_record())
+            record.update(state.tally.record())
+            self.add_metadata(f"{BUS_STATS_PREFIX}{name}", record)
 
     def close(self) -> None:
         """Finish the file (summary, footer). After a write error, only close the handle."""
@@ -361,15 +357,3 @@ def write_recording(path: str | Path, frames: RawFrames, *,
             rows = np.flatnonzero(frames.bus == index)
             for start in range(0, rows.size, block_frames):
                 writer.write_bus_frames(bus, frames.take(rows[start:start + block_frames]))
-
-
-def iter_message_blocks(messages: Iterable[can.Message], size: int = 8192):
-    """Group an iterable of Messages into lists of up to `size` (for `write_messages`)."""
-    block: list[can.Message] = []
-    for msg in messages:
-        block.append(msg)
-        if len(block) >= size:
-            yield block
-            block = []
-    if block:
-        yield block

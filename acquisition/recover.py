@@ -2,9 +2,9 @@
 into a complete MCAP file.
 
 Copies every readable record (schemas, channels, metadata, attachments and the messages of
-every intact chunk, plus the intact records of a damaged chunk before its damage), adds bus
-statistics counted from the raw layer, writes a full summary and footer, and says what
-was lost. The input is only read.
+every intact chunk, plus the intact records of a damaged chunk before its damage), stores
+each bus's tally counted from the raw layer (`bus_tally.tally_blocks`) as its `bus_stats`
+record, writes a full summary and footer, and says what was lost. The input is only read.
 """
 
 import os
@@ -13,11 +13,12 @@ from pathlib import Path
 
 import numpy as np
 
+from rigval.acquisition.bus_tally import tally_blocks
 from rigval.acquisition.mcap_chunks import ChunkRecords
 from rigval.acquisition.mcap_records import McapRecordWriter
 from rigval.acquisition.recording_damage import damage_lines, damage_summary
 from rigval.acquisition.recording_format import BUS_STATS_PREFIX, BUS_TALLY_PREFIX, PROFILE
-from rigval.acquisition.recording_reader import iter_chunks, raw_layer_stats, scan
+from rigval.acquisition.recording_reader import iter_chunks, scan
 from rigval.acquisition.recording_writer import LIBRARY
 from rigval.base.errors import RigvalError
 
@@ -41,7 +42,7 @@ def recover(src: str | Path, dst: str | Path) -> RecoverResult:
         raise RigvalError(f"output {dst} is the input; write the recovered file "
                           "elsewhere (the damaged input is kept as it is)")
     index = scan(src, skip_damaged=True)
-    stats = raw_layer_stats(src, index)
+    figures = tally_blocks(index, dict.fromkeys(index.raw_channels().values()))
     try:
         out = open(dst, "wb")  # noqa: SIM115 - closed below
     except OSError as exc:
@@ -61,12 +62,11 @@ def recover(src: str | Path, dst: str | Path) -> RecoverResult:
         for records in iter_chunks(index):
             messages += _copy_chunk(writer, records)
             writer.close_chunks()
-        for bus, s in stats.items():
+        for bus, f in figures.items():
             writer.add_metadata(f"{BUS_STATS_PREFIX}{bus}", {
-                "frames": str(s["frames"]), "error_frames": str(s["error_frames"]),
-                "lost_frames": str(s["sequence_gaps"]), "recovered": "true"})
+                **f.to_record(), "lost_frames": str(f.sequence_gaps), "recovered": "true"})
         writer.finish()
-    frames = int(sum(s["frames"] for s in stats.values()))
+    frames = sum(f.frames for f in figures.values())
     damaged = len(index.damaged)
     return RecoverResult(frames, messages, len(index.chunks) - damaged, damaged,
                          index.complete, index.truncated_at, damage_lines(damage_summary(index)))

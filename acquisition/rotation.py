@@ -69,14 +69,12 @@ class RotatingRecording:
                  rotate_s: float | None = None, chunk_s: float = 0.5, fsync: bool = False,
                  clock: Callable[[], float] = time.monotonic,
                  open_writer: Callable[[Path], RecordingWriter] | None = None,
-                 files: SessionFiles | None = None,
-                 attachments: Sequence[tuple[str, bytes, str]] = ()):
+                 files: SessionFiles | None = None):
         self.namer = namer
-        self.attachments = list(attachments)  # (name, data, media type) in every file
         self.buses = list(buses)  # dicts: name, dbcs, config, decode, strict
         self.metadata = dict(metadata)
         self.metadata.setdefault(SESSION_ID_KEY, uuid.uuid4().hex)
-        self.session_files = dict(files or {})  # attached to every file (cycle, vehicle, ...)
+        self.session_files = dict(files or {})  # attached to every file (signal map, cycle, ...)
         self._clock = clock
         self._open_writer = open_writer or (
             lambda path: RecordingWriter(path, chunk_s=chunk_s, fsync=fsync))
@@ -98,8 +96,6 @@ class RotatingRecording:
             if self.files:
                 meta[PREVIOUS_FILE_KEY] = self.files[-1].name
             writer.add_session_metadata(meta, self.session_files)
-            for name, data, media_type in self.attachments:
-                writer.add_attachment(name, data, media_type)
             for bus in self.buses:
                 writer.add_bus(bus["name"], dbcs=bus.get("dbcs", ()), config=bus.get("config"),
                                decode=bus.get("decode", True), strict=bus.get("strict", True),

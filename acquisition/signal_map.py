@@ -21,8 +21,9 @@ from typing import Any
 import numpy as np
 from cantools.database.can import Database
 
+from rigval.acquisition.attachments import session_attachments
 from rigval.acquisition.dbc import canonical_names
-from rigval.acquisition.recording_format import SIGNAL_MAP_ATTACHMENT, SIGNAL_MAP_MEDIA_TYPE
+from rigval.acquisition.recording_format import SIGNAL_MAP_ATTACHMENT, SessionFiles
 from rigval.base.errors import RigvalError
 from rigval.base.signals import BY_NAME
 from rigval.base.toml_file import read_toml
@@ -58,7 +59,7 @@ class MapEntry:
 @dataclass(frozen=True)
 class SignalMap:
     """A parsed signal map: `name` (its file, for errors), the TOML text attached to
-    recordings (as `signal-map.toml`), and its entries."""
+    recordings (as `signal-map.toml`: `signal_map_files`), and its entries."""
 
     name: str
     text: str
@@ -121,18 +122,21 @@ def signal_map_from_table(table: Any, where: str) -> SignalMap:
     return SignalMap(where, tomli_w.dumps({"signals": table}), entries)
 
 
-def signal_map_attachment(signal_map: SignalMap) -> tuple[str, bytes, str]:
-    """(name, data, media type) of the map's attachment to a recording."""
-    return SIGNAL_MAP_ATTACHMENT, signal_map.text.encode("utf-8"), SIGNAL_MAP_MEDIA_TYPE
+def signal_map_files(signal_map: SignalMap | None) -> SessionFiles:
+    """The map as a session file to attach (`RecordingWriter.add_session_metadata`), under
+    the name `signal-map.toml`; none for no map."""
+    if signal_map is None:
+        return {}
+    return {"signal_map": (SIGNAL_MAP_ATTACHMENT, signal_map.text.encode("utf-8"))}
 
 
 def attached_signal_map(index) -> SignalMap | None:
     """The signal map attached to a scanned recording (`recording_reader.scan`), if any."""
-    for attachment in index.attachments:
-        if attachment.name == SIGNAL_MAP_ATTACHMENT:
-            text = bytes(attachment.data).decode("utf-8", errors="replace")
-            return parse_signal_map(text, f"{index.path}:{SIGNAL_MAP_ATTACHMENT}")
-    return None
+    attached = session_attachments(index, kinds=("signal_map",))
+    if "signal_map" not in attached:
+        return None
+    name, text = attached["signal_map"]
+    return parse_signal_map(text, f"{index.path}:{name}")
 
 
 def _parse_document(doc: dict, name: str, text: str) -> SignalMap:

@@ -13,19 +13,9 @@ AttachedFiles = dict[str, tuple[str, str]]  # kind -> (file name, text)
 def _attached_files(index, session: dict) -> AttachedFiles:
     """The cycle, vehicle, motor map and schedule files a scanned recording (`index`, a
     session's first segment: every segment attaches the same) carries, as text."""
-    from rigval.acquisition.recording_format import ATTACHMENT_KEY_SUFFIX, attached_session_files
+    from rigval.acquisition.attachments import SIMULATION_KINDS, session_attachments
 
-    if not any(key.endswith(ATTACHMENT_KEY_SUFFIX) for key in session):
-        return {}
-    path = index.path
-    attachments = {a.name: bytes(a.data) for a in index.attachments}
-    out: AttachedFiles = {}
-    for kind, (name, data) in attached_session_files(session, attachments, str(path)).items():
-        try:
-            out[kind] = (name, data.decode("utf-8"))
-        except UnicodeDecodeError:
-            raise RigvalError(f"{path}: {kind} attachment {name!r} is not UTF-8 text") from None
-    return out
+    return session_attachments(index, session, SIMULATION_KINDS)
 
 
 def _stream_raster(files, dbcs: dict, resolved: dict, group_frames: int | None

@@ -36,7 +36,6 @@ FORMATS = {
     "trc": CanFormat("PEAK TRC", ".trc", False, False, False, True, 1_000),
     "mf4": CanFormat("ASAM MDF 4 bus logging", ".mf4", True, True, True, True, 1),
 }
-IMPORT_SUFFIXES = {f.suffix: key for key, f in FORMATS.items()}
 
 
 def format_of(path: str | Path, given: str | None = None) -> str:

@@ -21,7 +21,7 @@ from rigval.acquisition.raw_frames import RawFrames
 from rigval.acquisition.recording_format import SessionFiles
 from rigval.acquisition.recording_writer import RecordingWriter
 from rigval.acquisition.signal_decoder import data_frame_keys, message_keys
-from rigval.acquisition.signal_map import SignalMap, resolve_signals, signal_map_attachment
+from rigval.acquisition.signal_map import SignalMap, resolve_signals, signal_map_files
 from rigval.base.errors import RigvalError
 
 BLOCK_FRAMES = 8192  # frames per raw block
@@ -131,9 +131,7 @@ def import_file(source: str | Path, out: str | Path, dbcs: list[str | Path] | No
     part = out.with_name(out.name + ".part")
     try:
         with RecordingWriter(part, chunk_s=math.inf) as writer:
-            writer.add_session_metadata(meta, files)
-            if signal_map is not None:
-                writer.add_attachment(*signal_map_attachment(signal_map))
+            writer.add_session_metadata(meta, {**(files or {}), **signal_map_files(signal_map)})
             for name in frames.bus_names:
                 writer.add_bus(name, dbcs=texts, decode=decode, strict=strict,
                                config={"interface": f"import ({format_of(source)})",

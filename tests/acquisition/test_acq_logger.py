@@ -14,9 +14,10 @@ import numpy as np
 import pytest
 
 from rigval.acquisition.bus_receiver import BusReceiver
+from rigval.acquisition.bus_tally import read_bus_stats
 from rigval.acquisition.logger import LoggingSession, SessionOptions
 from rigval.acquisition.raw_frames import RawFrames
-from rigval.acquisition.recording_reader import read_bus_stats, read_metadata, read_raw, scan
+from rigval.acquisition.recording_reader import read_metadata, read_raw, scan
 from rigval.acquisition.rig_profile import BusConfig
 from rigval.acquisition.traffic_sender import send
 from tests.namespaces import run_in_network_namespace, run_on_small_disk

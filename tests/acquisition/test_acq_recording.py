@@ -12,13 +12,13 @@ import pytest
 from mcap.reader import NonSeekingReader, make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
+from rigval.acquisition.bus_tally import read_bus_stats
 from rigval.acquisition.raw_frames import FLAG_EXTENDED
 from rigval.acquisition.recording_format import raw_topic
 from rigval.acquisition.recording_reader import (
     read_attachments,
     read_blocks,
     read_bus_dbcs,
-    read_bus_stats,
     read_metadata,
     read_raw,
     scan,

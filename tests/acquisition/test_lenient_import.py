@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from cantools.database.can import Message
 
+from rigval.acquisition.bus_tally import read_bus_stats
 from rigval.acquisition.dbc import load_dbc, load_dbc_text, rig_dbc_path
 from rigval.acquisition.interchange.export_frames import write_frames
 from rigval.acquisition.raw_frames import FLAG_EXTENDED, RawFrames
@@ -18,7 +19,6 @@ from rigval.acquisition.recording_reader import (
     read_attachments,
     read_bus_config,
     read_bus_dbcs,
-    read_bus_stats,
     read_raw,
 )
 from rigval.acquisition.recording_writer import RecordingWriter

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rigval.acquisition import recording_info
+from rigval.acquisition import bus_tally, recording_info
 from rigval.acquisition.raw_frames import FLAG_ERROR, FLAG_EXTENDED, RawFrames
 from rigval.acquisition.recording_info import summarize
 from rigval.acquisition.recording_reader import scan
@@ -20,7 +20,7 @@ RECORDINGS = Path(__file__).resolve().parents[2] / "recordings"
 
 @pytest.fixture(params=["stored", "read"])
 def figures_from(request, monkeypatch):
-    """Summaries from the writer's `bus_tally` records, or from reading every block."""
+    """Summaries from the writer's `bus_stats` records, or from reading every block."""
     if request.param == "read":
         monkeypatch.setattr(recording_info, "_stored_figures", lambda *args: None)
     return request.param
@@ -100,10 +100,17 @@ def test_blocks_out_of_time_order_summarise_as_sorted(tmp_path, figures_from):
             for block in blocks[1::2] + blocks[0::2]:  # odd blocks first
                 w.write_bus_frames(bus, frames.take(block))
     want, got = summarize(in_order)["buses"], summarize(shuffled)["buses"]
+    for name in names:  # one step back in time per bus: from the last odd block to block 0
+        assert (want[name]["time_backsteps"], got[name]["time_backsteps"]) == (0, 1)
+        got[name]["time_backsteps"] = 0
     assert got == want
     assert got["slow"]["gaps"] == [_gap(intervals[1], 120)]
-    tallied = {m.name for m in scan(shuffled).metadata if m.name.startswith("bus_tally.")}
-    assert tallied == set()  # out of order: the writer stores no figures, info sorts
+    stored = {m.name: dict(m.metadata) for m in scan(shuffled).metadata}
+    for name in names:  # out of order: the writer stores the order-free figures, info sorts
+        record = stored[f"bus_stats.{name}"]
+        assert "tally_version" not in record and "gaps" not in record
+        assert record["time_backsteps"] == "1"
+        assert record["frames"] == str(want[name]["frames"])
 
 
 @pytest.mark.parametrize("recording", ["nedc-economic.mcap", "ece3-pt-dyno"])
@@ -119,7 +126,7 @@ def test_stored_figures_equal_reading_every_frame(recording, monkeypatch):
     with monkeypatch.context() as m:
         m.setattr(recording_info, "_stored_figures", lambda *args: None)
         want = summary()
-    monkeypatch.setattr(recording_info, "iter_blocks", None)  # reading a block would fail
+    monkeypatch.setattr(bus_tally, "iter_blocks", None)  # reading a block would fail
     got = summary()
     assert got == want
     assert all(b["bus_load_pct"] for part in got["segments"] for b in part["buses"].values())
