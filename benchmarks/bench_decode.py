@@ -13,9 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
+from rigval.acquisition.attachments import _parsed_dbc, read_bus_dbcs
 from rigval.acquisition.dbc import load_dbc, rig_dbc_path
 from rigval.acquisition.raw_frames import FD_DLC_TO_LEN, FLAG_EXTENDED, FLAG_FD, RawFrames
-from rigval.acquisition.recording_reader import _parsed_dbc, read_bus_dbcs, read_raw
+from rigval.acquisition.recording_reader import read_raw
 from rigval.acquisition.recording_writer import write_recording
 from rigval.analysis.decode import decode_frames, decode_recording
 
