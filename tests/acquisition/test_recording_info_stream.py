@@ -130,3 +130,21 @@ def test_stored_figures_equal_reading_every_frame(recording, monkeypatch):
     got = summary()
     assert got == want
     assert all(b["bus_load_pct"] for part in got["segments"] for b in part["buses"].values())
+
+
+def test_gap_rule_a_sequence_step_back_loses_nothing(tmp_path, figures_from):
+    """Sequence numbers 0-9, 15-24 (5 lost), then 3-12 (a restart: counted, none lost), the
+    times in order; `rigval info` and `read_bus_stats` agree."""
+    from rigval.acquisition.bus_tally import read_bus_stats
+
+    frames = _frames([np.full(29, MS)], ("rig",))
+    path = tmp_path / "steps.mcap"
+    with RecordingWriter(path) as w:
+        w.add_bus("rig", decode=False)
+        for start, sequence in ((0, 0), (10, 15), (20, 3)):
+            w.write_bus_frames("rig", frames.take(np.arange(start, start + 10)), sequence)
+    bus = summarize(path)["buses"]["rig"]
+    assert (bus["lost_frames"], bus["sequence_backsteps"], bus["time_backsteps"]) == (5, 1, 0)
+    assert bus["frames"] == 30
+    stats = read_bus_stats(path)["rig"]
+    assert (stats["sequence_gaps"], stats["sequence_backsteps"], stats["frames"]) == (5, 1, 30)
