@@ -4,12 +4,13 @@ Paths (files, directories) -> sessions: the files grouped by the `session_id` th
 writes (`rigval.acquisition.rotation`), each session's segments ordered by their `segment`
 number and checked for continuity (a missing segment is named by the `previous_file` of the
 one after it). A session is then read segment after segment with the reader's own functions:
-`iter_blocks` holds a few chunks at a time, `iter_frames` merges them into time order.
+`iter_blocks` holds a few chunks at a time in file order, `iter_frames` reads the chunks of
+all segments in time order (`time_order`), whatever order the files hold their blocks in.
 """
 
 import re
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from cantools.database.can import Database
@@ -19,7 +20,7 @@ from rigval.acquisition.raw_frames import RawFrames
 from rigval.acquisition.recording_damage import damage_lines, damage_summary
 from rigval.acquisition.recording_format import SESSION_METADATA, DecodedBlock
 from rigval.acquisition.rotation import PREVIOUS_FILE_KEY, SEGMENT_KEY, SESSION_ID_KEY
-from rigval.acquisition.time_order import block_counts, merge_blocks
+from rigval.acquisition.time_order import PlannedChunk, chunk_plan, merge_chunks
 from rigval.base.errors import RigvalError
 
 RECORDING_SUFFIX = ".mcap"
@@ -121,12 +122,28 @@ class SessionFiles:
 
     def iter_frames(self, bus: str | list[str] | None = None) -> Iterator[RawFrames]:
         """The raw frames of the whole session (of `bus`, if given) in time order, as parts
-        that follow each other in time, about a block per bus held at a time
-        (`time_order.merge_blocks`)."""
+        that follow each other in time, whatever order the files hold their blocks in: the
+        chunks of every segment are read by start time, about a chunk held at a time
+        (`time_order.merge_chunks`)."""
         wanted = None if bus is None else {bus} if isinstance(bus, str) else set(bus)
         names = [n for n in self.buses() if wanted is None or n in wanted]
-        counts = block_counts((s.index for s in self.segments), names)
-        return merge_blocks(self.iter_blocks(bus), names, counts)
+        plan = chunk_plan(s.index.chunks for s in self.segments)
+        return merge_chunks(self._chunk_blocks(plan, bus, wanted), [p.start_ns for p in plan],
+                            names, self.label)
+
+    def _chunk_blocks(self, plan: list[PlannedChunk], bus, wanted: set[str] | None
+                      ) -> Iterator[list[DecodedBlock]]:
+        """The raw blocks of each planned chunk (of `bus`), one chunk at a time; every
+        segment's `frames_read` counts the frames read, as a whole read would."""
+        for s in self.segments:
+            s.index.frames_read.update(dict.fromkeys(
+                (n for n in s.index.raw_channels().values() if wanted is None or n in wanted), 0))
+        for p in plan:
+            index = self.segments[p.segment].index
+            one = replace(index, chunks=[p.ref], frames_read={})  # shares what readers note
+            yield list(reader.iter_blocks(index.path, bus, one))
+            for name, n in one.frames_read.items():
+                index.frames_read[name] += n
 
     def damage_lines(self) -> list[str]:
         """One line per damaged chunk skipped so far (segments scanned with skip_damaged)."""

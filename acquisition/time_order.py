@@ -1,68 +1,87 @@
-"""A session's raw frames in time order, a block at a time (replay, raw export).
+"""A session's raw frames in time order, a chunk at a time, whatever order the file holds
+its blocks in (replay, raw export, the signal export and the analysis all read this way).
 
-The raw blocks of the buses of one file interleave with overlapping time ranges, and a
-rotated session's segments overlap at their edges (a block goes whole into one file). The
-blocks are merged with a watermark: every bus's blocks follow each other in time (the
-logger and the writers write a bus in reception order), so no block still to come holds a
-frame earlier than the latest frame seen on each bus that has blocks to come (counted from
-the files' message indexes). Frames before the lowest of these go out; the rest wait, so
-what is held is about one block per bus. A file that writes one bus whole before the next
-is still merged right, only held longer.
+Every chunk's index (summary chunk index, else its own header) gives the earliest log time
+of its messages, and a raw block's log time is its first frame's, the earliest of its
+frames (a bus's frames are written in reception order). The chunks of all the session's
+files are read in the order of those start times: no chunk still to come holds a frame
+earlier than the next chunk's start, so the frames before it go out and the rest wait.
+What is held is the chunks that overlap in time (about one; the segments of a rotated
+session overlap at their edges), not the session, for blocks written in any order.
 """
 
 from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
 
 import numpy as np
 
+from rigval.acquisition.mcap_chunks import ChunkRef
 from rigval.acquisition.raw_frames import RawFrames
 from rigval.acquisition.recording_format import DecodedBlock
 from rigval.acquisition.recording_reader import frames_from_blocks
+from rigval.base.errors import RigvalError
 
 
-def block_counts(indexes: Iterable, buses: list[str]) -> dict[str, int | None]:
-    """Bus -> raw blocks in the scanned files (`RecordingIndex`es), None where a file's
-    message indexes do not say (a torn last chunk)."""
-    counts: dict[str, int | None] = dict.fromkeys(buses, 0)
-    for index in indexes:
-        known = all(ref.channels for ref in index.chunks)
-        per_channel = index.message_counts()
-        for cid, name in index.raw_channels().items():
-            if name in counts and counts[name] is not None:
-                counts[name] = counts[name] + per_channel.get(cid, 0) if known else None
-    return counts
+@dataclass(frozen=True)
+class PlannedChunk:
+    """One chunk to read: the earliest frame it may hold, its file (position in the
+    session) and where it lies in that file."""
+
+    start_ns: int
+    segment: int
+    ref: ChunkRef
 
 
-def merge_blocks(blocks: Iterable[DecodedBlock], bus_names: list[str],
-                 counts: dict[str, int | None]) -> Iterator[RawFrames]:
-    """The frames of `blocks` (file order) in time order, ties in file order, as parts that
-    follow each other in time; `counts`: bus -> blocks to come (None: unknown)."""
-    remaining = dict(counts)
-    latest: dict[str, int] = {}
+def chunk_plan(chunks_per_file: Iterable[Iterable[ChunkRef]]) -> list[PlannedChunk]:
+    """The chunks of the session's files in the order to read them: by start time, ties in
+    file order; a chunk whose start is unknown (an unreadable header) first."""
+    planned = [PlannedChunk(-1 if ref.start_ns is None else int(ref.start_ns), k, ref)
+               for k, refs in enumerate(chunks_per_file) for ref in refs]
+    return sorted(planned, key=lambda p: (p.start_ns, p.segment, p.ref.number))
+
+
+def merge_chunks(chunks: Iterable[list[DecodedBlock]], starts_ns: list[int],
+                 bus_names: list[str], where: str = "recording") -> Iterator[RawFrames]:
+    """The frames of `chunks` (each a chunk's raw blocks, read in `chunk_plan` order;
+    `starts_ns` the plan's start times) in time order, ties in reading order, as parts that
+    follow each other in time. RigvalError for a block with a frame before its own time."""
     held: RawFrames | None = None
-    for block in blocks:
-        bus = block.bus
-        if remaining.get(bus) is not None:
-            remaining[bus] -= 1
-        if block.length.size:
-            part = frames_from_blocks([block], bus_names)
-            last_ns = int(part.timestamp_ns[-1])
-            latest[bus] = max(latest.get(bus, last_ns), last_ns)
+    sent_ns = None  # the last frame time handed out
+    for k, blocks in enumerate(chunks):
+        blocks = [b for b in blocks if b.length.size]
+        if blocks:
+            part = frames_from_blocks(blocks, bus_names)
+            if sent_ns is not None and int(part.timestamp_ns[0]) < sent_ns:
+                raise RigvalError(f"{where}: a raw block holds a frame before its block's "
+                                  "time (frames not in reception order); the session cannot "
+                                  "be read in time order")
             held = part if held is None else _merged(held, part)
-        if held is None:
+        if held is None or not len(held):
             continue
-        waiting = [b for b, n in remaining.items() if n != 0]
-        if any(b not in latest for b in waiting):
-            continue
-        if waiting:
-            mark = min(latest[b] for b in waiting)
-            k = int(np.searchsorted(held.timestamp_ns, mark, side="left"))
-        else:
-            k = len(held)
-        if k:
-            yield held.take(slice(0, k))
-            held = held.take(slice(k, None))
+        mark = starts_ns[k + 1] if k + 1 < len(starts_ns) else None
+        n = len(held) if mark is None else int(np.searchsorted(held.timestamp_ns, mark, "left"))
+        if n:
+            sent_ns = int(held.timestamp_ns[n - 1])
+            yield from _block_parts(held.take(slice(0, n)), blocks)
+            held = held.take(slice(n, None))
     if held is not None and len(held):
         yield held
+
+
+def _block_parts(frames: RawFrames, blocks: list[DecodedBlock]) -> Iterator[RawFrames]:
+    """`frames` (time-sorted) cut where the chunk's blocks start, into parts of at least a
+    mean block: a consumer (replay, a format writer) gets about a block at a time."""
+    if not blocks:
+        yield frames
+        return
+    least = max(len(frames) // len(blocks), 1)
+    starts = np.sort(np.array([b.first_timestamp_ns for b in blocks], np.int64))
+    lo = 0
+    for cut in np.searchsorted(frames.timestamp_ns, starts, "left").tolist():
+        if cut - lo >= least and len(frames) - cut >= least:
+            yield frames.take(slice(lo, cut))
+            lo = cut
+    yield frames.take(slice(lo, None))
 
 
 def _merged(held: RawFrames, part: RawFrames) -> RawFrames:

@@ -13,7 +13,7 @@ import pandas as pd
 from scipy.signal import correlate
 
 from rigval.analysis.lagged_sums import lagged_centred_sums
-from rigval.base.signals import BY_NAME
+from rigval.base.signals import resample_kind
 
 RASTER_DT_S = 0.1  # common raster, 10 Hz (the J2951 rate)
 MAX_GAP_S = 0.5  # a longer silence of a signal is a gap (NaN), not interpolated
@@ -243,12 +243,6 @@ def find_gaps(
     threshold = gap_threshold_s(t, max_gap_s)
     i = np.flatnonzero(np.diff(t) > threshold)
     return [{"signal": name, "start_s": float(t[k] - t0), "end_s": float(t[k + 1] - t0)} for k in i]
-
-
-def resample_kind(name: str) -> str:
-    """How a canonical signal resamples: its kind ("float" interpolates, "int"/"enum"
-    hold); a name outside the vocabulary resamples as float."""
-    return BY_NAME[name].kind if name in BY_NAME else "float"
 
 
 def resample_series(

@@ -6,10 +6,7 @@ A signal absent from a frame (another multiplexer page, or a frame too short to 
 NaN in a float column and <NA> in an integer one; value tables stay integer codes.
 """
 
-import ctypes
-import ctypes.util
-import functools
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 
 import numpy as np
 import pandas as pd
@@ -17,6 +14,7 @@ from cantools.database.can import Database
 
 from rigval.acquisition import signal_decoder
 from rigval.acquisition.raw_frames import RawFrames
+from rigval.acquisition.session_samples import iter_decoded
 from rigval.acquisition.signal_map import SignalSource, resolve_signals
 from rigval.base.errors import RigvalError
 
@@ -57,27 +55,6 @@ def decode_frames(
     return _tables(signal_decoder.decode_frames(frames, db, bus=bus), t0_ns)
 
 
-GROUP_FRAMES = 500_000  # raw frames of one bus decoded at a time: bounds the decoder's memory
-
-
-@functools.cache
-def _malloc_trim():
-    """glibc's malloc_trim, or None (another C library)."""
-    try:
-        return ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").malloc_trim
-    except (OSError, AttributeError):
-        return None
-
-
-def _release_freed_memory() -> None:
-    """Hand the heap's free pages back to the system: the kept samples of each decoded
-    group sit between freed temporaries, and glibc keeps the holes their joining leaves
-    (a long session's peak RSS was 1.5x the memory in use)."""
-    trim = _malloc_trim()
-    if trim is not None:
-        trim(0)
-
-
 def _session_dbcs(session, bus: str | None, db: Database | None) -> dict[str, Database]:
     """Bus name -> the DBC to decode it with: `db` for `bus` (or every bus), else the
     embedded ones (of `bus` alone, if given)."""
@@ -91,69 +68,18 @@ def _session_dbcs(session, bus: str | None, db: Database | None) -> dict[str, Da
     return {bus: dbcs[bus]}
 
 
-class DecodedGroups:
-    """Iterate slices of a session, each {bus: its decoded messages} for about `group_frames`
-    raw frames of all buses together, in file order: the session is read once, never more
-    than a slice held. A message's slices follow each other in time except where blocks
-    overlap; a stable sort of the joined slices then gives the order of decoding all at
-    once. After the iteration, `first_ns` is the session's first raw frame time (any bus),
-    the t0 of time_s."""
-
-    def __init__(self, session, dbcs: dict[str, Database], group_frames: int | None = None):
-        self.session, self.dbcs = session, dbcs
-        self.group_frames = GROUP_FRAMES if group_frames is None else group_frames
-        self.first_ns = 0
-
-    def __iter__(self) -> Iterator[dict[str, dict[str, signal_decoder.DecodedMessage]]]:
-        groups: dict[str, list] = {name: [] for name in self.dbcs}
-        held = 0
-        first = None
-        for block in self.session.iter_blocks():
-            if not block.length.size:
-                continue
-            start = int(block.timestamp_ns[0])
-            first = start if first is None else min(first, start)
-            if block.bus not in groups:
-                continue
-            groups[block.bus].append(block)
-            held += block.length.size
-            if held >= self.group_frames:
-                yield self._decoded(groups)
-                groups, held = {name: [] for name in self.dbcs}, 0
-        self.first_ns = 0 if first is None else first
-        if held:
-            yield self._decoded(groups)
-
-    def _decoded(self, groups: dict[str, list]) -> dict[str, dict[str, signal_decoder.DecodedMessage]]:
-        return {name: signal_decoder.decode_blocks(blocks, self.dbcs[name])
-                for name, blocks in groups.items() if blocks}
-
-
-def _time_order(ts: np.ndarray) -> np.ndarray | None:
-    """The stable sort of `ts`, or None when it is already in time order."""
-    if ts.size < 2 or bool((ts[1:] >= ts[:-1]).all()):
-        return None
-    return np.argsort(ts, kind="stable")
-
-
-def _joined(parts: list[np.ndarray], order: np.ndarray | None) -> np.ndarray:
-    out = np.concatenate(parts)
-    return out if order is None else out[order]
-
-
 def _joined_message(parts: list[signal_decoder.DecodedMessage]
                     ) -> signal_decoder.DecodedMessage:
-    """One message decoded group by group, as if decoded at once."""
+    """One message decoded slice by slice (slices in time order), as if decoded at once."""
     if len(parts) == 1:
         return parts[0]
-    order = _time_order(np.concatenate([p.timestamp_ns for p in parts]))
     values, present = {}, {}
     for s in parts[0].values:
-        values[s] = _joined([p.values[s] for p in parts], order)
-        present[s] = None if all(p.present[s] is None for p in parts) else _joined(
+        values[s] = np.concatenate([p.values[s] for p in parts])
+        present[s] = None if all(p.present[s] is None for p in parts) else np.concatenate(
             [np.ones(p.timestamp_ns.size, bool) if p.present[s] is None else p.present[s]
-             for p in parts], order)
-    ts = _joined([p.timestamp_ns for p in parts], order)
+             for p in parts])
+    ts = np.concatenate([p.timestamp_ns for p in parts])
     return signal_decoder.DecodedMessage(parts[0].name, ts, values, present)
 
 
@@ -163,52 +89,25 @@ def decode_recording(
     """Decode a rigval recording (a truncated one too) - a file, or the segments of one
     session (`rigval.acquisition.session_files.SessionFiles`) on one time base - with the DBC
     embedded for each bus (or `db`). Keys are message names; with several decoded buses,
-    "bus/message". The raw blocks are decoded a group at a time (`DecodedGroups`)."""
+    "bus/message"; time_s counts from the session's first raw frame (any bus). The session
+    is decoded in time-ordered slices (`rigval.acquisition.session_samples.iter_decoded`)."""
     from rigval.acquisition.session_files import open_session
 
     session = open_session(path)
     dbcs = _session_dbcs(session, bus, db)
     parts: dict[str, dict[str, list]] = {name: {} for name in dbcs}
-    groups = DecodedGroups(session, dbcs)
-    for group in groups:
-        for name, decoded in group.items():
-            for message, m in decoded.items():
+    first_ns = None
+    for frames, decoded in iter_decoded(session, dbcs):
+        first_ns = int(frames.timestamp_ns[0]) if first_ns is None else first_ns
+        for name, messages in decoded.items():
+            for message, m in messages.items():
                 parts[name].setdefault(message, []).append(m)
     out: dict[str, pd.DataFrame] = {}
     for name, messages in parts.items():
         joined = {k: _joined_message(v) for k, v in messages.items()}
         prefix = f"{name}/" if len(dbcs) > 1 else ""
-        out.update({prefix + k: v for k, v in _tables(joined, groups.first_ns).items()})
+        out.update({prefix + k: v for k, v in _tables(joined, first_ns or 0).items()})
     return out
-
-
-class CanonicalGroups:
-    """The canonical samples of a session, a slice (`DecodedGroups`) at a time: per slice a
-    list of (bus, canonical name, timestamp_ns, values in the canonical unit), so a caller
-    keeps what it derives from them (a raster, a plot), not the samples. `frames` counts the
-    frames that matched a DBC message. `resolved`: per bus the signal sources
-    (`resolve_signals`); default the DBCs' own."""
-
-    def __init__(self, session, dbcs: dict[str, Database], resolved: dict | None = None,
-                 group_frames: int | None = None):
-        self.groups = DecodedGroups(session, dbcs, group_frames)
-        self.resolved = resolved
-        self.frames = 0
-
-    def __iter__(self) -> Iterator[list[tuple[str, str, np.ndarray, np.ndarray]]]:
-        for group in self.groups:
-            pieces = []
-            for name, decoded in group.items():
-                self.frames += sum(m.timestamp_ns.size for m in decoded.values())
-                tables = _tables(decoded, 0)
-                sources = (self.resolved[name] if self.resolved is not None
-                           else self.groups.dbcs[name])
-                pieces += [(name, signal, ts, y) for signal, (ts, y)
-                           in canonical_series(tables, sources, "timestamp_ns").items()]
-            del group
-            yield pieces
-            del pieces
-            _release_freed_memory()
 
 
 def to_long(decoded: dict[str, pd.DataFrame]) -> pd.DataFrame:

@@ -2,7 +2,10 @@
 
 Long (tidy) without a raster: one row per sample (timestamp_ns, time_s, signal, value), as
 decoded. With `raster_s`: one row per raster time and one column per signal, resampled the
-asammdf way (rigval.analysis.align): integer/enum signals hold, floats interpolate, gaps stay NaN.
+asammdf way (rigval.analysis.align): integer/enum signals hold, floats interpolate, gaps stay
+NaN; a canonical signal by the analysis raster's rule (`rigval.base.signals.resample_kind`),
+any other by its DBC kind. The session is read in time-ordered slices, as the analysis reads
+it (`rigval.acquisition.session_samples`), whatever order its blocks are stored in.
 Signals are named `Message.Signal`, or by their canonical rigval name (`names="canonical"`,
 signals without one keep `Message.Signal`; names and unit conversions from
 rigval.acquisition.signal_map). It lives in the analysis because it resamples
@@ -17,17 +20,19 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from rigval.acquisition import signal_decoder
-from rigval.acquisition.raw_frames import RawFrames
 from rigval.acquisition.session_files import open_session
-from rigval.acquisition.signal_decoder import signal_kind
+from rigval.acquisition.session_samples import (
+    SampleColumn,
+    SampleSlice,
+    column_kind,
+    iter_samples,
+)
 from rigval.acquisition.signal_map import (
     SignalMap,
-    SignalSource,
     attached_signal_map,
     resolve_signals,
 )
-from rigval.analysis.raster import ONE_SLICE, OutOfOrderError, Raster, StreamRaster
+from rigval.analysis.raster import Raster, StreamRaster
 from rigval.base.errors import RigvalError
 
 SUFFIXES = (".parquet", ".csv")
@@ -36,16 +41,7 @@ SUFFIXES = (".parquet", ".csv")
 SLICE_FRAMES = 100_000
 
 
-@dataclass(frozen=True)
-class Column:
-    """One exported signal: where it is decoded from, its column name and how it resamples."""
-
-    bus: str
-    message: str
-    signal: str
-    name: str
-    kind: str
-    source: SignalSource | None  # canonical unit conversion, with canonical names
+Column = SampleColumn  # one exported signal (`rigval.acquisition.session_samples`)
 
 
 @dataclass(frozen=True)
@@ -81,47 +77,16 @@ def signal_columns(session, names: str = "dbc", bus: str | None = None,
                 source = canon.get((message.name, sig.name))
                 name = source.canonical if source is not None else f"{message.name}.{sig.name}"
                 out.append(Column(bus_name, message.name, sig.name, prefix + name,
-                                  signal_kind(sig), source))
+                                  column_kind(sig, source), source))
     return out
 
 
-def _slices(session, group_frames: int) -> Iterator[RawFrames]:
-    """The session's raw frames (every bus) in time order, about group_frames at a time."""
-    held, n = [], 0
-    for part in session.iter_frames():
-        held.append(part)
-        n += len(part)
-        if n >= group_frames:
-            yield RawFrames.concat(held)
-            held, n = [], 0
-    if held:
-        yield RawFrames.concat(held)
-
-
-def _samples(session, columns: list[Column], group_frames: int
-             ) -> Iterator[tuple[int, int, list[tuple[Column, np.ndarray, np.ndarray]]]]:
-    """Per slice of the session (in time order, unless its blocks are not): its first and
-    last frame times, and (column, timestamp_ns, values) of each column's samples in it."""
+def _samples(session, columns: list[Column], slice_frames: int) -> Iterator[SampleSlice]:
+    """The columns' samples of each time-ordered slice of the session (every bus decoded
+    with its DBC), as the analysis reads them (`session_samples.iter_samples`)."""
     dbcs = session.bus_dbcs()
-    by_bus: dict[str, list[Column]] = {}
-    for c in columns:
-        by_bus.setdefault(c.bus, []).append(c)
-    several = len(session.buses()) > 1
-    for frames in _slices(session, group_frames):
-        out = []
-        for bus, cols in by_bus.items():
-            decoded = signal_decoder.decode_frames(frames, dbcs[bus],
-                                                   bus=bus if several else None)
-            for c in cols:
-                m = decoded.get(c.message)
-                if m is None:
-                    continue
-                y = m.floats(c.signal)
-                ok = np.isfinite(y)
-                if ok.any():
-                    values = c.source.apply(y[ok]) if c.source is not None else y[ok]
-                    out.append((c, m.timestamp_ns[ok], values))
-        yield int(frames.timestamp_ns.min()), int(frames.timestamp_ns.max()), out
+    buses = dict.fromkeys(c.bus for c in columns)
+    return iter_samples(session, {bus: dbcs[bus] for bus in buses}, columns, slice_frames)
 
 
 class _TableWriter:
@@ -162,27 +127,23 @@ def _long_rows(samples, first_ns: int, categories: list[str]) -> pd.DataFrame:
 
 
 def _write_long(session, columns: list[Column], writer: _TableWriter, slice_frames: int) -> int:
-    """One row per sample, time-sorted, slice by slice; rows at a slice's last frame time
-    wait for the next slice (frames of that same time may follow). Returns the signals;
-    OutOfOrderError when a slice holds a sample before one already written."""
+    """One row per sample, time-sorted, slice by slice (the slices follow each other in
+    time); rows at a slice's last frame time wait for the next slice (frames of that same
+    time may follow). Returns the signals."""
     categories = sorted({c.name for c in columns})
     seen: set[str] = set()
-    first_ns, carry, written_ns = None, None, None
-    for start_ns, last_ns, samples in _samples(session, columns, slice_frames):
-        first_ns = start_ns if first_ns is None else first_ns  # time_s: from the first frame
-        seen.update(c.name for c, _, _ in samples)
-        rows = _long_rows(samples, first_ns, categories)
+    first_ns, carry = None, None
+    for piece in _samples(session, columns, slice_frames):
+        first_ns = piece.first_ns if first_ns is None else first_ns  # time_s: from the first frame
+        seen.update(c.name for c, _, _ in piece.samples)
+        rows = _long_rows(piece.samples, first_ns, categories)
         if carry is not None:
             rows = pd.concat([carry, rows], ignore_index=True).sort_values(
                 ["timestamp_ns", "signal"], kind="stable", ignore_index=True)
-        ts = rows["timestamp_ns"].to_numpy()
-        if written_ns is not None and ts.size and ts[0] < written_ns:
-            raise OutOfOrderError(f"a sample at {ts[0]} ns after {written_ns} ns")
-        later = ts >= last_ns
+        later = rows["timestamp_ns"].to_numpy() >= piece.last_ns
         carry = rows[later]
         if not later.all():
             writer.write(rows[~later])
-            written_ns = int(ts[~later][-1])
     if carry is not None and len(carry):
         writer.write(carry.reset_index(drop=True))
     return len(seen)
@@ -191,10 +152,10 @@ def _write_long(session, columns: list[Column], writer: _TableWriter, slice_fram
 def _raster(session, columns: list[Column], raster_s: float, group_frames: int) -> Raster:
     """The columns on the raster from the session's first frame."""
     stream = None
-    for start_ns, _, samples in _samples(session, columns, group_frames):
+    for piece in _samples(session, columns, group_frames):
         stream = stream or StreamRaster({c.name: c.kind for c in columns}, dt_s=raster_s,
-                                        origin=start_ns)
-        for c, ts, y in samples:
+                                        origin=piece.first_ns)
+        for c, ts, y in piece.samples:
             stream.add(c.name, ts, y)
     if stream is None:
         raise RigvalError(f"{session.label}: no frames to export")
@@ -228,24 +189,19 @@ def export_signals(recording, out: str | Path, raster_s: float | None = None,
     columns = signal_columns(session, names, bus, signal_map)
     part = out.with_name(out.name + ".part")
 
-    def write(slice_frames: int) -> tuple[int, int]:
-        writer = _TableWriter(part, out.suffix.lower() == ".parquet")  # (re)starts the file
-        try:
-            if raster_s is None:
-                return _write_long(session, columns, writer, slice_frames), writer.rows
-            return _write_wide(session, columns, raster_s, writer, slice_frames), writer.rows
-        finally:
-            writer.close()
-
+    writer = _TableWriter(part, out.suffix.lower() == ".parquet")
     try:
         try:
-            signals, rows = write(SLICE_FRAMES)
-        except OutOfOrderError:  # samples that come back in time: decoded in one slice
-            signals, rows = write(ONE_SLICE)
+            if raster_s is None:
+                signals = _write_long(session, columns, writer, SLICE_FRAMES)
+            else:
+                signals = _write_wide(session, columns, raster_s, writer, SLICE_FRAMES)
+        finally:
+            writer.close()
         if not signals:
             raise RigvalError(f"{session.label}: no frame matches the attached DBC")
         os.replace(part, out)
     except BaseException:
         part.unlink(missing_ok=True)
         raise
-    return out, ExportSummary(rows, signals)
+    return out, ExportSummary(writer.rows, signals)

@@ -5,7 +5,9 @@ decoded, so that memory follows the 10 Hz raster, not the native samples.
 Rastering in pieces gives exactly `align.resample_signal` of the whole signal on the grid
 k * dt_s (k = 0, 1, ...) from the origin: a grid point is fixed once a later sample is
 known, and the samples it needs stay held. Pieces of one signal must come in time order
-(each sorted here); a piece that starts before what is already rastered raises OutOfOrderError.
+(each sorted here), as the session's time-ordered slices give them
+(`rigval.acquisition.session_samples`); a piece that starts before what is already rastered
+is a ValueError.
 """
 
 from collections.abc import Hashable, Iterable
@@ -14,14 +16,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rigval.analysis import align
-
-# Frames per slice that decode a whole session in one: a caller's answer to OutOfOrderError (the
-# decode sorts each message; memory then follows the session, not a slice).
-ONE_SLICE = 2**62
-
-
-class OutOfOrderError(Exception):
-    """A signal's samples came back in time behind samples already rastered."""
 
 
 @dataclass
@@ -63,7 +57,7 @@ class _Signal:
             order = np.argsort(t, kind="stable")
             t, y = t[order], y[order]
         if t[0] < self.last_s:
-            raise OutOfOrderError(f"{self.name}: samples at {t[0]:.3f} s after {self.last_s:.3f} s")
+            raise ValueError(f"{self.name}: samples at {t[0]:.3f} s after {self.last_s:.3f} s")
         self.last_s = float(t[-1])
         self.samples += t.size
         self.t = np.concatenate([self.t, t])

@@ -1,10 +1,10 @@
 """The rig's canonical signals of a recording: open the session (files, DBCs, signal map),
-decode it slice by slice onto the analysis raster, one bus per signal."""
+decode it slice by slice in time order (`rigval.acquisition.session_samples`) onto the
+analysis raster, one bus per signal."""
 
 from dataclasses import dataclass
 
-from rigval.analysis import align
-from rigval.analysis.raster import ONE_SLICE, OutOfOrderError, Raster, StreamRaster
+from rigval.analysis.raster import Raster, StreamRaster
 from rigval.base.errors import RigvalError
 
 AttachedFiles = dict[str, tuple[str, str]]  # kind -> (file name, text)
@@ -28,45 +28,27 @@ def _attached_files(index, session: dict) -> AttachedFiles:
     return out
 
 
-def _stream_raster(files, dbcs: dict, resolved: dict, group_frames: int | None
-                   ) -> tuple[Raster, int]:
-    """Decode the session slice by slice into a raster keyed (bus, canonical name); the
-    origin is fixed after the first slice that holds a canonical sample."""
-    from rigval.analysis.decode import CanonicalGroups
-
-    kinds = {(bus, src.canonical): align.resample_kind(src.canonical)
-             for bus, sources in resolved.items()
-             for src in sources.values()}
-    stream = StreamRaster(kinds)
-    groups = CanonicalGroups(files, dbcs, resolved, group_frames)
-    for pieces in groups:
-        for bus, name, ts, y in pieces:
-            stream.add((bus, name), ts, y)
-        stream.start()
-    return stream.finish(), groups.frames
-
-
 def _rig_signals(files, dbcs: dict, resolved: dict, warnings: list[str]
                  ) -> tuple[Raster, int, dict[str, str]]:
-    """The session's canonical signals rastered while decoding (memory: the raster and one
-    slice); a session whose samples come back in time is decoded in one slice instead.
-    Each canonical signal comes from the first bus that carries it; returns the raster
+    """The session's canonical signals rastered while decoding it in time-ordered slices
+    (`CanonicalSamples`; memory: the raster and one slice, blocks in any file order). Each
+    canonical signal comes from the bus that carries it first; returns the raster
     keyed by canonical name, the decoded frame count and each signal's bus."""
-    try:
-        raster, frames = _stream_raster(files, dbcs, resolved, None)
-    except OutOfOrderError:
-        raster, frames = _stream_raster(files, dbcs, resolved, ONE_SLICE)
-    columns, gaps, samples, bus_of = {}, {}, {}, {}
-    order = {bus: i for i, bus in enumerate(dbcs)}  # the buses' order, not the slices'
-    for (bus, name), values in sorted(raster.columns.items(), key=lambda kv: order[kv[0][0]]):
-        if not raster.samples[(bus, name)]:
-            continue
-        if name in columns:
-            warnings.append(f"{name} decoded on several buses: using the first ({bus} ignored)")
-            continue
-        columns[name], gaps[name] = values, raster.gaps.get((bus, name), [])
-        samples[name], bus_of[name] = raster.samples[(bus, name)], bus
-    return Raster(raster.time_s, columns, gaps, samples), frames, bus_of
+    from rigval.acquisition.session_samples import CanonicalSamples
+
+    samples = CanonicalSamples(files, dbcs, resolved)
+    stream = StreamRaster(samples.kinds)
+    for pieces in samples:
+        for name, ts, y in pieces:
+            stream.add(name, ts, y)
+        stream.start()
+    raster = stream.finish()
+    warnings += samples.warnings()
+    names = [name for name in samples.chosen if raster.samples.get(name)]
+    return (Raster(raster.time_s, {n: raster.columns[n] for n in names},
+                   {n: raster.gaps.get(n, []) for n in names},
+                   {n: raster.samples[n] for n in names}),
+            samples.frames, {n: samples.chosen[n].bus for n in names})
 
 
 @dataclass
@@ -122,7 +104,7 @@ def read_rig_signals(path, warnings: list[str], allow_gaps: bool = False,
                      needed: tuple[str, ...] = ()) -> tuple[Raster, dict, dict]:
     """The rig's canonical signals of a recording (`open_rig_session`) on the raster, its
     session metadata, and file facts (with `signal_sources`). Each canonical signal is
-    taken from the first bus that carries it; damaged parts skipped go to `warnings`;
+    taken from the bus that carries it first (on a tie, the one declared first); damaged parts skipped go to `warnings`;
     without any of the `needed` signals, a RigvalError names the DBC signals closest to
     them."""
     from rigval.acquisition import signal_map as sigmap

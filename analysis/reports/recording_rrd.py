@@ -1,10 +1,11 @@
 """A recording's decoded canonical signals as an .rrd, for `rigval view FILE.mcap`.
 
 Rerun's own MCAP importer shows rigval's raw layer only as opaque protobuf blocks, so the
-recording is decoded with its embedded DBC (rigval.analysis.pipeline.open_rig_session), a
-slice at a time (rigval.analysis.decode.CanonicalGroups), and each canonical signal's native
-samples are logged column-wise on the `time` timeline, seconds from the first sample of the
-first slice: memory follows one slice, not the recording.
+recording is decoded with its embedded DBC (rigval.analysis.rig_signals.open_rig_session), a
+time-ordered slice at a time (rigval.acquisition.session_samples.CanonicalSamples, the
+analysis' own reading: the same bus per signal), and each canonical signal's native samples
+are logged column-wise on the `time` timeline, seconds from the session's first sample:
+memory follows one slice, not the recording.
 The session panel's Markdown escapes the file name, metadata and warnings (`escape.markdown_text`).
 """
 
@@ -27,35 +28,31 @@ ENTITY_PREFIX = "signals"
 def write_recording_rrd(recording: str | Path, rrd_path: str | Path) -> tuple[Path, list[str]]:
     """Decode `recording` and write its canonical signals to `rrd_path`; return the path and
     the signal names written (RigvalError for a file that is not a rigval recording)."""
-    from rigval.analysis.decode import CanonicalGroups
-    from rigval.analysis.pipeline import open_rig_session
+    from rigval.acquisition.session_samples import CanonicalSamples
+    from rigval.analysis.rig_signals import open_rig_session
 
     warnings: list[str] = []
     rig = open_rig_session(recording, warnings)
     session = rig.metadata
-    bus_of: dict[str, str] = {}  # each canonical signal from the first bus that maps it
-    for bus, sources in rig.resolved.items():
-        for source in sources.values():
-            bus_of.setdefault(source.canonical, bus)
     rrd_path = Path(rrd_path)
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=str(uuid.uuid4()), send_properties=False)
     rec.save(rrd_path)
-    groups = CanonicalGroups(rig.files, rig.dbcs, rig.resolved)
+    samples = CanonicalSamples(rig.files, rig.dbcs, rig.resolved)
     t0_ns, logged = None, set()
-    for pieces in groups:
-        pieces = [p for p in pieces if bus_of[p[1]] == p[0] and p[2].size]
+    for pieces in samples:
         if t0_ns is None and pieces:
-            t0_ns = min(int(ts.min()) for _, _, ts, _ in pieces)
-        for _, name, ts, y in pieces:
+            t0_ns = min(int(ts[0]) for _, ts, _ in pieces)
+        for name, ts, y in pieces:
             rec.send_columns(
                 f"{ENTITY_PREFIX}/{name}",
                 indexes=[rr.TimeColumn(TIMELINE, duration=(ts - t0_ns) / 1e9)],
                 columns=rr.Scalars.columns(scalars=np.asarray(y, dtype=np.float64)),
             )
             logged.add(name)
+    warnings += samples.warnings()
     order = {s.name: i for i, s in enumerate(SIGNALS)}
     names = sorted(logged, key=lambda n: (order.get(n, len(order)), n))
-    info = {"decoded_frames": groups.frames, "truncated": not rig.files.complete}
+    info = {"decoded_frames": samples.frames, "truncated": not rig.files.complete}
     warnings += [f"damaged recording: skipped {line}" for line in rig.files.damage_lines()]
     lines = [f"# {markdown_text(Path(recording).name)}", ""]
     lines += [f"- **{markdown_text(k)}**: {markdown_text(v)}" for k, v in session.items()]

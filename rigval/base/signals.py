@@ -74,3 +74,10 @@ def signal(name: str) -> Signal:
         return BY_NAME[name]
     except KeyError:
         raise KeyError(f"unknown canonical signal {name!r}") from None
+
+
+def resample_kind(name: str) -> str:
+    """How a canonical signal resamples: its kind ("float" interpolates, "int"/"enum"
+    hold); a name outside the vocabulary resamples as float. The one rule of the analysis
+    raster and the signal export."""
+    return BY_NAME[name].kind if name in BY_NAME else "float"

@@ -214,8 +214,8 @@ def test_session_replay_keeps_timestamps_and_buses():
 @pytest.mark.parametrize("layout", ["interleaved", "bus after bus"])
 def test_overlapping_blocks_of_two_buses_go_out_in_time_order(tmp_path, layout):
     """Blocks of two buses whose time ranges overlap (the logger's layout), or one bus
-    written whole before the other: the frames still go out in timestamp order, each
-    frame once, hardware timestamps kept."""
+    written whole before the other, a chunk per block: the frames still go out in
+    timestamp order, each frame once, hardware timestamps kept, a chunk or so held."""
     from rigval.acquisition.recording_writer import RecordingWriter
 
     frames = random_frames(6000, seed=31, buses=("pt", "dyno"), device=True)
@@ -228,6 +228,7 @@ def test_overlapping_blocks_of_two_buses_go_out_in_time_order(tmp_path, layout):
             w.add_bus(name, decode=False)
         for b, k in order:
             w.write_bus_frames(frames.bus_names[b], frames.take(per_bus[b][k]))
+            w.close_chunk()
     rx = _Capture()
     parts = list(ReplaySource(path))
     stats = send_frames(rx, parts, speed=1e9)
@@ -236,8 +237,7 @@ def test_overlapping_blocks_of_two_buses_go_out_in_time_order(tmp_path, layout):
     assert bool(np.all(np.diff(got.timestamp_ns) >= 0))
     assert_frames_equal(got, frames, timestamp_tolerance_ns=1_000)
     assert_frames_equal(RawFrames.concat(parts), frames, check_device_timestamps=True)
-    if layout == "interleaved":  # a block or so per bus held, not the file
-        assert len(parts) > 7
+    assert len(parts) > 7  # read by chunk start time: a chunk or so held, not the file
 
 
 def _count_blocks(monkeypatch) -> list[int]:
@@ -257,15 +257,19 @@ def _count_blocks(monkeypatch) -> list[int]:
 
 
 def test_replay_reads_the_session_as_it_sends(monkeypatch):
-    """The first frame goes out after a few blocks were read, not the whole session."""
+    """The first frame goes out after the first chunk was read (the session is read a
+    chunk at a time, in time order), not the whole session."""
     read = _count_blocks(monkeypatch)
     source = ReplaySource([SESSION])
-    buses = len(source.session.buses())
+    raw = [set(s.index.raw_channels()) for s in source.session.segments]
+    per_chunk = max(sum(n for cid, n in ref.channels.items() if cid in ids)
+                    for s, ids in zip(source.session.segments, raw, strict=True)
+                    for ref in s.index.chunks)
     at_first_send = []
     rx = _Capture(lambda bus: at_first_send.append(len(read)) if not bus.messages else None)
     stats = send_frames(rx, source, speed=1e9)
     assert stats.sent == sum(read) and at_first_send == [at_first_send[0]]
-    assert at_first_send[0] <= 2 * buses < len(read) // 20
+    assert at_first_send[0] <= per_chunk < len(read) // 2
 
 
 def test_loop_reads_the_session_again_for_each_pass(monkeypatch):

@@ -222,9 +222,9 @@ def _out_of_order(frames: RawFrames, block: int) -> RawFrames:
 
 @pytest.mark.parametrize("group_frames", [700, 10**9])
 def test_grouped_decode_equals_decoding_at_once(tmp_path, monkeypatch, group_frames):
-    from rigval.analysis import decode
+    from rigval.acquisition import session_samples
 
-    monkeypatch.setattr(decode, "GROUP_FRAMES", group_frames)  # blocks of 500: 2 per group
+    monkeypatch.setattr(session_samples, "SLICE_FRAMES", group_frames)  # blocks of 500
     db = load_dbc(RIG_DBC)
     frames = _out_of_order(_frames_for(db, 400, seed=8, truncate=True), 500)
     path = tmp_path / "run.mcap"
@@ -234,8 +234,8 @@ def test_grouped_decode_equals_decoding_at_once(tmp_path, monkeypatch, group_fra
     assert from_file.keys() == in_memory.keys()
     for name, df in in_memory.items():
         pd.testing.assert_frame_equal(from_file[name], df)
-    # the analysis' raster, decoded slice by slice (here out of order: decoded again in one
-    # slice), equals the raster of the in-memory decode's canonical samples
+    # the analysis' raster, decoded slice by slice in time order, equals the raster of the
+    # in-memory decode's canonical samples
     rig, _, info = read_rig_signals(path, [])
     want = canonical_series(in_memory, db, "timestamp_ns")
     stream = StreamRaster({name: BY_NAME[name].kind for name in want})

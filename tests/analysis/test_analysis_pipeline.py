@@ -238,11 +238,11 @@ def test_virtual_rig_recording_recovers_the_rig_clock(tmp_path):
 
 
 def test_a_signal_on_two_buses_comes_from_the_first_declared_bus(tmp_path, monkeypatch):
-    """Both buses carry the rig messages; bus `b` is written whole before `a`, so the first
-    slices decoded hold only `b`: the analysis still takes `a` (declared first) and warns."""
+    """Both buses carry the rig messages, bus `b` written whole before `a`, decoded in small
+    time-ordered slices: the analysis takes `a` (declared first) and warns."""
+    from rigval.acquisition import session_samples
     from rigval.acquisition.dbc import rig_dbc_path
     from rigval.acquisition.recording_writer import RecordingWriter
-    from rigval.analysis import decode
     from rigval.analysis.pipeline import read_rig_signals
 
     from .synthetic_recording import build_frames
@@ -259,7 +259,7 @@ def test_a_signal_on_two_buses_comes_from_the_first_declared_bus(tmp_path, monke
             for lo in range(0, len(frames), 500):
                 w.write_bus_frames(bus, frames.take(slice(lo, lo + 500)))
     warnings: list[str] = []
-    monkeypatch.setattr(decode, "GROUP_FRAMES", 1000)  # the first slices: bus b's only
+    monkeypatch.setattr(session_samples, "SLICE_FRAMES", 1000)
     raster, _, info = read_rig_signals(path, warnings)
     assert "vehicle_speed_kmh decoded on several buses: using the first (b ignored)" in warnings
     assert info["signal_sources"]["vehicle_speed_kmh"]["bus"] == "a"

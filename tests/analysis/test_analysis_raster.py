@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from rigval.analysis import align
-from rigval.analysis.raster import OutOfOrderError, StreamRaster, raster_series
+from rigval.analysis.raster import StreamRaster, raster_series
 
 
 def test_hand_values_interpolate_hold_and_leave_gaps_nan():
@@ -54,7 +54,7 @@ def test_the_origin_waits_for_start_and_later_pieces_must_follow():
     stream.add("a", np.array([1_000_000_000]), np.array([5.0]))  # earlier: held, not refused
     stream.start()
     stream.add("b", np.array([3_500_000_000]), np.array([3.0]))
-    with pytest.raises(OutOfOrderError):
+    with pytest.raises(ValueError, match="samples at"):
         stream.add("b", np.array([3_200_000_000]), np.array([9.0]))
     r = stream.finish()
     assert r.time_s[0] == 0.0 and r.columns["a"][0] == 5.0  # time 0: a's sample

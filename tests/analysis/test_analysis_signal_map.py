@@ -9,8 +9,8 @@ import pytest
 
 from rigval.acquisition.interchange.export_frames import write_frames
 from rigval.acquisition.recording_reader import read_attachments
+from rigval.acquisition.session_samples import CanonicalSamples
 from rigval.acquisition.signal_map import load_signal_map, parse_signal_map
-from rigval.analysis.decode import CanonicalGroups
 from rigval.analysis.pipeline import open_rig_session, read_rig_signals
 from rigval.base.errors import RigvalError
 from rigval.cli.main import main
@@ -27,8 +27,8 @@ def native_signals(rec, signal_map=None) -> dict:
     """The canonical samples as decoded (not rastered), times from the first of them."""
     rig = open_rig_session(rec, [], signal_map=signal_map)
     parts: dict = {}
-    for pieces in CanonicalGroups(rig.files, rig.dbcs, rig.resolved):
-        for _, name, ts, y in pieces:
+    for pieces in CanonicalSamples(rig.files, rig.dbcs, rig.resolved):
+        for name, ts, y in pieces:
             parts.setdefault(name, []).append((ts, y))
     t0 = min(int(p[0][0].min()) for p in parts.values())
     return {name: ((np.concatenate([ts for ts, _ in p]) - t0) / 1e9,
