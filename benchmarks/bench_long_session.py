@@ -7,8 +7,13 @@ Each session is a range test as a user records it (`rigval rig --cycle udds --re
 --two-buses --out`), analysed with `--sim auto`: the simulation of the same N repetitions
 (stopping at its SOC floor) is part of the analysis' time.
 
-Goals: analyze at 16 repetitions in at most 10x the time of one; peak RSS at 16 <= 1 GB and
-at 64 no more than 20 % above 16; info <= 300 MB at any length.
+The 16x session is also analysed with its blocks out of time order (`udds_x16_shuffled`:
+the file rewritten with its chunks in shuffled order and the blocks shuffled in each,
+`tests/shuffled_recording.py`), beside the ordered one in the same run: the session is read
+in time order either way, never decoded whole.
+
+Goals: analyze at 16 repetitions in at most 10x the time of one; peak RSS at 16, ordered and
+shuffled, <= 1 GB and at 64 no more than 20 % above 16; info <= 300 MB at any length.
 """
 
 import os
@@ -24,6 +29,7 @@ GOAL_ANALYZE_MB = 1000.0
 GOAL_64_OVER_16 = 1.2
 GOAL_INFO_MB = 300.0
 RIGVAL = [sys.executable, "-m", "rigval.cli.main"]
+REPO = Path(__file__).resolve().parents[1]
 
 
 def _child(args: list[str], ok: tuple[int, ...] = (0,)) -> tuple[float, float]:
@@ -50,15 +56,37 @@ def _session(tmp: Path, reps: int) -> tuple[Path, float, float]:
     return mcap, seconds, peak_mb
 
 
+def _analyze(mcap: Path, out: Path) -> tuple[float, float]:
+    """Seconds and peak RSS (MB) of `rigval analyze` of one session."""
+    return _child(["analyze", str(mcap), "--out", str(out)], ok=(0, 1))  # 1: a criterion failed
+
+
+def shuffled_beside_ordered(mcap: Path, tmp: Path) -> dict[str, tuple[float, float]]:
+    """`rigval analyze` of the session and of a copy with its blocks out of time order, one
+    after the other: seconds and peak RSS of each."""
+    sys.path.insert(0, str(REPO))
+    from tests.shuffled_recording import shuffle_blocks
+
+    shuffled = shuffle_blocks(mcap, tmp / f"{mcap.stem}-shuffled.mcap", seed=16)
+    out = {name: _analyze(path, tmp / f"report-{name}")
+           for name, path in (("ordered", mcap), ("shuffled", shuffled))}
+    shuffled.unlink()
+    return out
+
+
 def run() -> dict:
     out: dict = {"machine": f"{os.cpu_count()} cores, shared with other jobs: times are noisy"}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         for reps in REPS:
             mcap, rig_s, rig_mb = _session(tmp, reps)
-            analyze_s, analyze_mb = _child(["analyze", str(mcap),
-                                            "--out", str(tmp / f"report-{reps}")],
-                                           ok=(0, 1))  # 1: a criterion failed
+            if reps == 16:
+                both = shuffled_beside_ordered(mcap, tmp)
+                analyze_s, analyze_mb = both["ordered"]
+                out["udds_x16_shuffled"] = {"analyze_s": round(both["shuffled"][0], 2),
+                                            "analyze_peak_mb": round(both["shuffled"][1])}
+            else:
+                analyze_s, analyze_mb = _analyze(mcap, tmp / f"report-{reps}")
             info_s, info_mb = _child(["info", str(mcap)])
             out[f"udds_x{reps}"] = {
                 "file_mb": round(mcap.stat().st_size / 1e6, 1),
@@ -68,16 +96,17 @@ def run() -> dict:
             mcap.unlink()
     one, sixteen = out["udds_x1"], out["udds_x16"]
     ratio = sixteen["analyze_s"] / one["analyze_s"]
-    info_mb = max(v["info_peak_mb"] for k, v in out.items() if k.startswith("udds_x"))
+    info_mb = max(v["info_peak_mb"] for k, v in out.items() if "info_peak_mb" in v)
     meets = [ratio <= GOAL_RATIO, sixteen["analyze_peak_mb"] <= GOAL_ANALYZE_MB,
+             out["udds_x16_shuffled"]["analyze_peak_mb"] <= GOAL_ANALYZE_MB,
              info_mb <= GOAL_INFO_MB]
     if "udds_x64" in out:
         growth = out["udds_x64"]["analyze_peak_mb"] / sixteen["analyze_peak_mb"]
         out["analyze_peak_64_over_16"] = round(growth, 2)
         meets.append(growth <= GOAL_64_OVER_16)
     out["analyze_time_16_over_1"] = round(ratio, 2)
-    out["goal"] = (f"analyze x16 <= {GOAL_RATIO:g} x the time of x1, peak <= "
-                   f"{GOAL_ANALYZE_MB:g} MB (x64 <= {GOAL_64_OVER_16:g} x x16); info <= "
+    out["goal"] = (f"analyze x16 <= {GOAL_RATIO:g} x the time of x1, peak (ordered and "
+                   f"shuffled) <= {GOAL_ANALYZE_MB:g} MB (x64 <= {GOAL_64_OVER_16:g} x x16); info <= "
                    f"{GOAL_INFO_MB:g} MB")
     out["meets_goal"] = all(meets)
     return out
