@@ -226,13 +226,14 @@ def _attachment_crc_ok(body: bytes) -> bool:
     return crc == 0 or zlib.crc32(body[:-4]) == crc
 
 
-def iter_chunks(index: RecordingIndex, channel_ids: set[int] | None = None
-                ) -> Iterator[ChunkRecords]:
-    """The checked chunks that may hold `channel_ids` (None: every chunk), in file order;
-    two threads decompress up to _LOOKAHEAD ahead. A damaged chunk raises a one-line
-    RigvalError, or with `index.skip_damaged` goes to `index.damaged` and yields only its
-    intact records before the damage."""
-    refs = index.chunks if channel_ids is None else _chunks_for(index, channel_ids)
+def iter_chunks(index: RecordingIndex, channel_ids: set[int] | None = None,
+                chunks: list[ChunkRef] | None = None) -> Iterator[ChunkRecords]:
+    """The checked chunks that may hold `channel_ids` (None: every chunk), in file order
+    (or those of `chunks`, in its order); two threads decompress up to _LOOKAHEAD ahead.
+    A damaged chunk raises a one-line RigvalError, or with `index.skip_damaged` goes to
+    `index.damaged` and yields only its intact records before the damage."""
+    refs = index.chunks if chunks is None else chunks
+    refs = refs if channel_ids is None else _chunks_for(index, channel_ids, refs)
     with _opened(index) as f:
         for records in _checked(f, refs, index.file_size):
             for schema in records.schemas:
@@ -244,9 +245,10 @@ def iter_chunks(index: RecordingIndex, channel_ids: set[int] | None = None
             yield records
 
 
-def _chunks_for(index: RecordingIndex, channel_ids: set[int]) -> list[ChunkRef]:
+def _chunks_for(index: RecordingIndex, channel_ids: set[int], refs: list[ChunkRef]
+                ) -> list[ChunkRef]:
     unknown_layout = bool(index.chunks) and not any(c.channels for c in index.chunks)
-    return [ref for ref in index.chunks
+    return [ref for ref in refs
             if unknown_layout or not ref.channels or ref.channels.keys() & channel_ids]
 
 
@@ -292,11 +294,13 @@ def _payload(data: bytes, start: int, size: int) -> memoryview:
     return memoryview(data)[start + MESSAGE_HEADER_BYTES:start + size]
 
 
-def iter_chunk_messages(index: RecordingIndex, channel_ids: set[int]):
-    """Yield (channel id, log_time, payload memoryview) of the wanted channels, file order."""
+def iter_chunk_messages(index: RecordingIndex, channel_ids: set[int],
+                        chunks: list[ChunkRef] | None = None):
+    """Yield (channel id, log_time, payload memoryview) of the wanted channels, file order
+    (of `chunks` only, in its order, if given)."""
     wanted = np.zeros(1 << 16, bool)  # by channel id (uint16)
     wanted[list(channel_ids)] = True
-    for records in iter_chunks(index, channel_ids):
+    for records in iter_chunks(index, channel_ids, chunks):
         starts, cids, log_times, sizes = records.messages()
         keep = wanted[cids]
         for start, cid, log_time, size in zip(starts[keep].tolist(), cids[keep].tolist(),
@@ -318,14 +322,15 @@ def _raw_channel_ids(index: RecordingIndex, bus) -> dict[int, str]:
 
 
 def iter_blocks(path: str | Path, bus: str | list[str] | None = None,
-                index: RecordingIndex | None = None) -> Iterator[DecodedBlock]:
-    """The raw blocks (of `bus`, if given) one at a time in file order: memory bounded by
-    the chunks decompressed ahead."""
+                index: RecordingIndex | None = None, chunks: list[ChunkRef] | None = None
+                ) -> Iterator[DecodedBlock]:
+    """The raw blocks (of `bus`, if given) one at a time in file order (of `chunks` only, in
+    its order, if given): memory bounded by the chunks decompressed ahead."""
     index = index or scan(path)
     channels = _raw_channel_ids(index, bus)
     where = str(index.path)
     index.frames_read.update(dict.fromkeys(channels.values(), 0))
-    for cid, _, payload in iter_chunk_messages(index, set(channels)):
+    for cid, _, payload in iter_chunk_messages(index, set(channels), chunks):
         block = DecodedBlock(bytes(payload), where)
         index.frames_read[channels[cid]] += block.length.size
         yield block

@@ -10,7 +10,7 @@ all segments in time order (`time_order`), whatever order the files hold their b
 
 import re
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from cantools.database.can import Database
@@ -140,10 +140,11 @@ class SessionFiles:
                 (n for n in s.index.raw_channels().values() if wanted is None or n in wanted), 0))
         for p in plan:
             index = self.segments[p.segment].index
-            one = replace(index, chunks=[p.ref], frames_read={})  # shares what readers note
-            yield list(reader.iter_blocks(index.path, bus, one))
-            for name, n in one.frames_read.items():
-                index.frames_read[name] += n
+            before = dict(index.frames_read)  # iter_blocks counts its own read from 0
+            blocks = list(reader.iter_blocks(index.path, bus, index, [p.ref]))
+            for name, n in before.items():
+                index.frames_read[name] = index.frames_read.get(name, 0) + n
+            yield blocks
 
     def damage_lines(self) -> list[str]:
         """One line per damaged chunk skipped so far (segments scanned with skip_damaged)."""
