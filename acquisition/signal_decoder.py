@@ -252,20 +252,6 @@ def _words_from_matrix(words: np.ndarray, idx: np.ndarray, n_words: int) -> np.n
     return sel
 
 
-def _words_from_packed(aligned: np.ndarray, offsets: np.ndarray, n_words: int) -> np.ndarray:
-    """Words at (possibly unaligned) byte offsets of a packed payload stream: each is built
-    from the two aligned words it straddles. Bytes past a frame's end are garbage, but only
-    signals that do not fit the frame (marked absent) can see them."""
-    q = offsets >> 3
-    r = ((offsets & 7) * 8).astype(np.uint64)
-    aligned_only = not r.any()
-    out = np.empty((offsets.size, n_words), np.uint64)
-    for k in range(n_words):
-        lo = aligned[q + k]
-        out[:, k] = lo if aligned_only else (lo >> r) | (aligned[q + k + 1] << (np.uint64(64) - r))
-    return out
-
-
 def _frame_keys(arbitration_id: np.ndarray, flags: np.ndarray, keep: np.ndarray) -> np.ndarray:
     keys = arbitration_id.astype(np.uint32) | ((flags & FLAG_EXTENDED).astype(np.uint32) << 31)
     return np.where(keep, keys, np.uint32(0x7FFFFFFF))  # no 29-bit id reaches this key
@@ -345,28 +331,3 @@ def count_undecodable(frames: RawFrames, db: Database,
         if key not in names and other is not None:
             out[other] = out.get(other, 0) + count
     return out
-
-
-def decode_blocks(blocks: list, db: Database) -> dict[str, DecodedMessage]:
-    """Decode raw blocks of one bus (`rigval.acquisition.recording_reader.read_blocks`)
-    straight from their packed payloads, without building the padded (N, 64) byte matrix."""
-    blocks = [b for b in blocks if b.length.size]
-    if not blocks:
-        return {}
-    ts = np.concatenate([b.timestamp_ns for b in blocks])
-    ids = np.concatenate([b.arbitration_id for b in blocks])
-    flags = np.concatenate([b.flags for b in blocks])
-    lengths = np.concatenate([b.length for b in blocks])
-    packed = np.concatenate([*(b.packed_data for b in blocks), np.zeros(64 + 16, np.uint8)])
-    packed = np.concatenate([packed, np.zeros(-packed.size % 8, np.uint8)])
-    aligned = packed.view("<u8")
-    offsets = np.zeros(lengths.size, np.int64)
-    np.cumsum(lengths[:-1], out=offsets[1:])
-    keep = (flags & (FLAG_REMOTE | FLAG_ERROR)) == 0
-    return _decode_all(
-        db,
-        ts,
-        _frame_keys(ids, flags, keep),
-        lengths,
-        lambda idx, n_words: _words_from_packed(aligned, offsets[idx], n_words),
-    )
