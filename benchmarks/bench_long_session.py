@@ -7,7 +7,7 @@ Each session is a range test as a user records it (`rigval rig --cycle udds --re
 --two-buses --out`), analysed with `--sim auto`: the simulation of the same N repetitions
 (stopping at its SOC floor) is part of the analysis' time.
 
-The 16x session is also analysed with its blocks out of time order (`udds_x16_shuffled`:
+The 16x session is also analysed with its blocks out of time order (`shuffled_analyze_*`:
 the file rewritten with its chunks in shuffled order and the blocks shuffled in each,
 `tests/shuffled_recording.py`), beside the ordered one in the same run: the session is read
 in time order either way, never decoded whole.
@@ -80,11 +80,12 @@ def run() -> dict:
         tmp = Path(tmp)
         for reps in REPS:
             mcap, rig_s, rig_mb = _session(tmp, reps)
+            shuffled = {}
             if reps == 16:
                 both = shuffled_beside_ordered(mcap, tmp)
                 analyze_s, analyze_mb = both["ordered"]
-                out["udds_x16_shuffled"] = {"analyze_s": round(both["shuffled"][0], 2),
-                                            "analyze_peak_mb": round(both["shuffled"][1])}
+                shuffled = {"shuffled_analyze_s": round(both["shuffled"][0], 2),
+                            "shuffled_analyze_peak_mb": round(both["shuffled"][1])}
             else:
                 analyze_s, analyze_mb = _analyze(mcap, tmp / f"report-{reps}")
             info_s, info_mb = _child(["info", str(mcap)])
@@ -92,13 +93,13 @@ def run() -> dict:
                 "file_mb": round(mcap.stat().st_size / 1e6, 1),
                 "rig_s": round(rig_s, 2), "rig_peak_mb": round(rig_mb),
                 "analyze_s": round(analyze_s, 2), "analyze_peak_mb": round(analyze_mb),
-                "info_s": round(info_s, 2), "info_peak_mb": round(info_mb)}
+                "info_s": round(info_s, 2), "info_peak_mb": round(info_mb), **shuffled}
             mcap.unlink()
     one, sixteen = out["udds_x1"], out["udds_x16"]
     ratio = sixteen["analyze_s"] / one["analyze_s"]
-    info_mb = max(v["info_peak_mb"] for k, v in out.items() if "info_peak_mb" in v)
+    info_mb = max(v["info_peak_mb"] for k, v in out.items() if k.startswith("udds_x"))
     meets = [ratio <= GOAL_RATIO, sixteen["analyze_peak_mb"] <= GOAL_ANALYZE_MB,
-             out["udds_x16_shuffled"]["analyze_peak_mb"] <= GOAL_ANALYZE_MB,
+             sixteen["shuffled_analyze_peak_mb"] <= GOAL_ANALYZE_MB,
              info_mb <= GOAL_INFO_MB]
     if "udds_x64" in out:
         growth = out["udds_x64"]["analyze_peak_mb"] / sixteen["analyze_peak_mb"]
