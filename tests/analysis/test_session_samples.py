@@ -152,3 +152,15 @@ def test_export_rasters_a_canonical_signal_by_the_analysis_rule(tmp_path):
     got, want = wide["motor_temp_c"].to_numpy()[:n], raster.columns["motor_temp_c"][:n]
     np.testing.assert_array_equal(got, want)
     assert not np.array_equal(want, np.round(want))  # interpolated between the 1 degC steps
+
+
+@pytest.mark.parametrize("which", ["ordered", "shuffled"])
+def test_the_rerun_view_shows_the_signals_the_analysis_takes(shuffled, tmp_path, which):
+    """`rigval view FILE.mcap` reads as the analysis does: the dyno bus's signals too, which
+    the pt bus's DBC maps but pt does not carry."""
+    from rigval.analysis.reports.recording_rrd import write_recording_rrd
+
+    path = SESSION if which == "ordered" else shuffled
+    samples, _ = _analysis_samples([path])
+    _, names = write_recording_rrd(path, tmp_path / "view.rrd")
+    assert set(names) == samples.keys() and "halfshaft_torque_nm" in names
