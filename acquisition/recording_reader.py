@@ -13,6 +13,7 @@ from typing import BinaryIO
 import numpy as np
 
 from rigval.acquisition.attachments import bus_dbcs, read_attachments, read_bus_dbcs
+from rigval.acquisition.mcap_chunks import ChunkRef
 from rigval.acquisition.raw_frames import RawFrames
 from rigval.acquisition.recording_format import DecodedBlock, check_columns, parse_raw_block
 from rigval.acquisition.recording_index import (
@@ -44,14 +45,15 @@ def _raw_channel_ids(index: RecordingIndex, bus) -> dict[int, str]:
 
 
 def iter_blocks(path: str | Path, bus: str | list[str] | None = None,
-                index: RecordingIndex | None = None) -> Iterator[DecodedBlock]:
-    """The raw blocks (of `bus`, if given) one at a time in file order: memory bounded by
-    the chunks decompressed ahead."""
+                index: RecordingIndex | None = None, chunks: list[ChunkRef] | None = None
+                ) -> Iterator[DecodedBlock]:
+    """The raw blocks (of `bus`, if given) one at a time in file order (of `chunks` only, in
+    its order, if given): memory bounded by the chunks decompressed ahead."""
     index = index or scan(path)
     channels = _raw_channel_ids(index, bus)
     where = str(index.path)
     index.frames_read.update(dict.fromkeys(channels.values(), 0))
-    for cid, _, payload in iter_chunk_messages(index, set(channels)):
+    for cid, _, payload in iter_chunk_messages(index, set(channels), chunks):
         block = DecodedBlock(bytes(payload), where)
         index.frames_read[channels[cid]] += block.length.size
         yield block
