@@ -11,6 +11,7 @@ quality, shifts and operating points (their domain modules) and the report JSON
 
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from rigval.analysis import drive_quality, energy_range, segments, shift_events, soc
@@ -85,6 +86,21 @@ def _compared(aligned: pd.DataFrame, has_sim: bool, inputs: SessionInputs, soc_t
     return section, shifts, ops
 
 
+def _not_applicable(aligned: pd.DataFrame, has_sim: bool, inputs: SessionInputs) -> dict:
+    """What this session lacks for the criteria that compare it (need -> reason): a
+    simulation, a target trace, gears to shift (reports/criteria.py judges them
+    NOT_APPLICABLE)."""
+    out = {}
+    if not has_sim:
+        out["simulation"] = ("no simulation" if inputs.cycle is not None
+                             else "no simulation: the session names no cycle")
+    if not np.isfinite(aligned["target_speed_kmh"].to_numpy(dtype=float)).any():
+        out["target"] = "no target speed trace"
+    if inputs.vehicle is not None and inputs.vehicle.transmission.n_gears < 2:
+        out["gears"] = "one gear: nothing shifts"
+    return out
+
+
 def analyze_frames(
     rig: pd.DataFrame | Series | Raster,
     sim: pd.DataFrame | None = None,
@@ -134,6 +150,7 @@ def analyze_frames(
     report.update(range_energy_km=ranges["range_energy_km"])
     report.update(compared)
     report["range_test"] = energy_range.range_test_section(measured_km, end, ranges, warnings)
+    report["not_applicable"] = _not_applicable(aligned, sim is not None, inputs)
     report["warnings"] = warnings
     return AnalysisResult(report, aligned, shifts, ops, warnings)
 

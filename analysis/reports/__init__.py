@@ -10,7 +10,15 @@ from typing import Any
 
 from rigval.analysis.pipeline import json_safe, write_report_json
 
-from .criteria import FAIL, Criterion, CriterionResult, evaluate, load_criteria, verdict
+from .criteria import (
+    FAIL,
+    Criterion,
+    CriterionResult,
+    evaluate,
+    load_criteria,
+    verdict,
+    verdict_text,
+)
 from .derived import with_derived
 from .junit_report import SessionResults, write_junit
 from .markdown_report import render_markdown, session_name
@@ -30,8 +38,13 @@ class ReportOutcome:
 
     @property
     def exit_code(self) -> int:
-        """0 when every criterion passed (or was skipped), 1 when one FAILed."""
+        """0 when the session passed, 1 when a criterion FAILed or none could be judged."""
         return 1 if self.verdict == FAIL else 0
+
+    @property
+    def verdict_text(self) -> str:
+        """The verdict and what it rests on ("PASS: 6 criteria judged, 5 not applicable: ...")."""
+        return verdict_text(self.results)
 
     @property
     def failed(self) -> list[str]:
@@ -59,6 +72,7 @@ def write_reports(
     overall = verdict(results)
     report["criteria"] = [r.to_dict() for r in results]
     report["verdict"] = overall
+    report["verdict_text"] = verdict_text(results)
     name = session_name(report)
     markdown = render_markdown(report, results, overall)
     paths: dict[str, Path] = {}

@@ -1,7 +1,11 @@
-"""Acceptance criteria: load them from TOML and judge a report.json dict PASS/FAIL/SKIP.
+"""Acceptance criteria: load them from TOML and judge a report.json dict PASS/FAIL/SKIP, or
+NOT_APPLICABLE when the session lacks what the criterion compares.
 
 A criterion names one value of the report by a dotted path (`j2951.rmsse_kmh`) and one limit
 (`max`, `min`, `abs_max`, `between`, `min_grade`); the file format is in docs/reports.md.
+What it needs of the session (a simulation, a target trace, gears) follows from its metric
+(`NEEDS`) or its `needs` key; the report's `not_applicable` says what the session lacks, and
+why: a criterion needing that is NOT_APPLICABLE with the reason, not FAILed.
 """
 
 import math
@@ -14,13 +18,29 @@ from typing import Any
 from rigval.base.errors import RigvalError
 from rigval.base.toml_file import read_toml
 
-PASS, FAIL, SKIP = "PASS", "FAIL", "SKIP"
+PASS, FAIL, SKIP, NOT_APPLICABLE = "PASS", "FAIL", "SKIP", "NOT_APPLICABLE"
+JUDGED = (PASS, FAIL)
+
+# What a session may lack (report `not_applicable`: need -> reason), and what each metric
+# needs of it: the longest matching dotted prefix wins.
+SESSION_NEEDS = ("simulation", "target", "gears")
+NEEDS: dict[str, tuple[str, ...]] = {
+    "signals": ("simulation",),  # every signal rating is rig against simulation
+    "range_vs_sim": ("simulation",),
+    "energy.difference_pct": ("simulation",),
+    "energy.sim": ("simulation",),
+    "shifts": ("gears",),
+    "shifts.gear_agreement_pct": ("simulation", "gears"),
+    "j2951": ("target",),
+    "j2951_repetitions": ("target",),
+    "speed_violations": ("target",),
+}
 
 # ISO/TS 18571 grades, worst to best (Table 2: poor <= 0.58 < fair <= 0.80 < good <= 0.94 < excellent).
 GRADES: tuple[str, ...] = ("poor", "fair", "good", "excellent")
 
 LIMIT_KEYS: tuple[str, ...] = ("max", "min", "abs_max", "between", "min_grade")
-_ALLOWED_KEYS = {"name", "metric", "description", "required", *LIMIT_KEYS}
+_ALLOWED_KEYS = {"name", "metric", "description", "required", "needs", *LIMIT_KEYS}
 
 
 @dataclass(frozen=True)
@@ -33,6 +53,11 @@ class Criterion:
     limit: Any  # float, (low, high) or a grade name
     description: str = ""
     required: bool = True
+    needs: tuple[str, ...] | None = None  # None: `metric_needs(metric)`
+
+    def session_needs(self) -> tuple[str, ...]:
+        """What the session must have for this criterion to be judged."""
+        return metric_needs(self.metric) if self.needs is None else self.needs
 
     def limit_text(self) -> str:
         """The limit as a person reads it, e.g. `<= 1.3` or `>= good`."""
@@ -151,7 +176,22 @@ def _parse_one(entry: dict[str, Any], where: str) -> Criterion:
     required = entry.get("required", True)
     if not isinstance(required, bool):
         raise RigvalError(f"{where}.required: needs true or false, got {required!r}")
-    return Criterion(name, metric, kind, limit, description, required)
+    needs = entry.get("needs")
+    if needs is not None and (not isinstance(needs, list)
+                              or any(n not in SESSION_NEEDS for n in needs)):
+        raise RigvalError(f"{where}.needs: a list of {', '.join(SESSION_NEEDS)}, got {needs!r}")
+    return Criterion(name, metric, kind, limit, description, required,
+                     None if needs is None else tuple(needs))
+
+
+def metric_needs(metric: str) -> tuple[str, ...]:
+    """What a metric needs of the session (`NEEDS`, longest dotted prefix; none by default)."""
+    parts = metric.split(".")
+    for n in range(len(parts), 0, -1):
+        found = NEEDS.get(".".join(parts[:n]))
+        if found is not None:
+            return found
+    return ()
 
 
 def _is_number(value: Any) -> bool:
@@ -180,7 +220,7 @@ def judge_repetitions(report: dict[str, Any], session: CriterionResult) -> Crite
     """The session's result, FAILed (with the repetitions named) when a repetition's own
     value of the metric violates the limit; repetitions without the value are not judged."""
     reps = report.get("segments") or []
-    if len(reps) < 2 or session.status == SKIP:
+    if len(reps) < 2 or session.status in (SKIP, NOT_APPLICABLE):
         return session
     c = session.criterion
     failed = []
@@ -201,7 +241,12 @@ def judge_repetitions(report: dict[str, Any], session: CriterionResult) -> Crite
 
 
 def judge(report: dict[str, Any], c: Criterion) -> CriterionResult:
-    """PASS/FAIL one criterion; a missing or non-finite value FAILs (SKIPs if not required)."""
+    """PASS/FAIL one criterion; NOT_APPLICABLE when the session lacks what it needs (the
+    report's `not_applicable`); a missing or non-finite value FAILs (SKIPs if not required)."""
+    lacks = report.get("not_applicable") or {}
+    reasons = list(dict.fromkeys(lacks[n] for n in c.session_needs() if n in lacks))
+    if reasons:
+        return CriterionResult(c, None, NOT_APPLICABLE, "; ".join(reasons))
     try:
         value = lookup(report, c.metric)
     except KeyError:
@@ -235,5 +280,24 @@ def judge(report: dict[str, Any], c: Criterion) -> CriterionResult:
 
 
 def verdict(results: list[CriterionResult]) -> str:
-    """PASS when no criterion FAILed."""
-    return FAIL if any(r.status == FAIL for r in results) else PASS
+    """PASS when no criterion FAILed and at least one was judged: a session of which no
+    criterion could be judged has not passed."""
+    passed = any(r.status == PASS for r in results)
+    return FAIL if any(r.status == FAIL for r in results) or not passed else PASS
+
+
+def verdict_text(results: list[CriterionResult]) -> str:
+    """The verdict and what it rests on, e.g. "PASS: 6 criteria judged, 5 not applicable:
+    no simulation" (the reasons of the criteria not applicable, each once)."""
+    judged = sum(r.status in JUDGED for r in results)
+    text = f"{verdict(results)}: {judged} criteri{'on' if judged == 1 else 'a'} judged"
+    if not judged:
+        text = f"{verdict(results)}: no criterion judged"
+    skipped = sum(r.status == SKIP for r in results)
+    if skipped:
+        text += f", {skipped} skipped"
+    na = [r for r in results if r.status == NOT_APPLICABLE]
+    if na:
+        reasons = dict.fromkeys(why for r in na for why in r.message.split("; "))
+        text += f", {len(na)} not applicable: {'; '.join(reasons)}"
+    return text

@@ -8,7 +8,7 @@ import base64
 from typing import Any
 
 from . import tables
-from .criteria import CriterionResult
+from .criteria import CriterionResult, verdict_text
 from .escape import html_text
 from .markdown_report import session_name
 from .panels import PANELS, TRENDS
@@ -24,7 +24,7 @@ h1{font-size:1.5em;margin:.2em 0} h2{font-size:1.15em;margin-top:1.6em;border-bo
 table{border-collapse:collapse;margin:.5em 0;font-size:.9em} .scroll{overflow-x:auto}
 th,td{border:1px solid #ccc;padding:.25em .6em;text-align:left}
 th{background:#f3f3f3} td.num{text-align:right;font-variant-numeric:tabular-nums}
-td.PASS{color:#1d6b1d;font-weight:700} td.FAIL{color:#a11;font-weight:700} td.SKIP{color:#777}
+td.PASS{color:#1d6b1d;font-weight:700} td.FAIL{color:#a11;font-weight:700} td.SKIP{color:#777} td.NOT_APPLICABLE{color:#777}
 figure{margin:1em 0} figure img{max-width:100%;border:1px solid #eee}
 .meta{color:#555} .warn{color:#8a5a00}
 """
@@ -101,6 +101,7 @@ def render_html(
 <title>rigval report: {name} - {verdict}</title><style>{_CSS}</style></head>
 <body>
 <div id="verdict" class="verdict {verdict}">{verdict}</div>
+<p id="verdict-text">{html_text(verdict_text(results))}</p>
 <h1>rigval report: {name}</h1>
 <p class="meta">{meta}{" · " if meta else ""}{summary}</p>
 <h2>Acceptance criteria</h2>{html_table(tables.criteria_table(results), "criteria", status_col=4)}

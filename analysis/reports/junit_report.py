@@ -1,6 +1,7 @@
 """JUnit XML for CI: one <testsuite> per session, one <testcase> per acceptance criterion.
 
-A FAILed criterion carries a <failure> with the measured value and the limit; a SKIPped one a
+A FAILed criterion carries a <failure> with the measured value and the limit; a SKIPped or
+NOT_APPLICABLE one a
 <skipped>; a session that could not be analysed one <testcase> with an <error>. Names and
 messages from files are stripped of the control characters XML 1.0 forbids (`escape.plain_text`).
 """
@@ -9,7 +10,7 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .criteria import FAIL, SKIP, CriterionResult
+from .criteria import FAIL, NOT_APPLICABLE, SKIP, CriterionResult
 from .escape import plain_text
 from .tables import fmt
 
@@ -52,7 +53,7 @@ def junit_tree(sessions: list[SessionResults]) -> ET.ElementTree:
                     f"metric: {c.metric}\nmeasured: {fmt(r.measured)}\n"
                     f"limit: {c.limit_text()}\n{c.description}"
                 )
-            elif r.status == SKIP:
+            elif r.status in (SKIP, NOT_APPLICABLE):
                 counts["skipped"] += 1
                 ET.SubElement(case, "skipped", message=r.message)
         for k, v in counts.items():

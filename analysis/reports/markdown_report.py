@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from . import tables
-from .criteria import CriterionResult
+from .criteria import CriterionResult, verdict_text
 from .escape import markdown_text
 
 
@@ -36,7 +36,8 @@ def render_markdown(report: dict[str, Any], results: list[CriterionResult], verd
     """The whole report as Markdown, opening with the verdict."""
     title = markdown_text(session_name(report))
     failed = [markdown_text(r.criterion.name) for r in results if r.status == "FAIL"]
-    lines = [f"# rigval report: {title}", "", f"## Verdict: **{verdict}**", ""]
+    lines = [f"# rigval report: {title}", "", f"## Verdict: **{verdict}**", "",
+             markdown_text(verdict_text(results)), ""]
     if failed:
         lines += [f"Failed criteria: {', '.join(failed)}.", ""]
     lines += ["## Acceptance criteria", "", *md_table(tables.criteria_table(results))]

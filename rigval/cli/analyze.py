@@ -86,7 +86,7 @@ def run(args) -> int:
             rating = f"ISO 18571 {iso['overall']:.3f} {iso['grade']}" if iso else "ISO n/a"
             print(f"  {name:20s} RMSE {m['rmse']:.4g}  r {m['pearson_r']:.4f}  {rating}")
         print(
-            f"verdict: {outcome.verdict}"
+            f"verdict: {outcome.verdict_text}"
             + (f" ({', '.join(outcome.failed)})" if outcome.failed else "")
         )
         for p in paths:

@@ -98,7 +98,7 @@ def _analyse(recording, out, run_, lines: list[str]) -> list[tuple]:
     _say(4, "reports: report.html, report.md, report.json, report.rrd, junit.xml")
     outcome = write_reports(result, out, junit_path=out / "junit.xml")
     failed = [r for r in outcome.results if getattr(r, "status", "") == "FAIL"]
-    lines.append(f"verdict: {outcome.verdict}" + (
+    lines.append(f"verdict: {outcome.verdict_text}" + (
         f" ({len(failed)} criteria failed: {', '.join(r.criterion.name for r in failed)})"
         if failed else ""))
     how = {"html": "a web browser (self-contained, works offline)",

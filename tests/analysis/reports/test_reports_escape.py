@@ -105,7 +105,8 @@ def test_markdown_keeps_hostile_text_as_data(hostile):
     lines = md.splitlines()
     assert md_decode(lines[0]) == f"# rigval report: {shown_in_markdown(SESSION)}"
     assert all(line.startswith("## ") for line in lines[1:] if line.startswith("#"))
-    assert md_decode(lines[4]) == "Failed criteria: <script>crit</script>|fails, missing row."
+    assert md_decode(lines[4]) == "FAIL: 3 criteria judged"
+    assert md_decode(lines[6]) == "Failed criteria: <script>crit</script>|fails, missing row."
     items = md.split("## Warnings\n\n")[1].split("\n\n")[0].splitlines()
     assert [md_decode(i) for i in items] == [f"- {shown_in_markdown(w)}" for w in HOSTILE]
     for item in items:
