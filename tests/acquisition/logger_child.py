@@ -2,8 +2,10 @@
 `rigval log` on the same bus, in one process (the virtual bus does not cross processes).
 
 Usage: python logger_child.py CHANNEL RATE_HZ [rigval log arguments...]
+With SEND_COUNT=N in the environment the sender stops after N frames and prints "sent N".
 """
 
+import os
 import sys
 import threading
 import time
@@ -17,7 +19,9 @@ from rigval.cli.main import main
 def _sender(channel: str, rate_hz: float) -> None:
     bus = can.Bus(interface="virtual", channel=channel)
     time.sleep(0.5)  # let the logger open its end of the bus
-    send(bus, 1 << 31, rate_hz)
+    count = int(os.environ.get("SEND_COUNT", 1 << 31))
+    send(bus, count, rate_hz)
+    print(f"sent {count}", flush=True)
 
 
 if __name__ == "__main__":

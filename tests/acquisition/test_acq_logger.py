@@ -2,6 +2,7 @@
 duplicates, a bus that goes away, udp_multicast between two processes, bad inputs."""
 
 import os
+import select
 import signal
 import subprocess
 import sys
@@ -44,13 +45,17 @@ def _wait_for_frames(path: Path, minimum: int, timeout_s: float = 30.0) -> None:
     raise AssertionError(f"logger wrote fewer than {minimum} frames in {timeout_s} s")
 
 
-def _start_child(tmp_path: Path, channel: str, rate: int, *extra: str, shell_prefix: str = ""):
-    """The logger child in a session of its own (so a test can signal its process group)."""
+def _start_child(tmp_path: Path, channel: str, rate: int, *extra: str, shell_prefix: str = "",
+                 send_count: int | None = None):
+    """The logger child in a session of its own (so a test can signal its process group);
+    with `send_count`, its sender stops after that many frames and says so on stdout."""
     out = tmp_path / "run.mcap"
     args = [sys.executable, str(CHILD), channel, str(rate), "--out", str(out), "--quiet", *extra]
     if shell_prefix:
         args = ["bash", "-c", f'{shell_prefix}; exec "$@"', "child", *args]
-    proc = subprocess.Popen(args, env=ENV, stderr=subprocess.PIPE, text=True,
+    env = ENV if send_count is None else {**ENV, "SEND_COUNT": str(send_count)}
+    proc = subprocess.Popen(args, env=env, stderr=subprocess.PIPE, text=True,
+                            stdout=subprocess.PIPE if send_count else None,
                             start_new_session=True)
     return proc, out
 
@@ -69,12 +74,14 @@ def _wait_complete(path: Path, timeout_s: float = 20.0) -> bool:
 def test_sigkill_loses_at_most_the_last_second(tmp_path, victims):
     """SIGKILL of the logging process: its recording process finishes the file with every
     block it had. SIGKILL of both (the process group): the file is truncated, and chunks
-    closed every 0.5 s bound what is lost."""
-    proc, out = _start_child(tmp_path, f"kill-{victims[0]}", 2000)
+    closed every 0.5 s bound what is lost. Killed as the sender's last frame goes out, the
+    file's frames run on without a gap and end at most 2000 (1 s at 2000 Hz) short of the
+    6000 sent (the first few may go before the logger opened the bus)."""
+    sent, rate = 6000, 2000
+    proc, out = _start_child(tmp_path, f"kill-{victims[0]}", rate, send_count=sent)
     try:
-        _wait_for_frames(out, 3000)
-        time.sleep(1.0)
-        killed_at_ns = time.time_ns()
+        ready, _, _ = select.select([proc.stdout], [], [], 60)
+        assert ready and proc.stdout.readline().split() == ["sent", str(sent)]
         if victims == "logger":
             proc.send_signal(signal.SIGKILL)
         else:
@@ -87,11 +94,10 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path, victims):
     else:
         time.sleep(0.5)
         assert not scan(out).complete
-    frames = read_raw(out)
-    seq = sequence(frames)
+    seq = sequence(read_raw(out))
     assert np.array_equal(np.diff(seq), np.ones(len(seq) - 1, np.int64))
-    lost_s = (killed_at_ns - int(frames.timestamp_ns[-1])) / 1e9
-    assert lost_s <= 1.0, f"lost the last {lost_s:.2f} s"
+    lost = sent - 1 - int(seq[-1])
+    assert 0 <= lost <= rate, f"lost the last {lost} of {sent} frames"
 
 
 @pytest.mark.slow
