@@ -32,19 +32,19 @@ def _analysed(folder) -> list[str]:
     return [line.split()[0] for line in log.read_text().splitlines()] if log.exists() else []
 
 
-def _batch(inputs, out, **kwargs):
-    return run_batch(
-        inputs, out, workers=1, criteria=CRITERIA, analyze=fake_analyze, progress=False, **kwargs
-    )
+def _batch(inputs, out, scheduler=None, **kwargs):
+    """run_batch of the fake analysis, on the shared cluster at `scheduler` (or a local one)."""
+    return run_batch(inputs, out, workers=1, scheduler=scheduler, criteria=CRITERIA,
+                     analyze=fake_analyze, progress=False, **kwargs)  # fmt: skip
 
 
 @pytest.mark.slow
-def test_rerun_reuses_unchanged_sessions_and_analyses_new_ones(tmp_path):
+def test_rerun_reuses_unchanged_sessions_and_analyses_new_ones(tmp_path, dask_scheduler):
     folder = tmp_path / "in"
     write_inputs(folder, {f"s{i}": {"duration_s": 60.0, "seed": i} for i in range(3)})
     write_inputs(folder, {"bad": {"duration_s": 60.0, "rmsse_kmh": 1.7}})
     out = tmp_path / "out"
-    first = _batch([folder], out)
+    first = _batch([folder], out, dask_scheduler)
     assert (first.analysed, first.reused) == (4, 0)
     catalog = load_catalog(out)
     assert list(catalog["session"]) == ["bad", "s0", "s1", "s2"]
@@ -56,7 +56,7 @@ def test_rerun_reuses_unchanged_sessions_and_analyses_new_ones(tmp_path):
 
     # nothing new: no analysis at all, the same rows, verdicts and JUnit file
     (folder / "analysed.log").unlink()
-    again = _batch([folder], out, junit_path=out / "junit.xml")
+    again = _batch([folder], out, dask_scheduler, junit_path=out / "junit.xml")
     assert (again.analysed, again.reused) == (0, 4)
     assert _analysed(folder) == []
     assert [s.row["status"] for s in again.sessions] == ["FAIL", "PASS", "PASS", "PASS"]
@@ -72,7 +72,7 @@ def test_rerun_reuses_unchanged_sessions_and_analyses_new_ones(tmp_path):
     # one new session and one edited: exactly those two are analysed
     write_inputs(folder, {"s3": {"duration_s": 60.0, "seed": 3}})
     write_inputs(folder, {"s1": {"duration_s": 60.0, "seed": 11}})
-    third = _batch([folder], out)
+    third = _batch([folder], out, dask_scheduler)
     assert sorted(_analysed(folder)) == ["s1.mcap", "s3.mcap"]
     assert (third.analysed, third.reused) == (2, 3)
     assert {s.row["session"] for s in third.sessions if not s.reused} == {"s1", "s3"}
@@ -81,12 +81,12 @@ def test_rerun_reuses_unchanged_sessions_and_analyses_new_ones(tmp_path):
     # other criteria, or --force: everything again
     (folder / "analysed.log").unlink()
     other = parse_criteria({"criterion": [{"name": "rmsse", "metric": "j2951.rmsse_kmh", "max": 2}]})
-    relaxed = run_batch([folder], out, workers=1, criteria=other, analyze=fake_analyze,
-                        progress=False)  # fmt: skip
+    relaxed = run_batch([folder], out, scheduler=dask_scheduler, criteria=other,
+                        analyze=fake_analyze, progress=False)  # fmt: skip
     assert relaxed.analysed == 5 and relaxed.exit_code == 0
     (folder / "analysed.log").unlink()
-    forced = run_batch([folder], out, workers=1, criteria=other, analyze=fake_analyze,
-                       progress=False, force=True)  # fmt: skip
+    forced = run_batch([folder], out, scheduler=dask_scheduler, criteria=other,
+                       analyze=fake_analyze, progress=False, force=True)  # fmt: skip
     assert (forced.analysed, forced.reused) == (5, 0) and len(_analysed(folder)) == 5
 
 
@@ -108,14 +108,14 @@ def test_fingerprint_is_the_content(tmp_path):
 
 
 @pytest.mark.slow
-def test_summary_files_of_a_fake_campaign(tmp_path):
+def test_summary_files_of_a_fake_campaign(tmp_path, dask_scheduler):
     specs = {}
     for schedule, rmsse in (("dynamic", 0.5), ("economic", 0.6)):
         for seed in range(3):
             specs[f"{schedule}-{seed}"] = {"duration_s": 60.0, "seed": seed, "rmsse_kmh": rmsse}
     inputs = write_inputs(tmp_path / "in", specs)
     out = tmp_path / "out"
-    outcome = _batch(inputs, out, group_by=["cycle", "rmsse_kmh"])
+    outcome = _batch(inputs, out, dask_scheduler, group_by=["cycle", "rmsse_kmh"])
     assert outcome.analysed == 6
     summary = json.loads((out / "summary.json").read_text())
     assert summary["group_by"] == ["cycle", "rmsse_kmh"]

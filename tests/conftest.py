@@ -1,0 +1,41 @@
+"""Suite-wide plumbing: the tests that share one expensive fixture run on one xdist worker.
+
+Under `-n 2` every worker builds a module- or session-scoped fixture again for the tests it is
+handed. The fixtures below record, analyse or report whole sessions, start a Dask cluster or
+run `rigval paper`, so the tests using each form one xdist group (`--dist loadgroup` in
+pyproject.toml's addopts) and the fixture is built once per run. xdist hands out groups before
+single tests, so these heavy ones start first.
+"""
+
+import pytest
+
+# the fixture's defining module and name -> the xdist group of the tests that use it
+SHARED_FIXTURES = {
+    "tests.cli.test_campaign_virtual_rig.campaign": "campaign",
+    "tests.sims.test_sims_paper.paper": "paper",
+    "tests.acquisition.test_acq_damaged.original": "damaged-recording",
+    "tests.cli.test_session_files.moved": "moved-session",
+    "tests.analysis.reports.conftest.dask_scheduler": "dask-scheduler",
+    "tests.analysis.reports.conftest.written": "fake-reports",
+    "tests.analysis.reports.conftest.fake_result": "fake-reports",
+    "tests.analysis.reports.test_reports_segments.written": "segment-reports",
+    "tests.analysis.reports.test_reports_escape.hostile": "hostile-reports",
+    "tests.analysis.reports.test_reports_rrd.rrd": "rrd-report",
+}
+
+
+def _shared_group(item: pytest.Item) -> str | None:
+    """The group of the first shared fixture (in SHARED_FIXTURES' order) the test uses."""
+    definitions = getattr(item, "_fixtureinfo", None)
+    if definitions is None:  # not a function test (a doctest, say)
+        return None
+    used = {f"{defs[-1].func.__module__}.{defs[-1].func.__name__}"
+            for defs in definitions.name2fixturedefs.values() if defs}
+    return next((group for name, group in SHARED_FIXTURES.items() if name in used), None)
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    for item in items:
+        group = _shared_group(item)
+        if group is not None:
+            item.add_marker(pytest.mark.xdist_group(group))
