@@ -1,24 +1,24 @@
 """`rigval paper --json` with the stored calibration reproduces the paper's targets."""
 
+import contextlib
+import io
 import json
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from rigval.cli.main import main
 from rigval.sims.cycles import load_cycle
 from rigval.sims.paper import KNOWN_UNREACHABLE, PAPER_ACCEL_S, PAPER_RANGE_KM
-
-RIGVAL = Path(sys.executable).with_name("rigval")
 
 
 @pytest.fixture(scope="module")
 def paper():
-    out = subprocess.run([str(RIGVAL), "paper", "--json"], capture_output=True, text=True,
-                         check=True, timeout=300)
-    return json.loads(out.stdout)
+    """`rigval paper --json`, run in this process (a subprocess costs seconds of imports)."""
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        assert main(["paper", "--json"]) == 0
+    return json.loads(printed.getvalue())
 
 
 @pytest.mark.slow
