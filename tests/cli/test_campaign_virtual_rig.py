@@ -21,7 +21,8 @@ from rigval.cli.main import main
 @pytest.fixture(scope="module")
 def campaign(tmp_path_factory):
     """(recordings folder, batch folder, each command's last line): 12 sessions recorded and
-    analysed, then a 13th recorded and the batch run again."""
+    analysed, then a 13th recorded and the batch run again (one worker: one session to do).
+    Built once per run: its tests are one xdist group (tests/conftest.py)."""
     root = tmp_path_factory.mktemp("campaign")
     rec, out = root / "rec", root / "out"
     lines = []
@@ -30,7 +31,7 @@ def campaign(tmp_path_factory):
         ["batch", str(rec), "--out", str(out), "--workers", "2", "--quiet"],
         ["campaign", "--out", str(rec), "--cycles", "nedc", "--schedules", "economic",
          "--first-seed", "2", "--seeds", "1", "--quiet"],
-        ["batch", str(rec), "--out", str(out), "--workers", "2", "--quiet"],
+        ["batch", str(rec), "--out", str(out), "--workers", "1", "--quiet"],
     ):  # fmt: skip
         buf = io.StringIO()
         with contextlib.redirect_stdout(buf):
