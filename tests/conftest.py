@@ -7,11 +7,18 @@ pyproject.toml's addopts) and the fixture is built once per run. xdist hands out
 single tests, so these heavy ones start first.
 """
 
+import contextlib
+import io
+from pathlib import Path
+
 import pytest
+
+NEDC_ECONOMIC = Path(__file__).resolve().parents[1] / "recordings" / "nedc-economic.mcap"
 
 # the fixture's defining module and name -> the xdist group of the tests that use it
 SHARED_FIXTURES = {
     "tests.cli.test_campaign_virtual_rig.campaign": "campaign",
+    "tests.conftest.nedc_economic_analysed": "nedc-economic-analysis",
     "tests.sims.test_sims_paper.paper": "paper",
     "tests.acquisition.test_acq_damaged.original": "damaged-recording",
     "tests.cli.test_session_files.moved": "moved-session",
@@ -39,3 +46,22 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
         group = _shared_group(item)
         if group is not None:
             item.add_marker(pytest.mark.xdist_group(group))
+
+
+@pytest.fixture(scope="session")
+def nedc_economic_analysed(tmp_path_factory) -> dict:
+    """`rigval analyze` of the NEDC fixture with every report, against a criterion no drive
+    meets (RMSSE 0): the exit code, what it printed, the report folder and the JUnit file.
+    The analysis and CLI tests of that fixture read it instead of analysing it again."""
+    from rigval.cli.main import main
+
+    root = tmp_path_factory.mktemp("nedc-economic")
+    strict = root / "strict.toml"
+    strict.write_text(
+        '[[criterion]]\nname = "impossible_rmsse"\nmetric = "j2951.rmsse_kmh"\nmax = 0.0\n')
+    out, junit = root / "out", root / "junit.xml"
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        code = main(["analyze", str(NEDC_ECONOMIC), "--out", str(out), "--criteria", str(strict),
+                     "--junit", str(junit)])
+    return {"code": code, "printed": printed.getvalue(), "out": out, "junit": junit}

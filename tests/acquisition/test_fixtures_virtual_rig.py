@@ -3,6 +3,7 @@ signals, that analysis runs on them, and that regenerating one gives the same by
 
 import hashlib
 import importlib.util
+import json
 from pathlib import Path
 
 import numpy as np
@@ -85,11 +86,9 @@ def test_regenerated_session_fixture_is_byte_identical(tmp_path):
 
 
 @pytest.mark.slow
-def test_analysis_runs_on_a_fixture():
-    from rigval.analysis.pipeline import analyze_recording
-
-    result = analyze_recording(RECORDINGS / "nedc-economic.mcap")
-    report = result.report
+def test_analysis_runs_on_a_fixture(nedc_economic_analysed):
+    """The shared `rigval analyze` of nedc-economic (tests/conftest.py)."""
+    report = json.loads((nedc_economic_analysed["out"] / "report.json").read_text())
     assert report["signals"]["vehicle_speed_kmh"]["iso18571"]["grade"] in ("excellent", "good")
     assert report["time_offset_s"] == pytest.approx(1.734, abs=0.2)
     assert 80.0 < report["range_km"] < 150.0
