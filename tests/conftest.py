@@ -3,8 +3,9 @@
 Under `-n 2` every worker builds a module- or session-scoped fixture again for the tests it is
 handed. The fixtures below record, analyse or report whole sessions, start a Dask cluster or
 run `rigval paper`, so the tests using each form one xdist group (`--dist loadgroup` in
-pyproject.toml's addopts) and the fixture is built once per run. xdist hands out groups before
-single tests, so these heavy ones start first.
+pyproject.toml's addopts) and the fixture is built once per run. The groups come first, the
+longest (the campaign) at the head, so no worker waits on a long group at the end of the run
+(`--no-loadscope-reorder` keeps that order; xdist would sort groups by their test count).
 """
 
 import contextlib
@@ -15,19 +16,19 @@ import pytest
 
 NEDC_ECONOMIC = Path(__file__).resolve().parents[1] / "recordings" / "nedc-economic.mcap"
 
-# the fixture's defining module and name -> the xdist group of the tests that use it
+# the fixture's defining module and name -> the xdist group of the tests that use it; the
+# groups start in this order, the longest first
 SHARED_FIXTURES = {
     "tests.cli.test_campaign_virtual_rig.campaign": "campaign",
-    "tests.conftest.nedc_economic_analysed": "nedc-economic-analysis",
-    "tests.sims.test_sims_paper.paper": "paper",
-    "tests.acquisition.test_acq_damaged.original": "damaged-recording",
-    "tests.cli.test_session_files.moved": "moved-session",
     "tests.analysis.reports.conftest.dask_scheduler": "dask-scheduler",
+    "tests.analysis.reports.test_batch_external_cluster.small_recordings": "external-cluster",
+    "tests.acquisition.test_acq_damaged.original": "damaged-recording",
     "tests.analysis.reports.conftest.written": "fake-reports",
-    "tests.analysis.reports.conftest.fake_result": "fake-reports",
     "tests.analysis.reports.test_reports_segments.written": "segment-reports",
     "tests.analysis.reports.test_reports_escape.hostile": "hostile-reports",
-    "tests.analysis.reports.test_reports_rrd.rrd": "rrd-report",
+    "tests.conftest.nedc_economic_analysed": "nedc-economic-analysis",
+    "tests.cli.test_session_files.moved": "moved-session",
+    "tests.sims.test_sims_paper.paper": "paper",
 }
 
 
@@ -42,10 +43,15 @@ def _shared_group(item: pytest.Item) -> str | None:
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Mark each shared fixture's tests as its group and move the groups to the front, in
+    SHARED_FIXTURES' order (the longest first; addopts keep this order for xdist)."""
+    rank = {group: k for k, group in enumerate(dict.fromkeys(SHARED_FIXTURES.values()))}
+    groups = {}
     for item in items:
-        group = _shared_group(item)
-        if group is not None:
-            item.add_marker(pytest.mark.xdist_group(group))
+        groups[item.nodeid] = _shared_group(item)
+        if groups[item.nodeid] is not None:
+            item.add_marker(pytest.mark.xdist_group(groups[item.nodeid]))
+    items.sort(key=lambda item: rank.get(groups[item.nodeid], len(rank)))
 
 
 @pytest.fixture(scope="session")
