@@ -255,6 +255,7 @@ def test_rig_cli_live_on_virtual_bus_keeps_rig_time(capsys):
         assert main(["rig", "--interface", "virtual", "--channel", "test-rig-live",
                      "--schedule", "general", "--duration", "3", "--speed", "20",
                      "--seed", "4", "--quiet"]) == 0
+        after_ns = time.time_ns()
         got = []
         while (msg := rx.recv(0)) is not None:
             got.append(msg.timestamp)
@@ -264,7 +265,8 @@ def test_rig_cli_live_on_virtual_bus_keeps_rig_time(capsys):
     ts = want.traffic.frames.timestamp_ns
     assert len(got) == len(ts)
     got_ns = np.array(got) * 1e9
-    assert abs(got_ns[0] - before_ns) < 60e9  # epoch-based rig time that starts now
+    # epoch-based rig time that starts during the command (1 us: python-can's float seconds)
+    assert before_ns - 1e3 <= got_ns[0] - (ts[0] - START_NS) <= after_ns
     np.testing.assert_allclose(np.diff(got_ns), np.diff(ts), atol=1e3)
     assert "frames sent on virtual" in capsys.readouterr().err
 
