@@ -72,7 +72,7 @@ def test_local_cluster_needs_a_worker():
 
 
 @pytest.mark.slow
-def test_batch_on_local_cluster(tmp_path):
+def test_batch_on_local_cluster(tmp_path, dask_scheduler):
     inputs = write_inputs(
         tmp_path / "in",
         {
@@ -85,7 +85,7 @@ def test_batch_on_local_cluster(tmp_path):
     outcome = run_batch(
         inputs[:2] + [tmp_path / "in"],
         out,
-        workers=1,
+        scheduler=dask_scheduler,
         criteria=CRITERIA,
         junit_path=out / "junit.xml",
         analyze=fake_analyze,
