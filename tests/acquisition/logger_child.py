@@ -11,14 +11,23 @@ import threading
 import time
 
 import can
+from can.interfaces import virtual
 
 from rigval.acquisition.traffic_sender import send
 from rigval.cli.main import main
 
 
+def _wait_for_listener(channel: str, timeout_s: float = 60.0) -> None:
+    """Until the logger has opened its end of the virtual bus (frames sent before that are
+    lost; a fixed sleep was too short on a loaded machine)."""
+    deadline = time.monotonic() + timeout_s
+    while len(virtual.channels.get(channel, ())) < 2 and time.monotonic() < deadline:
+        time.sleep(0.01)
+
+
 def _sender(channel: str, rate_hz: float) -> None:
     bus = can.Bus(interface="virtual", channel=channel)
-    time.sleep(0.5)  # let the logger open its end of the bus
+    _wait_for_listener(channel)
     count = int(os.environ.get("SEND_COUNT", 1 << 31))
     send(bus, count, rate_hz)
     print(f"sent {count}", flush=True)
