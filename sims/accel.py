@@ -21,9 +21,10 @@ MAX_TEST_S = 120.0  # give up if the car has not reached the end speed by then
 
 
 def accel_time_s(vehicle: Vehicle | str | Path | None = None,
-                 schedule: ShiftSchedule | str | Path = "general", end_kmh: float = 100.0,
+                 schedule: ShiftSchedule | str | Path | None = None, end_kmh: float = 100.0,
                  dt_s: float = 0.01, soc0_pct: float = 95.0) -> dict:
-    """Seconds from standstill to end_kmh at full throttle; also shifts and the up-shift speed."""
+    """Seconds from standstill to end_kmh at full throttle; also shifts and the up-shift speed.
+    `schedule` None: the vehicle's default (general; none for one gear)."""
     if not isinstance(vehicle, Vehicle):
         vehicle = load_vehicle(vehicle)
     schedule = resolve_schedule(schedule, vehicle)

@@ -31,6 +31,7 @@ from rigval.sims.csv_table import read_rows
 
 DOWNSHIFT_OFFSET_AN = 0.40  # paper eq (2): offset coefficient A_n (typical 0.40-0.45)
 CSV_COLUMNS = ("from_gear", "line", "speed_kmh", "throttle")
+NO_SHIFT_KIND = "none"  # the kind of `no_shift_schedule`, the one schedule without lines
 
 
 @dataclass(frozen=True)
@@ -93,9 +94,9 @@ class ShiftSchedule:
 
     def compiled(self) -> CompiledSchedule:
         """The lines as flat arrays for the step loop (`CompiledSchedule`)."""
-        def flat(lines):
-            v = np.concatenate([ln.speed_kmh for ln in lines]).astype(float)
-            a = np.concatenate([ln.throttle for ln in lines]).astype(float)
+        def flat(lines):  # no lines (the one-gear `none`): empty arrays, offsets [0]
+            v = np.array([x for ln in lines for x in ln.speed_kmh], float)
+            a = np.array([x for ln in lines for x in ln.throttle], float)
             off = np.concatenate(([0], np.cumsum([len(ln.speed_kmh) for ln in lines])))
             return v, a, off.astype(np.int64)
         return CompiledSchedule(*flat(self.upshift), *flat(self.downshift))
@@ -151,7 +152,8 @@ def make_line(points, where: str) -> ShiftLine:
 def validate(schedule: ShiftSchedule, n_gears: int | None = None, where: str = "") -> None:
     """Check pair counts (vs the vehicle) and that every down line stays left of its up line."""
     where = where or f"schedule {schedule.name!r}"
-    if len(schedule.upshift) != len(schedule.downshift) or not schedule.upshift:
+    no_lines = not schedule.upshift and schedule.kind != NO_SHIFT_KIND  # only `none` has none
+    if len(schedule.upshift) != len(schedule.downshift) or no_lines:
         raise RigvalError(f"{where}: need one up- and one down-shift line per gear pair")
     if n_gears is not None and schedule.n_gears != n_gears:
         raise RigvalError(
@@ -289,11 +291,15 @@ def load_schedule(path: str | Path, text: str | None = None) -> ShiftSchedule:
 
 ScheduleBuilder = Callable[["object"], ShiftSchedule]
 BUILDERS: dict[str, ScheduleBuilder] = {}
+GEARS: dict[str, tuple[int, int | None]] = {}  # name -> (fewest, most) gears it is built for
 
 
-def register_schedule(name: str, builder: ScheduleBuilder) -> None:
-    """Make `resolve_schedule(name, vehicle)` call `builder(vehicle)`."""
+def register_schedule(name: str, builder: ScheduleBuilder, min_gears: int = 2,
+                      max_gears: int | None = None) -> None:
+    """Make `resolve_schedule(name, vehicle)` call `builder(vehicle)`, for a vehicle with
+    min_gears..max_gears gears (None: no upper limit); another vehicle gets a RigvalError."""
     BUILDERS[name] = builder
+    GEARS[name] = (min_gears, max_gears)
 
 
 def _builder(name: str) -> ScheduleBuilder | None:
@@ -308,12 +314,42 @@ def _builder(name: str) -> ScheduleBuilder | None:
     return BUILDERS.get(name)
 
 
-def resolve_schedule(name_or_path: str | Path | ShiftSchedule, vehicle) -> ShiftSchedule:
-    """A registered name (e.g. "general"), a schedule file, or a schedule; checked vs the car."""
+def _gears_text(n: int) -> str:
+    return f"{n} gear" if n == 1 else f"{n} gears"
+
+
+def check_gears(what: str, vehicle, min_gears: int, max_gears: int | None = None) -> None:
+    """RigvalError (one line: the schedule, the vehicle, its gear count) unless the vehicle
+    has min_gears..max_gears gears."""
+    n = vehicle.transmission.n_gears
+    if min_gears <= n <= (n if max_gears is None else max_gears):
+        return
+    if max_gears is None:
+        needs = f"{_gears_text(min_gears)} or more"
+    else:
+        needs = (_gears_text(min_gears) if max_gears == min_gears
+                 else f"{min_gears} to {max_gears} gears")
+    raise RigvalError(f"{what} needs a vehicle with {needs}; vehicle {vehicle.name!r} "
+                      f"({Path(vehicle.path).name}) has {_gears_text(n)}")
+
+
+def default_schedule(vehicle, multi_gear: str = "general") -> str:
+    """The schedule a run takes when none is named: `multi_gear` for a vehicle with gears to
+    shift, "none" for a one-gear vehicle."""
+    return multi_gear if vehicle.transmission.n_gears > 1 else "none"
+
+
+def resolve_schedule(name_or_path: str | Path | ShiftSchedule | None, vehicle) -> ShiftSchedule:
+    """A registered name (e.g. "general"), a schedule file, or a schedule; checked vs the car.
+    None: `default_schedule(vehicle)`."""
+    if name_or_path is None:
+        name_or_path = default_schedule(vehicle)
     if isinstance(name_or_path, ShiftSchedule):
         schedule = name_or_path
     elif _builder(str(name_or_path)) is not None:
-        schedule = BUILDERS[str(name_or_path)](vehicle)
+        name = str(name_or_path)
+        check_gears(f"schedule {name!r}", vehicle, *GEARS.get(name, (2, None)))
+        schedule = BUILDERS[name](vehicle)
     else:
         path = Path(name_or_path)
         if path.suffix.lower() not in (".toml", ".csv") and not path.exists():
@@ -322,8 +358,20 @@ def resolve_schedule(name_or_path: str | Path | ShiftSchedule, vehicle) -> Shift
                 "or a .toml/.csv schedule file"
             )
         schedule = load_schedule(path)
-    validate(schedule, vehicle.transmission.n_gears)
+    validate(schedule)
+    if schedule.n_gears != vehicle.transmission.n_gears:
+        check_gears(f"schedule {schedule.name!r} (lines for {_gears_text(schedule.n_gears)})",
+                    vehicle, schedule.n_gears, schedule.n_gears)
     return schedule
+
+
+def no_shift_schedule(vehicle) -> ShiftSchedule:
+    """The one-gear vehicle's schedule, `none`: no lines, so the TCU never shifts."""
+    check_gears("schedule 'none'", vehicle, 1, 1)
+    return ShiftSchedule("none", NO_SHIFT_KIND, (), (), "one gear: never shifts")
+
+
+register_schedule("none", no_shift_schedule, 1, 1)
 
 
 GENERAL_UPSHIFT_KMH = 40.0  # see general_schedule(): reconstructed from the paper's 13.78 s
@@ -337,6 +385,7 @@ def general_schedule(vehicle, upshift_kmh: float | None = None) -> ShiftSchedule
     GENERAL_UPSHIFT_KMH, whatever the throttle; further pairs (N > 2 gears) scale that speed by
     the gear ratios. The down-shift speed follows paper eq (2) (ratio form, A_n = 0.40).
     """
+    check_gears("schedule 'general'", vehicle, 2)
     ratios = vehicle.transmission.ratios
     if upshift_kmh is None:
         upshift_kmh = getattr(vehicle.transmission, "general_upshift_kmh", None)

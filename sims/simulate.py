@@ -63,12 +63,14 @@ def check_step_s(value_s: float, name: str) -> None:
 
 
 def simulate(vehicle: Vehicle | str | Path | None, cycle: Cycle | str | Path,
-             schedule: ShiftSchedule | str | Path = "general", dt_s: float = 0.01,
+             schedule: ShiftSchedule | str | Path | None = None, dt_s: float = 0.01,
              output_dt_s: float | None = None, soc0_pct: float = 95.0,
              grade_pct: float | None = None,
              braking_schedule: ShiftSchedule | str | Path | None = None,
              end_at_soc_floor: bool = True) -> SimResult:
     """Drive `cycle` with the PID driver; frame at the step rate (or every output_dt_s).
+
+    `schedule` None: the vehicle's default (`default_schedule`: general; none for one gear).
 
     `braking_schedule` (e.g. "regen") decides the gear while braking; default: `schedule`.
     The run ends where the SOC reaches the pack's floor unless not `end_at_soc_floor` (a rig
@@ -82,7 +84,7 @@ def simulate(vehicle: Vehicle | str | Path | None, cycle: Cycle | str | Path,
 
 
 def iter_simulation(vehicle: Vehicle | str | Path | None, cycle: Cycle | str | Path,
-                    schedule: ShiftSchedule | str | Path = "general", dt_s: float = 0.01,
+                    schedule: ShiftSchedule | str | Path | None = None, dt_s: float = 0.01,
                     output_dt_s: float | None = None, soc0_pct: float = 95.0,
                     grade_pct: float | None = None,
                     braking_schedule: ShiftSchedule | str | Path | None = None,
@@ -97,7 +99,7 @@ def iter_simulation(vehicle: Vehicle | str | Path | None, cycle: Cycle | str | P
 
 
 def sim_run(vehicle: Vehicle | str | Path | None, cycle: Cycle | str | Path,
-            schedule: ShiftSchedule | str | Path, dt_s: float, output_dt_s: float | None,
+            schedule: ShiftSchedule | str | Path | None, dt_s: float, output_dt_s: float | None,
             soc0_pct: float, grade_pct: float | None,
             braking_schedule: ShiftSchedule | str | Path | None, end_at_soc_floor: bool,
             chunk_steps: int | None) -> SimRun:

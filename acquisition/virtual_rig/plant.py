@@ -107,10 +107,11 @@ class Plant:
         return pd.concat(list(self.chunks()), ignore_index=True)
 
 
-def run_plant(cycle: Cycle | str, schedule: ShiftSchedule | str = "general",
+def run_plant(cycle: Cycle | str, schedule: ShiftSchedule | str | None = None,
               vehicle: Vehicle | str | None = None, config: RigConfig | None = None) -> Plant:
     """The rig's plant on `cycle`: the sim's mechanics, the rig's electrics and SOC, its
-    inputs checked now (RigvalError) and its rows computed as `Plant.chunks` streams them."""
+    inputs checked now (RigvalError) and its rows computed as `Plant.chunks` streams them.
+    `schedule` None: the vehicle's default (general; none for a one-gear vehicle)."""
     config = config or RigConfig()
     config.check()
     vehicle = vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle)

@@ -48,11 +48,12 @@ class RigRun:
     cycle_repeats: int = 1  # a range test drives it this many times back to back
 
 
-def build_run(cycle, schedule="general", vehicle=None, config: RigConfig | None = None,
+def build_run(cycle, schedule=None, vehicle=None, config: RigConfig | None = None,
               start_ns: int = FIXTURE_START_NS, duration_s: float | None = None,
               dbc: str | Path | None = None, repeats: int = 1) -> RigRun:
     """Run the plant on `cycle` driven `repeats` times (a range test) and set up the
-    session's traffic (generated as it is consumed: `Traffic.windows`)."""
+    session's traffic (generated as it is consumed: `Traffic.windows`). `schedule` None: the
+    vehicle's default (general; none for a one-gear vehicle)."""
     config = config or RigConfig()
     if duration_s is not None and not (math.isfinite(duration_s) and duration_s > 0):
         raise RigvalError(f"duration must be > 0 s, got {duration_s}")

@@ -6,8 +6,9 @@ ORDER = 31
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("--schedule", default="general", metavar="general|FILE",
-                        help="shift schedule: a built-in name or a .toml/.csv schedule file")
+    parser.add_argument("--schedule", metavar="NAME|FILE",
+                        help="shift schedule: general, dynamic, economic, none (one gear) or a "
+                        ".toml/.csv schedule file (default general; none for a one-gear vehicle)")
     parser.add_argument("--vehicle", metavar="FILE.toml", help="vehicle file (default: shipped C70GB)")
     parser.add_argument("--to", type=float, default=100.0, metavar="KMH", dest="end_kmh",
                         help="end speed (default 100 km/h)")

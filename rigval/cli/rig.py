@@ -13,9 +13,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--repeat", type=int, default=1, metavar="N",
                         help="drive the cycle N times back to back: a range test to depletion "
                         "(default 1)")
-    parser.add_argument("--schedule", default="economic",
-                        help="shift schedule: economic, dynamic, general or a .toml/.csv file "
-                        "(default economic)")
+    parser.add_argument("--schedule",
+                        help="shift schedule: economic, dynamic, general, none (one gear) or a "
+                        ".toml/.csv file (default economic; none for a one-gear vehicle)")
     parser.add_argument("--vehicle", metavar="FILE.toml", help="vehicle file (default C70GB)")
     parser.add_argument("--interface", default="virtual",
                         help="python-can interface (default virtual; udp_multicast only "
@@ -79,10 +79,13 @@ def run(args) -> int:
     )
     from rigval.acquisition.virtual_rig.live import send_traffic
     from rigval.base.errors import RigvalError
+    from rigval.sims.shift_schedule import default_schedule
+    from rigval.sims.vehicle import load_vehicle
 
     config = rig_config(args)
     start_ns = FIXTURE_START_NS if args.out else time.time_ns()
-    run_ = build_run(args.cycle, args.schedule, args.vehicle, config, start_ns, args.duration,
+    schedule = args.schedule or default_schedule(load_vehicle(args.vehicle), "economic")
+    run_ = build_run(args.cycle, schedule, args.vehicle, config, start_ns, args.duration,
                      repeats=args.repeat)
     traffic = run_.traffic
     stats = traffic.stats

@@ -1,15 +1,17 @@
-"""`rigval sim`: drive a cycle with the paper's two-speed EV and summarise (or save) the run."""
+"""`rigval sim`: drive a cycle with a vehicle (default the paper's two-speed EV) and summarise
+(or save) the run."""
 
 NAME = "sim"
-HELP = "simulate the two-speed EV on a drive cycle (NEDC, UDDS, HWFET or a CSV)"
+HELP = "simulate an EV (the two-speed C70GB or a vehicle file) on a drive cycle"
 ORDER = 30
 
 
 def add_arguments(parser) -> None:
     parser.add_argument("--cycle", default="nedc", metavar="nedc|udds|hwfet|us06|wltc3b|FILE.csv",
                         help="drive cycle (default nedc); a CSV needs time_s and speed_mph, speed_kmh or speed_mps")
-    parser.add_argument("--schedule", default="general", metavar="general|FILE",
-                        help="shift schedule: a built-in name or a .toml/.csv schedule file")
+    parser.add_argument("--schedule", metavar="NAME|FILE",
+                        help="shift schedule: general, dynamic, economic, none (one gear) or a "
+                        ".toml/.csv schedule file (default general; none for a one-gear vehicle)")
     parser.add_argument("--braking-schedule", metavar="regen|FILE",
                         help="schedule deciding the gear while braking (default: --schedule)")
     parser.add_argument("--vehicle", metavar="FILE.toml", help="vehicle file (default: shipped C70GB)")

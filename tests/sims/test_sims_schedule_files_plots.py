@@ -69,7 +69,9 @@ def test_three_pair_schedule_for_a_two_gear_car_is_rejected(tmp_path):
     three = ss.speed_only_schedule([30.0, 60.0], [20.0, 45.0], "three")
     path = tmp_path / "three.toml"
     ss.save_schedule(three, path)
-    with pytest.raises(RigvalError, match="3 gears, the vehicle has 2"):
+    want = (r"'three' \(lines for 3 gears\) needs a vehicle with 3 gears; "
+            r"vehicle 'c70gb' \(c70gb.toml\) has 2 gears$")
+    with pytest.raises(RigvalError, match=want):
         ss.resolve_schedule(path, VEH)
 
 

@@ -99,7 +99,9 @@ def test_bad_csv_and_gear_count(tmp_path):
     with pytest.raises(RigvalError, match=r"line 3, column line"):
         ss.load_schedule(f)
     three = ss.speed_only_schedule([30, 60], [20, 50], "three")
-    with pytest.raises(RigvalError, match="lines for 3 gears, the vehicle has 2"):
+    want = (r"'three' \(lines for 3 gears\) needs a vehicle with 3 gears; "
+            r"vehicle 'c70gb' \(c70gb.toml\) has 2 gears$")
+    with pytest.raises(RigvalError, match=want):
         ss.resolve_schedule(three, VEH)
     with pytest.raises(RigvalError, match="unknown schedule 'fastest'"):
         ss.resolve_schedule("fastest", VEH)
