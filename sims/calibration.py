@@ -180,7 +180,7 @@ def barrier(r: np.ndarray) -> np.ndarray:
 def evaluate(vehicle: Vehicle, values: dict[str, float]) -> dict:
     """`run_paper` for the vehicle with these values (the paper's result dict)."""
     car = with_values(vehicle, values)
-    return run_paper(car, paper_schedules(car), braking=False).result
+    return run_paper(car, paper_schedules(car), braking=False, baseline=False).result
 
 
 def _to_values(z: np.ndarray) -> dict[str, float]:

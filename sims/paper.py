@@ -15,13 +15,19 @@ from pathlib import Path
 
 import numpy as np
 
+from rigval.base.constants import KMH_PER_MPS, RPM_PER_RAD_S
 from rigval.base.errors import RigvalError
 from rigval.sims.accel import accel_time_s
 from rigval.sims.cycles import Cycle, load_cycle
 from rigval.sims.dynamic_schedule import dynamic_schedule
 from rigval.sims.economic_schedule import economic_schedule
 from rigval.sims.regen_schedule import regen_schedule
-from rigval.sims.shift_schedule import ShiftSchedule, general_schedule
+from rigval.sims.shift_schedule import (
+    ShiftSchedule,
+    check_gears,
+    general_schedule,
+    no_shift_schedule,
+)
 from rigval.sims.simulate import SimResult, simulate
 from rigval.sims.vehicle import Vehicle, load_vehicle
 
@@ -52,6 +58,7 @@ KNOWN_UNREACHABLE: dict[str, str] = {
         "+3.4 % / +5.0 %. Only maps losing ~40 % at 9000 rpm / 30 Nm reach both"),
 }
 BLENDED_BRAKE_SHARE = 0.6  # sensitivity: the braking schedule on a car that regenerates more
+SINGLE_REDUCER_LABEL = "single reducer"  # the baseline the paper's introduction argues against
 
 
 @dataclass
@@ -68,6 +75,31 @@ def paper_schedules(vehicle: Vehicle, general_upshift_kmh: float | None = None) 
     """The three schedules of the paper's comparison, built for this vehicle."""
     return {"dynamic": dynamic_schedule(vehicle), "economic": economic_schedule(vehicle),
             "general": general_schedule(vehicle, general_upshift_kmh)}
+
+
+def single_reducer(vehicle: Vehicle) -> Vehicle:
+    """The vehicle with one fixed ratio, its top gear's (ratio and delta): it keeps the top
+    speed, which the top gear sets (docs/model.md, "The single-reducer baseline")."""
+    tr = vehicle.transmission
+    return dc.replace(vehicle, name=f"{vehicle.name}-single-reducer", transmission=dc.replace(
+        tr, ratios=tr.ratios[-1:], rotating_mass_factors=tr.rotating_mass_factors[-1:],
+        general_upshift_kmh=None))
+
+
+def single_reducer_result(vehicle: Vehicle, say: Callable[[str], None]) -> dict:
+    """0-100 km/h and NEDC/UDDS depletion range of `single_reducer(vehicle)`."""
+    car = single_reducer(vehicle)
+    none = no_shift_schedule(car)
+    say(f"0-100 km/h, {SINGLE_REDUCER_LABEL}")
+    ratio = car.transmission.ratios[0]
+    out = {"ratio": ratio, "rotating_mass_factor": car.transmission.rotating_mass_factors[0],
+           "motor_max_speed_kmh": (car.motor.max_speed_rpm / RPM_PER_RAD_S / ratio
+                                   * car.wheel_radius_m * KMH_PER_MPS),
+           "schedule": none.name, "accel_s": accel_time_s(car, none)["t_0_100_s"]}
+    for c in CYCLES:
+        say(f"{c.upper()} range, {SINGLE_REDUCER_LABEL}")
+        out[f"{c}_range_km"] = depletion_range_km(car, load_cycle(c), none)
+    return out
 
 
 def depletion_range_km(vehicle: Vehicle, cycle: Cycle, schedule: ShiftSchedule,
@@ -103,14 +135,17 @@ def compare(ours: float, paper: float) -> dict:
 
 
 def run_paper(vehicle: Vehicle | str | Path | None = None, schedules: dict | None = None,
-              progress: Callable[[str], None] | None = None, braking: bool = True) -> PaperRun:
+              progress: Callable[[str], None] | None = None, braking: bool = True,
+              baseline: bool = True) -> PaperRun:
     """Run every experiment; the result dict is what `rigval paper --json` prints.
 
     braking=True adds "Beyond the paper": the economic schedule's range with the braking
-    (regeneration) schedule deciding the gear while braking.
+    (regeneration) schedule deciding the gear while braking. baseline=True adds the
+    single-reducer baseline (`single_reducer`) beside the two-speed schedules.
     """
     if not isinstance(vehicle, Vehicle):
         vehicle = load_vehicle(vehicle)
+    check_gears("the paper's shift-schedule comparison", vehicle, 2)
     schedules = schedules or paper_schedules(vehicle)
     say = progress or (lambda _msg: None)
     res: dict = {"vehicle": vehicle.name, "accel_s": {}}
@@ -137,6 +172,8 @@ def run_paper(vehicle: Vehicle | str | Path | None = None, schedules: dict | Non
                              / res[f"{c}_range_km"]["dynamic"]["ours"] - 1.0),
             "paper": 100.0 * (PAPER_RANGE_KM[c]["economic"] / PAPER_RANGE_KM[c]["dynamic"] - 1.0)}
         for c in CYCLES}
+    if baseline:
+        res["single_reducer"] = single_reducer_result(vehicle, say)
     if braking:
         say("braking schedule")
         res["regen_schedule"] = braking_schedule_effect(vehicle, schedules["economic"],

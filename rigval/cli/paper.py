@@ -1,7 +1,7 @@
 """`rigval paper`: rerun the paper's experiments with our model; ours beside the paper's."""
 
 NAME = "paper"
-HELP = "reproduce the paper (0-100 km/h, NEDC/UDDS range, shifts) with relative errors"
+HELP = "reproduce the paper (0-100 km/h, NEDC/UDDS range, shifts), beside a single reducer"
 ORDER = 32
 
 
@@ -13,19 +13,27 @@ def add_arguments(parser) -> None:
 
 def format_result(res: dict) -> str:
     """A plain-text table: ours, the paper's, relative error; then shifts and checks."""
-    lines = [f"{'experiment':<28}{'ours':>10}{'paper':>10}{'rel err':>10}"]
+    lines = [f"{'experiment':<32}{'ours':>10}{'paper':>10}{'rel err':>10}"]
+    single = res.get("single_reducer")
     for key, label in (("accel_s", "0-100 km/h (s)"), ("nedc_range_km", "NEDC range (km)"),
                        ("udds_range_km", "UDDS range (km)")):
         for name, row in res[key].items():
-            lines.append(f"{label + ', ' + name:<28}{row['ours']:>10.2f}{row['paper']:>10.2f}"
+            lines.append(f"{label + ', ' + name:<32}{row['ours']:>10.2f}{row['paper']:>10.2f}"
                          f"{100 * row['rel_err']:>9.1f}%")
+        if single:  # the paper gives no figures for it
+            lines.append(f"{label + ', single reducer':<32}{single[key]:>10.2f}"
+                         f"{'-':>10}{'-':>10}")
     for c, g in res["economic_gain_over_dynamic_pct"].items():
-        lines.append(f"{c.upper() + ' economic gain (%)':<28}{g['ours']:>10.2f}{g['paper']:>10.2f}"
+        lines.append(f"{c.upper() + ' economic gain (%)':<32}{g['ours']:>10.2f}{g['paper']:>10.2f}"
                      f"{g['ours'] - g['paper']:>8.1f}pp")
     v1 = res["first_upshift_kmh"]
     lines.append(f"NEDC economic shifts: {res['nedc_economic_upshifts']} up, "
                  f"{res['nedc_economic_downshifts']} down (rig: 9, 9); first up-shift at "
                  + (f"{v1:.1f} km/h" if v1 is not None else "none") + " (rig: about 30)")
+    if single:
+        lines.append(f"single reducer: one ratio {single['ratio']:g} (the top gear's, delta "
+                     f"{single['rotating_mass_factor']:g}), the motor's "
+                     f"{single['motor_max_speed_kmh']:.1f} km/h at its maximum speed")
     for key, label in (("regen_schedule", "braking schedule"),
                        ("regen_schedule_blended_car", "braking schedule, regen share")):
         block = res.get(key)
