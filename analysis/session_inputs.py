@@ -26,7 +26,8 @@ class SessionInputs:
     cycle: object | None  # rigval.sims.cycles.Cycle driven once: the repetitions' template
     repetitions: int
     repeated_cycle: object | None  # the cycle driven `repetitions` times: what is simulated
-    schedule: object  # a schedule name or file (rigval.sims.shift_schedule), or a ShiftSchedule
+    schedule: object  # a schedule name or file (rigval.sims.shift_schedule), a ShiftSchedule,
+    # or None: the vehicle's default (general; none for one gear)
     soc0_pct: float  # the simulation's initial SOC
     signal_map: str | None  # the name of the signal map the rig signals were read with
     sources: dict[str, str | None]
@@ -102,7 +103,7 @@ def _schedule(metadata: dict, attached: AttachedFiles):
         return load_schedule(*attached["schedule"]), "attached"
     if metadata.get("schedule"):
         return metadata["schedule"], "metadata"
-    return "general", "default"
+    return None, "default"  # the vehicle's default (sims.shift_schedule.default_schedule)
 
 
 def resolve_inputs(metadata: dict, warnings: list[str], *, attached: AttachedFiles | None = None,
@@ -140,9 +141,12 @@ def simulate_session(inputs: SessionInputs, warnings: list[str]) -> pd.DataFrame
     if inputs.repeated_cycle is None:
         warnings.append("recording metadata names no cycle: --sim auto skipped, no simulation")
         return None
-    if inputs.sources["schedule"] == "default":
-        warnings.append("recording metadata names no schedule: simulating with 'general'")
+    from rigval.sims.shift_schedule import default_schedule
     from rigval.sims.simulate import simulate
+
+    if inputs.sources["schedule"] == "default":
+        warnings.append("recording metadata names no schedule: simulating with "
+                        f"{default_schedule(inputs.vehicle)!r}")
 
     return simulate(inputs.vehicle, inputs.repeated_cycle, inputs.schedule, dt_s=0.01,
                     output_dt_s=0.1, soc0_pct=inputs.soc0_pct).frame

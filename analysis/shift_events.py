@@ -107,7 +107,7 @@ def shift_analysis(
         if col in aligned:
             v = aligned[col].to_numpy(dtype=float)
             ok = np.isfinite(v)
-            at = events[f"{side}_time_s"].to_numpy()
+            at = events[f"{side}_time_s"].to_numpy(dtype=float)  # empty: no shift
             events[f"{side}_speed_kmh"] = np.where(
                 np.isfinite(at), np.interp(at, t[ok], v[ok]) if ok.any() else np.nan, np.nan
             )

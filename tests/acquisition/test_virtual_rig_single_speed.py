@@ -41,3 +41,22 @@ def test_rig_one_gear_session_holds_gear_1_and_reaches_60_kmh(session):
     speed = tables["MCU_Status"]["MotorSpeed"].to_numpy()
     # 60 km/h through 8.193 on 0.97 x 0.3217 m: 60 / 3.6 / 0.31205 x 8.193 x 60 / 2 pi = 4178 rpm
     assert np.max(speed) == pytest.approx(4178.0, rel=0.02)
+
+
+def test_a_one_gear_session_analyses_against_its_simulation(session):
+    """The recording carries its one-gear vehicle: the simulation runs with no schedule,
+    nothing shifts, and the shift criterion is not applicable rather than FAILed."""
+    from rigval.analysis.pipeline import analyze_recording
+    from rigval.analysis.reports.criteria import NOT_APPLICABLE, evaluate, load_criteria
+
+    _, out = session
+    result = analyze_recording(out)
+    report = result.report
+    assert report["sim_source"] == "auto"
+    assert report["not_applicable"] == {"gears": "one gear: nothing shifts"}
+    assert report["signals"]["vehicle_speed_kmh"]["iso18571"]["grade"] in ("good", "excellent")
+    assert report["shifts"]["counts"] == {"rig": {"up": 0, "down": 0},
+                                          "sim": {"up": 0, "down": 0}}
+    statuses = {r.criterion.name: r.status for r in evaluate(report, load_criteria())}
+    assert statuses["gear_agreement"] == NOT_APPLICABLE
+    assert not any("schedule" in w and "general" in w for w in report["warnings"])

@@ -70,7 +70,7 @@ def test_defaults_without_metadata():
     assert got.vehicle.name == load_vehicle().name
     assert "names vehicle \"somebody's car\": not a file" in warnings[0]
     assert (got.cycle, got.repeated_cycle, got.repetitions) == (None, None, 1)
-    assert (got.schedule, got.soc0_pct, got.signal_map) == ("general", 95.0, None)
+    assert (got.schedule, got.soc0_pct, got.signal_map) == (None, 95.0, None)
     assert got.sources == {"vehicle": "default", "cycle": None, "repetitions": "default",
                            "schedule": "default", "soc0_pct": "default", "signal_map": None}
     bare = resolve_inputs({}, [], default_vehicle=False)  # analyze_frames without a vehicle
