@@ -21,6 +21,7 @@ from rigval.testing.references import Reference
 from rigval.testing.signals import Signals, recording_signals
 
 MAX_EVENT_LINES = 8  # shift events listed per failing signal
+HOLD_SLACK_S = 1e-6  # a sample this close after a time counts as at it (float epoch s: ~0.24 us)
 
 
 @dataclass
@@ -146,7 +147,7 @@ def _signal_names(act: Signals, ref: Signals, signals: list[str] | None) -> list
 
 
 def _compare_signal(name: str, act: Signals, ref: Signals, limits: list[Limit]) -> SignalResult:
-    """One signal: both held onto the reference's raster over the span they share, then
+    """One signal: the actual held at the reference's sample times they share, then
     every limit checked."""
     (ta, ya), (tr, yr) = act[name], ref[name]
     origin = ref.origin_s
@@ -165,17 +166,17 @@ def _compare_signal(name: str, act: Signals, ref: Signals, limits: list[Limit]) 
 
 
 def _raster(ta: np.ndarray, tr: np.ndarray) -> np.ndarray:
-    """The reference's median sample spacing over the span both signals cover."""
-    if ta.size == 0 or tr.size < 2:
+    """The reference's sample times inside the span both signals cover."""
+    if ta.size == 0 or tr.size == 0:
         return np.zeros(0)
-    lo, hi = max(ta[0], tr[0]), min(ta[-1], tr[-1])
-    dt = max(float(np.median(np.diff(tr))), 1e-3)
-    return lo + dt * np.arange(int(math.floor((hi - lo) / dt)) + 1) if hi >= lo else np.zeros(0)
+    lo, hi = max(ta[0], tr[0]) - HOLD_SLACK_S, min(ta[-1], tr[-1]) + HOLD_SLACK_S
+    return tr[(tr >= lo) & (tr <= hi)]
 
 
 def _held(t: np.ndarray, y: np.ndarray, grid: np.ndarray) -> np.ndarray:
-    """The last value at or before each grid time (a CAN signal holds between frames)."""
-    return y[np.clip(np.searchsorted(t, grid, side="right") - 1, 0, None)]
+    """The last value at or before each grid time (a CAN signal holds between frames);
+    HOLD_SLACK_S absorbs the rounding of epoch seconds as float."""
+    return y[np.clip(np.searchsorted(t, grid + HOLD_SLACK_S, side="right") - 1, 0, None)]
 
 
 def _no_overlap(result: SignalResult, limit: Limit) -> Failure:
@@ -240,9 +241,13 @@ def _check_count(result: SignalResult, limit: Limit, *_):
 
 
 def _check_shifts(result: SignalResult, limit: Limit, act, ref):
-    """Shift events of both (the value steps up or down, 0 = neutral skipped), matched one
-    to one; each must be matched within the timing tolerance, and the counts equal."""
-    mine, theirs = detect_shifts(*act), detect_shifts(*ref)
+    """Shift events of both (the value steps up or down, 0 = neutral skipped) over the span
+    both cover, matched one to one; each must be matched within the timing tolerance."""
+    if result.time_s.size == 0:
+        return _no_overlap(result, limit)
+    lo, hi = result.time_s[0], result.time_s[-1]
+    mine, theirs = (e[(e["time_s"] >= lo) & (e["time_s"] <= hi)].reset_index(drop=True)
+                    for e in (detect_shifts(*act), detect_shifts(*ref)))
     events = match_shifts(mine, theirs, window_s=max(SHIFT_MATCH_WINDOW_S, limit.timing_s))
     result.shifts = events
     off = events["offset_s"].to_numpy()
