@@ -29,14 +29,20 @@ SHIFT_DURATION_S = 0.6  # TargetGear -> Gear: the clutch handover
 class Tcu:
     """The TCU on a python-can bus; `step(t)` reads what arrived, decides, sends."""
 
-    def __init__(self, bus: can.BusABC, schedule: str | Path, dbc: str | Path = RIG_DBC):
+    def __init__(self, bus: can.BusABC, schedule: str | Path, dbc: str | Path = RIG_DBC,
+                 filters: bool = True):
         self.bus = bus
         self.schedule = load_schedule(schedule)
         self._lines = self.schedule.compiled()  # for rigval's compiled decide_scalar
+        decide_scalar(1, self.schedule.n_gears, 0.0, 0.0, *self._lines)  # compiled now, not
+        # at the first frame: a late first decision would shift the first shift
         db = load_dbc(dbc)
         self.driver = db.get_message_by_name("VCU_Driver")
         self.status = db.get_message_by_name("TCU_Status")
-        bus.set_filters([{"can_id": self.driver.frame_id, "can_mask": 0x7FF, "extended": False}])
+        if filters:  # python-can's recv(0) stops at the first frame they refuse: not on a
+            # network bus, where frames of other IDs arrive in between
+            bus.set_filters([{"can_id": self.driver.frame_id, "can_mask": 0x7FF,
+                              "extended": False}])
         self.gear = self.target = 1
         self.speed_kmh: float | None = None
         self.last_frame_s: float | None = None
@@ -91,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=None, help="stop after this long")
     args = parser.parse_args(argv)
     with can.Bus(interface=args.interface, channel=args.channel, fd=True) as bus:
-        tcu = Tcu(bus, args.schedule)
+        tcu = Tcu(bus, args.schedule, filters=False)
         start = time.monotonic()
         while args.seconds is None or time.monotonic() - start < args.seconds:
             tcu.step(time.monotonic() - start)

@@ -9,6 +9,7 @@ import os
 import queue as queue_module
 import threading
 import time
+from collections import Counter
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
@@ -59,8 +60,9 @@ class Replay:
             self._dut = {b: ReplayBus(channel=ch) for b, ch in self.channels.items()}
         self._sent: dict[str, list[can.Message]] = {b: [] for b in self.buses}
         self._captured: Captured | None = None
+        self._echoes = Echoes()
         self._ran = False
-        self._wall_start: float | None = None  # real time: wall clock of the first frame
+        self.wall_start_s: float | None = None  # real time: time.time() when the first frame was due
         self.frames_sent = 0
 
     @property
@@ -191,6 +193,7 @@ class Replay:
             self.frames_sent += len(batch)
             if self.interface != "virtual":
                 for msg in batch:
+                    self._echoes.sent(bus, msg)
                     player.send(msg)
                 continue
             for queue in player.channel:
@@ -205,29 +208,40 @@ class Replay:
         received, on the replay clock (real time)."""
         for bus, player in self._players.items():
             for msg in _received(player):
+                if self.interface != "virtual" and self._echoes.is_echo(bus, msg):
+                    continue
                 if now_ns is not None:
                     msg.timestamp = now_ns / 1e9
-                elif self._wall_start is not None:
+                elif self.wall_start_s is not None:
                     msg.timestamp = (self.origin_ns + round(self.start_s * 1e9)) / 1e9 + (
-                        msg.timestamp - self._wall_start) * self.speed
+                        msg.timestamp - self.wall_start_s) * self.speed
                 msg.channel = bus
                 self._sent[bus].append(msg)
 
     def _run_real_time(self, step: Step | None, dt_s: float | None) -> None:
         """The paced sender on a thread; this thread steps (if asked) and takes what the
         code under test sends."""
-        router = _Router(self._players)
-        parts = router.parts(self._parts())
-        stats: list = []
-        sender = threading.Thread(target=lambda: stats.append(
-            send_frames(router, parts, speed=self.speed)), name="rigval-replay", daemon=True)
-        self._wall_start = time.time()
+        router = _Router(self._players, self._echoes)
+        parts = router.parts(self._parts(), lambda: setattr(self, "wall_start_s", time.time()))
+        outcome: list = []
+
+        def send() -> None:
+            try:
+                outcome.append(send_frames(router, parts, speed=self.speed))
+            except BaseException as exc:  # re-raised on the test's thread
+                outcome.append(exc)
+
+        sender = threading.Thread(target=send, name="rigval-replay", daemon=True)
         sender.start()
+        while self.wall_start_s is None and sender.is_alive():
+            time.sleep(0.001)
+        if self.wall_start_s is None:
+            self.wall_start_s = time.time()
         tick = dt_s or 0.005
         k = 0
         while sender.is_alive():
             if step is not None:
-                due = self._wall_start + k * tick / self.speed
+                due = self.wall_start_s + k * tick / self.speed
                 wait = due - time.time()
                 if wait > 0:
                     time.sleep(wait)
@@ -236,7 +250,11 @@ class Replay:
             else:
                 sender.join(tick)
             self._drain(None)
-        self.frames_sent = stats[0].sent if stats else 0
+        sender.join()
+        self._drain(None)
+        if isinstance(outcome[0], BaseException):
+            raise outcome[0]
+        self.frames_sent = outcome[0].sent
 
     def _wait_ready(self, ready: Callable[[], bool] | None, timeout_s: float) -> None:
         """Block until the code under test listens (see `run`)."""
@@ -249,8 +267,9 @@ class Replay:
             if ready is None:
                 for bus, player in self._players.items():
                     msg = player.recv(0.01)
-                    if msg is not None:  # its first frame: listening; it is captured too
+                    if msg is not None:  # its first frame: listening; captured at t = start
                         msg.channel = bus
+                        msg.timestamp = (self.origin_ns + round(self.start_s * 1e9)) / 1e9
                         self._sent[bus].append(msg)
                         return
             else:
@@ -277,7 +296,7 @@ class ReplayBus(VirtualBus):
     """The code under test's bus on the in-process virtual channel: python-can's
     `virtual` bus, whose `send` gives each listener a shallow copy of the Message (its
     own deep copy costs ~60 us a frame, most of a lockstep step) and whose `recv(0)`
-    does not wait on a lock when nothing is there."""
+    does not wait on a lock when nothing is there and skips what the filters refuse."""
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         self._check_if_open()
@@ -290,16 +309,19 @@ class ReplayBus(VirtualBus):
             queue.put(out, block=True, timeout=timeout)
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
-        """python-can's, without waiting on the queue's condition when a Message is there
-        or `timeout` is 0 (a lockstep step polls with recv(0))."""
+        """The next queued Message that passes the filters, without waiting on the queue's
+        lock when one is there; else python-can's wait. (python-can's recv(0) returns None
+        as soon as the first queued Message fails the filters, however many pass after.)"""
         self._check_if_open()
-        if self.queue.queue:
+        while self.queue.queue:
             try:
-                return self.queue.get_nowait(), False
+                msg = self.queue.get_nowait()
             except queue_module.Empty:
-                pass
+                break
+            if self._matches_filters(msg):
+                return msg, True
         if timeout == 0:
-            return None, False
+            return None, True
         return super()._recv_internal(timeout)
 
 
@@ -307,17 +329,51 @@ class _Router:
     """A send target for the paced sender: each Message to its bus's player (the sender
     builds Messages with channel = the index into the current part's bus names)."""
 
-    def __init__(self, players: dict[str, can.BusABC]):
+    def __init__(self, players: dict[str, can.BusABC], echoes: "Echoes"):
         self.players = players
+        self.echoes = echoes
         self.names: list[str] = []
 
-    def parts(self, parts: Iterator[RawFrames]) -> Iterator[RawFrames]:
-        for part in parts:
+    def parts(self, parts: Iterator[RawFrames], started: Callable[[], None]
+              ) -> Iterator[RawFrames]:
+        """`parts`, noting each one's bus names; `started()` just before the first goes
+        to the sender, whose clock starts then."""
+        for i, part in enumerate(parts):
             self.names = part.bus_names
+            if i == 0:
+                started()
             yield part
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
-        self.players[self.names[msg.channel]].send(msg)
+        bus = self.names[msg.channel]
+        self.echoes.sent(bus, msg)
+        self.players[bus].send(msg)
+
+
+class Echoes:
+    """The frames the player sent on a network interface (udp_multicast, socketcan), which
+    come back to its own socket: each is dropped once from what the code under test sent."""
+
+    def __init__(self):
+        self._pending: Counter = Counter()
+        self._lock = threading.Lock()
+
+    @staticmethod
+    def _key(bus: str, msg: can.Message) -> tuple:
+        return bus, msg.arbitration_id, msg.is_extended_id, bytes(msg.data)
+
+    def sent(self, bus: str, msg: can.Message) -> None:
+        with self._lock:
+            self._pending[self._key(bus, msg)] += 1
+
+    def is_echo(self, bus: str, msg: can.Message) -> bool:
+        key = self._key(bus, msg)
+        with self._lock:
+            if self._pending[key] > 0:
+                self._pending[key] -= 1
+                return True
+            del self._pending[key]
+        return False
 
 
 def _chosen_buses(session: SessionFiles, buses: Sequence[str] | None) -> list[str]:

@@ -1,7 +1,7 @@
 """The layers of docs/architecture.md, checked on the source: every import points down.
 
 base -> sims | acquisition -> analysis -> analysis.reports -> analysis.batch_summary ->
-analysis.batch -> cli. acquisition and sims do not
+analysis.batch | testing -> cli. acquisition and sims do not
 import each other, except the virtual rig (acquisition.virtual_rig), which drives the simulator
 as its plant. No module imports another's private (underscore) names.
 """
@@ -18,7 +18,7 @@ PACKAGE_DIRS = {"rigval": "rigval", "acquisition": "rigval.acquisition",
 # Layer of each package prefix; the longest matching prefix wins.
 LAYERS = {"rigval": 0, "rigval.base": 0, "rigval.sims": 1, "rigval.acquisition": 1,
           "rigval.analysis": 2, "rigval.analysis.reports": 3, "rigval.analysis.batch": 3.5,
-          "rigval.analysis.batch_summary": 3.4, "rigval.cli": 4}
+          "rigval.analysis.batch_summary": 3.4, "rigval.testing": 3.5, "rigval.cli": 4}
 # The one sideways edge, documented in docs/architecture.md.
 ALLOWED_SIDEWAYS = {("rigval.acquisition.virtual_rig", "rigval.sims")}
 
