@@ -28,14 +28,22 @@ class Limit:
 
     def text(self) -> str:
         """The limit as a person reads it."""
-        if self.metric in ("max_abs_error", "count"):
-            rel = f" + {self.rel:g} x |reference|" if self.rel else ""
-            return f"|actual - reference| <= {self.abs:g}{rel}"
-        if self.metric == "rmse":
-            return f"rmse <= {self.max:g}"
-        if self.metric == "iso18571":
-            return f"ISO 18571 {'grade' if isinstance(self.min, str) else 'rating'} >= {self.min}"
-        return f"every shift matched within {self.timing_s:g} s, counts equal"
+        return _LIMIT_TEXT[self.metric](self)
+
+
+def _tolerance_text(limit: Limit) -> str:
+    rel = f" + {limit.rel:g} x |reference|" if limit.rel else ""
+    return f"|actual - reference| <= {limit.abs:g}{rel}"
+
+
+_LIMIT_TEXT = {
+    "max_abs_error": _tolerance_text,
+    "count": _tolerance_text,
+    "rmse": lambda limit: f"rmse <= {limit.max:g}",
+    "iso18571": lambda limit: (f"ISO 18571 {'grade' if isinstance(limit.min, str) else 'rating'}"
+                               f" >= {limit.min}"),
+    "shifts": lambda limit: f"every shift matched within {limit.timing_s:g} s, counts equal",
+}
 
 
 def _number(value, where: str) -> float:
