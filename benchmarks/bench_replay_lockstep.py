@@ -57,18 +57,18 @@ def _late_ms(receive, start_wall: float, frames_t_s: np.ndarray) -> np.ndarray:
 
 def _realtime() -> tuple[float, float]:
     """p99 lateness (ms) of frames paced at speed 1: through Replay, and today's
-    send_frames onto a virtual bus (virtual stamps each Message as it is sent)."""
+    `rigval replay` path (send_frames of a ReplaySource, read as it is sent) onto a virtual
+    bus; virtual stamps each Message as it is sent."""
     import can
 
-    from rigval.acquisition.replay import send_frames
-    from rigval.acquisition.session_files import open_session
+    from rigval.acquisition.replay import ReplaySource, send_frames
     from rigval.testing import Replay
-    from rigval.testing.signals import session_frames
 
-    frames = session_frames(open_session(RECORDING))
-    t = (frames.timestamp_ns - frames.timestamp_ns[0]) / 1e9
-    window = frames.take(t <= REALTIME_S)
-    t_s = t[t <= REALTIME_S]
+    source = ReplaySource(RECORDING)
+    t0_ns = source.first().timestamp_ns[0]
+    end_ns = t0_ns + round(REALTIME_S * 1e9)
+    t_s = np.concatenate([(p.timestamp_ns[p.timestamp_ns <= end_ns] - t0_ns) / 1e9
+                          for p in _window(source, end_ns)])
     with tempfile.TemporaryDirectory() as tmp:
         replay = Replay(RECORDING, out_dir=tmp, end_s=REALTIME_S)
         dut = replay.bus
@@ -78,14 +78,28 @@ def _realtime() -> tuple[float, float]:
     tx = can.Bus(interface="virtual", channel="bench-replay-today")
     rx = can.Bus(interface="virtual", channel="bench-replay-today")
     start = []
-    sender = threading.Thread(target=lambda: (start.append(time.time()),
-                                              send_frames(tx, window)))
+
+    def parts():
+        for i, part in enumerate(_window(source, end_ns)):
+            if i == 0:
+                start.append(time.time())
+            yield part
+
+    sender = threading.Thread(target=lambda: send_frames(tx, parts()))
     sender.start()
     sender.join()
     today = _late_ms(list(iter(lambda: rx.recv(0), None)), start[0], t_s)
     tx.shutdown()
     rx.shutdown()
     return float(np.percentile(ours, 99)), float(np.percentile(today, 99))
+
+
+def _window(source, end_ns: int):
+    """The source's parts up to `end_ns`."""
+    for part in source:
+        if part.timestamp_ns[0] > end_ns:
+            return
+        yield part.take(part.timestamp_ns <= end_ns)
 
 
 def run() -> dict:

@@ -14,6 +14,12 @@ from rigval.testing.signals import session_frames
 
 RECORDINGS = Path(__file__).resolve().parents[2] / "recordings"
 ROTATED = RECORDINGS / "ece3-pt-dyno"  # one session, four segments, buses pt and dyno
+ECHO_DBC = """VERSION ""
+BS_:
+BU_: DUT
+BO_ 1963 DUT_Step: 1 DUT
+ SG_ StepNo : 0|8@1+ (1,0) [0|255] "" Vector__XXX
+"""
 
 
 def test_a_session_of_two_buses_gives_a_bus_each(tmp_path):
@@ -40,6 +46,10 @@ def test_a_session_of_two_buses_gives_a_bus_each(tmp_path):
     assert np.allclose(np.diff(steps), 0.01)
     captured = replay.captured()
     assert captured.frames.bus_names == ["dyno"] and len(captured) == len(steps)
+    # decoded with a DBC given for it (the session's has no message 0x7AB)
+    t_s, step_no = captured.signals(dbc=ECHO_DBC)["StepNo"]
+    assert step_no.tolist() == [k % 256 for k in range(1, len(steps) + 1)]
+    assert np.allclose(t_s - captured.origin_s, steps)
     replay.close()
 
 
