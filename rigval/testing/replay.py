@@ -50,7 +50,8 @@ class Replay:
         self.out_dir = Path(out_dir)
         self.origin_ns = _first_frame_ns(self.session, self.buses)
         # the player's side: sends the recorded frames, receives what the code under test sends
-        self._players = {b: open_send_bus(interface, ch, fd=True) for b, ch in self.channels.items()}
+        self._players = {b: open_send_bus(interface, ch, fd=True)
+                         for b, ch in self.channels.items()}
         # the code under test's side, open before anything is sent: nothing is lost at the start
         self._dut: dict[str, can.BusABC] = {}
         if interface == "virtual":
@@ -59,7 +60,7 @@ class Replay:
         self._captured: Captured | None = None
         self._echoes = Echoes()
         self._ran = False
-        self.wall_start_s: float | None = None  # real time: time.time() when the first frame was due
+        self.wall_start_s: float | None = None  # real time: time.time() of the first frame
         self.frames_sent = 0
 
     @property
