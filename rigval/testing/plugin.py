@@ -7,7 +7,6 @@ import pytest
 
 from rigval.testing import context
 from rigval.testing.references import REFERENCES_DIR, Reference
-from rigval.testing.replay import Replay
 
 UPDATE_OPTION = "--rigval-update-refs"
 _UPDATED = pytest.StashKey[list]()
@@ -26,7 +25,7 @@ def pytest_configure(config: pytest.Config) -> None:
 
 @pytest.fixture(autouse=True)
 def _rigval_test_context(request: pytest.FixtureRequest):
-    """Tell rigval.testing.compare where this test's report goes (asked for lazily)."""
+    """Tell rigval.testing.compare() where this test's report goes (asked for lazily)."""
     token = context.CURRENT.set(context.TestContext(
         tmp_dir=lambda: request.getfixturevalue("tmp_path"),
         record_property=lambda name, value: request.getfixturevalue("record_property")(
@@ -39,11 +38,13 @@ def _rigval_test_context(request: pytest.FixtureRequest):
 def rig_replay(request: pytest.FixtureRequest, tmp_path: Path):
     """`rig_replay(path_or_session, *, speed=1.0, lockstep=False, buses=None, start_s=0,
     end_s=None) -> Replay` on a channel private to this test; closed after it."""
-    replays: list[Replay] = []
+    replays: list = []
 
     def open_replay(path_or_session, *, speed: float = 1.0, lockstep: bool = False,
                     buses=None, start_s: float = 0.0, end_s: float | None = None,
-                    **options) -> Replay:
+                    **options):
+        from rigval.testing.replay import Replay
+
         out = tmp_path / (f"replay-{len(replays) + 1}" if replays else "replay")
         out.mkdir(exist_ok=True)
         replay = Replay(path_or_session, out_dir=out, speed=speed, lockstep=lockstep,

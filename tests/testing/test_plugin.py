@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import rigval.testing  # noqa: F401 - imported before pytester snapshots sys.modules
+import rigval.testing.comparison  # noqa: F401 - loaded before pytester snapshots sys.modules
+import rigval.testing.replay  # noqa: F401
 from rigval.acquisition.session_files import open_session
 from rigval.testing.signals import session_frames
 
