@@ -9,12 +9,11 @@ from mcap.reader import make_reader
 
 from rigval.acquisition.dbc import load_dbc_text, load_dbc_texts
 from rigval.acquisition.dbc.lenient import lenient_dbc_text
-from rigval.acquisition.interchange.export_frames import write_frames
 from rigval.acquisition.raw_frames import RawFrames
 from rigval.acquisition.recording_reader import read_bus_dbcs
 from rigval.analysis.decode import decode_recording
 from rigval.base.errors import RigvalError
-from rigval.cli.main import main
+from tests.acquisition.lenient_dbc_import import import_strict_then_lenient
 
 # What CANdb++ writes: a pseudo-message holding the independent signals, a value table on it,
 # and value tables / float types left behind on ids with no message.
@@ -91,16 +90,7 @@ def test_import_no_strict_warns_once_decodes_and_keeps_the_dbc_text(tmp_path, ca
     frames = RawFrames(1_767_261_600_000_000_000 + np.arange(n, dtype=np.int64) * 10_000_000,
                        np.full(n, 256, np.uint32), np.zeros(n, np.uint8), lengths.copy(), lengths,
                        data, np.zeros(n, np.uint16), ["can0"], None)
-    log = tmp_path / "trace.log"
-    write_frames(log, frames, "log")
-    dbc = tmp_path / "editor.dbc"
-    dbc.write_text(EDITOR_DBC)
-    out = tmp_path / "x.mcap"
-    assert main(["import", str(log), "--dbc", str(dbc), "-o", str(out)]) == 2
-    assert "--no-strict" in capsys.readouterr().err
-    assert not out.exists()
-    assert main(["import", str(log), "--dbc", str(dbc), "--no-strict", "-o", str(out)]) == 0
-    err = capsys.readouterr().err
+    out, err = import_strict_then_lenient(tmp_path, capsys, frames, EDITOR_DBC)
     assert err.count("--no-strict dropped") == 1 and "VECTOR__INDEPENDENT_SIG_MSG" in err
     motor = decode_recording(out)["Motor"]
     assert motor["Speed"].tolist() == (np.arange(n) * 0.5).tolist()

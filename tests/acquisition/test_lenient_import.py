@@ -27,6 +27,7 @@ from rigval.analysis.decode import decode_recording
 from rigval.analysis.pipeline import read_rig_signals
 from rigval.base.errors import RigvalError
 from rigval.cli.main import main
+from tests.acquisition.lenient_dbc_import import import_strict_then_lenient
 
 START_NS = 1_767_261_600_000_000_000
 
@@ -119,14 +120,7 @@ def test_strict_error_names_no_strict_and_lenient_decodes_like_cantools():
 def test_lenient_dbc_decodes_later_from_the_recording_without_flags(tmp_path, capsys):
     frames = _frames([(1, bytes(range(8 * k, 8 * k + 8))) for k in range(20)]
                      + [(2, bytes(range(12)))])
-    log = tmp_path / "trace.log"
-    write_frames(log, frames, "log")
-    dbc = tmp_path / "lenient.dbc"
-    dbc.write_text(LENIENT_DBC)
-    out = tmp_path / "x.mcap"
-    assert main(["import", str(log), "--dbc", str(dbc), "-o", str(out)]) == 2
-    assert "--no-strict" in capsys.readouterr().err
-    assert main(["import", str(log), "--dbc", str(dbc), "--no-strict", "-o", str(out)]) == 0
+    out, _ = import_strict_then_lenient(tmp_path, capsys, frames, LENIENT_DBC)
     assert read_bus_config(out)["can0"]["dbc_strict"] == "false"
     db = read_bus_dbcs(out)["can0"]  # loaded as it was at import: no flag needed
     assert [s.name for s in db.get_message_by_name("X").signals] == ["P", "Q", "B", "C", "R"]
