@@ -7,6 +7,7 @@ SIGKILL loses at most that much), and the file stays readable after a write erro
 
 import contextlib
 import os
+import stat
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
@@ -110,7 +111,8 @@ class RecordingWriter:
 
     def _holds_a_chunk(self) -> bool:
         """After a write error: whether the file holds a whole chunk (`rigval recover` reads
-        it); a file of this writer's own that holds none is removed."""
+        it); a regular file of this writer's own that holds none is removed (never a device
+        such as /dev/full, nor a stream the caller opened)."""
         writer = getattr(self, "_w", None)
         end = writer.first_chunk_end if writer is not None else None
         if not self._owns_path:
@@ -118,7 +120,8 @@ class RecordingWriter:
         with contextlib.suppress(OSError):
             self._file.close()
         try:
-            if end is not None and self.path.stat().st_size >= end:
+            info = self.path.stat()
+            if not stat.S_ISREG(info.st_mode) or (end is not None and info.st_size >= end):
                 return True
             self.path.unlink()
         except OSError:

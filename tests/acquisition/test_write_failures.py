@@ -1,6 +1,8 @@
 """A recording whose write fails before its first whole chunk leaves no file (nothing in it
 could be recovered), and the one-line error says so."""
 
+import os
+import stat
 import sys
 from pathlib import Path
 
@@ -49,3 +51,11 @@ def test_a_stream_the_caller_opened_is_left_to_the_caller(tmp_path):
     with pytest.raises(RigvalError, match=r"failed: No space left on device$"):
         RecordingWriter(stream)
     assert target.exists()  # the caller's file: not removed
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="no /dev/full")
+def test_a_device_that_refuses_the_write_is_never_removed():
+    refused = r"^write to /dev/full failed: No space left on device$"
+    with pytest.raises(RigvalError, match=refused), RecordingWriter("/dev/full") as writer:
+        writer.add_bus("can0")
+    assert stat.S_ISCHR(os.stat("/dev/full").st_mode)

@@ -16,4 +16,4 @@ def test_analyze_writes_reports_and_exit_code_follows_criteria(nedc_economic_ana
     cases = ET.parse(junit).getroot().iter("testcase")
     [case] = [c for c in cases if c.get("name") == "impossible_rmsse"]
     assert case.find("failure") is not None
-    assert "verdict: FAIL (impossible_rmsse)" in nedc_economic_analysed["printed"]
+    assert "verdict: FAIL: 1 criterion judged (impossible_rmsse)" in nedc_economic_analysed["printed"]
