@@ -10,9 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-from scipy.signal import correlate
 
-from rigval.analysis.lagged_sums import lagged_centred_sums
+from rigval.analysis.lagged_sums import cross_sums, lagged_centred_sums
 from rigval.base.signals import BY_NAME
 
 RASTER_DT_S = 0.1  # common raster, 10 Hz (the J2951 rate)
@@ -65,7 +64,7 @@ def _normalized_xcorr(ref: np.ndarray, window: np.ndarray) -> np.ndarray:
     m = window.size
     w = window - window.mean()
     w_norm = np.sqrt(np.sum(w * w))
-    num = correlate(ref, w, mode="valid", method="fft")
+    num = cross_sums(ref, w)[m - 1 : ref.size]  # the "valid" lags: window inside ref
     c1 = np.concatenate(([0.0], np.cumsum(ref)))
     c2 = np.concatenate(([0.0], np.cumsum(ref * ref)))
     s1 = c1[m:] - c1[:-m]

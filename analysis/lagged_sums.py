@@ -6,7 +6,30 @@ cumulative sums give the rest, instead of one pass over the overlap per lag.
 """
 
 import numpy as np
-from scipy.signal import correlate
+
+
+def _fft_size(n: int) -> int:
+    """Smallest 2^i 3^j 5^k >= n: scipy.fft.next_fast_len(n, real=True)."""
+    best = 1 << max(n - 1, 0).bit_length()
+    f5 = 1
+    while f5 < best:
+        f35 = f5
+        while f35 < best:
+            f = f35 << max(-(-n // f35) - 1, 0).bit_length()  # times the power of 2 reaching n
+            best = min(best, f)
+            f35 *= 3
+        f5 *= 5
+    return best
+
+
+def cross_sums(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """sum_i a[i + k] b[i] for k = -(len(b) - 1) .. len(a) - 1: scipy.signal.correlate(a, b,
+    "full", method="fft") bit for bit (same FFT size), without importing scipy.signal (~1 s)."""
+    if a.size == 1 or b.size == 1:
+        return a * b[::-1]  # as scipy: no transform along a length-1 axis
+    n = a.size + b.size - 1
+    size = _fft_size(n)
+    return np.fft.irfft(np.fft.rfft(a, size) * np.fft.rfft(b[::-1], size), size)[:n]
 
 
 def lagged_centred_sums(
@@ -29,6 +52,6 @@ def lagged_centred_sums(
     cb2 = np.concatenate(([0.0], np.cumsum(b * b)))
     sa, saa = ca[a_lo + m] - ca[a_lo], ca2[a_lo + m] - ca2[a_lo]
     sb, sbb = cb[b_lo + m] - cb[b_lo], cb2[b_lo + m] - cb2[b_lo]
-    sab = correlate(a, b, mode="full", method="fft")[b.size - 1 + lags]  # sum a[i+lag] b[i]
+    sab = cross_sums(a, b)[b.size - 1 + lags]  # sum a[i+lag] b[i]
     return (sab - sa * sb / m, np.maximum(saa - sa * sa / m, 0.0),
             np.maximum(sbb - sb * sb / m, 0.0), m)

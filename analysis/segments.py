@@ -10,7 +10,6 @@ tile the session: a pause between two belongs to the earlier one.
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import find_peaks
 
 from rigval.analysis.lagged_sums import lagged_centred_sums
 
@@ -76,6 +75,24 @@ def _first_motion(speed_kmh: np.ndarray) -> int | None:
     return int(moving[0]) if moving.size else None
 
 
+def _find_peaks(x: np.ndarray, height: float, distance: int) -> np.ndarray:
+    """scipy.signal.find_peaks(x, height=, distance=)[0] (a plateau peaks at its middle; higher
+    peaks evict those closer than `distance`), without importing scipy.signal (~1 s)."""
+    starts = np.flatnonzero(np.r_[True, x[1:] != x[:-1]])  # runs of equal values
+    ends = np.r_[starts[1:] - 1, x.size - 1]
+    v = x[starts]
+    inner = np.arange(1, v.size - 1)
+    top = inner[(v[inner - 1] < v[inner]) & (v[inner + 1] < v[inner])]
+    peaks = (starts[top] + ends[top]) // 2
+    peaks = peaks[x[peaks] >= height]
+    keep = np.ones(peaks.size, bool)
+    for j in np.argsort(x[peaks])[::-1]:  # a loop over the peaks above `height`, highest first
+        if keep[j]:
+            keep[np.abs(peaks - peaks[j]) < distance] = False
+            keep[j] = True
+    return peaks[keep]
+
+
 def _repetition_starts(target: np.ndarray, template: np.ndarray) -> tuple[list[int], list[bool]]:
     """Cycle-start sample of each repetition (may be < 0) and whether it matched in full."""
     n, m = target.size, template.size
@@ -86,7 +103,7 @@ def _repetition_starts(target: np.ndarray, template: np.ndarray) -> tuple[list[i
         with np.errstate(invalid="ignore", divide="ignore"):
             r = np.nan_to_num(cov / np.sqrt(var_x * var_t), nan=-1.0)
         # pad so a best match at either end of the lags is a peak too
-        peaks, _ = find_peaks(np.r_[-1.0, r, -1.0], height=MATCH_R, distance=max(1, int(0.95 * m)))
+        peaks = _find_peaks(np.r_[-1.0, r, -1.0], MATCH_R, max(1, int(0.95 * m)))
         starts = [int(p) - 1 for p in peaks]
     full = [True] * len(starts)
     lead = _first_motion(template) or 0

@@ -11,7 +11,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
 
 from rigval.base.constants import KMH_PER_MPS, RPM_PER_RAD_S
 from rigval.base.errors import RigvalError
@@ -86,6 +85,8 @@ def first_sign_change(f, lo: float, hi: float, step: float = SCAN_STEP_KMH,
         return float(f(np.array([z]))[0])
 
     if f1(b) < -tol:
+        from scipy.optimize import brentq  # here: scipy.optimize takes ~1 s to import
+
         return float(brentq(f1, a, b, xtol=1e-9))
     for _ in range(60):
         m = 0.5 * (a + b)

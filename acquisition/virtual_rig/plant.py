@@ -14,7 +14,6 @@ from functools import cached_property
 
 import numpy as np
 import pandas as pd
-from scipy.signal import lfilter
 
 from rigval.acquisition.virtual_rig.config import RigConfig
 from rigval.base.constants import RPM_PER_RAD_S
@@ -299,6 +298,8 @@ class _FirstOrder:
         self.state = np.zeros(1)
 
     def __call__(self, loss_w: np.ndarray) -> np.ndarray:
+        from scipy.signal import lfilter  # here: scipy.signal takes ~1 s to import
+
         rise, self.state = lfilter(self.b, self.a, loss_w, zi=self.state)
         return rise
 

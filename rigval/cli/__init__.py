@@ -1,5 +1,33 @@
 """The `rigval` command line: one module per subcommand, found by name in this package."""
 
+import importlib
+import sys
+
+
+def _defer_asammdf() -> None:
+    """Import python-can without asammdf, which its MF4 module loads at start (with sympy,
+    ~2 s); asammdf comes in when an MF4 reader or writer is first made."""
+    if "can" in sys.modules or "asammdf" in sys.modules:
+        return
+    sys.modules["asammdf"] = None  # `import asammdf` fails: can.io.mf4 sets asammdf = None
+    try:
+        import can.io.mf4 as mf4
+    finally:
+        del sys.modules["asammdf"]
+
+    def with_asammdf(init):
+        def __init__(self, *args, **kwargs):
+            if mf4.asammdf is None:
+                importlib.reload(mf4)  # same module dict: these classes see asammdf now
+            init(self, *args, **kwargs)
+        return __init__
+
+    for cls in (mf4.MF4Reader, mf4.MF4Writer):
+        cls.__init__ = with_asammdf(cls.__init__)
+
+
+_defer_asammdf()
+
 
 def add_signal_map_option(parser) -> None:
     """`--signal-map FILE.toml`, shared by the subcommands that decode or attach signals."""
