@@ -30,7 +30,9 @@ def rgb(key: str) -> tuple[float, float, float]:
 def png_bytes(fig) -> bytes:
     """A matplotlib figure rendered as PNG bytes (for data: URIs)."""
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=_DPI)  # constrained layout already fits the labels
+    # constrained layout already fits the labels; zlib level 1: the same pixels, encoded in
+    # a fifth of level 6's time, the PNG ~12 % larger
+    fig.savefig(buf, format="png", dpi=_DPI, pil_kwargs={"compress_level": 1})
     return buf.getvalue()
 
 

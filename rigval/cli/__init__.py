@@ -16,11 +16,11 @@ def _defer_asammdf() -> None:
         del sys.modules["asammdf"]
 
     def with_asammdf(init):
-        def __init__(self, *args, **kwargs):
+        def init_with_asammdf(self, *args, **kwargs):
             if mf4.asammdf is None:
                 importlib.reload(mf4)  # same module dict: these classes see asammdf now
             init(self, *args, **kwargs)
-        return __init__
+        return init_with_asammdf
 
     for cls in (mf4.MF4Reader, mf4.MF4Writer):
         cls.__init__ = with_asammdf(cls.__init__)

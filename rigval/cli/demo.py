@@ -1,5 +1,7 @@
 """`rigval demo`: the whole pipeline on the virtual rig, offline, in about a minute."""
 
+from contextlib import contextmanager
+
 NAME = "demo"
 HELP = "first run: virtual rig + logger (in-process bus), simulation, analysis and reports"
 ORDER = 10
@@ -50,15 +52,16 @@ def run(args) -> int:
     recording = out / f"rig-{cycle}-{schedule}.mcap"
     _say(1, f"virtual rig -> logger on python-can's in-process 'virtual' bus: {cycle}, "
          f"{schedule} schedule, {run_.traffic.duration_s:.0f} s of rig time at x{args.speed:g}")
-    files, sent, received = log_rig_run(run_, recording, f"rigval-demo-{os.getpid()}",
-                                        args.speed)
+    with _simulating(run_) as sim:  # in a second process while the rig is logged
+        files, sent, received = log_rig_run(run_, recording, f"rigval-demo-{os.getpid()}",
+                                            args.speed)
     lines = [f"recorded {received} frames ({run_.traffic.stats['error_frames']} error frames; "
              f"the rig dropped {run_.traffic.stats['lost_frames']} as lost on the bus) in "
              f"{time.monotonic() - started:.1f} s"]
     outputs = [("recording", files[0], f"rigval info {files[0]}  |  rigval view {files[0]}  "
                 "|  Foxglove: open the file and plot the decoded signals, e.g. "
                 "/can/rig/MCU_Status.MotorSpeed")]
-    outputs += _analyse(files[0], out, run_, lines)
+    outputs += _analyse(files[0], out, run_, sim.result(), lines)
     total = time.monotonic() - started
     print(f"\nrigval demo: {cycle} on the virtual rig, {schedule} schedule - done in "
           f"{total:.0f} s")
@@ -70,31 +73,45 @@ def run(args) -> int:
     return 0
 
 
-def _analyse(recording, out, run_, lines: list[str]) -> list[tuple]:
-    """Simulation, analysis and reports, as far as those parts are installed."""
+def _simulate(vehicle, cycle, schedule, soc0_pct: float):
+    """The simulator on the rig run's own vehicle, cycle, schedule and initial SOC."""
     from rigval.sims.simulate import simulate
+
+    return simulate(vehicle, cycle, schedule, dt_s=0.01, output_dt_s=0.1, soc0_pct=soc0_pct)
+
+
+@contextmanager
+def _simulating(run_):
+    """A future of the run's simulation, computed in a forked process (which inherits the
+    imports) so that it overlaps the rig's logging; where no fork exists, computed here."""
+    import multiprocessing
+    from concurrent.futures import Future, ProcessPoolExecutor
+
+    plant = run_.plant
+    inputs = (plant.vehicle, plant.cycle, plant.schedule, run_.config.soc0_pct)
+    if "fork" not in multiprocessing.get_all_start_methods():
+        done: Future = Future()
+        done.set_result(_simulate(*inputs))
+        yield done
+        return
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork")) as pool:
+        yield pool.submit(_simulate, *inputs)
+
+
+def _analyse(recording, out, run_, sim, lines: list[str]) -> list[tuple]:
+    """Simulation output, analysis and reports."""
+    from rigval.analysis.pipeline import analyze_recording, write_aligned
+    from rigval.analysis.reports import write_reports
 
     plant = run_.plant
     _say(2, f"simulator: {plant.cycle.name}, {plant.schedule.name} schedule, "
          f"{plant.vehicle.name}")
-    sim = simulate(plant.vehicle, plant.cycle, plant.schedule, dt_s=0.01, output_dt_s=0.1,
-                   soc0_pct=run_.config.soc0_pct)
     sim_path = out / "sim.parquet"
     sim.frame.to_parquet(sim_path, index=False)
     outputs = [("simulation", sim_path, "pandas.read_parquet(...)")]
-    try:
-        from rigval.analysis.pipeline import analyze_recording, write_aligned, write_outputs
-    except ImportError:
-        lines.append("analysis not installed: stopping after the simulation")
-        return outputs
     _say(3, "analysis: alignment, SOC and range, metrics, ISO/TS 18571, shifts")
     result = analyze_recording(recording, sim=sim.frame)
     lines.extend(_findings(result.report, sim.summary))
-    try:
-        from rigval.analysis.reports import write_reports
-    except ImportError:
-        lines.append("reports not installed: report.json only")
-        return outputs + [("report", p, "any text editor") for p in write_outputs(result, out)]
     _say(4, "reports: report.html, report.md, report.json, report.rrd, junit.xml")
     outcome = write_reports(result, out, junit_path=out / "junit.xml")
     failed = [r for r in outcome.results if getattr(r, "status", "") == "FAIL"]
