@@ -4,7 +4,7 @@
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from scipy.ndimage import maximum_filter1d, minimum_filter1d
+from numpy.lib.stride_tricks import sliding_window_view
 
 from rigval.base.constants import KMH_PER_MPS
 
@@ -133,8 +133,11 @@ def speed_tolerance_violations(
     grid, target, driven = _resample_10hz(time_s, target_kmh, driven_kmh)
     dt = 1.0 / J2951_RATE_HZ
     size = 2 * int(round(window_s / dt)) + 1
-    upper = maximum_filter1d(target, size=size, mode="nearest") + tolerance_kmh
-    lower = minimum_filter1d(target, size=size, mode="nearest") - tolerance_kmh
+    # the target within +- window_s, the ends held (scipy.ndimage's min/max filters, "nearest",
+    # exactly, without importing scipy.ndimage)
+    window = sliding_window_view(np.pad(target, size // 2, mode="edge"), size)
+    upper = window.max(axis=1) + tolerance_kmh
+    lower = window.min(axis=1) - tolerance_kmh
     excess = np.where(driven > upper, driven - upper, np.where(driven < lower, lower - driven, 0))
     side = np.where(driven > upper, 1, np.where(driven < lower, -1, 0))
     # runs of equal nonzero side
