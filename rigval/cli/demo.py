@@ -1,7 +1,5 @@
 """`rigval demo`: the whole pipeline on the virtual rig, offline, in about a minute."""
 
-from contextlib import contextmanager
-
 NAME = "demo"
 HELP = "first run: virtual rig + logger (in-process bus), simulation, analysis and reports"
 ORDER = 10
@@ -35,6 +33,7 @@ def run(args) -> int:
     from pathlib import Path
 
     from rigval.acquisition.virtual_rig import RigConfig, build_run
+    from rigval.acquisition.virtual_rig.live import log_rig_run
     from rigval.base.errors import RigvalError
 
     if not args.speed > 0:
@@ -51,18 +50,15 @@ def run(args) -> int:
     recording = out / f"rig-{cycle}-{schedule}.mcap"
     _say(1, f"virtual rig -> logger on python-can's in-process 'virtual' bus: {cycle}, "
          f"{schedule} schedule, {run_.traffic.duration_s:.0f} s of rig time at x{args.speed:g}")
-    with _logging(run_, recording, f"rigval-demo-{os.getpid()}", args.speed) as logged:
-        plant = run_.plant  # meanwhile, here: the simulation and the analysis' imports
-        sim = _simulate(plant.vehicle, plant.cycle, plant.schedule, run_.config.soc0_pct)
-        _import_analysis()
-    files, sent, received = logged.result()
+    files, sent, received = log_rig_run(run_, recording, f"rigval-demo-{os.getpid()}",
+                                        args.speed)
     lines = [f"recorded {received} frames ({run_.traffic.stats['error_frames']} error frames; "
              f"the rig dropped {run_.traffic.stats['lost_frames']} as lost on the bus) in "
              f"{time.monotonic() - started:.1f} s"]
     outputs = [("recording", files[0], f"rigval info {files[0]}  |  rigval view {files[0]}  "
                 "|  Foxglove: open the file and plot the decoded signals, e.g. "
                 "/can/rig/MCU_Status.MotorSpeed")]
-    outputs += _analyse(files[0], out, run_, sim, lines)
+    outputs += _analyse(files[0], out, run_, lines)
     total = time.monotonic() - started
     print(f"\nrigval demo: {cycle} on the virtual rig, {schedule} schedule - done in "
           f"{total:.0f} s")
@@ -74,62 +70,17 @@ def run(args) -> int:
     return 0
 
 
-def _simulate(vehicle, cycle, schedule, soc0_pct: float):
-    """The simulator on the rig run's own vehicle, cycle, schedule and initial SOC."""
-    from rigval.sims.simulate import simulate
-
-    return simulate(vehicle, cycle, schedule, dt_s=0.01, output_dt_s=0.1, soc0_pct=soc0_pct)
-
-
-_RUN = None  # the rig run a forked logger sends: inherited, not pickled
-
-
-def _log(recording, channel: str, speed: float):
-    """log_rig_run of _RUN (in the forked process)."""
-    from rigval.acquisition.virtual_rig.live import log_rig_run
-
-    return log_rig_run(_RUN, recording, channel, speed)
-
-
-@contextmanager
-def _logging(run_, recording, channel: str, speed: float):
-    """A future of the rig run logged live into `recording`, in a forked process (which
-    inherits the imports and the run) so that the caller's work overlaps it; where no fork
-    exists, logged here first."""
-    import multiprocessing
-    from concurrent.futures import Future, ProcessPoolExecutor
-
-    global _RUN
-    _RUN = run_
-    try:
-        if "fork" not in multiprocessing.get_all_start_methods():
-            done: Future = Future()
-            done.set_result(_log(recording, channel, speed))
-            yield done
-            return
-        with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork")) as pool:
-            yield pool.submit(_log, recording, channel, speed)
-    finally:
-        _RUN = None
-
-
-def _import_analysis() -> None:
-    """Import the analysis and the reports' libraries (matplotlib, Rerun): ~2 s, overlapped."""
-    import matplotlib.figure  # noqa: F401
-
-    import rigval.analysis.pipeline  # noqa: F401
-    import rigval.analysis.reports.html_report  # noqa: F401
-    import rigval.analysis.reports.rrd_report  # noqa: F401
-
-
-def _analyse(recording, out, run_, sim, lines: list[str]) -> list[tuple]:
-    """Simulation output, analysis and reports."""
+def _analyse(recording, out, run_, lines: list[str]) -> list[tuple]:
+    """Simulation, analysis and reports."""
     from rigval.analysis.pipeline import analyze_recording, write_aligned
     from rigval.analysis.reports import write_reports
+    from rigval.sims.simulate import simulate
 
     plant = run_.plant
     _say(2, f"simulator: {plant.cycle.name}, {plant.schedule.name} schedule, "
          f"{plant.vehicle.name}")
+    sim = simulate(plant.vehicle, plant.cycle, plant.schedule, dt_s=0.01, output_dt_s=0.1,
+                   soc0_pct=run_.config.soc0_pct)
     sim_path = out / "sim.parquet"
     sim.frame.to_parquet(sim_path, index=False)
     outputs = [("simulation", sim_path, "pandas.read_parquet(...)")]
