@@ -71,7 +71,9 @@ def run(args) -> int:
 
 
 def _analyse(recording, out, run_, lines: list[str]) -> list[tuple]:
-    """Simulation, analysis and reports, as far as those parts are installed."""
+    """Simulation, analysis and reports."""
+    from rigval.analysis.pipeline import analyze_recording, write_aligned
+    from rigval.analysis.reports import write_reports
     from rigval.sims.simulate import simulate
 
     plant = run_.plant
@@ -82,19 +84,9 @@ def _analyse(recording, out, run_, lines: list[str]) -> list[tuple]:
     sim_path = out / "sim.parquet"
     sim.frame.to_parquet(sim_path, index=False)
     outputs = [("simulation", sim_path, "pandas.read_parquet(...)")]
-    try:
-        from rigval.analysis.pipeline import analyze_recording, write_aligned, write_outputs
-    except ImportError:
-        lines.append("analysis not installed: stopping after the simulation")
-        return outputs
     _say(3, "analysis: alignment, SOC and range, metrics, ISO/TS 18571, shifts")
     result = analyze_recording(recording, sim=sim.frame)
     lines.extend(_findings(result.report, sim.summary))
-    try:
-        from rigval.analysis.reports import write_reports
-    except ImportError:
-        lines.append("reports not installed: report.json only")
-        return outputs + [("report", p, "any text editor") for p in write_outputs(result, out)]
     _say(4, "reports: report.html, report.md, report.json, report.rrd, junit.xml")
     outcome = write_reports(result, out, junit_path=out / "junit.xml")
     failed = [r for r in outcome.results if getattr(r, "status", "") == "FAIL"]
