@@ -24,6 +24,7 @@ BUILTIN_PHASES: dict[str, tuple[tuple[str, float], ...]] = {
     ),
     "udds": (("phase_1", 0.0), ("phase_2", 505.0)),  # 40 CFR 86.144: the cold/hot-start split
     "hwfet": (("hwfet", 0.0),),
+    "us06": (("us06", 0.0),),  # wltc3b: its four phases come from its table's phase column
 }
 
 
