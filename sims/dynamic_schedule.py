@@ -3,7 +3,7 @@
 For each throttle the up-shift speed of the pair (n, n+1) is where the acceleration curves
 of eq (1) in both gears intersect (gear n accelerates harder before it, gear n+1 after);
 the down-shift line follows eq (2). Points are found by a sign scan on a fine speed grid
-and refined with brentq, so the result is exact to the solver tolerance.
+and refined by bisection, all throttles at once, to the last bit of a double.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from rigval.sims.shift_schedule import (
 from rigval.sims.vehicle import Vehicle
 
 DEFAULT_THROTTLES = tuple(np.round(np.arange(0.1, 1.0001, 0.1), 6))  # paper: 10-100 %
-SCAN_STEP_KMH = 0.25  # sign-scan resolution before brentq refines a bracket
+SCAN_STEP_KMH = 0.25  # sign-scan resolution before bisection refines a bracket
 
 
 @dataclass(frozen=True)
@@ -66,50 +66,50 @@ def acceleration_m_s2(vehicle: Vehicle, gear: int, speed_kmh, throttle) -> np.nd
                                       throttle, gear)
 
 
-def first_sign_change(f, lo: float, hi: float, step: float = SCAN_STEP_KMH,
-                      tol: float = 1e-12) -> float | None:
-    """Smallest x in [lo, hi] where vectorised f stops being > tol after having been > tol.
+SIGN_CHANGE_BISECTIONS = 60  # halvings of a scan step: to the last bit of a double
 
-    A strict sign change is refined with brentq; a curve that only touches zero (equal
-    curves beyond a point) by bisection on `f > tol`.
+
+def first_sign_changes(f, x: np.ndarray, values: np.ndarray, tol: float = 1e-12) -> np.ndarray:
+    """Per row of `values` (curve k sampled on the scan grid x, NaN outside its range), the
+    smallest x where it stops being > tol after having been > tol; NaN for none.
+
+    `f(v)` evaluates every curve k at its own v[k]. All brackets are refined at once by
+    bisection: to the zero for a strict sign change (below -tol at the bracket's end), else
+    (a curve that only touches zero, equal curves beyond a point) to where f > tol ends.
     """
-    x = np.arange(lo, hi + step / 2, step)
-    x[-1] = min(x[-1], hi)
-    pos = f(x) > tol
-    k = np.flatnonzero(pos[:-1] & ~pos[1:])
-    if not k.size:
-        return None
-    a, b = float(x[k[0]]), float(x[k[0] + 1])
-
-    def f1(z: float) -> float:
-        return float(f(np.array([z]))[0])
-
-    if f1(b) < -tol:
-        from scipy.optimize import brentq  # here: scipy.optimize takes ~1 s to import
-
-        return float(brentq(f1, a, b, xtol=1e-9))
-    for _ in range(60):
+    pos = values > tol
+    fall = pos[:, :-1] & ~pos[:, 1:] & ~np.isnan(values[:, 1:])
+    j = np.argmax(fall, axis=1)
+    a, b = x[j], x[j + 1]
+    level = np.where(values[np.arange(len(j)), j + 1] < -tol, 0.0, tol)
+    for _ in range(SIGN_CHANGE_BISECTIONS):
         m = 0.5 * (a + b)
-        a, b = (m, b) if f1(m) > tol else (a, m)
-    return b
+        above = f(m) > level
+        a, b = np.where(above, m, a), np.where(above, b, m)
+    return np.where(fall.any(axis=1), b, np.nan)
 
 
 def dynamic_crossings(vehicle: Vehicle, throttles=DEFAULT_THROTTLES) -> list[Crossing]:
     """Acceleration-curve intersections of every adjacent pair at every throttle (Fig 1)."""
     out = []
+    alpha = np.asarray(throttles, float)
     for n in range(1, vehicle.transmission.n_gears):
         v_max = gear_max_speed_kmh(vehicle, n)
-        for alpha in throttles:
-            def diff(v, n=n, alpha=alpha):
-                return (acceleration_m_s2(vehicle, n, v, alpha)
-                        - acceleration_m_s2(vehicle, n + 1, v, alpha))
-            v = first_sign_change(diff, SCAN_STEP_KMH, v_max)
-            if v is None:
-                out.append(Crossing(n, float(alpha), None, None, None,
+
+        def diff(v, a, n=n):
+            return acceleration_m_s2(vehicle, n, v, a) - acceleration_m_s2(vehicle, n + 1, v, a)
+
+        grid = np.arange(SCAN_STEP_KMH, v_max + SCAN_STEP_KMH / 2, SCAN_STEP_KMH)
+        grid[-1] = min(grid[-1], v_max)
+        speeds = first_sign_changes(lambda v: diff(v, alpha), grid,
+                                    diff(grid[None, :], alpha[:, None]))
+        for a, v in zip(alpha, speeds, strict=True):
+            if np.isnan(v):
+                out.append(Crossing(n, float(a), None, None, None,
                                     f"gear {n} accelerates at least as hard as gear {n + 1} up to "
                                     f"its maximum speed {v_max:.1f} km/h"))
             else:
-                out.append(Crossing(n, float(alpha), v, float(alpha), float(alpha)))
+                out.append(Crossing(n, float(a), float(v), float(a), float(a)))
     return out
 
 

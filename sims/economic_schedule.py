@@ -16,7 +16,7 @@ from rigval.base.errors import RigvalError
 from rigval.sims.dynamic_schedule import (
     SCAN_STEP_KMH,
     Crossing,
-    first_sign_change,
+    first_sign_changes,
     gear_max_speed_kmh,
     monotone_line_points,
     motor_speed_rpm,
@@ -82,33 +82,45 @@ def pair_torque_limit_nm(vehicle: Vehicle, pair: int, generating: bool = False) 
     return float(np.max(np.minimum(*lims)))
 
 
-def economic_crossing(vehicle: Vehicle, pair: int, t0_nm: float, table=None) -> Crossing:
-    """Point A of Fig 4 for one output torque (negative = generating), or the reason for none."""
+def pair_crossings(vehicle: Vehicle, pair: int, t0_nm, table=None) -> list[Crossing]:
+    """Points A of Fig 4 for every output torque of `t0_nm` (negative = generating), or the
+    reason for none: one scan of all torques on the speed grid, one vectorised refinement."""
     v_max = gear_max_speed_kmh(vehicle, pair)
+    t0 = np.asarray(t0_nm, float).reshape(-1)
 
-    def raw_diff(v):
-        return (gear_efficiency(vehicle, pair, v, t0_nm, table)
-                - gear_efficiency(vehicle, pair + 1, v, t0_nm, table))
+    def raw_diff(v, t):
+        return (gear_efficiency(vehicle, pair, v, t, table)
+                - gear_efficiency(vehicle, pair + 1, v, t, table))
 
     grid = np.arange(SCAN_STEP_KMH, v_max + SCAN_STEP_KMH / 2, SCAN_STEP_KMH)
-    diff_grid = raw_diff(grid)
-    both = ~np.isnan(diff_grid)
-    if not both.any():
-        return Crossing(pair, t0_nm, None, None, None,
-                        "the two gears cannot deliver this torque at a common speed")
-    lo, hi = float(grid[both][0]), float(grid[both][-1])
-    d = diff_grid[both]
-    if np.all(np.abs(d) <= EQUAL_EFFICIENCY_TOL):
-        return Crossing(pair, t0_nm, None, None, None, "equal efficiency in both gears (no crossing)")
-    v = first_sign_change(lambda x: np.nan_to_num(raw_diff(x)), lo, hi, tol=EQUAL_EFFICIENCY_TOL)
-    if v is None:
-        better = pair if np.nanmean(d) > 0 else pair + 1
-        return Crossing(pair, t0_nm, None, None, None,
-                        f"gear {better} is at least as efficient over the whole common range "
-                        f"{lo:.1f}-{hi:.1f} km/h (no crossing)")
-    a = float(gear_throttle(vehicle, pair, v, t0_nm))
-    a2 = float(gear_throttle(vehicle, pair + 1, v, t0_nm))
-    return Crossing(pair, t0_nm, v, a, a2)
+    diff_grid = raw_diff(grid[None, :], t0[:, None])
+    speeds = first_sign_changes(lambda v: np.nan_to_num(raw_diff(v, t0)), grid, diff_grid,
+                                tol=EQUAL_EFFICIENCY_TOL)
+    a = gear_throttle(vehicle, pair, np.nan_to_num(speeds), t0)
+    a2 = gear_throttle(vehicle, pair + 1, np.nan_to_num(speeds), t0)
+    out = []
+    for k, t in enumerate(t0.tolist()):
+        both = ~np.isnan(diff_grid[k])
+        d = diff_grid[k][both]
+        if not both.any():
+            reason = "the two gears cannot deliver this torque at a common speed"
+        elif np.all(np.abs(d) <= EQUAL_EFFICIENCY_TOL):
+            reason = "equal efficiency in both gears (no crossing)"
+        elif np.isnan(speeds[k]):
+            lo, hi = grid[both][0], grid[both][-1]
+            better = pair if np.mean(d) > 0 else pair + 1
+            reason = (f"gear {better} is at least as efficient over the whole common range "
+                      f"{lo:.1f}-{hi:.1f} km/h (no crossing)")
+        else:
+            out.append(Crossing(pair, t, float(speeds[k]), float(a[k]), float(a2[k])))
+            continue
+        out.append(Crossing(pair, t, None, None, None, reason))
+    return out
+
+
+def economic_crossing(vehicle: Vehicle, pair: int, t0_nm: float, table=None) -> Crossing:
+    """Point A of Fig 4 for one output torque (negative = generating), or the reason for none."""
+    return pair_crossings(vehicle, pair, [t0_nm], table)[0]
 
 
 def torque_sweep_nm(vehicle: Vehicle, pair: int, steps: int = DEFAULT_TORQUE_STEPS,
@@ -125,9 +137,9 @@ def economic_crossings(vehicle: Vehicle, steps: int = DEFAULT_TORQUE_STEPS,
                        min_fraction: float = DEFAULT_MIN_TORQUE_FRACTION) -> list[Crossing]:
     """Every pair's points A over its torque sweep (motoring, or generating when asked)."""
     table = efficiency_map(vehicle.motor)
-    return [economic_crossing(vehicle, n, float(t0), table)
-            for n in range(1, vehicle.transmission.n_gears)
-            for t0 in torque_sweep_nm(vehicle, n, steps, generating, min_fraction)]
+    return [c for n in range(1, vehicle.transmission.n_gears)
+            for c in pair_crossings(vehicle, n, torque_sweep_nm(vehicle, n, steps, generating,
+                                                                min_fraction), table)]
 
 
 def economic_schedule(vehicle: Vehicle, steps: int = DEFAULT_TORQUE_STEPS, adjusted: bool = True,

@@ -66,7 +66,8 @@ def parametric_coefficients(eff: MotorEfficiency) -> np.ndarray:
 
 @njit(cache=True)
 def parametric_loss_w(omega_rad_s, torque_nm, c):
-    """P_loss = C0 + C1 w + C2 w^k + C3 T^2 with c = (C0, C1, C2, C3, k) (arrays or scalars)."""
+    """P_loss = C0 + C1 w + C2 w^k + C3 T^2 with c = (C0, C1, C2, C3, k): compiled for the
+    step loop's scalars; array callers use `.py_func` (numpy, the same bits, no ~1 s load)."""
     return c[0] + c[1] * omega_rad_s + c[2] * omega_rad_s**c[4] + c[3] * torque_nm * torque_nm
 
 
@@ -75,7 +76,7 @@ def parametric_efficiency(speed_rpm, torque_nm, c: np.ndarray) -> np.ndarray:
     omega = np.abs(np.asarray(speed_rpm, dtype=float)) / RPM_PER_RAD_S
     torque = np.asarray(torque_nm, dtype=float)
     p_mech = omega * np.abs(torque)
-    loss = parametric_loss_w(omega, torque, c)
+    loss = parametric_loss_w.py_func(omega, torque, c)
     with np.errstate(divide="ignore", invalid="ignore"):
         eta = np.where(torque >= 0, p_mech / (p_mech + loss), (p_mech - loss) / p_mech)
     return np.where(p_mech > 0, np.clip(eta, 0.0, 1.0), 0.0)
@@ -184,7 +185,7 @@ def electrical_power_w(speed_rpm, torque_nm, motor: Motor, table: MotorMap | Non
     p_mech = omega * torque
     if motor.efficiency.model == "parametric":
         c = parametric_coefficients(motor.efficiency)
-        p = p_mech + parametric_loss_w(omega, torque, c)
+        p = p_mech + parametric_loss_w.py_func(omega, torque, c)
         p = np.where((omega == 0) & (torque == 0), 0.0, p)
     else:
         eta = efficiency(speed_rpm, torque, motor, table)

@@ -13,6 +13,7 @@ from rigval.sims.dynamic_schedule import (
     check_speed_range,
     dynamic_crossings,
     dynamic_schedule,
+    first_sign_changes,
     gear_max_speed_kmh,
     wheel_force_n,
 )
@@ -22,6 +23,7 @@ from rigval.sims.economic_schedule import (
     economic_schedule,
     gear_efficiency,
     gear_throttle,
+    pair_crossings,
 )
 from rigval.sims.motor import MotorMap, save_motor_map
 from rigval.sims.simulate import simulate
@@ -158,3 +160,29 @@ def test_speed_range_check_rejects_a_line_beyond_the_motor_limit():
     with pytest.raises(RigvalError, match="above gear 1's motor limit"):
         check_speed_range(bad, VEH)
     assert math.isfinite(v_max) and v_max == pytest.approx(125.4, abs=0.2)
+
+
+def test_first_sign_changes_refines_every_row_at_once_to_the_zero_or_the_touch_point():
+    roots = np.array([1.3, 2.1, np.nan, 0.7])
+
+    def f(v):  # row 0 and 3 cross zero, row 1 touches it (flat 0 beyond), row 2 never falls
+        v = np.asarray(v, float)
+        rows = np.arange(4).reshape((4,) + (1,) * (v.ndim - 1))
+        return np.select([rows == 0, rows == 1, rows == 2],
+                         [roots[0] - v, np.maximum(roots[1] - v, 0.0), v], 0.5 * (roots[3] - v))
+
+    x = np.arange(0.25, 3.01, 0.25)
+    values = f(x[None, :])
+    values[3, x > 1.0] = np.nan  # row 3's range ends at 1.0 km/h: no fall counted beyond it
+    values[3, x < 0.5] = np.nan
+    got = first_sign_changes(f, x, values, tol=1e-9)
+    np.testing.assert_allclose(got[[0, 3]], roots[[0, 3]], rtol=0, atol=1e-15)
+    assert roots[1] - 1e-9 <= got[1] <= roots[1] + 1e-15  # where f > tol ends
+    assert np.isnan(got[2])
+
+
+def test_all_torques_at_once_give_the_one_torque_crossings():
+    torques = np.array([60.0, 150.0, 400.0, 2000.0, -150.0])
+    together = pair_crossings(VEH, 1, torques)
+    assert together == [economic_crossing(VEH, 1, t) for t in torques]
+    assert together[1].speed_kmh is not None and together[3].speed_kmh is None
