@@ -20,6 +20,13 @@ from .panels import (
 )
 
 _DPI = 100
+# Fixed margins (figure fractions) of the 10 x 2.6 in time-series panel, set once by hand: room
+# for six-character y tick labels, the title and legend row on top, the x label at the bottom.
+# Constrained layout solved them again on every savefig, half of its time.
+_SERIES_MARGINS = {"left": 0.06, "right": 0.99, "bottom": 0.17, "top": 0.80}
+# The same for the 7 x 4.6 in operating points figure; the colorbar's ticks and label take
+# the right edge when there is an efficiency map.
+_MAP_MARGINS = {"left": 0.1, "bottom": 0.1, "top": 0.94}
 
 
 def rgb(key: str) -> tuple[float, float, float]:
@@ -30,18 +37,23 @@ def rgb(key: str) -> tuple[float, float, float]:
 def png_bytes(fig) -> bytes:
     """A matplotlib figure rendered as PNG bytes (for data: URIs)."""
     buf = io.BytesIO()
-    # constrained layout already fits the labels; zlib level 1: the same pixels, encoded in
+    # the layout already fits the labels; zlib level 1: the same pixels, encoded in
     # a fifth of level 6's time, the PNG ~12 % larger
     fig.savefig(buf, format="png", dpi=_DPI, pil_kwargs={"compress_level": 1})
     return buf.getvalue()
 
 
-def new_figure(width_in: float, height_in: float):
-    """A constrained-layout figure of that size (inches), not registered with pyplot."""
+def new_figure(width_in: float, height_in: float, margins: dict[str, float] | None = None):
+    """A figure of that size (inches), not registered with pyplot: constrained layout, or the
+    fixed `margins` (subplots_adjust fractions) when given, with no layout solve at draw time."""
     # The object-oriented API with no pyplot: no global state, safe in worker processes.
     from matplotlib.figure import Figure
 
-    return Figure(figsize=(width_in, height_in), layout="constrained")
+    if margins is None:
+        return Figure(figsize=(width_in, height_in), layout="constrained")
+    fig = Figure(figsize=(width_in, height_in))
+    fig.subplots_adjust(**margins)
+    return fig
 
 
 def time_series_png(
@@ -52,7 +64,7 @@ def time_series_png(
     if not series:
         return None
     t = aligned["time_s"].to_numpy(dtype=np.float64)
-    fig = new_figure(10, 2.6)
+    fig = new_figure(10, 2.6, _SERIES_MARGINS)
     ax = fig.add_subplot()
     for key, values in series.items():
         draw = ax.step if panel.signal == "gear" else ax.plot
@@ -89,7 +101,7 @@ def time_series_png(
     ax.set_title(panel.title, loc="left", fontsize=10)
     ax.set_xlabel("time from test start (s)")
     ax.grid(alpha=0.3)
-    fig.legend(loc="outside upper right", fontsize=8, ncols=6, frameon=False)
+    fig.legend(loc="upper right", fontsize=8, ncols=6, frameon=False)
     ax.set_xlim(t[0], t[-1])
     return png_bytes(fig)
 
@@ -101,9 +113,10 @@ def operating_points_png(aligned: pd.DataFrame, op: OperatingPoints | None = Non
     if not any(c.size for c in clouds.values()):
         return None
     emap = drawn_map(op)
-    fig = new_figure(7, 4.6)
+    has_map = emap.efficiency is not None and np.isfinite(emap.efficiency).any()
+    fig = new_figure(7, 4.6, {**_MAP_MARGINS, "right": 0.97 if has_map else 0.98})
     ax = fig.add_subplot()
-    if emap.efficiency is not None and np.isfinite(emap.efficiency).any():
+    if has_map:
         sc = (emap.speed_edges_rpm[:-1] + emap.speed_edges_rpm[1:]) / 2
         tc = (emap.torque_edges_nm[:-1] + emap.torque_edges_nm[1:]) / 2
         grid = np.ma.masked_invalid(emap.efficiency.T)
@@ -119,7 +132,7 @@ def operating_points_png(aligned: pd.DataFrame, op: OperatingPoints | None = Non
         if levels:
             cs = ax.contour(sc, tc, grid, levels=levels, colors="0.25", linewidths=0.6)
             ax.clabel(cs, fontsize=7, fmt="%.2f")
-        fig.colorbar(mesh, ax=ax, label=f"motor efficiency ({emap.source})")
+        fig.colorbar(mesh, ax=ax, fraction=0.1, pad=0.02, label=f"motor efficiency ({emap.source})")
     for src, pts in clouds.items():
         if pts.size:
             ax.scatter(
