@@ -60,50 +60,58 @@ def time_series_png(
     aligned: pd.DataFrame, panel: Panel, shifts: pd.DataFrame | None = None
 ) -> bytes | None:
     """One panel's target/rig/sim traces over time (shift markers on the gear panel); None if no data."""
-    series = traces(aligned, panel)
-    if not series:
-        return None
+    return time_series_pngs(aligned, shifts, (panel,)).get(panel.path)
+
+
+def time_series_pngs(
+    aligned: pd.DataFrame, shifts: pd.DataFrame | None, panels: tuple[Panel, ...] = PANELS
+) -> dict[str, bytes]:
+    """{panel path: PNG} of each of `panels` with data, drawn in turn on one figure whose
+    traces are removed after each: its axes, ticks and grid are built once, not per panel."""
+    from matplotlib.ticker import AutoLocator, MaxNLocator
+
     t = aligned["time_s"].to_numpy(dtype=np.float64)
     fig = new_figure(10, 2.6, _SERIES_MARGINS)
     ax = fig.add_subplot()
-    for key, values in series.items():
-        draw = ax.step if panel.signal == "gear" else ax.plot
-        kwargs = {"where": "post"} if panel.signal == "gear" else {}
-        draw(
-            t,
-            values,
-            color=rgb(key),
-            lw=0.9 if key != "target" else 1.4,
-            label=LABELS[key],
-            **kwargs,
-        )
-    if panel.signal == "gear":
-        from matplotlib.ticker import MaxNLocator
-
-        ax.yaxis.set_major_locator(MaxNLocator(integer=True))
-        for src in SOURCES:
-            events = shift_events(shifts, src, aligned)
-            for kind, marker in (("up", "^"), ("down", "v")):
-                sel = events[events["kind"] == kind]
-                if not sel.empty:
-                    # rig filled, simulation hollow and larger: both show when they coincide
-                    hollow = src == "sim"
-                    ax.scatter(
-                        sel["time_s"],
-                        sel["gear"],
-                        marker=marker,
-                        facecolors="none" if hollow else rgb(src),
-                        edgecolors=rgb(src),
-                        s=70 if hollow else 24,
-                        zorder=3,
-                        label=f"{LABELS[src]} {kind}-shift",
-                    )
-    ax.set_title(panel.title, loc="left", fontsize=10)
     ax.set_xlabel("time from test start (s)")
     ax.grid(alpha=0.3)
-    fig.legend(loc="upper right", fontsize=8, ncols=6, frameon=False)
-    ax.set_xlim(t[0], t[-1])
-    return png_bytes(fig)
+    out: dict[str, bytes] = {}
+    for panel in panels:
+        series = traces(aligned, panel)
+        if not series:
+            continue
+        gear = panel.signal == "gear"
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True) if gear else AutoLocator())
+        for key, values in series.items():
+            draw = ax.step if gear else ax.plot
+            kwargs = {"where": "post"} if gear else {}
+            draw(t, values, color=rgb(key), lw=0.9 if key != "target" else 1.4,
+                 label=LABELS[key], **kwargs)  # fmt: skip
+        if gear:
+            _shift_markers(ax, aligned, shifts)
+        ax.set_title(panel.title, loc="left", fontsize=10)
+        legend = fig.legend(loc="upper right", fontsize=8, ncols=6, frameon=False)
+        ax.set_xlim(t[0], t[-1])
+        out[panel.path] = png_bytes(fig)
+        for artist in (*ax.lines, *ax.collections, legend):
+            artist.remove()
+        ax.relim()  # the next panel's y range from its own traces only
+    return out
+
+
+def _shift_markers(ax, aligned: pd.DataFrame, shifts: pd.DataFrame | None) -> None:
+    """Up/down-shift markers of rig (filled) and sim (hollow, larger: both show when they
+    coincide) at the gear after each shift."""
+    for src in SOURCES:
+        events = shift_events(shifts, src, aligned)
+        for kind, marker in (("up", "^"), ("down", "v")):
+            sel = events[events["kind"] == kind]
+            if not sel.empty:
+                hollow = src == "sim"
+                ax.scatter(sel["time_s"], sel["gear"], marker=marker,
+                           facecolors="none" if hollow else rgb(src), edgecolors=rgb(src),
+                           s=70 if hollow else 24, zorder=3,
+                           label=f"{LABELS[src]} {kind}-shift")  # fmt: skip
 
 
 def operating_points_png(aligned: pd.DataFrame, op: OperatingPoints | None = None) -> bytes | None:
@@ -156,11 +164,7 @@ def all_pngs(
     aligned: pd.DataFrame, shifts: pd.DataFrame | None, op: OperatingPoints | None = None
 ) -> dict[str, bytes]:
     """{plot id: PNG} for every panel with data, then the operating points."""
-    out: dict[str, bytes] = {}
-    for panel in PANELS:
-        png = time_series_png(aligned, panel, shifts)
-        if png is not None:
-            out[panel.path] = png
+    out = time_series_pngs(aligned, shifts)
     png = operating_points_png(aligned, op)
     if png is not None:
         out["operating_points"] = png
