@@ -20,6 +20,13 @@ from .panels import (
 )
 
 _DPI = 100
+# Fixed margins (figure fractions) of the 10 x 2.6 in time-series panel, set once by hand: room
+# for six-character y tick labels, the title and legend row on top, the x label at the bottom.
+# Constrained layout solved them again on every savefig, half of its time.
+_SERIES_MARGINS = {"left": 0.06, "right": 0.99, "bottom": 0.17, "top": 0.80}
+# The same for the 7 x 4.6 in operating points figure; the colorbar's ticks and label take
+# the right edge when there is an efficiency map.
+_MAP_MARGINS = {"left": 0.1, "bottom": 0.1, "top": 0.94}
 
 
 def rgb(key: str) -> tuple[float, float, float]:
@@ -30,68 +37,81 @@ def rgb(key: str) -> tuple[float, float, float]:
 def png_bytes(fig) -> bytes:
     """A matplotlib figure rendered as PNG bytes (for data: URIs)."""
     buf = io.BytesIO()
-    # constrained layout already fits the labels; zlib level 1: the same pixels, encoded in
+    # the layout already fits the labels; zlib level 1: the same pixels, encoded in
     # a fifth of level 6's time, the PNG ~12 % larger
     fig.savefig(buf, format="png", dpi=_DPI, pil_kwargs={"compress_level": 1})
     return buf.getvalue()
 
 
-def new_figure(width_in: float, height_in: float):
-    """A constrained-layout figure of that size (inches), not registered with pyplot."""
+def new_figure(width_in: float, height_in: float, margins: dict[str, float] | None = None):
+    """A figure of that size (inches), not registered with pyplot: constrained layout, or the
+    fixed `margins` (subplots_adjust fractions) when given, with no layout solve at draw time."""
     # The object-oriented API with no pyplot: no global state, safe in worker processes.
     from matplotlib.figure import Figure
 
-    return Figure(figsize=(width_in, height_in), layout="constrained")
+    if margins is None:
+        return Figure(figsize=(width_in, height_in), layout="constrained")
+    fig = Figure(figsize=(width_in, height_in))
+    fig.subplots_adjust(**margins)
+    return fig
 
 
 def time_series_png(
     aligned: pd.DataFrame, panel: Panel, shifts: pd.DataFrame | None = None
 ) -> bytes | None:
     """One panel's target/rig/sim traces over time (shift markers on the gear panel); None if no data."""
-    series = traces(aligned, panel)
-    if not series:
-        return None
-    t = aligned["time_s"].to_numpy(dtype=np.float64)
-    fig = new_figure(10, 2.6)
-    ax = fig.add_subplot()
-    for key, values in series.items():
-        draw = ax.step if panel.signal == "gear" else ax.plot
-        kwargs = {"where": "post"} if panel.signal == "gear" else {}
-        draw(
-            t,
-            values,
-            color=rgb(key),
-            lw=0.9 if key != "target" else 1.4,
-            label=LABELS[key],
-            **kwargs,
-        )
-    if panel.signal == "gear":
-        from matplotlib.ticker import MaxNLocator
+    return time_series_pngs(aligned, shifts, (panel,)).get(panel.path)
 
-        ax.yaxis.set_major_locator(MaxNLocator(integer=True))
-        for src in SOURCES:
-            events = shift_events(shifts, src, aligned)
-            for kind, marker in (("up", "^"), ("down", "v")):
-                sel = events[events["kind"] == kind]
-                if not sel.empty:
-                    # rig filled, simulation hollow and larger: both show when they coincide
-                    hollow = src == "sim"
-                    ax.scatter(
-                        sel["time_s"],
-                        sel["gear"],
-                        marker=marker,
-                        facecolors="none" if hollow else rgb(src),
-                        edgecolors=rgb(src),
-                        s=70 if hollow else 24,
-                        zorder=3,
-                        label=f"{LABELS[src]} {kind}-shift",
-                    )
-    ax.set_title(panel.title, loc="left", fontsize=10)
+
+def time_series_pngs(
+    aligned: pd.DataFrame, shifts: pd.DataFrame | None, panels: tuple[Panel, ...] = PANELS
+) -> dict[str, bytes]:
+    """{panel path: PNG} of each of `panels` with data, drawn in turn on one figure whose
+    traces are removed after each: its axes, ticks and grid are built once, not per panel."""
+    from matplotlib.ticker import AutoLocator, MaxNLocator
+
+    t = aligned["time_s"].to_numpy(dtype=np.float64)
+    fig = new_figure(10, 2.6, _SERIES_MARGINS)
+    ax = fig.add_subplot()
     ax.set_xlabel("time from test start (s)")
     ax.grid(alpha=0.3)
-    fig.legend(loc="outside upper right", fontsize=8, ncols=6, frameon=False)
-    ax.set_xlim(t[0], t[-1])
-    return png_bytes(fig)
+    out: dict[str, bytes] = {}
+    for panel in panels:
+        series = traces(aligned, panel)
+        if not series:
+            continue
+        gear = panel.signal == "gear"
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True) if gear else AutoLocator())
+        for key, values in series.items():
+            draw = ax.step if gear else ax.plot
+            kwargs = {"where": "post"} if gear else {}
+            draw(t, values, color=rgb(key), lw=0.9 if key != "target" else 1.4,
+                 label=LABELS[key], **kwargs)  # fmt: skip
+        if gear:
+            _shift_markers(ax, aligned, shifts)
+        ax.set_title(panel.title, loc="left", fontsize=10)
+        legend = fig.legend(loc="upper right", fontsize=8, ncols=6, frameon=False)
+        ax.set_xlim(t[0], t[-1])
+        out[panel.path] = png_bytes(fig)
+        for artist in (*ax.lines, *ax.collections, legend):
+            artist.remove()
+        ax.relim()  # the next panel's y range from its own traces only
+    return out
+
+
+def _shift_markers(ax, aligned: pd.DataFrame, shifts: pd.DataFrame | None) -> None:
+    """Up/down-shift markers of rig (filled) and sim (hollow, larger: both show when they
+    coincide) at the gear after each shift."""
+    for src in SOURCES:
+        events = shift_events(shifts, src, aligned)
+        for kind, marker in (("up", "^"), ("down", "v")):
+            sel = events[events["kind"] == kind]
+            if not sel.empty:
+                hollow = src == "sim"
+                ax.scatter(sel["time_s"], sel["gear"], marker=marker,
+                           facecolors="none" if hollow else rgb(src), edgecolors=rgb(src),
+                           s=70 if hollow else 24, zorder=3,
+                           label=f"{LABELS[src]} {kind}-shift")  # fmt: skip
 
 
 def operating_points_png(aligned: pd.DataFrame, op: OperatingPoints | None = None) -> bytes | None:
@@ -101,9 +121,10 @@ def operating_points_png(aligned: pd.DataFrame, op: OperatingPoints | None = Non
     if not any(c.size for c in clouds.values()):
         return None
     emap = drawn_map(op)
-    fig = new_figure(7, 4.6)
+    has_map = emap.efficiency is not None and np.isfinite(emap.efficiency).any()
+    fig = new_figure(7, 4.6, {**_MAP_MARGINS, "right": 0.97 if has_map else 0.98})
     ax = fig.add_subplot()
-    if emap.efficiency is not None and np.isfinite(emap.efficiency).any():
+    if has_map:
         sc = (emap.speed_edges_rpm[:-1] + emap.speed_edges_rpm[1:]) / 2
         tc = (emap.torque_edges_nm[:-1] + emap.torque_edges_nm[1:]) / 2
         grid = np.ma.masked_invalid(emap.efficiency.T)
@@ -119,7 +140,7 @@ def operating_points_png(aligned: pd.DataFrame, op: OperatingPoints | None = Non
         if levels:
             cs = ax.contour(sc, tc, grid, levels=levels, colors="0.25", linewidths=0.6)
             ax.clabel(cs, fontsize=7, fmt="%.2f")
-        fig.colorbar(mesh, ax=ax, label=f"motor efficiency ({emap.source})")
+        fig.colorbar(mesh, ax=ax, fraction=0.1, pad=0.02, label=f"motor efficiency ({emap.source})")
     for src, pts in clouds.items():
         if pts.size:
             ax.scatter(
@@ -143,11 +164,7 @@ def all_pngs(
     aligned: pd.DataFrame, shifts: pd.DataFrame | None, op: OperatingPoints | None = None
 ) -> dict[str, bytes]:
     """{plot id: PNG} for every panel with data, then the operating points."""
-    out: dict[str, bytes] = {}
-    for panel in PANELS:
-        png = time_series_png(aligned, panel, shifts)
-        if png is not None:
-            out[panel.path] = png
+    out = time_series_pngs(aligned, shifts)
     png = operating_points_png(aligned, op)
     if png is not None:
         out["operating_points"] = png
