@@ -79,9 +79,11 @@ def _bits(column: list[bool], bit: int) -> np.ndarray:
     return np.frombuffer(bytes(column), np.uint8) * np.uint8(bit)
 
 
-def messages_from_frames(frames: RawFrames) -> list[can.Message]:
-    """python-can Messages of `frames` (channel = bus name, timestamp = epoch seconds, `dlc`
-    of an FD frame its data length: python-can's convention, checked by e.g. udp_multicast)."""
+def messages_from_frames(frames: RawFrames, message_type: type[can.Message] = can.Message
+                         ) -> list[can.Message]:
+    """python-can Messages (of `message_type`) of `frames` (channel = bus name, timestamp =
+    epoch seconds, `dlc` of an FD frame its data length: python-can's convention, checked by
+    e.g. udp_multicast)."""
     ts = (frames.timestamp_ns / 1e9).tolist()
     ids = frames.arbitration_id.tolist()
     flags = frames.flags.tolist()
@@ -91,7 +93,7 @@ def messages_from_frames(frames: RawFrames) -> list[can.Message]:
     names = frames.bus_names or [""]
     out = []
     for i, f in enumerate(flags):
-        out.append(can.Message(
+        out.append(message_type(
             timestamp=ts[i], arbitration_id=ids[i], is_extended_id=bool(f & FLAG_EXTENDED),
             is_remote_frame=bool(f & FLAG_REMOTE), is_error_frame=bool(f & FLAG_ERROR),
             is_fd=bool(f & FLAG_FD), bitrate_switch=bool(f & FLAG_BRS),

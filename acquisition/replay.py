@@ -66,6 +66,18 @@ def open_send_bus(interface: str, channel: str, *, fd: bool = False,
         raise RigvalError(f"cannot open {interface} channel {channel!r}: {text}") from None
 
 
+class SentOnce(can.Message):
+    """A Message built for one send and dropped after it, so its deep copy is itself:
+    python-can's `virtual` bus deep-copies each Message it sends (~12 of the ~20 us a frame
+    of the live virtual rig cost), which guards a sender reusing its Message; this one does
+    not. Every recipient on a virtual channel gets the same object (received, read-only)."""
+
+    __slots__ = ()
+
+    def __deepcopy__(self, memo: dict | None) -> "SentOnce":
+        return self
+
+
 def send_frames(bus: can.BusABC, frames: RawFrames | Iterable[RawFrames], *,
                 speed: float = 1.0, loop: bool = False, stop: threading.Event | None = None,
                 status: bool = False, label: str = "replay") -> SendStats:
@@ -146,7 +158,7 @@ def _send_part(bus: can.BusABC, frames: RawFrames, clock: _Clock, stats: SendSta
     send = bus.send
     for lo in range(0, n, BLOCK_FRAMES):
         hi = min(lo + BLOCK_FRAMES, n)
-        messages = to_messages(frames.take(slice(lo, hi)))
+        messages = to_messages(frames.take(slice(lo, hi)), SentOnce)
         due = due_all[lo:hi]
         i = 0
         while i < hi - lo:

@@ -13,9 +13,10 @@ from rigval.acquisition.can_messages import frames_from_messages, messages_from_
 from rigval.acquisition.raw_frames import FLAG_FD, FLAG_REMOTE, RawFrames
 
 
-def to_messages(frames: RawFrames) -> list[can.Message]:
-    """Messages of `frames`, channel = bus index, FD dlc = data length."""
-    messages = messages_from_frames(frames)
+def to_messages(frames: RawFrames, message_type: type[can.Message] = can.Message
+                ) -> list[can.Message]:
+    """Messages (of `message_type`) of `frames`, channel = bus index, FD dlc = data length."""
+    messages = messages_from_frames(frames, message_type)
     for msg, bus in zip(messages, frames.bus.tolist(), strict=True):
         msg.channel = bus
     return messages

@@ -13,8 +13,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--cycle", default="nedc", help="drive cycle (default nedc)")
     parser.add_argument("--schedule", default="economic", help="shift schedule (default "
                         "economic)")
-    parser.add_argument("--speed", type=float, default=200.0,
-                        help="virtual rig speed-up over real time (default 200)")
+    parser.add_argument("--speed", type=float, default=1000.0,
+                        help="virtual rig speed-up over real time (default 1000)")
     parser.add_argument("--seed", type=int, default=0, help="virtual rig seed (default 0)")
 
 

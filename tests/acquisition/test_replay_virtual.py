@@ -88,6 +88,33 @@ def test_loop_starts_over_until_stopped():
     assert stats.passes >= 3 and got == stats.sent > 3 * len(frames)
 
 
+def test_every_virtual_recipient_gets_each_frame_once_uncopied():
+    """The virtual bus hands each recipient the sent Message itself (no per-frame deep
+    copy); both recipients read every frame, bit for bit."""
+    import copy
+
+    import can
+
+    from rigval.acquisition.can_messages import frames_from_messages
+    from rigval.acquisition.replay import SentOnce
+
+    frames = _window(read_raw(FIXTURE), 0.5)
+    tx = can.Bus(interface="virtual", channel="test-sent-once", preserve_timestamps=True)
+    rxs = [can.Bus(interface="virtual", channel="test-sent-once") for _ in range(2)]
+    try:
+        stats = send_frames(tx, frames, speed=1e6)
+        got = [list(iter(lambda bus=rx: bus.recv(0), None)) for rx in rxs]
+    finally:
+        for bus in (tx, *rxs):
+            bus.shutdown()
+    assert stats.sent == len(frames) == len(got[0]) == len(got[1]) > 100
+    assert all(a is b and copy.deepcopy(a) is a for a, b in zip(*got, strict=True))
+    assert isinstance(got[0][0], SentOnce) and got[0][0].is_rx
+    received = frames_from_messages(got[0], frames.bus_names[0])
+    for column in ("arbitration_id", "flags", "length", "data"):
+        np.testing.assert_array_equal(getattr(received, column), getattr(frames, column))
+
+
 def test_bus_selects_one_bus(rig_recording):
     frames = RawFrames.concat(list(ReplaySource(rig_recording, "dyno")))
     assert frames.bus_names == ["dyno"] and len(frames) > 0
@@ -127,9 +154,9 @@ def test_replay_selections_keep_hardware_timestamps(tmp_path, monkeypatch):
     assert_frames_equal(loaded, kept, check_device_timestamps=True)
     blocks = []
 
-    def spy(block):
+    def spy(block, *args):
         blocks.append(block)
-        return to_messages(block)
+        return to_messages(block, *args)
 
     monkeypatch.setattr(replay, "to_messages", spy)
     bus = can.Bus(interface="virtual", channel="test-replay-hardware-time")
