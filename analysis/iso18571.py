@@ -3,14 +3,14 @@
 
 Banded throughout: the phase search visits only shifts up to 20 % of the length and the
 dynamic time warping keeps only its Sakoe-Chiba band (one uint8 step code per band cell,
-two rows of costs), so a 11,800-sample NEDC needs ~30 MB instead of the N x N matrix of the
-open reference implementation. Formulas as in ISO/TS 18571:2014 and that implementation.
+three anti-diagonals of costs), so a 11,800-sample NEDC needs ~30 MB instead of the N x N
+matrix of the open reference implementation (compiled kernels: iso18571_kernels.py).
+Formulas as in ISO/TS 18571:2014 and that implementation.
 """
 
 import math
 from dataclasses import asdict, dataclass
 
-import numba
 import numpy as np
 
 from rigval.analysis.lagged_sums import lagged_centred_sums
@@ -60,41 +60,12 @@ def grade(rating: float) -> str:
     return "poor"
 
 
-@numba.njit(cache=True)
-def _pearson_at_lags(ref: np.ndarray, cmp_: np.ndarray, lags: np.ndarray) -> np.ndarray:
-    """Exact (two-pass) Pearson r of ref[i] vs cmp_[i + lag] over the overlap, per lag."""
-    n = ref.shape[0]
-    out = np.full(lags.shape[0], np.nan)
-    for idx in range(lags.shape[0]):
-        lag = lags[idx]
-        r0 = max(0, -lag)
-        c0 = max(0, lag)
-        m = n - abs(lag)
-        sr = 0.0
-        sc = 0.0
-        for i in range(m):
-            sr += ref[r0 + i]
-            sc += cmp_[c0 + i]
-        mr = sr / m
-        mc = sc / m
-        sxy = 0.0
-        sxx = 0.0
-        syy = 0.0
-        for i in range(m):
-            dr = ref[r0 + i] - mr
-            dc = cmp_[c0 + i] - mc
-            sxy += dr * dc
-            sxx += dr * dr
-            syy += dc * dc
-        if sxx > 0.0 and syy > 0.0:
-            out[idx] = sxy / math.sqrt(sxx * syy)
-    return out
-
-
 def _pearson_by_lag(ref: np.ndarray, cmp_: np.ndarray, max_lag: int) -> np.ndarray:
     """Pearson r of ref[i] vs cmp_[i + lag], lags -max_lag..max_lag: every lag from FFT
     sums in O(n log n), then the lags near the best recomputed exactly (two-pass), so the
     choice of shift equals the direct computation's."""
+    from rigval.analysis.iso18571_kernels import pearson_at_lags  # numba only when rating
+
     lags = np.arange(-max_lag, max_lag + 1)
     cov, var_c, var_r, _ = lagged_centred_sums(cmp_, ref, lags)  # cmp_[i + lag] vs ref[i]
     var = var_r * var_c
@@ -103,71 +74,10 @@ def _pearson_by_lag(ref: np.ndarray, cmp_: np.ndarray, max_lag: int) -> np.ndarr
     scale = 1 + np.sum((ref - ref.mean()) ** 2) * np.sum((cmp_ - cmp_.mean()) ** 2)
     rho = np.where(var > 1e-300 * scale, rho, np.nan)
     if np.all(np.isnan(rho)):
-        return _pearson_at_lags(ref, cmp_, lags)  # flat overlaps: let the exact pass decide
+        return pearson_at_lags(ref, cmp_, lags)  # flat overlaps: let the exact pass decide
     near = np.flatnonzero(rho >= np.nanmax(rho) - PEARSON_RECHECK)
-    rho[near] = _pearson_at_lags(ref, cmp_, lags[near])
+    rho[near] = pearson_at_lags(ref, cmp_, lags[near])
     return rho
-
-
-@numba.njit(cache=True)
-def _banded_dtw_l1(x: np.ndarray, y: np.ndarray, half_width: int, steps: np.ndarray) -> tuple:
-    """DTW of x against y (squared-difference cost, symmetric steps of weight 1) inside
-    |i - j| <= half_width; returns (sum |x_i - y_j|, sum |y_j|) along the optimal path.
-
-    `steps` is a caller-owned (n, 2*half_width+1) uint8 scratch array: 0 diagonal,
-    1 from (i-1, j), 2 from (i, j-1); ties prefer the diagonal, then (i-1, j).
-    Cost rows are band-indexed (k = j - i + half_width) and padded by one inf each side.
-    """
-    n = x.shape[0]
-    width = 2 * half_width + 1
-    inf = np.inf
-    prev = np.full(width + 2, inf)
-    curr = np.full(width + 2, inf)
-    prev[half_width + 1] = 0.0  # the virtual cell (-1, -1) starts the path at (0, 0)
-    for i in range(n):
-        j_lo = max(0, i - half_width)
-        j_hi = min(n - 1, i + half_width)
-        k_lo = j_lo - i + half_width
-        k_hi = j_hi - i + half_width
-        xi = x[i]
-        curr[k_lo] = inf  # sentinel left of the row (padded index k_lo - 1 + 1)
-        for k in range(k_lo, k_hi + 1):
-            p = k + 1
-            d = xi - y[i + k - half_width]
-            best = prev[p]
-            step = 0
-            up = prev[p + 1]
-            if up < best:
-                best = up
-                step = 1
-            left = curr[p - 1]
-            if left < best:
-                best = left
-                step = 2
-            curr[p] = d * d + best
-            steps[i, k] = step
-        curr[k_hi + 2] = inf  # sentinel right of the row
-        if i == 0:
-            prev[half_width + 1] = inf
-        prev, curr = curr, prev
-    i = n - 1
-    j = n - 1
-    err = 0.0
-    norm = 0.0
-    while True:
-        err += abs(x[i] - y[j])
-        norm += abs(y[j])
-        if i == 0 and j == 0:
-            break
-        step = steps[i, j - i + half_width]
-        if step == 0:
-            i -= 1
-            j -= 1
-        elif step == 1:
-            i -= 1
-        else:
-            j -= 1
-    return err, norm
 
 
 def _smoothed_derivative(values: np.ndarray, dt_s: float) -> np.ndarray:
@@ -236,9 +146,11 @@ def _magnitude_slope(ref: np.ndarray, cmp_: np.ndarray, shift: int,
     m = ref.shape[0] - abs(shift)
     ref_s = ref[max(0, -shift) : max(0, -shift) + m]
     cmp_s = cmp_[max(0, shift) : max(0, shift) + m]
+    from rigval.analysis.iso18571_kernels import banded_dtw_l1  # numba only when rating
+
     half_width = max(int(math.ceil(DTW_BAND_FRACTION * m)) - 1, 0)
-    steps = np.empty((m, 2 * half_width + 1), dtype=np.uint8)
-    err, norm = _banded_dtw_l1(
+    steps = np.empty((2 * m - 1, half_width + 1), dtype=np.uint8)
+    err, norm = banded_dtw_l1(
         np.ascontiguousarray(cmp_s), np.ascontiguousarray(ref_s), half_width, steps
     )
     del steps
