@@ -2,9 +2,9 @@
 (measurement): corridor, phase, magnitude and slope scores, overall rating and grade.
 
 Banded throughout: the phase search visits only shifts up to 20 % of the length and the
-dynamic time warping keeps only its Sakoe-Chiba band (one uint8 step code per band cell,
-three anti-diagonals of costs), so a 11,800-sample NEDC needs ~30 MB instead of the N x N
-matrix of the open reference implementation (compiled kernels: iso18571_kernels.py).
+dynamic time warping keeps only its Sakoe-Chiba band, swept by anti-diagonals with cost
+checkpoints instead of step codes (iso18571_kernels.py), so a 11,800-sample NEDC needs ~7 MB
+instead of the N x N matrix of the open reference implementation.
 Formulas as in ISO/TS 18571:2014 and that implementation.
 """
 
@@ -146,14 +146,11 @@ def _magnitude_slope(ref: np.ndarray, cmp_: np.ndarray, shift: int,
     m = ref.shape[0] - abs(shift)
     ref_s = ref[max(0, -shift) : max(0, -shift) + m]
     cmp_s = cmp_[max(0, shift) : max(0, shift) + m]
-    from rigval.analysis.iso18571_kernels import banded_dtw_l1  # numba only when rating
+    from rigval.analysis.iso18571_kernels import banded_dtw_l1, dtw_checkpoints  # numba
 
     half_width = max(int(math.ceil(DTW_BAND_FRACTION * m)) - 1, 0)
-    steps = np.empty((2 * m - 1, half_width + 1), dtype=np.uint8)
-    err, norm = banded_dtw_l1(
-        np.ascontiguousarray(cmp_s), np.ascontiguousarray(ref_s), half_width, steps
-    )
-    del steps
+    err, norm = banded_dtw_l1(np.ascontiguousarray(cmp_s), np.ascontiguousarray(ref_s),
+                              half_width, dtw_checkpoints(m, half_width))
     magnitude = _score(_ratio(err, norm), MAGNITUDE_EPS_M, MAGNITUDE_EXPONENT_KM)
     if m < MIN_SAMPLES:
         return magnitude, 0.0

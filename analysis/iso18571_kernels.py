@@ -1,10 +1,19 @@
 """Compiled (numba) kernels of the ISO/TS 18571 rating, apart from iso18571.py so that
-importing the rating's constants and result type does not import numba."""
+importing the rating's constants and result type does not import numba.
+
+The banded DTW sweeps anti-diagonals d = i + j: their cells do not depend on each other, so
+the branch-free cell loop vectorises. Instead of a step code per band cell it keeps two cost
+anti-diagonals every DTW_BLOCK (the checkpoints); the traceback recomputes, per block, only
+the cone of rows the path can reach, with the same operations, so costs, tie order and path
+equal a full forward sweep's bit for bit.
+"""
 
 import math
 
 import numba
 import numpy as np
+
+DTW_BLOCK = 64  # anti-diagonals per checkpoint block
 
 
 @numba.njit(cache=True)
@@ -38,67 +47,114 @@ def pearson_at_lags(ref: np.ndarray, cmp_: np.ndarray, lags: np.ndarray) -> np.n
     return out
 
 
+def dtw_checkpoints(n: int, half_width: int) -> np.ndarray:
+    """Caller-owned scratch for banded_dtw_l1: anti-diagonals bK-2 and bK-1 of each block b,
+    rows off-1 .. off+half_width+1 (off = ceil((d - half_width) / 2))."""
+    return np.empty((2 * n // DTW_BLOCK + 1, 2, half_width + 3))
+
+
 @numba.njit(cache=True)
-def _antidiagonal(xs, ys, diag, up, left, out, steps):
-    """One anti-diagonal of the DTW: out = (xs - ys)^2 + min(diag, up, left) with the step
-    codes (0 diagonal, 1 up, 2 left; ties to the diagonal, then up). Branch-free, so LLVM
-    vectorises it: the cells of an anti-diagonal do not depend on each other."""
+def _cells(xs, ys, diag, up, left, out):
+    """out = (xs - ys)^2 + min(diag, up, left), cell by cell (no loop-carried dependency)."""
     for t in range(out.shape[0]):
         diff = xs[t] - ys[t]
         best = diag[t]
-        from_up = up[t] < best
-        best = up[t] if from_up else best
-        from_left = left[t] < best
-        best = left[t] if from_left else best
+        best = up[t] if up[t] < best else best
+        best = left[t] if left[t] < best else best
         out[t] = diff * diff + best
-        steps[t] = np.uint8(2) if from_left else (np.uint8(1) if from_up else np.uint8(0))
 
 
 @numba.njit(cache=True)
-def banded_dtw_l1(x: np.ndarray, y: np.ndarray, half_width: int, steps: np.ndarray) -> tuple:
+def _rows(n, w, d):
+    """First and last row i of anti-diagonal d inside the matrix and |i - j| <= w."""
+    return max(0, d - n + 1, (d - w + 1) // 2), min(n - 1, d, (d + w) // 2)
+
+
+@numba.njit(cache=True)
+def _forward(x, y_rev, w, ck):
+    """Cost sweep by anti-diagonals (three rows of costs indexed by row + 1, inf-padded);
+    saves anti-diagonals bK-2 and bK-1 into ck[b]."""
+    n = x.shape[0]
+    bufs = np.full((3, n + 2), np.inf)  # anti-diagonal d lives in bufs[d % 3]
+    bufs[1, 0] = 0.0  # anti-diagonal -2: the virtual cell (-1, -1) starts the path at (0, 0)
+    for d in range(-2, 2 * n - 1):
+        c2, c1, c0 = bufs[(d + 1) % 3], bufs[(d + 2) % 3], bufs[d % 3]
+        if d >= 0:
+            lo, hi = _rows(n, w, d)
+            o = n - 1 - d  # y[d - i] = y_rev[o + i]
+            _cells(x[lo : hi + 1], y_rev[o + lo : o + hi + 1], c2[lo : hi + 1],
+                   c1[lo : hi + 1], c1[lo + 1 : hi + 2], c0[lo + 1 : hi + 2])
+            c0[lo] = np.inf  # sentinels either side of the anti-diagonal
+            c0[hi + 2] = np.inf
+            if d == 0:
+                c2[0] = np.inf
+        if (d + 2) % DTW_BLOCK < 2:
+            off = (d - w + 1) // 2
+            for k in range(w + 3):
+                r = off - 1 + k
+                ck[(d + 2) // DTW_BLOCK, (d + 2) % DTW_BLOCK, k] = (
+                    c0[r + 1] if -1 <= r <= n else np.inf
+                )
+
+
+@numba.njit(cache=True)
+def _block(x, y_rev, w, ck, b, top):
+    """Block b's anti-diagonals recomputed from its checkpoints on the rows the path can
+    reach from row `top`: blk[t, row - base + 1] is anti-diagonal bK - 2 + t, exact on rows
+    >= base + t (each row needs only rows <= itself and the row below)."""
+    n = x.shape[0]
+    base = top - DTW_BLOCK - 2
+    blk = np.full((DTW_BLOCK + 2, DTW_BLOCK + 5), np.inf)
+    for t in range(2):
+        off = (b * DTW_BLOCK - 2 + t - w + 1) // 2
+        for r in range(max(base - 1, off - 1), min(top, off + w + 1) + 1):
+            blk[t, r - base + 1] = ck[b, t, r - off + 1]
+    for t in range(2, min(DTW_BLOCK + 2, 2 * n + 1 - b * DTW_BLOCK)):
+        d = b * DTW_BLOCK - 2 + t
+        lo, hi = _rows(n, w, d)
+        lo = max(lo, base + t)
+        hi = min(hi, top)
+        if lo <= hi:
+            o = n - 1 - d
+            a = lo - base + 1
+            e = hi - base + 1
+            _cells(x[lo : hi + 1], y_rev[o + lo : o + hi + 1], blk[t - 2, a - 1 : e],
+                   blk[t - 1, a - 1 : e], blk[t - 1, a : e + 1], blk[t, a : e + 1])
+    return blk, base
+
+
+@numba.njit(cache=True)
+def banded_dtw_l1(x: np.ndarray, y: np.ndarray, half_width: int, ck: np.ndarray) -> tuple:
     """DTW of x against y (squared-difference cost, symmetric steps of weight 1) inside
     |i - j| <= half_width; returns (sum |x_i - y_j|, sum |y_j|) along the optimal path.
 
-    Swept by anti-diagonals d = i + j (costs held for d, d-1, d-2, indexed by row i + 1 and
-    padded with inf). `steps` is a caller-owned (2n-1, half_width+1) uint8 scratch array:
-    cell (i, j) at [i + j, i - ceil((i + j - half_width) / 2)].
+    Ties prefer the diagonal, then (i-1, j), then (i, j-1). `ck` is dtw_checkpoints(n, w).
     """
     n = x.shape[0]
-    w = half_width
-    y_rev = y[::-1].copy()  # y[d - i] = y_rev[n - 1 - d + i], contiguous in i
-    cost2 = np.full(n + 2, np.inf)
-    cost1 = np.full(n + 2, np.inf)
-    cost0 = np.full(n + 2, np.inf)
-    cost2[0] = 0.0  # the virtual cell (-1, -1) starts the path at (0, 0)
-    for d in range(2 * n - 1):
-        lo = max(0, d - n + 1, (d - w + 1) // 2)
-        hi = min(n - 1, d, (d + w) // 2)
-        off = (d - w + 1) // 2
-        o = n - 1 - d
-        _antidiagonal(x[lo : hi + 1], y_rev[o + lo : o + hi + 1], cost2[lo : hi + 1],
-                      cost1[lo : hi + 1], cost1[lo + 1 : hi + 2], cost0[lo + 1 : hi + 2],
-                      steps[d, lo - off : hi - off + 1])
-        cost0[lo] = np.inf  # sentinels either side of the anti-diagonal
-        cost0[hi + 2] = np.inf
-        if d == 0:
-            cost2[0] = np.inf
-        cost2, cost1, cost0 = cost1, cost0, cost2
+    y_rev = y[::-1].copy()
+    _forward(x, y_rev, half_width, ck)
     i = n - 1
     j = n - 1
     err = 0.0
     norm = 0.0
+    b = -1
+    blk, base = np.empty((1, 1)), 0
     while True:
         err += abs(x[i] - y[j])
         norm += abs(y[j])
         if i == 0 and j == 0:
             break
-        d = i + j
-        step = steps[d, i - (d - w + 1) // 2]
-        if step == 0:
-            i -= 1
-            j -= 1
-        elif step == 1:
-            i -= 1
-        else:
-            j -= 1
+        if (i + j) // DTW_BLOCK != b:  # entering block b: its cone below row i
+            b = (i + j) // DTW_BLOCK
+            blk, base = _block(x, y_rev, half_width, ck, b, i)
+        t = i + j - b * DTW_BLOCK + 2
+        best = blk[t - 2, i - base]
+        step = 0
+        if blk[t - 1, i - base] < best:
+            best = blk[t - 1, i - base]
+            step = 1
+        if blk[t - 1, i - base + 1] < best:
+            step = 2
+        i -= step != 2
+        j -= step != 1
     return err, norm

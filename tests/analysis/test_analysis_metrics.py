@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from rigval.analysis import iso18571 as iso
-from rigval.analysis.iso18571_kernels import banded_dtw_l1
+from rigval.analysis.iso18571_kernels import banded_dtw_l1, dtw_checkpoints
 from rigval.analysis.metrics import error_metrics, grade, iso18571
 
 
@@ -107,20 +107,22 @@ def test_banded_dtw_equals_full_matrix(half_width):
     rng = np.random.default_rng(3)
     x = np.cumsum(rng.normal(size=80))
     y = np.cumsum(rng.normal(size=80))
-    steps = np.empty((2 * 80 - 1, half_width + 1), dtype=np.uint8)
-    got = banded_dtw_l1(x, y, half_width, steps)
+    got = banded_dtw_l1(x, y, half_width, dtw_checkpoints(80, half_width))
     assert got == _full_dtw_l1(x, y, half_width)  # same operations in the same order: bit-exact
 
 
-@pytest.mark.parametrize(("n", "half_width"), [(1, 0), (2, 1), (7, 0), (7, 2), (31, 5), (31, 30)])
+@pytest.mark.parametrize(
+    ("n", "half_width"), [(1, 0), (2, 1), (7, 0), (7, 2), (31, 5), (31, 30), (150, 40), (301, 7)]
+)
 def test_banded_dtw_ties_and_edges_equal_full_matrix(n, half_width):
     """Few distinct values make many equal costs, so the tie order (diagonal, then up, then
     left) decides the path; odd lengths and narrow bands exercise the band edges."""
     rng = np.random.default_rng(n + half_width)
     x = rng.integers(0, 3, n).astype(float)
     y = rng.integers(0, 3, n).astype(float)
-    steps = np.empty((2 * n - 1, half_width + 1), dtype=np.uint8)
-    assert banded_dtw_l1(x, y, half_width, steps) == _full_dtw_l1(x, y, half_width)
+    assert banded_dtw_l1(x, y, half_width, dtw_checkpoints(n, half_width)) == _full_dtw_l1(
+        x, y, half_width
+    )
 
 
 def test_pearson_by_lag_matches_numpy():
