@@ -2,7 +2,7 @@
 
 Goal: under 1 s and under 100 MB. Time is the median of warm runs (numba compiled
 once beforehand, compile time reported apart); peak memory is traced Python/numpy
-allocations during one rating (the DTW band scratch array is allocated by numpy).
+allocations during one rating (the DTW checkpoint scratch is allocated by numpy).
 """
 
 import time
