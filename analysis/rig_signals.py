@@ -10,20 +10,12 @@ from rigval.base.errors import RigvalError
 AttachedFiles = dict[str, tuple[str, str]]  # kind -> (file name, text)
 
 
-def _attached_files(index, session: dict) -> AttachedFiles:
-    """The cycle, vehicle, motor map and schedule files a scanned recording (`index`, a
-    session's first segment: every segment attaches the same) carries, as text."""
-    from rigval.acquisition.attachments import SIMULATION_KINDS, session_attachments
-
-    return session_attachments(index, session, SIMULATION_KINDS)
-
-
 def _rig_signals(files, dbcs: dict, resolved: dict, warnings: list[str]
-                 ) -> tuple[Raster, int, dict[str, str]]:
+                 ) -> tuple[Raster, int, dict]:
     """The session's canonical signals rastered while decoding it in time-ordered slices
     (`CanonicalSamples`; memory: the raster and one slice, blocks in any file order). Each
     canonical signal comes from the bus that carries it first; returns the raster
-    keyed by canonical name, the decoded frame count and each signal's bus."""
+    keyed by canonical name, the decoded frame count and each signal's source."""
     from rigval.acquisition.session_samples import CanonicalSamples
 
     samples = CanonicalSamples(files, dbcs, resolved)
@@ -38,7 +30,7 @@ def _rig_signals(files, dbcs: dict, resolved: dict, warnings: list[str]
     return (Raster(raster.time_s, {n: raster.columns[n] for n in names},
                    {n: raster.gaps.get(n, []) for n in names},
                    {n: raster.samples[n] for n in names}),
-            samples.frames, {n: samples.chosen[n].bus for n in names})
+            samples.frames, {n: samples.chosen[n] for n in names})
 
 
 @dataclass
@@ -62,8 +54,8 @@ def open_rig_session(path, warnings: list[str], allow_gaps: bool = False,
     attached."""
     from rigval.acquisition import signal_map as sigmap
     from rigval.acquisition.recording_format import (
-        BUS_STATS_PREFIX,
         describe_undecodable,
+        stored_stats,
         undecodable_counts,
     )
     from rigval.acquisition.session_files import open_session
@@ -75,11 +67,10 @@ def open_rig_session(path, warnings: list[str], allow_gaps: bool = False,
         raise RigvalError(f"{files.label}: no DBC attached to any bus, nothing can be decoded")
     undecodable: dict[str, dict[str, int]] = {}
     for seg in files.segments:  # every segment counts its own frames
-        for m in seg.index.metadata:
-            if m.name.startswith(BUS_STATS_PREFIX):
-                bus = undecodable.setdefault(m.name.removeprefix(BUS_STATS_PREFIX), {})
-                for message, n in undecodable_counts(dict(m.metadata)).items():
-                    bus[message] = bus.get(message, 0) + n
+        for name, record in stored_stats(seg.index).items():
+            bus = undecodable.setdefault(name, {})
+            for message, n in undecodable_counts(record).items():
+                bus[message] = bus.get(message, 0) + n
     warnings += [describe_undecodable(bus, counts) for bus, counts in undecodable.items()
                  if counts]
     session = files.metadata()
@@ -94,17 +85,17 @@ def read_rig_signals(path, warnings: list[str], allow_gaps: bool = False,
                      needed: tuple[str, ...] = ()) -> tuple[Raster, dict, dict]:
     """The rig's canonical signals of a recording (`open_rig_session`) on the raster, its
     session metadata, and file facts (with `signal_sources`). Each canonical signal is
-    taken from the bus that carries it first (on a tie, the one declared first); damaged parts skipped go to `warnings`;
-    without any of the `needed` signals, a RigvalError names the DBC signals closest to
-    them."""
+    taken from the bus that carries it first (on a tie, the one declared first); damaged
+    parts skipped go to `warnings`; without any of the `needed` signals, a RigvalError names
+    the DBC signals closest to them."""
     from rigval.acquisition import signal_map as sigmap
+    from rigval.acquisition.attachments import SIMULATION_KINDS, session_attachments
 
     rig = open_rig_session(path, warnings, allow_gaps, skip_damaged, signal_map)
     files, dbcs, resolved, session, used_map = (rig.files, rig.dbcs, rig.resolved,
                                                 rig.metadata, rig.signal_map)
-    raster, frames, bus_of = _rig_signals(files, dbcs, resolved, warnings)
-    sources = {name: next(s for s in resolved[bus].values() if s.canonical == name).to_dict()
-               for name, bus in bus_of.items()}
+    raster, frames, chosen = _rig_signals(files, dbcs, resolved, warnings)
+    sources = {name: source.to_dict() for name, source in chosen.items()}
     if needed and not any(name in raster.columns for name in needed):
         hints = "; ".join(f"{name} ~ {', '.join(sigmap.closest_signals(name, dbcs)) or '-'}"
                           for name in needed)
@@ -119,7 +110,8 @@ def read_rig_signals(path, warnings: list[str], allow_gaps: bool = False,
         "truncated": not files.complete,
         "signal_map": used_map.name if used_map else None,
         "signal_sources": sources,
-        "attached_files": _attached_files(files.first_index, session),
+        # every segment attaches the same session files: the first one's, as text
+        "attached_files": session_attachments(files.first_index, session, SIMULATION_KINDS),
     }
     if len(files.paths) > 1 or files.missing:
         info.update(files=[str(p) for p in files.paths], missing_files=files.missing)
