@@ -105,28 +105,29 @@ class RecordingWriter:
             return action()
         except OSError as exc:
             self._broken = True
-            left = "" if self._holds_a_chunk() else "; nothing was recorded, no file is left"
+            left = "; nothing was recorded, no file is left" if self._remove_if_empty() else ""
             raise RigvalError(f"write to {self.path} failed: {exc.strerror or exc}{left}"
                               ) from None
 
-    def _holds_a_chunk(self) -> bool:
-        """After a write error: whether the file holds a whole chunk (`rigval recover` reads
-        it); a regular file of this writer's own that holds none is removed (never a device
-        such as /dev/full, nor a stream the caller opened)."""
+    def _remove_if_empty(self) -> bool:
+        """After a write error: close the file and remove it when it holds no whole chunk
+        (nothing `rigval recover` could read); True when it was removed. Only a regular file
+        this writer opened is removed: never a device such as /dev/full, nor a stream the
+        caller opened."""
         writer = getattr(self, "_w", None)
         end = writer.first_chunk_end if writer is not None else None
         if not self._owns_path:
-            return True  # a stream the caller opened: the caller decides
+            return False  # a stream the caller opened: the caller decides
         with contextlib.suppress(OSError):
             self._file.close()
         try:
             info = self.path.stat()
             if not stat.S_ISREG(info.st_mode) or (end is not None and info.st_size >= end):
-                return True
+                return False
             self.path.unlink()
         except OSError:
-            return True  # cannot tell or cannot remove: the file stays, as before
-        return False
+            return False  # cannot tell or cannot remove: the file stays, as before
+        return True
 
     @property
     def bytes_written(self) -> int:
