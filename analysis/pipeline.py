@@ -65,6 +65,7 @@ from rigval.analysis.signal_ratings import (  # noqa: F401
     signals_section,
 )
 from rigval.base.errors import RigvalError
+from rigval.base.forked_workers import ForkedWorker
 
 
 def _compared(aligned: pd.DataFrame, has_sim: bool, inputs: SessionInputs, soc_trace,
@@ -168,7 +169,7 @@ def analyze_frames(
 def analyze_recording(
     path, sim: SimSource = "auto", vehicle: str | Path | None = None, *,
     allow_gaps: bool = False, skip_damaged: bool = False, signal_map=None, cycle=None,
-    gear: str | None = None,
+    gear: str | None = None, worker: ForkedWorker | None = None,
 ) -> AnalysisResult:
     """Analyse one recording (a file, or a directory / the files of one rotated session)
     against a simulation ("auto": run the simulator on the cycle/schedule the recording
@@ -176,7 +177,9 @@ def analyze_recording(
     replaces the recording's own; `skip_damaged`: analyse the intact rest of a damaged
     recording, gaps in the warnings; `signal_map` (a SignalMap) replaces the one attached;
     `cycle` (a Cycle, a shipped name, a CSV or "recorded") replaces the recording's cycle;
-    `gear` "recorded": the simulation follows the recorded gear (session_inputs)."""
+    `gear` "recorded": the simulation follows the recorded gear (session_inputs).
+    `worker` (`report_workers(analysis=True).analysis`, its compiled code loaded while
+    this process reads the recording) runs the simulation and the analysis of the frames."""
     warnings: list[str] = []
     raster, session, info = read_rig_signals(path, warnings, allow_gaps, skip_damaged,
                                              signal_map=signal_map, needed=NEEDED_SIGNALS)
@@ -186,15 +189,23 @@ def analyze_recording(
                             vehicle=vehicle, signal_map=(info["signal_map"], map_source),
                             cycle_required=isinstance(sim, str | Path) and str(sim) == "auto",
                             cycle=cycle, gear=gear, rig=raster)
+    extra = {"recording": info, "signal_sources": sources, **inputs_section(inputs)}
+    handed = [raster]
+    del raster  # analyze_session holds the only reference: the raster is freed inside it
+    if worker is None:
+        return analyze_session(handed.pop(), sim, inputs, session, extra, warnings)
+    worker.submit(__name__, "analyze_session", handed.pop(), sim, inputs, session, extra,
+                  warnings)
+    return worker.result()
+
+
+def analyze_session(raster: Raster, sim: SimSource, inputs: SessionInputs, session: dict,
+                    report_extra: dict, warnings: list[str]) -> AnalysisResult:
+    """`analyze_recording` past reading the recording: the simulation (`read_sim`) and
+    `analyze_frames` on the rig's raster, with the session's resolved inputs."""
     sim_frame, source = read_sim(sim, inputs, warnings)
     handed = [raster]
     del raster  # analyze_frames holds the only reference: the raster is freed inside it
-    return analyze_frames(
-        handed.pop(),
-        sim_frame,
-        metadata=session,
-        warnings=warnings,
-        report_extra={"recording": info, "sim_source": source, "signal_sources": sources,
-                      **inputs_section(inputs)},
-        inputs=inputs,
-    )
+    extra = {"recording": report_extra.get("recording"), "sim_source": source, **report_extra}
+    return analyze_frames(handed.pop(), sim_frame, metadata=session, warnings=warnings,
+                          report_extra=extra, inputs=inputs)

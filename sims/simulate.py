@@ -87,6 +87,14 @@ def simulate(vehicle: Vehicle | str | Path | None, cycle: Cycle | str | Path,
     return SimResult(frame, summary)
 
 
+def load_compiled() -> None:
+    """Load the step loop's compiled code now (numba's set-up and cache, ~0.7 s) by a 1 s
+    run of the default vehicle: a worker process forked to simulate pays it while its
+    caller still reads the recording."""
+    simulate(None, Cycle("load-compiled", np.array([0.0, 1.0]), np.array([0.0, 1.0])),
+             dt_s=0.1)
+
+
 def iter_simulation(vehicle: Vehicle | str | Path | None, cycle: Cycle | str | Path,
                     schedule: ShiftSchedule | str | Path | None = None, dt_s: float = 0.01,
                     output_dt_s: float | None = None, soc0_pct: float = 95.0,

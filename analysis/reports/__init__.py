@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from rigval.analysis.pipeline import json_safe, write_report_json
+from rigval.base.forked_workers import started
 
 from .criteria import (
     FAIL,
@@ -22,7 +23,7 @@ from .criteria import (
 from .derived import with_derived
 from .junit_report import SessionResults, write_junit
 from .markdown_report import render_markdown, session_name
-from .report_workers import ReportWorkers, report_workers, started
+from .report_workers import ReportWorkers, report_workers
 
 __all__ = ["ReportOutcome", "write_reports", "report_workers", "load_criteria", "json_safe"]
 

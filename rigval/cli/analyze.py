@@ -76,10 +76,13 @@ def run(args) -> int:
     signal_map = load_signal_map(args.signal_map)
     cycle = cycle_override(args.cycle)  # a bad --cycle fails before the long work too
     sys.stderr.write(f"analysing {' '.join(args.paths)} (sim: {args.sim}) ...\n")
-    with report_workers() as workers:  # they import matplotlib and Rerun meanwhile
+    # forked now: they load the compiled analysis, matplotlib and Rerun while this process
+    # reads the recording
+    with report_workers(analysis=True) as workers:
         result = analyze_recording(args.paths, sim=sim, vehicle=args.vehicle,
                                    allow_gaps=args.allow_gaps, skip_damaged=args.skip_damaged,
-                                   signal_map=signal_map, cycle=cycle, gear=args.gear)
+                                   signal_map=signal_map, cycle=cycle, gear=args.gear,
+                                   worker=workers and workers.analysis)
         sys.stderr.write(inputs_line(result.report) + "\n")
         recording = result.report["recording"]
         files = [as_path(p) for p in recording.get("files", [recording["path"]])]

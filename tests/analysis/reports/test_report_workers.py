@@ -1,16 +1,23 @@
-"""Reports made by the two forked report workers equal the ones made in-process; a worker's
-error is raised in the caller; a worker that dies is an error, not a hang."""
+"""Reports made by the forked report workers, and an analysis by the analysis worker, equal
+the ones made in-process; a worker's error is raised in the caller; a worker that dies is an
+error, not a hang."""
 
+import json
 import multiprocessing
 import signal
 import subprocess
 import sys
+from pathlib import Path
 
+import pandas as pd
 import pytest
 
+from rigval.analysis.pipeline import analyze_recording, json_safe
 from rigval.analysis.reports import report_workers, write_reports
-from rigval.analysis.reports.report_workers import started
 from rigval.base.errors import RigvalError
+from rigval.base.forked_workers import started
+
+SESSION = Path(__file__).resolve().parents[3] / "recordings" / "ece3-pt-dyno"
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"),
                                 reason="report workers fork (Linux only)")
@@ -29,14 +36,42 @@ def test_workers_write_the_same_reports_as_in_process(written, tmp_path):
     assert beside.verdict == outcome.verdict
 
 
+def test_the_analysis_worker_gives_the_in_process_analysis():
+    """The simulation and the frames' analysis run on the analysis worker (a 4-segment
+    session): the same report and aligned frame, bit for bit, warnings included."""
+    alone = analyze_recording(SESSION)
+    with report_workers(analysis=True) as workers:
+        beside = analyze_recording(SESSION, worker=workers.analysis)
+    assert json.dumps(json_safe(beside.report)) == json.dumps(json_safe(alone.report))
+    pd.testing.assert_frame_equal(beside.aligned, alone.aligned, check_exact=True)
+    assert beside.warnings == alone.warnings and beside.report["sim_source"] == "auto"
+
+
+def test_with_the_analysis_worker_the_caller_loads_no_compiled_code():
+    """The caller reads the recording; numba (and the scipy it loads) stay in the worker."""
+    code = (
+        "import sys\n"
+        "from rigval.analysis.pipeline import analyze_recording\n"
+        "from rigval.analysis.reports import report_workers\n"
+        "with report_workers(analysis=True) as w:\n"
+        f"    r = analyze_recording({str(SESSION)!r}, worker=w.analysis)\n"
+        "print(r.report['sim_source'], sorted(m for m in ('numba', 'scipy') if m in sys.modules))\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["auto", "[]"]
+
+
 def test_a_worker_error_is_raised_in_the_caller():
     with report_workers() as workers:
-        get = started(workers.plots, "rigval.base.errors", "RigvalError", "x")
+        get = started(workers.rrd, "rigval.base.errors", "RigvalError", "x")
         assert isinstance(get(), RigvalError)  # a return value comes back as is
-        started(workers.plots, "json", "loads", "{not json")
+        started(workers.rrd, "json", "loads", "{not json")
         with pytest.raises(ValueError):
-            workers.plots.result()
-        assert started(workers.plots, "math", "hypot", 3.0, 4.0)() == 5.0  # still serving
+            workers.rrd.result()
+        assert started(workers.rrd, "math", "hypot", 3.0, 4.0)() == 5.0  # still serving
+        assert started(workers.rrd, "builtins", "sorted", [2, 1], reverse=True)() == [2, 1]
 
 
 def test_a_dead_worker_is_an_error_not_a_hang():
@@ -50,13 +85,13 @@ def test_closing_a_busy_worker_ends_it(fake_result):
     """The caller failed while a worker was busy: leaving report_workers ends the worker
     (terminated, not waited for), with an unread task still queued."""
     with report_workers() as workers:
-        started(workers.plots, "time", "sleep", 60.0)
-        started(workers.plots, "rigval.analysis.reports.plots", "all_pngs",
-                fake_result.aligned, fake_result.shifts)
-        ours = [p for p in multiprocessing.active_children() if p.name.startswith("rigval-report")]
-        assert len(ours) == 2
+        started(workers.rrd, "time", "sleep", 60.0)
+        started(workers.rrd, "rigval.analysis.reports.rrd_report", "write_rrd",
+                Path("never.rrd"), fake_result.aligned, fake_result.shifts)
+        ours = [p for p in multiprocessing.active_children() if p.name.startswith("rigval-worker")]
+        assert len(ours) == len(vars(workers)) - (workers.analysis is None)
     assert not any(p.is_alive() for p in ours)
-    sleeper = [p for p in ours if "matplotlib" in p.name]
+    sleeper = [p for p in ours if p.name == "rigval-worker-rrd"]
     assert [p.exitcode for p in sleeper] == [-signal.SIGTERM]
 
 
@@ -68,10 +103,11 @@ def test_closing_ends_a_worker_forked_from_a_process_with_a_sigterm_handler():
     code = (
         "import signal, sys\n"
         "signal.signal(signal.SIGTERM, lambda *a: sys.exit(1))\n"
-        "from rigval.analysis.reports.report_workers import report_workers, started\n"
+        "from rigval.analysis.reports import report_workers\n"
+        "from rigval.base.forked_workers import started\n"
         "with report_workers() as w:\n"
-        "    started(w.plots, 'time', 'sleep', 60.0)\n"
-        "    started(w.plots, 'json', 'dumps', 'x' * 10_000_000)\n"
+        "    started(w.rrd, 'time', 'sleep', 60.0)\n"
+        "    started(w.rrd, 'json', 'dumps', 'x' * 10_000_000)\n"
         "print('closed')\n"
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
