@@ -20,7 +20,7 @@ from rigval.analysis.pipeline import json_safe
 from rigval.analysis.reports import campaign_tables as ct
 from rigval.analysis.reports.criteria import CriterionResult
 from rigval.analysis.reports.escape import html_href, html_text, markdown_text
-from rigval.analysis.reports.html_report import html_figure, html_table
+from rigval.analysis.reports.html_report import FIGURE_CSS, html_figure, html_table
 from rigval.analysis.reports.junit_report import SessionResults, write_junit
 from rigval.analysis.reports.markdown_report import md_table
 from rigval.analysis.reports.tables import fmt
@@ -65,8 +65,8 @@ th{background:#f3f3f3;text-align:left} td.num{text-align:right;font-variant-nume
 td.PASS{color:#1d6b1d;font-weight:700} td.FAIL{color:#a11;font-weight:700}
 td.ERROR{color:#fff;background:#a11;font-weight:700}
 .verdict{font-size:1.6em;font-weight:700} h2{font-size:1.15em;margin-top:1.6em}
-.warn{color:#8a5a00} figure{margin:1em 0} figure img{max-width:100%;border:1px solid #eee}
-"""
+.warn{color:#8a5a00}
+""" + FIGURE_CSS
 
 
 def summary_frame(sessions: list[SessionOutcome]) -> pd.DataFrame:
@@ -80,10 +80,10 @@ def summary_frame(sessions: list[SessionOutcome]) -> pd.DataFrame:
 
 
 def render_summary_html(
-    frame: pd.DataFrame, campaign: Campaign, pngs: dict[str, tuple[bytes, str]]
+    frame: pd.DataFrame, campaign: Campaign, figures: dict[str, tuple[str, str]]
 ) -> str:
     """The summary table as one page, each session linking to its report.html; then the
-    campaign's comparison, groups, outliers, trends and figures ({id: (PNG, caption)})."""
+    campaign's comparison, groups, outliers, trends and figures ({id: (SVG, caption)})."""
     counts = frame["status"].value_counts().to_dict()
     overall = "PASS" if set(counts) <= {"PASS"} else "FAIL"
     head = "".join(f"<th>{html_text(c)}</th>" for c in frame.columns)
@@ -104,14 +104,14 @@ def render_summary_html(
 <body><div id="verdict" class="verdict">Batch: {overall}</div>
 <p>{len(frame)} sessions: {html_text(tally)}</p>
 <table id="summary"><thead><tr>{head}</tr></thead><tbody>{"".join(rows)}</tbody></table>
-{_campaign_html(campaign, pngs)}
+{_campaign_html(campaign, figures)}
 </body></html>
 """
 
 
-def _campaign_html(campaign: Campaign, pngs: dict[str, tuple[bytes, str]]) -> str:
+def _campaign_html(campaign: Campaign, figures: dict[str, tuple[str, str]]) -> str:
     by = campaign.by
-    figures = "".join(html_figure(pid, png, caption) for pid, (png, caption) in pngs.items())
+    plots = "".join(html_figure(pid, svg, caption) for pid, (svg, caption) in figures.items())
     warnings = "".join(f'<p class="warn">{html_text(w)}</p>' for w in campaign.warnings)
     return f"""{warnings}
 <h2>Range gain over the dynamic schedule (the paper's comparison)</h2>
@@ -127,7 +127,7 @@ the dynamic schedule's mean; p: Welch's t-test. Paper: its simulated Table 2.</p
 <h2>Trends over the sessions (start-time order)</h2>
 {html_table(ct.trends_table(campaign.trends, by), "trends")}
 <h2>Plots</h2>
-{figures}"""
+{plots}"""
 
 
 def render_summary_markdown(campaign: Campaign, counts: dict[str, int]) -> str:
@@ -217,7 +217,7 @@ def write_summary(
 ) -> dict[str, Path]:
     """Write summary.csv, .json, .html, .md, .rrd (and JUnit, one testsuite per session)
     with the campaign grouped by `group_by`; return the paths."""
-    from rigval.analysis.reports.campaign_plots import campaign_pngs
+    from rigval.analysis.reports.campaign_plots import campaign_figures
     from rigval.analysis.reports.campaign_rrd import write_campaign_rrd
 
     out_dir = Path(out_dir)
@@ -228,7 +228,7 @@ def write_summary(
     frame.to_csv(paths["csv"], index=False)
     doc = summary_json(sessions, campaign, counts)
     paths["json"].write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
-    html = render_summary_html(frame, campaign, campaign_pngs(campaign))
+    html = render_summary_html(frame, campaign, campaign_figures(campaign))
     paths["html"].write_text(html, encoding="utf-8")
     markdown = render_summary_markdown(campaign, counts)
     paths["md"].write_text(markdown, encoding="utf-8")

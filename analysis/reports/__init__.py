@@ -63,7 +63,7 @@ def write_reports(
 ) -> ReportOutcome:
     """Judge `criteria` (a TOML path, parsed criteria, or None for the defaults) on an
     AnalysisResult and write report.{json,md,html,rrd} into out_dir (+ JUnit XML if asked);
-    `workers` (report_workers()) draw the plots and write report.rrd in parallel.
+    `workers` (report_workers()) write report.rrd in parallel; the HTML figures are drawn here.
 
     report.json is the analysis report plus `range_vs_sim`, `criteria` and `verdict`.
     """
@@ -80,9 +80,7 @@ def write_reports(
     markdown = render_markdown(report, results, overall)
     figures = (result.aligned, result.shifts, result.operating_points)
     segments = report.get("segments")
-    # the plots and report.rrd are made meanwhile by the workers if given
-    html_pngs = started(workers and workers.plots, f"{__name__}.plots", "report_pngs",
-                        *figures, segments or [], report.get("cycle")) if "html" in formats else None
+    # report.rrd is made meanwhile by the worker if given
     rrd_file = started(workers and workers.rrd, f"{__name__}.rrd_report", "write_rrd",
                        out / "report.rrd", *figures, markdown, segments, report.get("cycle")
                        ) if "rrd" in formats else None
@@ -92,11 +90,13 @@ def write_reports(
     if "md" in formats:
         paths["md"] = out / "report.md"
         paths["md"].write_text(markdown, encoding="utf-8")
-    if html_pngs is not None:
+    if "html" in formats:
         from .html_report import render_html
+        from .plots import report_figures
 
         paths["html"] = out / "report.html"
-        html = render_html(report, results, overall, *html_pngs())
+        drawn = report_figures(*figures, segments or [], report.get("cycle"))
+        html = render_html(report, results, overall, *drawn)
         paths["html"].write_text(html, encoding="utf-8")
     if rrd_file is not None:
         paths["rrd"] = rrd_file()

@@ -1,5 +1,5 @@
-"""summary.html's figures: group means with 95 % intervals, gains, and each figure over the
-sessions (matplotlib, Agg, as PNG bytes)."""
+"""summary.html's figures as inline SVG (`svg_chart`): group means with 95 % intervals,
+gains, and each figure over the sessions."""
 
 import numpy as np
 import pandas as pd
@@ -7,91 +7,85 @@ import pandas as pd
 from rigval.analysis.campaign_stats import Campaign
 
 from .campaign_tables import KPI_TITLES, group_label
-from .escape import plain_text
-from .plots import new_figure, png_bytes, rgb
+from .plots import color
+from .svg_chart import PALETTE, Chart
 
 _SIDES = ("rig", "sim")
+_OFFSET = 0.1  # rig left, sim right of each group's position, so the intervals do not overlap
 
 
-def ranges_png(campaign: Campaign) -> bytes | None:
+def _width_px(n_groups: int) -> int:
+    return int(max(500, 90 * n_groups + 200))
+
+
+def _categories(labels: list[str]) -> dict:
+    """The x axis of a chart over groups: one position per label, labels slanted."""
+    return {"x_range": (-0.6, len(labels) - 0.4), "x_integer": True,
+            "x_ticks": (list(range(len(labels))), labels), "x_tick_angle": 20.0}
+
+
+def ranges_svg(campaign: Campaign) -> str | None:
     """Rig and simulated range per group: mean and Student-t 95 % interval."""
     g = campaign.groups[campaign.groups["kpi"].isin(["rig_range_km", "sim_range_km"])]
     if g.empty:
         return None
     labels = sorted({group_label(v) for v in g[campaign.by].itertuples(index=False)})
     x = {label: i for i, label in enumerate(labels)}
-    fig = new_figure(max(5.0, 0.9 * len(labels) + 2), 3.4)
-    ax = fig.add_subplot()
+    chart = Chart(_width_px(len(labels)), 340, "Range per group", "", "range (km)",
+                  margins_px=(58, 12, 90))
     for k, side in enumerate(_SIDES):
         sel = g[g["kpi"] == f"{side}_range_km"]
         pos = np.array([x[group_label(v)] for v in sel[campaign.by].itertuples(index=False)])
-        mean = sel["mean"].to_numpy(dtype=float)
-        err = np.vstack([mean - sel["ci_low"], sel["ci_high"] - mean])
-        ax.errorbar(pos + (k - 0.5) * 0.2, mean, yerr=np.nan_to_num(err), fmt="o", capsize=4,
-                    color=rgb(side), label=f"{side} (mean, 95 % CI)")  # fmt: skip
-    ax.set_xticks(range(len(labels)), [plain_text(s) for s in labels], rotation=20, ha="right")
-    ax.set_ylabel("range (km)")
-    ax.set_title("Range per group", loc="left", fontsize=10)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    return png_bytes(fig)
+        chart.error_bars(pos + (2 * k - 1) * _OFFSET, sel["mean"], sel["ci_low"],
+                         sel["ci_high"], color(side), f"{side} (mean, 95 % CI)")
+    return None if chart.empty else chart.svg(**_categories(labels))
 
 
-def gains_png(campaign: Campaign) -> bytes | None:
+def _column(frame: pd.DataFrame, name: str) -> np.ndarray:
+    return frame.get(name, pd.Series(np.nan, index=frame.index)).to_numpy(dtype=float)
+
+
+def gains_svg(campaign: Campaign) -> str | None:
     """Each schedule's range gain over the dynamic one, rig and sim with 95 % intervals, and
     the paper's simulated gain."""
     c = campaign.comparison
     if c.empty:
         return None
     labels = [group_label(v) for v in c[["cycle", "schedule"]].itertuples(index=False)]
-    pos = np.arange(len(labels))
-    fig = new_figure(max(5.0, 0.9 * len(labels) + 2), 3.4)
-    ax = fig.add_subplot()
+    pos = np.arange(len(labels), dtype=float)
+    chart = Chart(_width_px(len(labels)), 340, "Range gain over the dynamic schedule", "",
+                  "range gain over dynamic (%)", margins_px=(58, 12, 90))
     for k, side in enumerate(_SIDES):
-        gain = c.get(f"{side}_gain_pct", pd.Series(np.nan, index=c.index)).to_numpy(dtype=float)
-        low = c.get(f"{side}_gain_ci_low_pct", pd.Series(np.nan, index=c.index)).to_numpy(float)
-        high = c.get(f"{side}_gain_ci_high_pct", pd.Series(np.nan, index=c.index)).to_numpy(float)
-        err = np.nan_to_num(np.vstack([gain - low, high - gain]))
-        ax.errorbar(pos + (k - 0.5) * 0.2, gain, yerr=err, fmt="o", capsize=4, color=rgb(side),
-                    label=f"{side} (95 % CI)")  # fmt: skip
-    ax.scatter(pos, c["paper_gain_pct"], marker="D", color="0.2", label="paper (Table 2)")
-    ax.axhline(0, color="k", lw=0.5)
-    ax.set_xticks(pos, [plain_text(s) for s in labels], rotation=20, ha="right")
-    ax.set_ylabel("range gain over dynamic (%)")
-    ax.set_title("Range gain over the dynamic schedule", loc="left", fontsize=10)
-    ax.grid(alpha=0.3)
-    fig.legend(loc="outside upper right", fontsize=8, ncols=3, frameon=False)
-    return png_bytes(fig)
+        chart.error_bars(pos + (2 * k - 1) * _OFFSET, _column(c, f"{side}_gain_pct"),
+                         _column(c, f"{side}_gain_ci_low_pct"),
+                         _column(c, f"{side}_gain_ci_high_pct"), color(side), f"{side} (95 % CI)")
+    chart.markers(pos, _column(c, "paper_gain_pct"), "#333", "paper (Table 2)", shape="D",
+                  r_px=4.0)
+    chart.hline(0.0)
+    return None if chart.empty else chart.svg(**_categories(labels))
 
 
-def trend_png(campaign: Campaign, kpi: str = "rig_range_km") -> bytes | None:
+def trend_svg(campaign: Campaign, kpi: str = "rig_range_km") -> str | None:
     """`kpi` of every session in start-time order, one line per group (drift shows as a slope)."""
     s = campaign.sessions.dropna(subset=[kpi])
     if s.empty:
         return None
-    fig = new_figure(8, 3.2)
-    ax = fig.add_subplot()
-    for key, sel in s.groupby(campaign.by, dropna=False, sort=True):
+    title = KPI_TITLES.get(kpi, kpi)
+    chart = Chart(800, 320, f"{title} over the sessions",
+                  "session of the group, in start-time order", title)
+    for i, (key, sel) in enumerate(s.groupby(campaign.by, dropna=False, sort=True)):
         key = key if isinstance(key, tuple) else (key,)
-        ax.plot(np.arange(len(sel)), sel[kpi].to_numpy(dtype=float), "o-", ms=4, lw=1,
-                label=plain_text(group_label(key)))  # fmt: skip
-    from matplotlib.ticker import MaxNLocator
-
-    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set_xlabel("session of the group, in start-time order")
-    ax.set_ylabel(KPI_TITLES.get(kpi, kpi))
-    ax.set_title(f"{KPI_TITLES.get(kpi, kpi)} over the sessions", loc="left", fontsize=10)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, ncols=3)
-    return png_bytes(fig)
+        chart.line(np.arange(len(sel)), sel[kpi].to_numpy(dtype=float),
+                   PALETTE[i % len(PALETTE)], group_label(key), marker="o")
+    return None if chart.empty else chart.svg(x_integer=True)
 
 
-def campaign_pngs(campaign: Campaign) -> dict[str, tuple[bytes, str]]:
-    """{plot id: (PNG, caption)} for every campaign figure that has data."""
+def campaign_figures(campaign: Campaign) -> dict[str, tuple[str, str]]:
+    """{plot id: (SVG, caption)} for every campaign figure that has data."""
     made = {
-        "ranges": (ranges_png(campaign), "Range per group (mean and 95 % CI)"),
-        "gains": (gains_png(campaign), "Range gain over the dynamic schedule"),
-        "trend-rig-range": (trend_png(campaign), "Rig range over the sessions"),
-        "trend-rig-energy": (trend_png(campaign, "rig_wh_per_km"), "Rig Wh/km over the sessions"),
+        "ranges": (ranges_svg(campaign), "Range per group (mean and 95 % CI)"),
+        "gains": (gains_svg(campaign), "Range gain over the dynamic schedule"),
+        "trend-rig-range": (trend_svg(campaign), "Rig range over the sessions"),
+        "trend-rig-energy": (trend_svg(campaign, "rig_wh_per_km"), "Rig Wh/km over the sessions"),
     }
-    return {k: (png, caption) for k, (png, caption) in made.items() if png is not None}
+    return {k: (svg, caption) for k, (svg, caption) in made.items() if svg is not None}

@@ -1,10 +1,9 @@
-"""report.html: one self-contained page (inline CSS, PNG plots as data: URIs, no network).
+"""report.html: one self-contained page (inline CSS, inline SVG figures, no script, no network).
 
 It opens with the verdict, then the acceptance criteria, the metric tables and the plots.
 Every value is escaped (`escape.html_text`): names and metadata from files are text, never markup.
 """
 
-import base64
 from typing import Any
 
 from . import tables
@@ -13,6 +12,10 @@ from .escape import html_text
 from .markdown_report import session_name, vehicle_line
 from .panels import PANELS, TRENDS
 
+# The inline SVG figures' frame, shared with summary.html (batch_summary).
+FIGURE_CSS = """figure{margin:1em 0} figure svg{display:block;max-width:100%;height:auto;
+border:1px solid #eee} figcaption{color:#555;font-size:.85em}
+"""
 _CSS = """
 body{font-family:system-ui,-apple-system,'Segoe UI',sans-serif;margin:0 auto;max-width:1100px;
      padding:1.5em;color:#222;line-height:1.4}
@@ -24,9 +27,8 @@ table{border-collapse:collapse;margin:.5em 0;font-size:.9em} .scroll{overflow-x:
 th,td{border:1px solid #ccc;padding:.25em .6em;text-align:left}
 th{background:#f3f3f3} td.num{text-align:right;font-variant-numeric:tabular-nums}
 td.PASS{color:#1d6b1d;font-weight:700} td.FAIL{color:#a11;font-weight:700} td.SKIP{color:#777} td.NOT_APPLICABLE{color:#777}
-figure{margin:1em 0} figure img{max-width:100%;border:1px solid #eee}
 .meta{color:#555} .warn{color:#8a5a00}
-"""
+""" + FIGURE_CSS
 
 
 def html_table(table: tables.Table, css_id: str, status_col: int | None = None) -> str:
@@ -56,21 +58,19 @@ def _numeric(text: str) -> bool:
     return True
 
 
-def html_figure(plot_id: str, png: bytes, caption: str) -> str:
-    """A PNG as a <figure> with a data: URI (the page stays self-contained)."""
-    data = base64.b64encode(png).decode("ascii")
-    alt = html_text(caption)
-    return (
-        f'<figure id="plot-{plot_id.replace("/", "-")}"><img alt="{alt}" '
-        f'src="data:image/png;base64,{data}"></figure>'
-    )
+def html_figure(plot_id: str, svg: str, caption: str) -> str:
+    """An inline <svg> (plots.py, svg_chart) as a <figure> with the caption as its accessible
+    name and <figcaption>: the page stays self-contained, with no image files."""
+    text = html_text(caption)
+    return (f'<figure id="plot-{html_text(plot_id.replace("/", "-"))}" aria-label="{text}">'
+            f"{svg}<figcaption>{text}</figcaption></figure>")
 
 
 def render_html(
     report: dict[str, Any], results: list[CriterionResult], verdict: str,
-    pngs: dict[str, bytes], trend_pngs: dict[str, bytes]) -> str:
-    """The page as a string; `pngs` maps plot ids (panel paths, 'operating_points') to PNG
-    bytes, `trend_pngs` trend ids to PNG bytes (plots.report_pngs draws both)."""
+    figures: dict[str, str], trend_figures: dict[str, str]) -> str:
+    """The page as a string; `figures` maps plot ids (panel paths, 'operating_points') to SVG
+    text, `trend_figures` trend ids to SVG text (plots.report_figures draws both)."""
     name = html_text(session_name(report))
     failed = [r.criterion.name for r in results if r.status == "FAIL"]
     n_pass = sum(r.status == "PASS" for r in results)
@@ -80,9 +80,10 @@ def render_html(
     titles = {p.path: p.title for p in PANELS} | {
         "operating_points": "Motor operating points over the efficiency map"
     }
-    figures = "".join(html_figure(pid, png, titles.get(pid, pid)) for pid, png in pngs.items())
+    plots = "".join(html_figure(pid, svg, titles.get(pid, pid)) for pid, svg in figures.items())
     trend_titles = {t.path: t.title for t in TRENDS}
-    trends = "".join(html_figure(pid, png, trend_titles[pid]) for pid, png in trend_pngs.items())
+    trends = "".join(html_figure(pid, svg, trend_titles[pid])
+                     for pid, svg in trend_figures.items())
     warnings = report.get("warnings") or []
     warn_html = (
         "<h2>Warnings</h2><ul>"
@@ -117,7 +118,7 @@ scores with the rig as the measurement and the simulation as the comparison.</p>
 {trends}
 {warn_html}
 <h2>Plots</h2>
-{figures}
+{plots}
 <h2>Session</h2>
 <details><summary>{len(tables.metadata_table(report)[1])} metadata fields</summary>
 {html_table(tables.metadata_table(report), "metadata")}</details>

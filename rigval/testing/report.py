@@ -1,5 +1,5 @@
 """report.html and report.rrd of one comparison: per signal its limits and verdicts, the
-failures, and actual vs reference over time (PNG plots; Rerun lines)."""
+failures, and actual vs reference over time (inline SVG plots; Rerun lines)."""
 
 import uuid
 from pathlib import Path
@@ -8,12 +8,11 @@ import numpy as np
 import rerun as rr
 
 from rigval.analysis.reports.escape import html_text, markdown_text
-from rigval.analysis.reports.html_report import html_figure, html_table
-from rigval.analysis.reports.plots import new_figure, png_bytes
+from rigval.analysis.reports.html_report import FIGURE_CSS, html_figure, html_table
 from rigval.analysis.reports.rrd_report import send_series
+from rigval.analysis.reports.svg_chart import Chart, hex_color
 
 ACTUAL_RGB, REFERENCE_RGB = (214, 39, 40), (31, 119, 180)
-MAX_PLOT_POINTS = 20000
 
 
 def _rows(comparison) -> list[list[str]]:
@@ -30,23 +29,20 @@ def _rows(comparison) -> list[list[str]]:
     return rows
 
 
-def _plot(result) -> bytes | None:
+def _plot(result) -> str | None:
+    """Reference and actual over time as SVG, a red line at each failure's worst time."""
     if result.time_s.size == 0:
         return None
-    step = max(1, result.time_s.size // MAX_PLOT_POINTS)
-    fig = new_figure(10, 2.6)
-    ax = fig.add_subplot()
-    t = result.time_s[::step]
-    ax.plot(t, result.reference[::step], color=np.array(REFERENCE_RGB) / 255, label="reference")
-    ax.plot(t, result.actual[::step], color=np.array(ACTUAL_RGB) / 255, label="actual",
-            linestyle="--")
-    for f in result.failures:
-        if f.worst_time_s is not None:
-            ax.axvline(f.worst_time_s, color="#a11", linewidth=0.8)
-    ax.set_xlabel("time since the reference's start (s)")
-    ax.set_ylabel(result.name)
-    ax.legend(loc="upper right")
-    return png_bytes(fig)
+    chart = Chart(1000, 260, result.name, "time since the reference's start (s)", result.name)
+    t = np.asarray(result.time_s, dtype=np.float64)
+    chart.line(t, result.reference, hex_color(REFERENCE_RGB), "reference", width_px=1.2)
+    chart.line(t, result.actual, hex_color(ACTUAL_RGB), "actual", width_px=1.2, dash="--")
+    if chart.empty:
+        return None
+    worst = [f.worst_time_s for f in result.failures if f.worst_time_s is not None]
+    if worst:
+        chart.vlines(worst, "#a11", "worst deviation")
+    return chart.svg(pad=(0.0, 0.05))
 
 
 def _html(comparison) -> str:
@@ -55,14 +51,14 @@ def _html(comparison) -> str:
                        "signals", status_col=4)
     failures = "".join(f"<li><pre>{html_text(f.line())}</pre></li>" for f in comparison.failures)
     notes = "".join(f'<li class="warn">{html_text(n)}</li>' for n in comparison.notes)
-    figures = "".join(html_figure(name, png, name) for name, r in comparison.results.items()
-                      if (png := _plot(r)) is not None)
+    figures = "".join(html_figure(name, svg, name) for name, r in comparison.results.items()
+                      if (svg := _plot(r)) is not None)
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>rigval comparison - {verdict}</title>
 <style>body{{font-family:system-ui,sans-serif;max-width:1100px;margin:auto;padding:1em}}
 td,th{{border:1px solid #ccc;padding:.2em .5em}} table{{border-collapse:collapse}}
 td.PASS{{color:#1d6b1d;font-weight:700}} td.FAIL{{color:#a11;font-weight:700}}
-.warn{{color:#8a5a00}} img{{max-width:100%}}</style></head><body>
+.warn{{color:#8a5a00}} {FIGURE_CSS}</style></head><body>
 <h1 id="verdict">{verdict}: actual vs {html_text(comparison.reference_label)}</h1>
 {table}<h2>Failures</h2><ul>{failures or "<li>None.</li>"}</ul><ul>{notes}</ul>
 <h2>Signals</h2>{figures}</body></html>
