@@ -180,10 +180,15 @@ def _pixels(emap: EfficiencyMap, xy: np.ndarray) -> np.ndarray:
     return np.column_stack([px, py])
 
 
+# matplotlib's viridis at 17 evenly spaced points (linear between them: within 6 of 255 of
+# the full colormap), so report.rrd needs no plotting library.
+_VIRIDIS = np.array([list(bytes.fromhex(c)) for c in (
+    "440154 48186a 472d7b 424086 3b528b 33638d 2c728e 26828e 21918c 1fa088 28ae80 3fbc73 "
+    "5ec962 84d44b addc30 d8e219 fde725").split()], dtype=np.float64)
+
+
 def map_rgb(emap: EfficiencyMap) -> np.ndarray:
     """The efficiency map as an (n_torque, n_speed, 3) uint8 image, high torque on top."""
-    from matplotlib import colormaps
-
     ns, nt = emap.speed_edges_rpm.size - 1, emap.torque_edges_nm.size - 1
     if emap.efficiency is None:
         return np.full((nt, ns, 3), _MISSING_RGB, dtype=np.uint8)
@@ -191,7 +196,9 @@ def map_rgb(emap: EfficiencyMap) -> np.ndarray:
     finite = grid[np.isfinite(grid)]
     lo, hi = (np.percentile(finite, 5), np.max(finite)) if finite.size else (0.0, 1.0)
     norm = np.clip((grid - lo) / max(hi - lo, 1e-9), 0, 1)
-    rgb = (colormaps["viridis"](np.nan_to_num(norm))[..., :3] * 255).astype(np.uint8)
+    at = np.linspace(0.0, 1.0, len(_VIRIDIS))
+    rgb = np.stack([np.interp(np.nan_to_num(norm), at, _VIRIDIS[:, k]) for k in range(3)],
+                   axis=-1).astype(np.uint8)
     rgb[~np.isfinite(grid)] = _MISSING_RGB
     return rgb
 

@@ -83,7 +83,7 @@ def test_economic_beats_dynamic_on_the_rig_and_in_the_simulation(campaign):
         assert row["sim_gain_ci_low_pct"] < row["sim_gain_pct"] < row["sim_gain_ci_high_pct"]
         assert row["paper_gain_pct"] == pytest.approx({"nedc": 6.22, "udds": 4.63}[cycle], abs=0.01)
     page = (out / "summary.html").read_text()
-    assert 'id="comparison"' in page and "data:image/png;base64," in page
+    assert 'id="comparison"' in page and '<figure id="plot-ranges"' in page and "<svg " in page
 
 
 @pytest.mark.slow

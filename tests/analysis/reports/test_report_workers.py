@@ -51,7 +51,7 @@ def test_closing_a_busy_worker_ends_it(fake_result):
     (terminated, not waited for), with an unread task still queued."""
     with report_workers() as workers:
         started(workers.plots, "time", "sleep", 60.0)
-        started(workers.plots, "rigval.analysis.reports.plots", "all_pngs",
+        started(workers.plots, "rigval.analysis.reports.plots", "all_figures",
                 fake_result.aligned, fake_result.shifts)
         ours = [p for p in multiprocessing.active_children() if p.name.startswith("rigval-report")]
         assert len(ours) == 2

@@ -6,6 +6,7 @@ import json
 import xml.etree.ElementTree as ET
 from dataclasses import replace
 
+import numpy as np
 import pandas as pd
 import pytest
 from rerun.chunk import RrdReader
@@ -20,11 +21,70 @@ from rigval.analysis.campaign_catalog import (
     session_keys,
     write_catalog,
 )
+from rigval.analysis.campaign_stats import analyse_campaign
+from rigval.analysis.reports.campaign_plots import campaign_figures, gains_svg, ranges_svg
+from rigval.analysis.reports.campaign_tables import group_label
 from rigval.analysis.reports.criteria import parse_criteria
 from rigval.base.errors import RigvalError
 
 from .fake_batch import fake_analyze, write_inputs
+from .hostile import HOSTILE
+from .svg_read import axis_map, find, move_points, parse
 from .test_reports_batch import CRITERIA
+
+
+def _campaign():
+    """Three schedules (one named by hostile text) of four sessions each, by hand."""
+    rows, meta = [], []
+    rng = np.random.default_rng(0)
+    for schedule, base in (("dynamic", 100.0), ("economic", 106.0), (HOSTILE[0], 95.0)):
+        for i in range(4):
+            rows.append({"session": f"{schedule}-{i}", "status": "PASS", "cycle": "UDDS",
+                         "schedule": schedule, "range_km": base + rng.normal(0, 2),
+                         "sim_range_km": base + 1 + rng.normal(0, 1)})
+            meta.append({"start_time": f"2026-01-0{i + 1}T10:00:00Z"})
+    return analyse_campaign(pd.DataFrame(rows), meta, ["cycle", "schedule"])
+
+
+def _bars(root, label) -> np.ndarray:
+    """(n, 3) x, low, high pixels of each error bar of the series `label`."""
+    (path,) = find(root, "path", "errorbars", data_label=label)
+    first = path.get("d").split("M")[1:][::3]  # a bar "x,lowVhigh", then its two caps
+    return np.array([[float(v) for v in c.replace("V", ",").split(",")] for c in first])
+
+
+def test_campaign_error_bars_span_each_groups_95_ci():
+    campaign = _campaign()
+    root = parse(ranges_svg(campaign))
+    fy = axis_map(root, "y")
+    (xt,) = find(root, "g", "x-ticks")
+    labels = [t.text for t in xt if t.text]
+    assert labels == sorted(group_label(k) for k in [("UDDS", "dynamic"), ("UDDS", "economic"),
+                                                     ("UDDS", HOSTILE[0])])  # escaped, shown
+    for side in ("rig", "sim"):
+        g = campaign.groups[campaign.groups["kpi"] == f"{side}_range_km"]
+        g = g.assign(label=[group_label(v) for v in g[campaign.by].itertuples(index=False)])
+        g = g.sort_values("label")
+        bars = _bars(root, f"{side} (mean, 95 % CI)")
+        np.testing.assert_allclose(fy(bars[:, 1]), g["ci_low"], atol=0.02)
+        np.testing.assert_allclose(fy(bars[:, 2]), g["ci_high"], atol=0.02)
+        (dots,) = find(root, "path", "markers", data_label=f"{side} (mean, 95 % CI)")
+        np.testing.assert_allclose(fy(move_points(dots.get("d"))[:, 1]), g["mean"], atol=0.02)
+    rig, sim = _bars(root, "rig (mean, 95 % CI)"), _bars(root, "sim (mean, 95 % CI)")
+    assert np.all(rig[:, 0] < sim[:, 0])  # side by side, not on top of each other
+
+
+def test_campaign_gains_and_every_figure_present():
+    campaign = _campaign()
+    root = parse(gains_svg(campaign))
+    fy = axis_map(root, "y")
+    c = campaign.comparison
+    bars = _bars(root, "rig (95 % CI)")
+    np.testing.assert_allclose(fy(bars[:, 1]), c["rig_gain_ci_low_pct"], atol=0.02)
+    np.testing.assert_allclose(fy(bars[:, 2]), c["rig_gain_ci_high_pct"], atol=0.02)
+    (zero,) = find(root, "path", "hline")
+    assert abs(fy(float(zero.get("d").split(",")[1].split("H")[0]))) < 0.05
+    assert set(campaign_figures(campaign)) == {"ranges", "gains", "trend-rig-range"}
 
 
 def _analysed(folder) -> list[str]:
@@ -133,7 +193,7 @@ def test_summary_files_of_a_fake_campaign(tmp_path, dask_scheduler):
     md = (out / "summary.md").read_text()
     assert "## Groups by cycle, rmsse_kmh" in md and "| NEDC | 0.5 | rig range (km) | 3 |" in md
     page = (out / "summary.html").read_text()
-    assert 'id="groups"' in page and "data:image/png;base64," in page
+    assert 'id="groups"' in page and page.count("<svg ") == page.count("<figure ") >= 3
     entities = {c.entity_path for c in RrdReader(out / "summary.rrd").stream()}
     assert {"/kpis/rig_range_km/group0", "/kpis/rig_range_km/group1", "/summary"} <= entities
 

@@ -39,7 +39,8 @@ from .hostile import (
 # Every tag report.html and summary.html are made of: anything else came from a value.
 PAGE_TAGS = {
     "html", "head", "meta", "title", "style", "body", "div", "h1", "h2", "h3", "p", "table",
-    "thead", "tbody", "tr", "th", "td", "figure", "img", "ul", "li", "details", "summary", "a",
+    "thead", "tbody", "tr", "th", "td", "figure", "figcaption", "ul", "li", "details", "summary",
+    "a", "svg", "g", "path", "rect", "text",  # the inline SVG figures (svg_chart)
 }  # fmt: skip
 # Characters Markdown may read as syntax (`_` only outside a word, checked apart).
 MD_SYNTAX = set("<>&`[]|*~#$\\")
@@ -68,7 +69,10 @@ def _page_of_data(path) -> HtmlPage:
     """The parsed page, after checking no value added a tag, an event handler, a control
     character or a table cell."""
     page = path.read_bytes().decode("utf-8")  # as written: CR kept
-    assert "<script" not in page.lower() and "<svg" not in page.lower()
+    assert "<script" not in page.lower()
+    # every <svg> is a figure's own (a value's "<svg onload=..." stays text)
+    assert page.count("<svg") == page.count('<svg xmlns="http://www.w3.org/2000/svg" ') == (
+        page.count("<figure "))
     assert "\x00" not in page and "\x1b" not in page
     parsed = HtmlPage(page)
     assert set(parsed.tags) <= PAGE_TAGS

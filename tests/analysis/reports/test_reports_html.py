@@ -1,6 +1,5 @@
-"""report.html: self-contained, verdict first, plots embedded; rendered in headless Chromium."""
+"""report.html: self-contained, verdict first, SVG figures inline; rendered in headless Chromium."""
 
-import base64
 import re
 import shutil
 import subprocess
@@ -8,6 +7,10 @@ import tempfile
 from pathlib import Path
 
 import pytest
+
+from rigval.analysis.reports.panels import PANELS
+
+from .svg_read import parse
 
 CHROMIUM = (
     shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
@@ -40,9 +43,16 @@ def test_html_is_self_contained_and_opens_with_the_verdict(written):
     assert body.lstrip().startswith(f'<div id="verdict" class="verdict {outcome.verdict}">')
     assert not re.search(r"""(src|href)\s*=\s*["']?(https?:|//)""", page)
     assert "<script" not in page and "<link" not in page and "@import" not in page
-    images = re.findall(r'src="data:image/png;base64,([^"]+)"', page)
-    assert len(images) == 9  # 8 time-series panels + operating points
-    assert all(base64.b64decode(i).startswith(PNG_MAGIC) for i in images)
+    assert "data:image" not in page and "<img" not in page
+    figures = re.findall(r'<figure id="plot-([^"]+)" aria-label="([^"]*)">(<svg .*?</svg>)'
+                         r"<figcaption>([^<]*)</figcaption></figure>", page)
+    assert len(figures) == page.count("<figure") == page.count("<svg ") == 9  # 8 panels + map
+    titles = {p.path.replace("/", "-"): p.title for p in PANELS}
+    for plot_id, label, svg, caption in figures:
+        root = parse(svg)  # each figure is well-formed SVG on its own
+        assert root.get("role") == "img" and label == caption
+        if plot_id in titles:
+            assert caption == titles[plot_id].replace("&", "&amp;")
     assert page.index('id="criteria"') < page.index('id="signals"') < page.index("<figure")
     for r in outcome.results:
         assert r.criterion.name in page
@@ -54,8 +64,9 @@ def test_chromium_renders_verdict_and_plots(written, tmp_path):
     page = outcome.paths["html"].read_text()
     # a probe (only in this copy) writes what the browser decoded into the DOM
     probe = (
-        "<script>window.onload=()=>{const i=[...document.images];document.body.dataset.probe="
-        "i.length+':'+i.filter(x=>x.complete&&x.naturalWidth>300).length+':'+"
+        "<script>window.onload=()=>{const i=[...document.querySelectorAll('figure svg')];"
+        "document.body.dataset.probe=i.length+':'+i.filter(x=>x.getBoundingClientRect().width"
+        ">300&&x.querySelector('path.line,path.step,g.density')).length+':'+"
         "getComputedStyle(document.getElementById('verdict')).color;}</script></body>"
     )
     probed = tmp_path / "probed.html"
@@ -65,7 +76,7 @@ def test_chromium_renders_verdict_and_plots(written, tmp_path):
     dom = proc.stdout
     m = re.search(r'data-probe="(\d+):(\d+):([^"]+)"', dom)
     assert m, dom[:500]
-    assert m.group(1) == m.group(2) == "9"  # every plot decoded with a real size
+    assert m.group(1) == m.group(2) == "9"  # every plot laid out at a real size, with data
     color = {"FAIL": "rgb(170, 17, 17)", "PASS": "rgb(29, 107, 29)"}[outcome.verdict]
     assert m.group(3) == color
     assert f">{outcome.verdict}</div>" in dom

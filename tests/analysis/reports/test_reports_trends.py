@@ -4,13 +4,15 @@ incomplete repetition marked apart (not joined to the line)."""
 
 from collections import defaultdict
 
+import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
-from rigval.analysis.reports import tables, write_reports
+from rigval.analysis.reports import plots, tables, write_reports
 from rigval.analysis.reports.panels import TRENDS
 
 from .fake_result import make_result
+from .svg_read import axis_map, find, move_points, parse, subpaths
 
 CYCLES = ("udds", "hwfet", "udds", "hwfet", None)  # the last names none: the session's (udds)
 
@@ -144,22 +146,28 @@ def test_one_cycle_sessions_keep_plain_legend_names(tmp_path):
         94.0, 93.0, 92.0, 91.0]
 
 
-def test_html_trend_plots_draw_each_cycle_as_a_line_and_mark_the_incomplete_repetition(
-        monkeypatch):
-    """The HTML report's trend PNGs group as report.rrd does: a line per source and cycle
+def test_html_trend_plots_draw_each_cycle_as_a_line_and_mark_the_incomplete_repetition():
+    """The HTML report's trend figures group as report.rrd does: a line per source and cycle
     over its complete repetitions, the incomplete fifth as crosses alone (no jump)."""
-    from rigval.analysis.reports import plots
+    svgs = plots.trend_svgs(_segments(), "udds")
+    assert set(svgs) == {t.path for t in TRENDS}
+    root = parse(svgs["trends/wh_per_km"])
+    fx, fy = axis_map(root, "x"), axis_map(root, "y")
+    repetitions = [float(t.text) for g in find(root, "g", "x-ticks") for t in g if t.text]
+    assert repetitions and all(v.is_integer() for v in repetitions)  # whole repetitions only
+    lines = {p.get("data-label"): p for p in find(root, "path", "line")}
+    assert set(lines) == {"rig udds", "rig hwfet", "simulation udds", "simulation hwfet"}
 
-    drawn = {}
-    monkeypatch.setattr(plots, "png_bytes", lambda fig: drawn.setdefault(
-        fig.axes[0].get_title(loc="left"), fig.axes[0].lines) and b"png")
-    pngs = plots.trend_pngs(_segments(), "udds")
-    assert set(pngs) == {t.path for t in TRENDS}
-    lines = drawn["DC energy per km by repetition (Wh/km)"]
-    by_label = {line.get_label(): line for line in lines}
-    assert list(by_label["rig udds"].get_xdata()) == [1, 3]
-    assert list(by_label["rig hwfet"].get_xdata()) == [2, 4]
-    assert by_label["rig udds"].get_linestyle() != by_label["rig hwfet"].get_linestyle()
-    cross = by_label["rig udds (incomplete repetition)"]
-    assert list(cross.get_xdata()) == [5] and cross.get_linestyle() == "None"
-    assert cross.get_marker() == "x"
+    def drawn(path) -> np.ndarray:
+        (points,) = subpaths(path.get("d"))
+        return np.column_stack([fx(points[:, 0]), fy(points[:, 1])])
+
+    np.testing.assert_allclose(drawn(lines["rig udds"]), [[1, 150.0], [3, 152.0]], atol=0.02)
+    np.testing.assert_allclose(drawn(lines["rig hwfet"]), [[2, 151.0], [4, 153.0]], atol=0.02)
+    dashes = {label: p.get("stroke-dasharray") for label, p in lines.items()}
+    assert dashes["rig udds"] != dashes["rig hwfet"] and dashes["rig udds"] == dashes[
+        "simulation udds"]
+    (cross,) = find(root, "path", "markers", data_label="rig udds (incomplete repetition)")
+    assert cross.get("data-shape") == "x" and cross.get("fill") == "none"
+    np.testing.assert_allclose([fx(c[0]) for c in move_points(cross.get("d"))], [5], atol=0.02)
+    assert not find(root, "path", "line", data_label="rig udds (incomplete repetition)")
