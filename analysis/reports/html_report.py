@@ -14,7 +14,7 @@ from .panels import PANELS, TRENDS
 
 # The inline SVG figures' frame, shared with summary.html (batch_summary).
 FIGURE_CSS = """figure{margin:1em 0} figure svg{display:block;max-width:100%;height:auto;
-border:1px solid #eee} figcaption{color:#555;font-size:.85em}
+border:1px solid #eee}
 """
 _CSS = """
 body{font-family:system-ui,-apple-system,'Segoe UI',sans-serif;margin:0 auto;max-width:1100px;
@@ -59,11 +59,10 @@ def _numeric(text: str) -> bool:
 
 
 def html_figure(plot_id: str, svg: str, caption: str) -> str:
-    """An inline <svg> (plots.py, svg_chart) as a <figure> with the caption as its accessible
-    name and <figcaption>: the page stays self-contained, with no image files."""
-    text = html_text(caption)
-    return (f'<figure id="plot-{html_text(plot_id.replace("/", "-"))}" aria-label="{text}">'
-            f"{svg}<figcaption>{text}</figcaption></figure>")
+    """An inline <svg> (plots.py, svg_chart) as a <figure> whose accessible name is the
+    caption (the figure shows its own title): the page stays self-contained, no image files."""
+    return (f'<figure id="plot-{html_text(plot_id.replace("/", "-"))}" '
+            f'aria-label="{html_text(caption)}">{svg}</figure>')
 
 
 def render_html(

@@ -182,9 +182,9 @@ def _pixels(emap: EfficiencyMap, xy: np.ndarray) -> np.ndarray:
 
 # matplotlib's viridis at 17 evenly spaced points (linear between them: within 6 of 255 of
 # the full colormap), so report.rrd needs no plotting library.
-_VIRIDIS = np.array([list(bytes.fromhex(c)) for c in (
+_VIRIDIS = np.frombuffer(bytes.fromhex(
     "440154 48186a 472d7b 424086 3b528b 33638d 2c728e 26828e 21918c 1fa088 28ae80 3fbc73 "
-    "5ec962 84d44b addc30 d8e219 fde725").split()], dtype=np.float64)
+    "5ec962 84d44b addc30 d8e219 fde725"), dtype=np.uint8).reshape(-1, 3).astype(np.float64)
 
 
 def map_rgb(emap: EfficiencyMap) -> np.ndarray:

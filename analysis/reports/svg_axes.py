@@ -14,7 +14,9 @@ def nice_step(span: float, target: int, integer: bool = False) -> float:
         return 1.0
     exp = math.floor(math.log10(raw))
     frac = raw / 10**exp
-    step = next(m for m in (1, 2, 5, 10) if frac <= m * (1 + 1e-9)) * 10.0**exp
+    # the nearest of 1, 2, 5, 10 on a log scale (d3's thresholds: sqrt(2), sqrt(10), sqrt(50))
+    step = next(m for m, up_to in ((1, 1.414), (2, 3.162), (5, 7.071), (10, 11.0))
+                if frac < up_to) * 10.0**exp
     return max(step, 1.0) if integer else step
 
 

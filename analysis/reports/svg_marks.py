@@ -56,8 +56,9 @@ def m4_keep(x_px: np.ndarray, y_px: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     for extreme in (np.minimum, np.maximum):
         at = np.flatnonzero(y == np.repeat(extreme.reduceat(y, starts), counts))
         picked.append(at[np.r_[True, group[at][1:] != group[at][:-1]]])
-    pos = np.unique(np.concatenate(picked))
-    return idx[pos], run_start[pos]
+    kept = np.zeros(idx.size, dtype=bool)
+    kept[np.concatenate(picked)] = True
+    return idx[kept], run_start[kept]
 
 
 def polyline_d(x_px: np.ndarray, y_px: np.ndarray) -> str:

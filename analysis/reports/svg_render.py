@@ -222,15 +222,20 @@ def _cells(m: Mark, xa: Axis, ya: Axis) -> str:
 
 
 def _contours(m: Mark, xa: Axis, ya: Axis) -> str:
+    """One path per level; its label on its longest line, at a point along it staggered by
+    level (from 20 % to 80 % of its length), so the labels of neighbouring levels part."""
     out = [f'<g class="contours" fill="none" stroke="{m.color}" stroke-width=".7">']
     labels = []
-    for level, lines in m.style["lines"]:
-        d = "".join("M" + sm.printf(" %.1f,%.1f", xa.px(ln[:, 0]), ya.px(ln[:, 1]))[1:]
-                    for ln in lines)
+    n = len(m.style["lines"])
+    for k, (level, lines) in enumerate(m.style["lines"]):
+        drawn = [np.column_stack([xa.px(ln[:, 0]), ya.px(ln[:, 1])]) for ln in lines]
+        d = "".join("M" + sm.printf(" %.1f,%.1f", ln[:, 0], ln[:, 1])[1:] for ln in drawn)
         out.append(f'<path data-level="{level:g}" d="{d}"/>')
-        longest = max(lines, key=len)
-        x, y = longest[len(longest) // 4]  # off the symmetry axis, where the levels crowd
-        labels.append(text(float(xa.px(x)), float(ya.px(y)) + 3, f"{level:.2f}", 8, "middle",
+        arc = [np.r_[0.0, np.cumsum(np.hypot(*np.diff(ln, axis=0).T))] for ln in drawn]
+        i = int(np.argmax([a[-1] for a in arc]))
+        at = int(np.searchsorted(arc[i], arc[i][-1] * (0.2 + 0.6 * k / max(n - 1, 1))))
+        x, y = drawn[i][min(at, len(drawn[i]) - 1)]
+        labels.append(text(float(x), float(y) + 3, f"{level:.2f}", 8, "middle",
                            ' stroke="#fff" stroke-width="2.5" paint-order="stroke"'))
     return "".join(out) + '</g><g class="contour-labels" fill="#333">' + "".join(labels) + "</g>"
 

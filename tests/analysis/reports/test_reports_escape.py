@@ -39,8 +39,8 @@ from .hostile import (
 # Every tag report.html and summary.html are made of: anything else came from a value.
 PAGE_TAGS = {
     "html", "head", "meta", "title", "style", "body", "div", "h1", "h2", "h3", "p", "table",
-    "thead", "tbody", "tr", "th", "td", "figure", "figcaption", "ul", "li", "details", "summary",
-    "a", "svg", "g", "path", "rect", "text",  # the inline SVG figures (svg_chart)
+    "thead", "tbody", "tr", "th", "td", "figure", "ul", "li", "details", "summary", "a",
+    "svg", "g", "path", "rect", "text",  # the inline SVG figures (svg_chart)
 }  # fmt: skip
 # Characters Markdown may read as syntax (`_` only outside a word, checked apart).
 MD_SYNTAX = set("<>&`[]|*~#$\\")

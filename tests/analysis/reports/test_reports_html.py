@@ -45,14 +45,13 @@ def test_html_is_self_contained_and_opens_with_the_verdict(written):
     assert "<script" not in page and "<link" not in page and "@import" not in page
     assert "data:image" not in page and "<img" not in page
     figures = re.findall(r'<figure id="plot-([^"]+)" aria-label="([^"]*)">(<svg .*?</svg>)'
-                         r"<figcaption>([^<]*)</figcaption></figure>", page)
+                         r"</figure>", page)
     assert len(figures) == page.count("<figure") == page.count("<svg ") == 9  # 8 panels + map
     titles = {p.path.replace("/", "-"): p.title for p in PANELS}
-    for plot_id, label, svg, caption in figures:
+    for plot_id, caption, svg in figures:
         root = parse(svg)  # each figure is well-formed SVG on its own
-        assert root.get("role") == "img" and label == caption
-        if plot_id in titles:
-            assert caption == titles[plot_id].replace("&", "&amp;")
+        shown = root.find("{http://www.w3.org/2000/svg}title").text
+        assert root.get("role") == "img" and shown == titles.get(plot_id, shown) == caption
     assert page.index('id="criteria"') < page.index('id="signals"') < page.index("<figure")
     for r in outcome.results:
         assert r.criterion.name in page

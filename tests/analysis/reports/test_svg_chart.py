@@ -40,7 +40,7 @@ def test_ticks_are_nice_and_cover_the_data(lo, hi):
 
 def test_integer_axes_step_by_whole_numbers_and_labels_match_the_step():
     assert nice_step(3.0, 8, integer=True) == 1.0 and nice_step(3.0, 8) == 0.5
-    axis = make_axis(-0.25, 0.25, 0, 800)  # about 9 intervals: 0.1 apart
+    axis = make_axis(-0.25, 0.25, 0, 400)  # about 4 intervals: 0.1 apart
     assert axis.labels == ("-0.2", "-0.1", "0.0", "0.1", "0.2")  # no "-0.0", one decimal
 
 
