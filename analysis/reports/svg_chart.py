@@ -89,7 +89,8 @@ class Chart:
         if _finite(values):
             self.marks.append(Mark("cells", np.asarray(x_edges, dtype=np.float64),
                                    np.asarray(y_edges, dtype=np.float64), "", None,
-                                   {"values": values, "edges": np.asarray(edges), "colors": colors}))
+                                   {"values": values, "edges": np.asarray(edges),
+                                    "colors": colors}))
             self.color_bar = ColorBar(np.asarray(edges, dtype=np.float64), colors, label)
 
     def contours(self, x, y, values, levels, color: str = "#404040") -> None:
@@ -99,9 +100,12 @@ class Chart:
             self.marks.append(Mark("contours", np.empty(0), np.empty(0), color, None,
                                    {"lines": lines}))
 
-    def svg(self, *, x_range: tuple[float, float] | None = None, pad: tuple[float, float] = (0.05, 0.05),
-            x_integer: bool = False, y_integer: bool = False,
-            x_ticks: tuple[list[float], list[str]] | None = None, x_tick_angle: float = 0.0) -> str:
-        """The chart as one <svg> element (px size, viewBox, scales down to its container)."""
+    def svg(self, *, x_range: tuple[float, float] | None = None,
+            pad: tuple[float, float] = (0.05, 0.05), x_integer: bool = False,
+            y_integer: bool = False, x_ticks: tuple[list[float], list[str]] | None = None,
+            x_tick_angle: float = 0.0) -> str:
+        """The chart as one <svg> element (px size, viewBox, scales down to its container):
+        the x range given or the data's widened by `pad` (fractions of the span, x and y),
+        whole-number ticks if asked, or the given (positions, labels) slanted by the angle."""
         return render(self, x_range, pad, x_integer, y_integer, x_ticks, x_tick_angle)
 

@@ -204,7 +204,8 @@ def _density(m: Mark, xa: Axis, ya: Axis) -> str:
     left, top, count = sm.binned(xa.px(m.x), ya.px(m.y), cell)
     weight = np.log(count) / np.log(max(count.max(), 2))
     step = np.minimum((weight * 4).round().astype(np.int64), 4)
-    paths = [f'<path fill-opacity="{0.2 + 0.15 * k:.2f}" d="{sm.rects_d(left[sel], top[sel], left[sel] + cell, top[sel] + cell)}"/>'
+    paths = [f'<path fill-opacity="{0.2 + 0.15 * k:.2f}" '
+             f'd="{sm.rects_d(left[sel], top[sel], left[sel] + cell, top[sel] + cell)}"/>'
              for k in range(5) if (sel := step == k).any()]
     return (f'<g class="density"{_label(m)} fill="{m.color}" shape-rendering="crispEdges">'
             + "".join(paths) + "</g>")
@@ -250,12 +251,14 @@ def _glyph(m: Mark, x: float, y: float) -> str:
     if m.kind == "line":
         out = f'<path {_stroke(m, max(m.style["width"], 1.2))} d="M{x:.1f},{y:.1f}h20"/>'
         if m.style["marker"]:
-            out += f'<path fill="{m.color}" d="M{x + 10:.1f},{y:.1f}{sm.glyph(m.style["marker"], 3)}"/>'
+            glyph = sm.glyph(m.style["marker"], 3)
+            out += f'<path fill="{m.color}" d="M{x + 10:.1f},{y:.1f}{glyph}"/>'
         return out
     if m.kind == "vlines":
         return f'<path stroke="{m.color}" stroke-width="1.2" d="M{x + 10:.1f},{y - 6:.1f}v12"/>'
     if m.kind == "density":
-        return f'<rect x="{x + 6:.1f}" y="{y - 4:.1f}" width="8" height="8" fill="{m.color}" fill-opacity=".6"/>'
+        return (f'<rect x="{x + 6:.1f}" y="{y - 4:.1f}" width="8" height="8" fill="{m.color}" '
+                'fill-opacity=".6"/>')
     shape, filled = m.style.get("shape", "o"), m.style.get("filled", True)
     bar = f"M{x + 10:.1f},{y - 6:.1f}v12" if m.kind == "errorbars" else ""
     return (f'<path fill="{m.color if filled else "none"}" stroke="{m.color}" stroke-width="1.1" '

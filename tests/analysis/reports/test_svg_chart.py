@@ -87,7 +87,8 @@ def test_nan_gaps_break_the_line_and_all_nan_series_are_skipped():
     assert len(runs) == 2
     assert fx(runs[0][-1, 0]) == pytest.approx(40, abs=0.2)
     assert fx(runs[1][0, 0]) == pytest.approx(60, abs=0.2)
-    assert "all NaN" not in svg and "empty" not in svg and len(find(parse(svg), "path", "line")) == 1
+    assert "all NaN" not in svg and "empty" not in svg
+    assert len(find(parse(svg), "path", "line")) == 1
 
 
 def test_steps_hold_each_value_until_the_next_sample():
