@@ -3,11 +3,10 @@
 `report_workers()` forks, while the caller reads and decodes the recording:
 - `analysis`, which loads the compiled code of the simulator and ISO 18571 (numba's set-up,
   ~0.7 s) and then simulates and analyses the decoded session (`pipeline.analyze_session`);
-- `plots`, which imports matplotlib and draws the HTML report's PNGs;
-- `rrd`, which imports Rerun (~0.5 s) and writes report.rrd.
-`write_reports(..., workers=)` has the last two work in parallel while it writes the JSON,
-Markdown and JUnit files. Where `fork` is not the platform's way (Windows, macOS) it gives
-None and everything runs in-process, one after another, with the same results.
+- `rrd`, which imports Rerun (~0.5 s) and then writes report.rrd while
+  `write_reports(..., workers=)` writes the JSON, Markdown, HTML and JUnit files.
+Where `fork` is not the platform's way (Windows, macOS) it gives None and everything runs
+in-process, one after another, with the same results.
 """
 
 import contextlib
@@ -16,8 +15,6 @@ from dataclasses import dataclass
 
 from rigval.base.forked_workers import ForkedWorker, forked_workers
 
-PLOT_MODULES = ("matplotlib.figure", "matplotlib.backends.backend_agg", "matplotlib.ticker",
-                "rigval.analysis.reports.plots")
 RRD_MODULES = ("rerun", "rigval.analysis.reports.rrd_report")
 ANALYSIS_MODULES = ("rigval.analysis.compiled",)
 ANALYSIS_WARM_UP = ("rigval.analysis.compiled", "load_compiled", (), {})
@@ -25,11 +22,9 @@ ANALYSIS_WARM_UP = ("rigval.analysis.compiled", "load_compiled", (), {})
 
 @dataclass(frozen=True)
 class ReportWorkers:
-    """The forked workers of one session: `analysis` (None when not asked for), `plots`,
-    `rrd`."""
+    """The forked workers of one session: `analysis` (None when not asked for) and `rrd`."""
 
     analysis: ForkedWorker | None
-    plots: ForkedWorker
     rrd: ForkedWorker
 
 
@@ -38,7 +33,7 @@ def report_workers(analysis: bool = False) -> Iterator[ReportWorkers | None]:
     """ReportWorkers forked now (with `analysis` if asked for) and ended on leaving; None
     where fork is not the platform's way (not Linux): the work is then done in-process."""
     specs = {"analysis": (ANALYSIS_MODULES, ANALYSIS_WARM_UP)} if analysis else {}
-    specs |= {"plots": (PLOT_MODULES, None), "rrd": (RRD_MODULES, None)}
+    specs["rrd"] = (RRD_MODULES, None)
     with forked_workers(specs) as workers:
-        yield None if workers is None else ReportWorkers(workers.get("analysis"), workers["plots"],
+        yield None if workers is None else ReportWorkers(workers.get("analysis"),
                                                          workers["rrd"])

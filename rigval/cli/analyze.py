@@ -76,8 +76,8 @@ def run(args) -> int:
     signal_map = load_signal_map(args.signal_map)
     cycle = cycle_override(args.cycle)  # a bad --cycle fails before the long work too
     sys.stderr.write(f"analysing {' '.join(args.paths)} (sim: {args.sim}) ...\n")
-    # forked now: they load the compiled analysis (to compare with a simulation),
-    # matplotlib and Rerun while this process reads the recording
+    # forked now: they load the compiled analysis (to compare with a simulation) and
+    # Rerun while this process reads the recording
     with report_workers(analysis=sim is not None) as workers:
         result = analyze_recording(args.paths, sim=sim, vehicle=args.vehicle,
                                    allow_gaps=args.allow_gaps, skip_damaged=args.skip_damaged,
