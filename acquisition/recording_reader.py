@@ -29,7 +29,8 @@ from rigval.base.errors import RigvalError
 
 __all__ = ["RecordingIndex", "bus_config", "bus_dbcs", "frames_from_blocks", "iter_blocks",
            "iter_chunk_messages", "iter_chunks", "read_attachments", "read_blocks",
-           "read_bus_config", "read_bus_dbcs", "read_metadata", "read_raw", "scan"]
+           "read_bus_config", "read_bus_dbcs", "read_chunk_frames", "read_metadata", "read_raw",
+           "scan"]
 
 
 def _raw_channel_ids(index: RecordingIndex, bus) -> dict[int, str]:
@@ -79,13 +80,47 @@ def read_raw(path: str | Path | BinaryIO, bus: str | list[str] | None = None, *,
     where = str(index.path)
     blocks, bus_of_block = [], []
     for cid, _, payload in iter_chunk_messages(index, set(channels)):
-        block = parse_raw_block(payload, where)
-        check_columns(block, where)
-        blocks.append(block)
+        blocks.append(_checked_block(payload, where))
         bus_of_block.append(lookup[channels[cid]])
     counts = np.array([b.frame_count for b in blocks], np.int64)
     per_bus = np.bincount(np.array(bus_of_block, np.int64), counts, len(bus_names))
     index.frames_read.update({name: int(n) for name, n in zip(bus_names, per_bus, strict=True)})
+    return _joined_frames(blocks, bus_of_block, bus_names, where)
+
+
+def read_chunk_frames(index: RecordingIndex, bus: str | list[str] | None, ref: ChunkRef,
+                      bus_names: list[str]) -> tuple[RawFrames, np.ndarray]:
+    """One chunk's raw frames (of `bus`, if given) sorted by time (stable), bus indices into
+    `bus_names` (by each block's bus), and the first frame time of each of its non-empty
+    blocks; adds the frames read to `index.frames_read`. Columns are joined once per
+    chunk, as `read_raw` does for a file."""
+    channels = _raw_channel_ids(index, bus)
+    lookup = {name: i for i, name in enumerate(bus_names)}
+    where = str(index.path)
+    blocks, bus_of_block = [], []
+    for cid, _, payload in iter_chunk_messages(index, set(channels), [ref]):
+        block = _checked_block(payload, where)
+        index.frames_read[channels[cid]] = (index.frames_read.get(channels[cid], 0)
+                                            + block.frame_count)
+        if block.frame_count:
+            blocks.append(block)
+            bus_of_block.append(lookup[block.bus])
+    first_ns = np.array([b.first_timestamp_ns for b in blocks], np.int64)
+    return _joined_frames(blocks, bus_of_block, bus_names, where), first_ns
+
+
+def _checked_block(payload, where: str):
+    """A raw-layer payload parsed, its columns checked (RigvalError otherwise)."""
+    block = parse_raw_block(payload, where)
+    check_columns(block, where)
+    return block
+
+
+def _joined_frames(blocks: list, bus_of_block: list[int], bus_names: list[str],
+                   where: str) -> RawFrames:
+    """RawFrames sorted by time (stable) from parsed raw blocks in reading order, each
+    column joined once."""
+    counts = np.array([b.frame_count for b in blocks], np.int64)
     length = _joined(blocks, "length", np.uint8)
     packed = _joined(blocks, "data", np.uint8)
     total = np.concatenate([[0], np.cumsum(length, dtype=np.int64)])

@@ -13,6 +13,7 @@ from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 from cantools.database.can import Database
 
 from rigval.acquisition import recording_reader as reader
@@ -123,21 +124,24 @@ class SessionFiles:
         for s in self.segments:
             yield from reader.iter_blocks(s.path, bus, s.index)
 
-    def iter_frames(self, bus: str | list[str] | None = None) -> Iterator[RawFrames]:
+    def iter_frames(self, bus: str | list[str] | None = None, block_parts: bool = True
+                    ) -> Iterator[RawFrames]:
         """The raw frames of the whole session (of `bus`, if given) in time order, as parts
-        that follow each other in time, whatever order the files hold their blocks in: the
-        chunks of every segment are read by start time, about a chunk held at a time
+        that follow each other in time (about a block each; `block_parts` False: as large
+        as the merge lets go), whatever order the files hold their blocks in: the chunks of
+        every segment are read by start time, about a chunk held at a time
         (`time_order.merge_chunks`)."""
         wanted = None if bus is None else {bus} if isinstance(bus, str) else set(bus)
         names = [n for n in self.buses() if wanted is None or n in wanted]
         plan = chunk_plan(s.index.chunks for s in self.segments)
-        return merge_chunks(self._chunk_blocks(plan, bus, wanted), [p.start_ns for p in plan],
-                            names, self.label)
+        return merge_chunks(self._chunk_frames(plan, bus, wanted, names),
+                            [p.start_ns for p in plan], self.label, block_parts)
 
-    def _chunk_blocks(self, plan: list[PlannedChunk], bus, wanted: set[str] | None
-                      ) -> Iterator[list[DecodedBlock]]:
-        """The raw blocks of each planned chunk (of `bus`), one chunk at a time; every
-        segment's `frames_read` counts the frames read, as a whole read would."""
+    def _chunk_frames(self, plan: list[PlannedChunk], bus, wanted: set[str] | None,
+                      names: list[str]) -> Iterator[tuple[RawFrames, np.ndarray]]:
+        """Each planned chunk's frames (of `bus`) and its blocks' first frame times
+        (`recording_reader.read_chunk_frames`), one chunk at a time; every segment's
+        `frames_read` counts the frames read, as a whole read would."""
         channel_ids = []  # per segment: the raw channels read
         for s in self.segments:
             raw = {cid: n for cid, n in s.index.raw_channels().items()
@@ -148,12 +152,7 @@ class SessionFiles:
             for ahead in plan[k + 1:k + 1 + _READ_AHEAD]:  # remote files: download meanwhile
                 prefetch_chunks(self.segments[ahead.segment].index, [ahead.ref],
                                 channel_ids[ahead.segment])
-            index = self.segments[p.segment].index
-            before = dict(index.frames_read)  # iter_blocks counts its own read from 0
-            blocks = list(reader.iter_blocks(index.path, bus, index, [p.ref]))
-            for name, n in before.items():
-                index.frames_read[name] = index.frames_read.get(name, 0) + n
-            yield blocks
+            yield reader.read_chunk_frames(self.segments[p.segment].index, bus, p.ref, names)
 
     def damage_lines(self) -> list[str]:
         """One line per damaged chunk skipped so far (segments scanned with skip_damaged)."""

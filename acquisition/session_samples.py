@@ -58,10 +58,10 @@ def column_kind(sig: DbcSignal, source: SignalSource | None) -> str:
 
 def iter_slices(session, slice_frames: int | None = None) -> Iterator[RawFrames]:
     """The session's raw frames (every bus) in time order, about `slice_frames` (default
-    SLICE_FRAMES) at a time."""
+    SLICE_FRAMES) at a time (at most a slice and what one chunk lets go)."""
     slice_frames = SLICE_FRAMES if slice_frames is None else slice_frames
     held, n = [], 0
-    for part in session.iter_frames():
+    for part in session.iter_frames(block_parts=False):
         held.append(part)
         n += len(part)
         if n >= slice_frames:

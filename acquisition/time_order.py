@@ -17,8 +17,6 @@ import numpy as np
 
 from rigval.acquisition.mcap_chunks import ChunkRef
 from rigval.acquisition.raw_frames import RawFrames
-from rigval.acquisition.recording_format import DecodedBlock
-from rigval.acquisition.recording_reader import frames_from_blocks
 from rigval.base.errors import RigvalError
 
 
@@ -40,17 +38,17 @@ def chunk_plan(chunks_per_file: Iterable[Iterable[ChunkRef]]) -> list[PlannedChu
     return sorted(planned, key=lambda p: (p.start_ns, p.segment, p.ref.number))
 
 
-def merge_chunks(chunks: Iterable[list[DecodedBlock]], starts_ns: list[int],
-                 bus_names: list[str], where: str = "recording") -> Iterator[RawFrames]:
-    """The frames of `chunks` (each a chunk's raw blocks, read in `chunk_plan` order;
-    `starts_ns` the plan's start times) in time order, ties in reading order, as parts that
-    follow each other in time. RigvalError for a block with a frame before its own time."""
+def merge_chunks(chunks: Iterable[tuple[RawFrames, np.ndarray]], starts_ns: list[int],
+                 where: str = "recording", block_parts: bool = True) -> Iterator[RawFrames]:
+    """The frames of `chunks` (each a chunk's frames sorted by time and its blocks' first
+    frame times, read in `chunk_plan` order; `starts_ns` the plan's start times) in time
+    order, ties in reading order, as parts that follow each other in time: about a block
+    each (`block_parts`), else all a chunk lets go at once. RigvalError for a block with a
+    frame before its own time."""
     held: RawFrames | None = None
     sent_ns = None  # the last frame time handed out
-    for k, blocks in enumerate(chunks):
-        blocks = [b for b in blocks if b.length.size]
-        if blocks:
-            part = frames_from_blocks(blocks, bus_names)
+    for k, (part, block_starts_ns) in enumerate(chunks):
+        if len(part):
             if sent_ns is not None and int(part.timestamp_ns[0]) < sent_ns:
                 raise RigvalError(f"{where}: a raw block holds a frame before its block's "
                                   "time (frames not in reception order); the session cannot "
@@ -62,20 +60,24 @@ def merge_chunks(chunks: Iterable[list[DecodedBlock]], starts_ns: list[int],
         n = len(held) if mark is None else int(np.searchsorted(held.timestamp_ns, mark, "left"))
         if n:
             sent_ns = int(held.timestamp_ns[n - 1])
-            yield from _block_parts(held.take(slice(0, n)), blocks)
+            out = held.take(slice(0, n))
+            if block_parts:
+                yield from _block_parts(out, block_starts_ns)
+            else:
+                yield out
             held = held.take(slice(n, None))
     if held is not None and len(held):
         yield held
 
 
-def _block_parts(frames: RawFrames, blocks: list[DecodedBlock]) -> Iterator[RawFrames]:
+def _block_parts(frames: RawFrames, block_starts_ns: np.ndarray) -> Iterator[RawFrames]:
     """`frames` (time-sorted) cut where the chunk's blocks start, into parts of at least a
     mean block: a consumer (replay, a format writer) gets about a block at a time."""
-    if not blocks:
+    if not block_starts_ns.size:
         yield frames
         return
-    least = max(len(frames) // len(blocks), 1)
-    starts = np.sort(np.array([b.first_timestamp_ns for b in blocks], np.int64))
+    least = max(len(frames) // block_starts_ns.size, 1)
+    starts = np.sort(block_starts_ns)
     lo = 0
     for cut in np.searchsorted(frames.timestamp_ns, starts, "left").tolist():
         if cut - lo >= least and len(frames) - cut >= least:
