@@ -5,7 +5,9 @@ The banded DTW sweeps anti-diagonals d = i + j: their cells do not depend on eac
 the branch-free cell loop vectorises. Instead of a step code per band cell it keeps two cost
 anti-diagonals every DTW_BLOCK (the checkpoints); the traceback recomputes, per block, only
 the cone of rows the path can reach, with the same operations, so costs, tie order and path
-equal a full forward sweep's bit for bit.
+equal a full forward sweep's bit for bit. The sweep skips the cells dearer than the
+diagonal path (an upper bound of the optimum: ~40 % of a rated session's band), which
+changes no cost the path or its ties depend on.
 """
 
 import math
@@ -71,23 +73,53 @@ def _rows(n, w, d):
 
 
 @numba.njit(cache=True)
-def _forward(x, y_rev, w, ck):
-    """Cost sweep by anti-diagonals (three rows of costs indexed by row + 1, inf-padded);
-    saves anti-diagonals bK-2 and bK-1 into ck[b]."""
+def _diagonal_cost(x, y_rev):
+    """The sweep's cost of the diagonal path, cell by cell as _cells adds it, with a margin
+    for rounding: no cell of the optimal path costs more (costs only grow along a path)."""
     n = x.shape[0]
+    total = 0.0
+    for i in range(n):
+        diff = x[i] - y_rev[n - 1 - i]
+        total = diff * diff + total
+    return total * (1.0 + 1e-9)
+
+
+@numba.njit(cache=True)
+def _forward(x, y_rev, w, ck):
+    """Cost sweep by anti-diagonals (three rows of costs indexed by row + 1, inf
+    everywhere but a row's live cells); saves anti-diagonals bK-2 and bK-1 into ck[b].
+    A cell dearer than the diagonal path (`_diagonal_cost`) cannot be on the optimal path
+    nor decide a cheaper cell: it is left inf and each anti-diagonal spans only the rows
+    its live neighbours reach, so costs, ties and path equal the full band's."""
+    n = x.shape[0]
+    bound = _diagonal_cost(x, y_rev)
     bufs = np.full((3, n + 2), np.inf)  # anti-diagonal d lives in bufs[d % 3]
     bufs[1, 0] = 0.0  # anti-diagonal -2: the virtual cell (-1, -1) starts the path at (0, 0)
+    live = np.empty((3, 2), np.int64)  # per buffer: its first and last live row
+    live[1, 0], live[1, 1] = -1, -1
+    live[2, 0], live[2, 1] = n + 2, -n - 2  # anti-diagonal -1: none
+    live[0, 0], live[0, 1] = n + 2, -n - 2
     for d in range(-2, 2 * n - 1):
-        c2, c1, c0 = bufs[(d + 1) % 3], bufs[(d + 2) % 3], bufs[d % 3]
+        k2, k1, k0 = (d + 1) % 3, (d + 2) % 3, d % 3
+        c2, c1, c0 = bufs[k2], bufs[k1], bufs[k0]
         if d >= 0:
             lo, hi = _rows(n, w, d)
-            o = n - 1 - d  # y[d - i] = y_rev[o + i]
-            _cells(x[lo : hi + 1], y_rev[o + lo : o + hi + 1], c2[lo : hi + 1],
-                   c1[lo : hi + 1], c1[lo + 1 : hi + 2], c0[lo + 1 : hi + 2])
-            c0[lo] = np.inf  # sentinels either side of the anti-diagonal
-            c0[hi + 2] = np.inf
-            if d == 0:
-                c2[0] = np.inf
+            lo = max(lo, min(live[k2, 0] + 1, live[k1, 0]))
+            hi = min(hi, max(live[k2, 1] + 1, live[k1, 1] + 1))
+            if live[k0, 0] <= live[k0, 1]:  # anti-diagonal d - 3's cells outside these rows
+                c0[live[k0, 0] + 1 : min(live[k0, 1], lo - 1) + 2] = np.inf
+                c0[max(live[k0, 0], hi + 1) + 1 : live[k0, 1] + 2] = np.inf
+            if lo <= hi:
+                o = n - 1 - d  # y[d - i] = y_rev[o + i]
+                _cells(x[lo : hi + 1], y_rev[o + lo : o + hi + 1], c2[lo : hi + 1],
+                       c1[lo : hi + 1], c1[lo + 1 : hi + 2], c0[lo + 1 : hi + 2])
+            while lo <= hi and c0[lo + 1] > bound:
+                c0[lo + 1] = np.inf
+                lo += 1
+            while lo <= hi and c0[hi + 1] > bound:
+                c0[hi + 1] = np.inf
+                hi -= 1
+            live[k0, 0], live[k0, 1] = lo, hi
         if (d + 2) % DTW_BLOCK < 2:
             off = (d - w + 1) // 2
             for k in range(w + 3):

@@ -125,6 +125,19 @@ def test_banded_dtw_ties_and_edges_equal_full_matrix(n, half_width):
     )
 
 
+@pytest.mark.parametrize("case", ["shifted", "scaled", "offset", "noisy"])
+def test_banded_dtw_pruned_past_the_diagonal_cost_equals_full_matrix(case):
+    """Similar traces, as rated: most band cells cost more than the diagonal path and are
+    pruned (iso18571_kernels._forward); the cost, ties and path stay the full matrix's."""
+    n, half_width = 240, 24
+    x = np.sin(np.arange(n) / 9.0) * 10
+    y = {"shifted": np.roll(x, 4), "scaled": 1.3 * x, "offset": x + 2.0,
+         "noisy": x + np.random.default_rng(5).normal(scale=0.2, size=n)}[case]
+    assert banded_dtw_l1(x, y, half_width, dtw_checkpoints(n, half_width)) == _full_dtw_l1(
+        x, y, half_width
+    )
+
+
 def test_pearson_by_lag_matches_numpy():
     rng = np.random.default_rng(4)
     a, b = rng.normal(size=50), rng.normal(size=50)
