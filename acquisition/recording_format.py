@@ -35,6 +35,10 @@ SIGNAL_MAP_ATTACHMENT = "signal-map.toml"  # the signal map's attachment name (a
 # Metadata record names (Metadata.name) and the keys rigval writes.
 SESSION_METADATA = "session"  # cycle, schedule, rig, operator, test, notes, host, ...
 CYCLE_REPEATS_KEY = "cycle_repeats"  # session key: a range test drove `cycle` N times
+# Session keys the rotation (rotation.py) writes into every file of a rotated session.
+SEGMENT_KEY = "segment"  # 1, 2, ...
+PREVIOUS_FILE_KEY = "previous_file"  # file name of the segment before (from segment 2 on)
+SESSION_ID_KEY = "session_id"  # the same in every segment of one session
 BUS_METADATA_PREFIX = "bus."  # bus.<name>: interface, channel, bitrate, fd, dbc, ...
 BUS_STATS_PREFIX = "bus_stats."  # bus_stats.<name>: the bus's tally and statistics (bus_tally.py)
 UNDECODABLE_PREFIX = "undecodable."  # bus_stats key: frames that do not fit that DBC message

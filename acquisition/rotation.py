@@ -16,14 +16,14 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from rigval.acquisition.raw_frames import RawFrames
-from rigval.acquisition.recording_format import SessionFiles
+from rigval.acquisition.recording_format import (  # the session keys it writes
+    PREVIOUS_FILE_KEY,
+    SEGMENT_KEY,
+    SESSION_ID_KEY,
+    SessionFiles,
+)
 from rigval.acquisition.recording_writer import RecordingWriter
 from rigval.base.errors import RigvalError
-
-# Session metadata keys the rotation writes into every file.
-SEGMENT_KEY = "segment"  # 1, 2, ...
-PREVIOUS_FILE_KEY = "previous_file"  # file name of the segment before (from segment 2 on)
-SESSION_ID_KEY = "session_id"  # the same in every segment of one session
 
 
 def make_namer(out: Path, rotating: bool, start: datetime | None = None) -> Callable[[int], Path]:

@@ -19,9 +19,14 @@ from cantools.database.can import Database
 from rigval.acquisition import recording_reader as reader
 from rigval.acquisition.raw_frames import RawFrames
 from rigval.acquisition.recording_damage import damage_lines, damage_summary
-from rigval.acquisition.recording_format import SESSION_METADATA, DecodedBlock
+from rigval.acquisition.recording_format import (
+    PREVIOUS_FILE_KEY,
+    SEGMENT_KEY,
+    SESSION_ID_KEY,
+    SESSION_METADATA,
+    DecodedBlock,
+)
 from rigval.acquisition.recording_index import prefetch_chunks
-from rigval.acquisition.rotation import PREVIOUS_FILE_KEY, SEGMENT_KEY, SESSION_ID_KEY
 from rigval.acquisition.time_order import PlannedChunk, chunk_plan, merge_chunks
 from rigval.base.errors import RigvalError
 from rigval.base.storage import UrlPath, as_path

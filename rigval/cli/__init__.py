@@ -1,31 +1,84 @@
 """The `rigval` command line: one module per subcommand, found by name in this package."""
 
 import importlib
+import importlib.machinery
+import importlib.util
 import sys
+import types
+
+
+class _OnFirstUse(types.ModuleType):
+    """A module whose code runs when a name it defines is first looked up."""
+
+    def __getattr__(self, name: str):
+        self.__class__ = types.ModuleType
+        self.__spec__.loader.exec_module(self)
+        return getattr(self, name)
+
+
+def _defer_cantools_tester() -> None:
+    """Import cantools without its `tester`, which loads python-can (~0.14 s) at start:
+    a DBC is read without it; the tester's code runs when it is first used."""
+    if "cantools" in sys.modules:
+        return
+    top = importlib.util.find_spec("cantools")
+    spec = top and importlib.machinery.PathFinder.find_spec(
+        "cantools.tester", top.submodule_search_locations)
+    if spec is None:
+        return
+    module = _OnFirstUse(spec.name)
+    module.__spec__, module.__loader__, module.__file__ = spec, spec.loader, spec.origin
+    sys.modules[spec.name] = module
+
+
+class _Mf4WithoutAsammdf:
+    """Loads python-can's MF4 module, when python-can is imported, without asammdf (with
+    sympy, ~2 s); asammdf comes in when an MF4 reader or writer is first made."""
+
+    def find_spec(self, name: str, path=None, target=None):
+        if name != "can.io.mf4":
+            return None
+        sys.meta_path.remove(self)  # a reload later finds the module as usual
+        spec = importlib.machinery.PathFinder.find_spec(name, path)
+        if spec is not None:
+            spec.loader = self._Loader(spec.loader)
+        return spec
+
+    class _Loader:
+        def __init__(self, loader):
+            self.loader = loader
+
+        def __getattr__(self, name: str):  # the file loader's other methods
+            return getattr(self.loader, name)
+
+        def create_module(self, spec):
+            return None
+
+        def exec_module(self, mf4) -> None:
+            sys.modules["asammdf"] = None  # `import asammdf` fails: mf4 sets asammdf = None
+            try:
+                self.loader.exec_module(mf4)
+            finally:
+                del sys.modules["asammdf"]
+
+            def with_asammdf(init):
+                def init_with_asammdf(self, *args, **kwargs):
+                    if mf4.asammdf is None:
+                        importlib.reload(mf4)  # same module dict: these classes see asammdf
+                    init(self, *args, **kwargs)
+                return init_with_asammdf
+
+            for cls in (mf4.MF4Reader, mf4.MF4Writer):
+                cls.__init__ = with_asammdf(cls.__init__)
 
 
 def _defer_asammdf() -> None:
-    """Import python-can without asammdf, which its MF4 module loads at start (with sympy,
-    ~2 s); asammdf comes in when an MF4 reader or writer is first made."""
-    if "can" in sys.modules or "asammdf" in sys.modules:
-        return
-    sys.modules["asammdf"] = None  # `import asammdf` fails: can.io.mf4 sets asammdf = None
-    try:
-        import can.io.mf4 as mf4
-    finally:
-        del sys.modules["asammdf"]
-
-    def with_asammdf(init):
-        def init_with_asammdf(self, *args, **kwargs):
-            if mf4.asammdf is None:
-                importlib.reload(mf4)  # same module dict: these classes see asammdf now
-            init(self, *args, **kwargs)
-        return init_with_asammdf
-
-    for cls in (mf4.MF4Reader, mf4.MF4Writer):
-        cls.__init__ = with_asammdf(cls.__init__)
+    """python-can, whenever it is imported, comes without asammdf (`_Mf4WithoutAsammdf`)."""
+    if "can" not in sys.modules and "asammdf" not in sys.modules:
+        sys.meta_path.insert(0, _Mf4WithoutAsammdf())
 
 
+_defer_cantools_tester()
 _defer_asammdf()
 
 

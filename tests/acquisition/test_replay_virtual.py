@@ -267,45 +267,42 @@ def test_overlapping_blocks_of_two_buses_go_out_in_time_order(tmp_path, layout):
     assert len(parts) > 7  # read by chunk start time: a chunk or so held, not the file
 
 
-def _count_blocks(monkeypatch) -> list[int]:
-    """Count the raw blocks the session reader hands out (one entry per block)."""
+def _count_chunks(monkeypatch) -> list[int]:
+    """Count the chunks the session reader reads (one entry per chunk: its frames)."""
     from rigval.acquisition import session_files
 
     read: list[int] = []
-    original = session_files.reader.iter_blocks
+    original = session_files.reader.read_chunk_frames
 
     def spy(*args, **kwargs):
-        for block in original(*args, **kwargs):
-            read.append(block.length.size)
-            yield block
+        frames, block_starts_ns = original(*args, **kwargs)
+        read.append(len(frames))
+        return frames, block_starts_ns
 
-    monkeypatch.setattr(session_files.reader, "iter_blocks", spy)
+    monkeypatch.setattr(session_files.reader, "read_chunk_frames", spy)
     return read
 
 
 def test_replay_reads_the_session_as_it_sends(monkeypatch):
     """The first frame goes out after the first chunk was read (the session is read a
     chunk at a time, in time order), not the whole session."""
-    read = _count_blocks(monkeypatch)
+    read = _count_chunks(monkeypatch)
     source = ReplaySource([SESSION])
-    raw = [set(s.index.raw_channels()) for s in source.session.segments]
-    per_chunk = max(sum(n for cid, n in ref.channels.items() if cid in ids)
-                    for s, ids in zip(source.session.segments, raw, strict=True)
-                    for ref in s.index.chunks)
+    chunks = sum(len(s.index.chunks) for s in source.session.segments)
     at_first_send = []
     rx = _Capture(lambda bus: at_first_send.append(len(read)) if not bus.messages else None)
     stats = send_frames(rx, source, speed=1e9)
     assert stats.sent == sum(read) and at_first_send == [at_first_send[0]]
-    assert at_first_send[0] <= per_chunk < len(read) // 2
+    assert len(read) == chunks and 1 <= at_first_send[0] <= 2 < chunks  # not every chunk
 
 
 def test_loop_reads_the_session_again_for_each_pass(monkeypatch):
-    """--loop: the second pass re-reads the session from its first block and sends the
+    """--loop: the second pass re-reads the session from its first chunk and sends the
     same frames again."""
-    read = _count_blocks(monkeypatch)
+    read = _count_chunks(monkeypatch)
     source = ReplaySource([SESSION], bus="dyno")
     want = RawFrames.concat(list(source))
-    blocks_per_pass = len(read)
+    chunks_per_pass = len(read)
     read.clear()
     stop = threading.Event()
 
@@ -315,7 +312,7 @@ def test_loop_reads_the_session_again_for_each_pass(monkeypatch):
 
     rx = _Capture(stop_after_two_passes)
     stats = send_frames(rx, source, speed=1e9, loop=True, stop=stop)
-    assert stats.passes == 2 and stats.sent == 2 * len(want) and len(read) == 2 * blocks_per_pass
+    assert stats.passes == 2 and stats.sent == 2 * len(want) and len(read) == 2 * chunks_per_pass
     first, second = (_received(rx.messages[k * len(want):(k + 1) * len(want)], ["dyno"])
                      for k in range(2))
     assert_frames_equal(first, want, timestamp_tolerance_ns=1_000)

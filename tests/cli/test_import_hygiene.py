@@ -1,6 +1,7 @@
 """A command imports only what it uses: `rigval --help` and `rigval info` load no plotting,
 Rerun, Dask or scipy.signal; the analysis and its reports load no scipy.signal; python-can
-under the CLI comes without asammdf (and sympy) until an MF4 reader or writer is made."""
+under the CLI comes without asammdf (and sympy) until an MF4 reader or writer is made, and
+reading a recording's signals loads no python-can (cantools' tester runs when first used)."""
 
 import json
 import subprocess
@@ -57,3 +58,17 @@ def test_mf4_reader_and_writer_still_work_under_the_cli(tmp_path):
     assert loaded["before"] is False and loaded["asammdf"] is True
     assert loaded["ids"] == [0x101] * 5
     assert loaded["data"] == [[i] * 8 for i in range(5)]
+
+
+def test_reading_signals_loads_no_python_can_under_the_cli(tmp_path):
+    code = ("import rigval.cli\nfrom rigval.analysis.rig_signals import read_rig_signals\n"
+            f"raster, _, _ = read_rig_signals([{str(FIXTURE)!r}], [])\n"
+            "extra['signals'] = len(raster.columns)\n"
+            "extra['can'] = 'can' in sys.modules\n"
+            "import cantools\n"
+            "extra['tester'] = cantools.tester.Tester.__name__\n"
+            "extra['can_then'] = 'can' in sys.modules")
+    loaded = _loaded_after(code, tmp_path)
+    assert loaded["signals"] > 5 and loaded["can"] is False
+    assert loaded["tester"] == "Tester" and loaded["can_then"] is True
+    assert not loaded["asammdf"]
