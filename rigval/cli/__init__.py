@@ -16,19 +16,19 @@ class _OnFirstUse(types.ModuleType):
         return getattr(self, name)
 
 
-def _defer_cantools_tester() -> None:
-    """Import cantools without its `tester`, which loads python-can (~0.14 s) at start:
-    a DBC is read without it; the tester's code runs when it is first used."""
-    if "cantools" in sys.modules:
+def _defer_until_used(package: str, name: str) -> None:
+    """`package.name` (not imported yet) runs its code when a name it defines is first
+    looked up, not when it is imported (`_OnFirstUse`)."""
+    full = f"{package}.{name}"
+    if package in sys.modules or full in sys.modules:
         return
-    top = importlib.util.find_spec("cantools")
-    spec = top and importlib.machinery.PathFinder.find_spec(
-        "cantools.tester", top.submodule_search_locations)
+    top = importlib.util.find_spec(package)
+    spec = top and importlib.machinery.PathFinder.find_spec(full, top.submodule_search_locations)
     if spec is None:
         return
-    module = _OnFirstUse(spec.name)
-    module.__spec__, module.__loader__, module.__file__ = spec, spec.loader, spec.origin
-    sys.modules[spec.name] = module
+    module = importlib.util.module_from_spec(spec)
+    module.__class__ = _OnFirstUse
+    sys.modules[full] = module
 
 
 class _Mf4WithoutAsammdf:
@@ -78,7 +78,10 @@ def _defer_asammdf() -> None:
         sys.meta_path.insert(0, _Mf4WithoutAsammdf())
 
 
-_defer_cantools_tester()
+# cantools imports its tester, which imports python-can (~0.14 s); a DBC is read without it
+_defer_until_used("cantools", "tester")
+# numba's first compiled call imports scipy.linalg (~0.1-0.4 s) only to find its BLAS module
+_defer_until_used("scipy", "linalg")
 _defer_asammdf()
 
 

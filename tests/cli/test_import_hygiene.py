@@ -1,7 +1,8 @@
 """A command imports only what it uses: `rigval --help` and `rigval info` load no plotting,
 Rerun, Dask or scipy.signal; the analysis and its reports load no scipy.signal; python-can
 under the CLI comes without asammdf (and sympy) until an MF4 reader or writer is made, and
-reading a recording's signals loads no python-can (cantools' tester runs when first used)."""
+reading a recording's signals loads no python-can (cantools' tester runs when first used),
+nor an ISO/TS 18571 rating (numba) scipy.linalg until it is used."""
 
 import json
 import subprocess
@@ -72,3 +73,16 @@ def test_reading_signals_loads_no_python_can_under_the_cli(tmp_path):
     assert loaded["signals"] > 5 and loaded["can"] is False
     assert loaded["tester"] == "Tester" and loaded["can_then"] is True
     assert not loaded["asammdf"]
+
+
+def test_a_compiled_rating_loads_scipy_linalg_only_when_used(tmp_path):
+    code = ("import rigval.cli\nimport numpy as np\n"
+            "from rigval.analysis.iso18571 import iso18571\n"
+            "x = np.sin(np.arange(400) / 20.0)\n"
+            "extra['overall'] = iso18571(np.arange(400) * 0.1, x, x).overall\n"
+            "extra['linalg'] = 'scipy.linalg._basic' in sys.modules\n"
+            "import scipy.linalg\n"
+            "extra['solved'] = scipy.linalg.solve(np.eye(2) * 2, np.ones(2)).tolist()")
+    loaded = _loaded_after(code, tmp_path)
+    assert loaded["overall"] == 1.0 and loaded["linalg"] is False
+    assert loaded["solved"] == [0.5, 0.5]
