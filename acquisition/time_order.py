@@ -53,7 +53,7 @@ def merge_chunks(chunks: Iterable[tuple[RawFrames, np.ndarray]], starts_ns: list
                 raise RigvalError(f"{where}: a raw block holds a frame before its block's "
                                   "time (frames not in reception order); the session cannot "
                                   "be read in time order")
-            held = part if held is None else _merged(held, part)
+            held = part if held is None or not len(held) else _merged(held, part)
         if held is None or not len(held):
             continue
         mark = starts_ns[k + 1] if k + 1 < len(starts_ns) else None
