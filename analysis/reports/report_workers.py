@@ -13,11 +13,14 @@ import contextlib
 from collections.abc import Iterator
 from dataclasses import dataclass
 
-from rigval.base.forked_workers import ForkedWorker, forked_workers
+from rigval.base.forked_workers import ForkedWorker, WorkerSpec, forked_workers
 
-RRD_MODULES = ("rerun", "rigval.analysis.reports.rrd_report")
-ANALYSIS_MODULES = ("rigval.analysis.compiled",)
-ANALYSIS_WARM_UP = ("rigval.analysis.compiled", "load_compiled", (), {})
+ANALYSIS = WorkerSpec(("rigval.analysis.compiled",),
+                      ("rigval.analysis.compiled", "load_compiled", (), {}))
+# report.rrd is the last file written: its worker imports Rerun at a lower priority, in the
+# time the caller and the analysis worker leave (on 2 cores they would otherwise share them
+# three ways, and the analysis would wait)
+RRD = WorkerSpec(("rerun", "rigval.analysis.reports.rrd_report"), nice=10)
 
 
 @dataclass(frozen=True)
@@ -32,8 +35,8 @@ class ReportWorkers:
 def report_workers(analysis: bool = False) -> Iterator[ReportWorkers | None]:
     """ReportWorkers forked now (with `analysis` if asked for) and ended on leaving; None
     where fork is not the platform's way (not Linux): the work is then done in-process."""
-    specs = {"analysis": (ANALYSIS_MODULES, ANALYSIS_WARM_UP)} if analysis else {}
-    specs["rrd"] = (RRD_MODULES, None)
+    specs = {"analysis": ANALYSIS} if analysis else {}
+    specs["rrd"] = RRD
     with forked_workers(specs) as workers:
         yield None if workers is None else ReportWorkers(workers.get("analysis"),
                                                          workers["rrd"])

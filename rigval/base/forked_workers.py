@@ -10,11 +10,12 @@ tasks in-process (`started(None, ...)`), with the same results.
 import contextlib
 import importlib
 import multiprocessing
+import os
 import queue
 import signal
 import sys
 from collections.abc import Callable, Iterator
-from typing import Any
+from typing import Any, NamedTuple
 
 from rigval.base.errors import RigvalError
 
@@ -23,18 +24,29 @@ _POLL_S = 0.5
 Task = tuple[str, str, tuple, dict]  # module, function, args, kwargs
 
 
+class WorkerSpec(NamedTuple):
+    """What a worker does before its first task: import `modules`, then run `warm`; `nice`
+    lowers its priority (a worker whose task comes last leaves the cores to the others
+    while they are busy, and imports in their idle time)."""
+
+    modules: tuple[str, ...]
+    warm: Task | None = None
+    nice: int = 0
+
+
 def call(module: str, function: str, *args: Any, **kwargs: Any) -> Any:
     """module.function(*args, **kwargs), the module imported here: the caller need not."""
     return getattr(importlib.import_module(module), function)(*args, **kwargs)
 
 
-def _serve(tasks, results, modules: tuple[str, ...], warm: Task | None) -> None:
-    """A worker's life: import `modules`, run `warm`, then run tasks until None. SIGTERM
-    ends it at once, whatever handler the forking process had installed."""
+def _serve(tasks, results, spec: WorkerSpec) -> None:
+    """A worker's life: `spec`'s set-up, then run tasks until None. SIGTERM ends it at
+    once, whatever handler the forking process had installed."""
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    for name in modules:
+    os.nice(spec.nice)
+    for name in spec.modules:
         importlib.import_module(name)
-    if warm is not None:
+    if (warm := spec.warm) is not None:
         # a failed warm-up only costs its time: the task that needs it raises the real error
         with contextlib.suppress(Exception):
             call(warm[0], warm[1], *warm[2], **warm[3])
@@ -49,9 +61,9 @@ def _serve(tasks, results, modules: tuple[str, ...], warm: Task | None) -> None:
 class ForkedWorker:
     """One forked process with a task queue and a result queue, one task at a time."""
 
-    def __init__(self, ctx, name: str, modules: tuple[str, ...], warm: Task | None = None):
+    def __init__(self, ctx, name: str, spec: WorkerSpec):
         self._tasks, self._results = ctx.Queue(), ctx.Queue()
-        self._proc = ctx.Process(target=_serve, args=(self._tasks, self._results, modules, warm),
+        self._proc = ctx.Process(target=_serve, args=(self._tasks, self._results, spec),
                                  name=f"rigval-worker-{name}", daemon=True)
         self._proc.start()
 
@@ -90,18 +102,17 @@ class ForkedWorker:
 
 
 @contextlib.contextmanager
-def forked_workers(specs: dict[str, tuple[tuple[str, ...], Task | None]]
-                   ) -> Iterator[dict[str, ForkedWorker] | None]:
-    """{name: ForkedWorker} forked now, one per `specs` entry (name: (modules, warm-up task
-    or None)), all ended on leaving; None where fork is not the platform's way (not Linux)."""
+def forked_workers(specs: dict[str, WorkerSpec]) -> Iterator[dict[str, ForkedWorker] | None]:
+    """{name: ForkedWorker} forked now, one per `specs` entry, all ended on leaving; None
+    where fork is not the platform's way (not Linux)."""
     if not sys.platform.startswith("linux"):
         yield None
         return
     ctx = multiprocessing.get_context("fork")
     workers: dict[str, ForkedWorker] = {}
     try:
-        for name, (modules, warm) in specs.items():
-            workers[name] = ForkedWorker(ctx, name, modules, warm)
+        for name, spec in specs.items():
+            workers[name] = ForkedWorker(ctx, name, spec)
         yield workers
     finally:
         for worker in workers.values():

@@ -63,6 +63,16 @@ def test_with_the_analysis_worker_the_caller_loads_no_compiled_code():
     assert done.stdout.split() == ["auto", "[]"]
 
 
+def test_the_rrd_worker_runs_at_a_lower_priority():
+    """report.rrd comes last: its worker imports Rerun at niceness +10 (the analysis worker,
+    on the critical path, at the caller's)."""
+    import os
+
+    with report_workers(analysis=True) as workers:
+        assert started(workers.rrd, "os", "nice", 0)() == os.nice(0) + 10
+        assert started(workers.analysis, "os", "nice", 0)() == os.nice(0)
+
+
 def test_a_worker_error_is_raised_in_the_caller():
     with report_workers() as workers:
         get = started(workers.rrd, "rigval.base.errors", "RigvalError", "x")
