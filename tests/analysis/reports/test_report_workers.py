@@ -4,6 +4,7 @@ error, not a hang."""
 
 import json
 import multiprocessing
+import os
 import signal
 import subprocess
 import sys
@@ -66,8 +67,6 @@ def test_with_the_analysis_worker_the_caller_loads_no_compiled_code():
 def test_the_rrd_worker_runs_at_a_lower_priority():
     """report.rrd comes last: its worker imports Rerun at niceness +10 (the analysis worker,
     on the critical path, at the caller's)."""
-    import os
-
     with report_workers(analysis=True) as workers:
         assert started(workers.rrd, "os", "nice", 0)() == os.nice(0) + 10
         assert started(workers.analysis, "os", "nice", 0)() == os.nice(0)
