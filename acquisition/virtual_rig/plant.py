@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from rigval.acquisition.virtual_rig.config import RigConfig
+from rigval.acquisition.virtual_rig.recursive_filter import lfilter
 from rigval.base.constants import RPM_PER_RAD_S
 from rigval.sims.battery import pack_ocv_v, pack_resistance_ohm
 from rigval.sims.cycles import Cycle, load_cycle
@@ -315,8 +316,6 @@ class _FirstOrder:
         self.state = np.zeros(1)
 
     def __call__(self, loss_w: np.ndarray) -> np.ndarray:
-        from scipy.signal import lfilter  # here: scipy.signal takes ~1 s to import
-
         rise, self.state = lfilter(self.b, self.a, loss_w, zi=self.state)
         return rise
 

@@ -9,6 +9,7 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 
 from rigval.acquisition.virtual_rig.plant import Plant, rig_vehicle
+from rigval.acquisition.virtual_rig.recursive_filter import lfilter
 from rigval.base.constants import KMH_PER_MPS
 from rigval.sims.cycles import Cycle
 
@@ -68,8 +69,6 @@ def driven_cycle(cycle: Cycle, v: RigVariation, rolling_resistance: float) -> Cy
     delay plus the pedal wander (zero at standstill), with the tyre warm-up's extra rolling
     resistance as the grade of the same force where the car moves: m g f excess = m g sin(th),
     100 tan(th) = 100 f excess to 1e-6 at these sizes."""
-    from scipy.signal import lfilter  # here: scipy.signal takes ~1 s to import
-
     t0, t1 = float(cycle.time_s[0]), float(cycle.time_s[-1])
     n = int(round((t1 - t0) / DRIVEN_DT_S)) + 1
     t = np.minimum(t0 + np.arange(n) * DRIVEN_DT_S, t1)
