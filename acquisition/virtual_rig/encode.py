@@ -1,9 +1,10 @@
 """Vectorised DBC encoding: columns of physical values -> (n, length) payloads.
 
 cantools' `Message.encode` costs ~15 us per frame (a whole NEDC of rig traffic is half a
-million frames); this packs every frame of one message at once, bit by bit with numpy, from
-the cantools signal layout. Quantisation and bit placement are cantools' own (tests compare
-every byte with `Message.encode(..., scaling=True)`).
+million frames); this packs every frame of one message at once with numpy, from the
+cantools signal layout, a byte at a time (each byte a run of a signal's bits). Quantisation
+and bit placement are cantools' own (tests compare every byte with
+`Message.encode(..., scaling=True)`).
 """
 
 import numpy as np
@@ -32,6 +33,17 @@ def _bit_positions(sig) -> tuple[np.ndarray, np.ndarray]:
     return linear // 8, 7 - linear % 8
 
 
+def _byte_runs(sig) -> list[tuple[int, int, int, int]]:
+    """(byte, first raw bit j, bits, bit-in-byte of j) of each byte the signal touches: in
+    either byte order a byte holds consecutive raw bits at consecutive bit positions, so
+    each byte is one shift and mask of the raw value."""
+    byte, bit = _bit_positions(sig)
+    starts = np.flatnonzero(np.diff(byte, prepend=-1) != 0)
+    ends = np.append(starts[1:], byte.size)
+    return [(int(byte[a]), int(a), int(b - a), int(bit[a])) for a, b in zip(starts, ends,
+                                                                           strict=True)]
+
+
 def encode_columns(message: DbcMessage, physical: dict[str, np.ndarray], n: int) -> np.ndarray:
     """Payloads of n frames of `message`; `physical` maps signal names to n values each.
 
@@ -49,8 +61,7 @@ def encode_columns(message: DbcMessage, physical: dict[str, np.ndarray], n: int)
         if sig.multiplexer_ids and sig.multiplexer_signal in raws:
             selected = np.isin(raws[sig.multiplexer_signal], list(sig.multiplexer_ids))
             bits = np.where(selected, bits, np.uint64(0))
-        byte, bit = _bit_positions(sig)
-        for j in range(sig.length):
-            out[:, byte[j]] |= (((bits >> np.uint64(j)) & np.uint64(1)).astype(np.uint8)
-                                << np.uint8(bit[j]))
+        for byte, j, count, shift in _byte_runs(sig):
+            part = (bits >> np.uint64(j)) & np.uint64((1 << count) - 1)
+            out[:, byte] |= (part << np.uint64(shift)).astype(np.uint8)
     return out
