@@ -79,35 +79,38 @@ def _bits(column: list[bool], bit: int) -> np.ndarray:
     return np.frombuffer(bytes(column), np.uint8) * np.uint8(bit)
 
 
-def messages_from_frames(frames: RawFrames, message_type: type[can.Message] = can.Message
-                         ) -> list[can.Message]:
-    """python-can Messages (of `message_type`) of `frames` (channel = bus name, timestamp =
-    epoch seconds, `dlc` of an FD frame its data length: python-can's convention, checked by
-    e.g. udp_multicast).
+def messages_from_frames(frames: RawFrames, message_type: type[can.Message] = can.Message,
+                         channels: list | None = None) -> list[can.Message]:
+    """python-can Messages (of `message_type`) of `frames` (channel = `channels[i]`, by
+    default the frame's bus name; timestamp = epoch seconds; `dlc` of an FD frame its data
+    length: python-can's convention, checked by e.g. udp_multicast).
 
     Each Message's slots are set as `Message.__init__(..., check=False)` sets them (a
-    remote frame's data empty, data a bytearray), without the keyword call: half the time
-    a frame (~1.1 vs ~2.3 us), which the live virtual rig pays per frame it sends."""
+    remote frame's data empty, data a bytearray), without the keyword call, the columns
+    zipped (no indexing per frame): half the time a frame (~1.1 vs ~2.3 us), which the live
+    virtual rig pays per frame it sends."""
     flags = frames.flags
     columns = [((flags & bit) != 0).tolist() for bit in (FLAG_EXTENDED, FLAG_REMOTE, FLAG_ERROR,
                                                        FLAG_FD, FLAG_BRS, FLAG_ESI)]
-    ext, remote, error, fd, brs, esi = columns
-    ts = (frames.timestamp_ns / 1e9).tolist()
-    ids = frames.arbitration_id.tolist()
-    dlcs = np.where(frames.is_fd, frames.length, frames.dlc).tolist()
-    lengths = frames.length.tolist()
-    names = frames.bus_names or [""]
-    channels = [names[b] for b in frames.bus.tolist()]
+    if channels is None:
+        names = frames.bus_names or [""]
+        channels = [names[b] for b in frames.bus.tolist()]
     width = frames.data.shape[1]
     blob = frames.data.tobytes()
+    datas = [bytearray(blob[start:start + n]) for start, n in zip(
+        (np.arange(len(frames)) * width).tolist(), frames.length.tolist(), strict=True)]
     new = message_type.__new__
     out = []
-    for i in range(len(ids)):
+    append = out.append
+    for t, i, c, d, ext, remote, error, fd, brs, esi, data in zip(
+            (frames.timestamp_ns / 1e9).tolist(), frames.arbitration_id.tolist(), channels,
+            np.where(frames.is_fd, frames.length, frames.dlc).tolist(), *columns, datas,
+            strict=True):
         m = new(message_type)
-        m.timestamp, m.arbitration_id, m.channel, m.dlc = ts[i], ids[i], channels[i], dlcs[i]
-        m.is_extended_id, m.is_remote_frame, m.is_error_frame = ext[i], remote[i], error[i]
-        m.is_fd, m.bitrate_switch, m.error_state_indicator = fd[i], brs[i], esi[i]
+        m.timestamp, m.arbitration_id, m.channel, m.dlc = t, i, c, d
+        m.is_extended_id, m.is_remote_frame, m.is_error_frame = ext, remote, error
+        m.is_fd, m.bitrate_switch, m.error_state_indicator = fd, brs, esi
         m.is_rx = True
-        m.data = bytearray() if remote[i] else bytearray(blob[i * width:i * width + lengths[i]])
-        out.append(m)
+        m.data = bytearray() if remote else data
+        append(m)
     return out

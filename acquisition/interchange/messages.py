@@ -16,10 +16,7 @@ from rigval.acquisition.raw_frames import FLAG_FD, FLAG_REMOTE, RawFrames
 def to_messages(frames: RawFrames, message_type: type[can.Message] = can.Message
                 ) -> list[can.Message]:
     """Messages (of `message_type`) of `frames`, channel = bus index, FD dlc = data length."""
-    messages = messages_from_frames(frames, message_type)
-    for msg, bus in zip(messages, frames.bus.tolist(), strict=True):
-        msg.channel = bus
-    return messages
+    return messages_from_frames(frames, message_type, frames.bus.tolist())
 
 
 def channel_name(channel) -> str:
