@@ -4,6 +4,8 @@ nothing touches the network. Used by `rigval rig`, `rigval demo` and the tests t
 live rig or a replay.
 """
 
+import contextlib
+import gc
 import math
 import queue
 import sys
@@ -26,6 +28,10 @@ from rigval.base.errors import RigvalError
 
 DRAIN_TIMEOUT_S = 10.0
 QUEUE_WINDOWS = 2  # windows generated ahead of each bus's sender: memory is a few windows
+# Tracked allocations between two young-generation collections while frames stream (Python's
+# default: 700). Each frame's python-can Message is a tracked object, freed by reference
+# counting: at 700 a NEDC ran ~1,000 collections, 8 of them full (~0.8 s CPU of ~5 s).
+LIVE_GC_THRESHOLD = 50_000
 
 
 def send_traffic(buses: list[can.BusABC], traffic: Traffic, *, speed: float = 1.0,
@@ -139,23 +145,37 @@ def log_virtual(send: Callable[[can.BusABC], SendStats], out: Path, channel: str
                 failed.set()
 
     worker = threading.Thread(target=log, name="demo-logger", daemon=True)
-    worker.start()
-    sender = can.Bus(interface="virtual", channel=channel,
-                     preserve_timestamps=preserve_timestamps)
-    try:
-        stats = send(sender)
-    finally:
-        sender.shutdown()
-    deadline = time.monotonic() + DRAIN_TIMEOUT_S
-    while receiver.received < stats.sent and time.monotonic() < deadline and not failed.is_set():
-        time.sleep(0.02)
-    session.stop()
-    worker.join()
+    with _fewer_collections():
+        worker.start()
+        sender = can.Bus(interface="virtual", channel=channel,
+                         preserve_timestamps=preserve_timestamps)
+        try:
+            stats = send(sender)
+        finally:
+            sender.shutdown()
+        deadline = time.monotonic() + DRAIN_TIMEOUT_S
+        while (receiver.received < stats.sent and time.monotonic() < deadline
+               and not failed.is_set()):
+            time.sleep(0.02)
+        session.stop()
+        worker.join()
     if crashed:
         raise crashed[0]
     if session.error:
         raise RigvalError(f"logger: {session.error}")
     return session.files, stats, receiver.received
+
+
+@contextlib.contextmanager
+def _fewer_collections():
+    """The cyclic garbage collector's young generation collected every LIVE_GC_THRESHOLD
+    tracked allocations meanwhile (the older generations as before); restored after."""
+    before = gc.get_threshold()
+    gc.set_threshold(LIVE_GC_THRESHOLD, *before[1:])
+    try:
+        yield
+    finally:
+        gc.set_threshold(*before)
 
 
 def log_rig_run(run: RigRun, out: Path, channel: str, speed: float, *, decode: bool = True,

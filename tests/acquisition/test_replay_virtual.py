@@ -1,6 +1,7 @@
 """Replay onto the in-process virtual bus, captured by the logger: every frame arrives
 unchanged, the spacing is kept (timing-error statistics), --loop, --bus and bad input."""
 
+import gc
 import threading
 from dataclasses import replace
 from pathlib import Path
@@ -13,7 +14,7 @@ from rigval.acquisition.raw_frames import RawFrames
 from rigval.acquisition.recording_reader import read_raw
 from rigval.acquisition.recording_writer import write_recording
 from rigval.acquisition.replay import ReplaySource, send_frames
-from rigval.acquisition.virtual_rig.live import log_virtual
+from rigval.acquisition.virtual_rig.live import LIVE_GC_THRESHOLD, log_virtual
 from rigval.cli.main import main
 from tests.acquisition.format_suite import assert_frames_equal, random_frames
 
@@ -49,6 +50,28 @@ def test_replay_to_log_round_trip_keeps_every_frame(tmp_path):
     # codes of FD frames too: python-can carries their data length as dlc, the logger
     # stores the code again)
     assert_frames_equal(replace(logged, timestamp_ns=original.timestamp_ns), original)
+
+
+def test_a_live_run_collects_garbage_less_often_and_restores_it(tmp_path):
+    """While frames stream (a tracked python-can Message each) the young generation is
+    collected every LIVE_GC_THRESHOLD allocations; the threshold is restored after, also
+    when the sender fails."""
+    before = gc.get_threshold()
+    seen = []
+
+    def send(bus, fail=False):
+        seen.append(gc.get_threshold())
+        if fail:
+            raise OSError("sender failed")
+        return send_frames(bus, _window(read_raw(FIXTURE), 1.0), speed=100.0)
+
+    files, stats, received = log_virtual(send, tmp_path / "a.mcap", "test-gc-live", decode=False)
+    assert stats.sent == received > 0
+    with pytest.raises(OSError, match="sender failed"):
+        log_virtual(lambda bus: send(bus, fail=True), tmp_path / "b.mcap", "test-gc-fail",
+                    decode=False)
+    assert seen == [(LIVE_GC_THRESHOLD, *before[1:])] * 2 and before[0] < LIVE_GC_THRESHOLD
+    assert gc.get_threshold() == before
 
 
 def test_replay_keeps_the_spacing(replayed):
