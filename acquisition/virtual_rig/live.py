@@ -121,7 +121,8 @@ def log_virtual(send: Callable[[can.BusABC], SendStats], out: Path, channel: str
 
     Returns the files written, the sender's stats and the frames the logger received. A
     logger error (full disk) sets `logger_failed` (a sender watching it stops early) and is
-    raised here, in the calling thread, as one RigvalError.
+    raised here, in the calling thread, as one RigvalError; a sender error is raised after
+    the logger has stopped.
     """
     config = BusConfig(name=bus_name, interface="virtual", channel=channel, fd=True,
                        bitrate=500_000, data_bitrate=2_000_000, dbc=[dbc or rig_dbc_path()])
@@ -150,15 +151,17 @@ def log_virtual(send: Callable[[can.BusABC], SendStats], out: Path, channel: str
         sender = can.Bus(interface="virtual", channel=channel,
                          preserve_timestamps=preserve_timestamps)
         try:
-            stats = send(sender)
-        finally:
-            sender.shutdown()
-        deadline = time.monotonic() + DRAIN_TIMEOUT_S
-        while (receiver.received < stats.sent and time.monotonic() < deadline
-               and not failed.is_set()):
-            time.sleep(0.02)
-        session.stop()
-        worker.join()
+            try:
+                stats = send(sender)
+            finally:
+                sender.shutdown()
+            deadline = time.monotonic() + DRAIN_TIMEOUT_S
+            while (receiver.received < stats.sent and time.monotonic() < deadline
+                   and not failed.is_set()):
+                time.sleep(0.02)
+        finally:  # a sender error too: the logger stops and closes its files
+            session.stop()
+            worker.join()
     if crashed:
         raise crashed[0]
     if session.error:

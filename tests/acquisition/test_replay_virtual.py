@@ -55,7 +55,7 @@ def test_replay_to_log_round_trip_keeps_every_frame(tmp_path):
 def test_a_live_run_collects_garbage_less_often_and_restores_it(tmp_path):
     """While frames stream (a tracked python-can Message each) the young generation is
     collected every LIVE_GC_THRESHOLD allocations; the threshold is restored after, also
-    when the sender fails."""
+    when the sender fails, and then the logger has stopped (no thread left running)."""
     before = gc.get_threshold()
     seen = []
 
@@ -70,6 +70,7 @@ def test_a_live_run_collects_garbage_less_often_and_restores_it(tmp_path):
     with pytest.raises(OSError, match="sender failed"):
         log_virtual(lambda bus: send(bus, fail=True), tmp_path / "b.mcap", "test-gc-fail",
                     decode=False)
+    assert not [t.name for t in threading.enumerate() if t.name in ("demo-logger", "rx-rig")]
     assert seen == [(LIVE_GC_THRESHOLD, *before[1:])] * 2 and before[0] < LIVE_GC_THRESHOLD
     assert gc.get_threshold() == before
 
