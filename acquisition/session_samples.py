@@ -58,10 +58,15 @@ def column_kind(sig: DbcSignal, source: SignalSource | None) -> str:
 
 def iter_slices(session, slice_frames: int | None = None) -> Iterator[RawFrames]:
     """The session's raw frames (every bus) in time order, about `slice_frames` (default
-    SLICE_FRAMES) at a time (at most a slice and what one chunk lets go)."""
+    SLICE_FRAMES) at a time (at most a slice and what one chunk lets go). What a chunk lets
+    go is joined with the next until a slice is full, unless it is a quarter slice or more
+    by itself: it is then decoded as it is, not copied into a join."""
     slice_frames = SLICE_FRAMES if slice_frames is None else slice_frames
     held, n = [], 0
     for part in session.iter_frames(block_parts=False):
+        if not held and len(part) >= slice_frames // 4:
+            yield part
+            continue
         held.append(part)
         n += len(part)
         if n >= slice_frames:

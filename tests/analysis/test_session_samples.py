@@ -164,3 +164,23 @@ def test_the_rerun_view_shows_the_signals_the_analysis_takes(shuffled, tmp_path,
     samples, _ = _analysis_samples([path])
     _, names = write_recording_rrd(path, tmp_path / "view.rrd")
     assert set(names) == samples.keys() and "halfshaft_torque_nm" in names
+
+
+def test_a_slice_joins_small_parts_and_passes_a_large_one_uncopied():
+    """iter_slices joins what the chunks let go until a slice is full, but a part of a
+    quarter slice or more comes as it is (not copied into a join); either way the
+    frames are the session's, in time order, each once."""
+    from rigval.acquisition.session_samples import iter_slices
+
+    session = open_session(RECORDINGS / "udds-economic.mcap")
+    parts = list(session.iter_frames(block_parts=False))
+    whole = RawFrames.concat(parts)
+    for slice_frames in (4 * max(len(p) for p in parts), 10 * sum(len(p) for p in parts)):
+        slices = list(iter_slices(open_session(RECORDINGS / "udds-economic.mcap"),
+                                  slice_frames))
+        joined = RawFrames.concat(slices)
+        assert np.array_equal(joined.timestamp_ns, whole.timestamp_ns)
+        assert np.array_equal(joined.data, whole.data)
+    assert len(slices) == 1  # a slice larger than the session: every part joined
+    big = list(iter_slices(open_session(RECORDINGS / "udds-economic.mcap"), 4))
+    assert [len(s) for s in big] == [len(p) for p in parts]  # each part alone, as it came
