@@ -5,7 +5,7 @@ analysed by rigval.analysis.pipeline when both exist; otherwise generated inputs
 synthetic analysis results, tests' fake_result) so the figure measures the batch machinery
 plus real report writing.
 Each cluster (rigval.analysis.batch.local_cluster, the one `rigval batch` starts) is started and
-warmed (imports done) before the clock starts; `speedup` is the ratio of the best batch wall
+warmed (imports done, compiled code loaded) before the clock starts; `speedup` is the ratio of the best batch wall
 times of alternating runs, `end_to_end_*_s` (and `end_to_end_speedup`) include starting the
 cluster. `machine_2proc_speedup` (2 pure-Python processes vs 1, measured before and after)
 shows how much parallelism the shared machine offered meanwhile: the ceiling for `speedup`.
@@ -54,11 +54,16 @@ def _inputs(tmp: Path):
 
 
 def _warm(dask_worker=None) -> None:
-    import matplotlib.figure  # noqa: F401
+    """A worker's start-up, before the clock: the report modules imported, the compiled
+    code (numba's set-up and cache) loaded."""
     import rerun  # noqa: F401
 
     import rigval.analysis.reports.html_report  # noqa: F401
+    import rigval.analysis.reports.plots  # noqa: F401
     import rigval.analysis.reports.rrd_report  # noqa: F401
+    from rigval.analysis.compiled import load_compiled
+
+    load_compiled()
 
 
 def machine_speedup(n: int = 8_000_000) -> float:
