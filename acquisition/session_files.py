@@ -10,6 +10,7 @@ all segments in time order (`time_order`), whatever order the files hold their b
 
 import re
 from collections.abc import Iterator, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -153,11 +154,25 @@ class SessionFiles:
                    if wanted is None or n in wanted}
             s.index.frames_read.update(dict.fromkeys(raw.values(), 0))
             channel_ids.append(set(raw))
-        for k, p in enumerate(plan):
+        def read(k: int) -> tuple[RawFrames, np.ndarray]:
             for ahead in plan[k + 1:k + 1 + _READ_AHEAD]:  # remote files: download meanwhile
                 prefetch_chunks(self.segments[ahead.segment].index, [ahead.ref],
                                 channel_ids[ahead.segment])
-            yield reader.read_chunk_frames(self.segments[p.segment].index, bus, p.ref, names)
+            p = plan[k]
+            return reader.read_chunk_frames(self.segments[p.segment].index, bus, p.ref, names)
+
+        # the next chunk is read (decompressed, checked, joined: zstd, crc32 and numpy's
+        # copies release the GIL) while the caller works on this one; every file access is
+        # in that one thread, in plan order
+        with ThreadPoolExecutor(max_workers=1) as pool:
+            pending = None
+            for k in range(len(plan)):
+                ahead = pool.submit(read, k)
+                if pending is not None:
+                    yield pending.result()
+                pending = ahead
+            if pending is not None:
+                yield pending.result()
 
     def damage_lines(self) -> list[str]:
         """One line per damaged chunk skipped so far (segments scanned with skip_damaged)."""
