@@ -57,7 +57,9 @@ def merge_chunks(chunks: Iterable[tuple[RawFrames, np.ndarray]], starts_ns: list
         if held is None or not len(held):
             continue
         mark = starts_ns[k + 1] if k + 1 < len(starts_ns) else None
-        n = len(held) if mark is None else int(np.searchsorted(held.timestamp_ns, mark, "left"))
+        # frames at the next start go too: a later chunk's frame at that time follows them (ties
+        # in reading order), so a chunk is not held (and copied into a merge) for those
+        n = len(held) if mark is None else int(np.searchsorted(held.timestamp_ns, mark, "right"))
         if n:
             sent_ns = int(held.timestamp_ns[n - 1])
             out = held.take(slice(0, n))

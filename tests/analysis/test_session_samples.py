@@ -184,3 +184,28 @@ def test_a_slice_joins_small_parts_and_passes_a_large_one_uncopied():
     assert len(slices) == 1  # a slice larger than the session: every part joined
     big = list(iter_slices(open_session(RECORDINGS / "udds-economic.mcap"), 4))
     assert [len(s) for s in big] == [len(p) for p in parts]  # each part alone, as it came
+
+
+def _frames(ts: list[int], ident: int) -> RawFrames:
+    n = len(ts)
+    return RawFrames(np.array(ts, np.int64), np.full(n, ident, np.uint32), np.zeros(n, np.uint8),
+                     np.full(n, 8, np.uint8), np.full(n, 8, np.uint8), np.zeros((n, 8), np.uint8),
+                     np.zeros(n, np.uint16), ["can0"])
+
+
+def test_frames_at_the_next_chunks_start_go_out_before_it_is_read(monkeypatch):
+    """A chunk's last frames at exactly the next chunk's start are released with the rest
+    of it (a later frame at that time follows them: ties in reading order), so the next
+    chunk is not merged with them; the order is the stable merge's either way."""
+    merges = []
+    original = time_order._merged
+    monkeypatch.setattr(time_order, "_merged", lambda h, p: merges.append(len(h)) or
+                        original(h, p))
+    a, b, c = _frames([10, 20, 30, 30], 1), _frames([30, 30, 40], 2), _frames([30, 50], 3)
+    chunks = [(a, np.array([10])), (b, np.array([30])), (c, np.array([30]))]
+    parts = list(time_order.merge_chunks(chunks, [10, 30, 30], block_parts=False))
+    assert [len(p) for p in parts] == [4, 2, 3]  # a whole; b to 30; b's 40 merged with c
+    joined = RawFrames.concat(parts)
+    assert joined.timestamp_ns.tolist() == [10, 20, 30, 30, 30, 30, 30, 40, 50]
+    assert joined.arbitration_id.tolist() == [1, 1, 1, 1, 2, 2, 3, 2, 3]
+    assert merges == [1]  # only b's frame after c's start waited for c
