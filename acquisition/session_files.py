@@ -154,6 +154,7 @@ class SessionFiles:
                    if wanted is None or n in wanted}
             s.index.frames_read.update(dict.fromkeys(raw.values(), 0))
             channel_ids.append(set(raw))
+
         def read(k: int) -> tuple[RawFrames, np.ndarray]:
             for ahead in plan[k + 1:k + 1 + _READ_AHEAD]:  # remote files: download meanwhile
                 prefetch_chunks(self.segments[ahead.segment].index, [ahead.ref],

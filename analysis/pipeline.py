@@ -189,23 +189,29 @@ def analyze_recording(
                             vehicle=vehicle, signal_map=(info["signal_map"], map_source),
                             cycle_required=isinstance(sim, str | Path) and str(sim) == "auto",
                             cycle=cycle, gear=gear, rig=raster)
-    extra = {"recording": info, "signal_sources": sources, **inputs_section(inputs)}
     handed = [raster]
     del raster  # analyze_session holds the only reference: the raster is freed inside it
     if worker is None:
-        return analyze_session(handed.pop(), sim, inputs, session, extra, warnings)
-    worker.submit(__name__, "analyze_session", handed.pop(), sim, inputs, session, extra,
-                  warnings)
+        return analyze_session(handed.pop(), sim, inputs, session, info, sources, warnings)
+    worker.submit(__name__, "analyze_session", handed.pop(), sim, inputs, session, info,
+                  sources, warnings)
     return worker.result()
 
 
 def analyze_session(raster: Raster, sim: SimSource, inputs: SessionInputs, session: dict,
-                    report_extra: dict, warnings: list[str]) -> AnalysisResult:
-    """`analyze_recording` past reading the recording: the simulation (`read_sim`) and
-    `analyze_frames` on the rig's raster, with the session's resolved inputs."""
+                    info: dict, sources: dict, warnings: list[str]) -> AnalysisResult:
+    """`analyze_recording` past reading the recording (`info`: its file facts, `sources`:
+    each signal's source): the simulation (`read_sim`) and `analyze_frames` on the rig's
+    raster, with the session's resolved inputs."""
     sim_frame, source = read_sim(sim, inputs, warnings)
     handed = [raster]
     del raster  # analyze_frames holds the only reference: the raster is freed inside it
-    extra = {"recording": report_extra.get("recording"), "sim_source": source, **report_extra}
-    return analyze_frames(handed.pop(), sim_frame, metadata=session, warnings=warnings,
-                          report_extra=extra, inputs=inputs)
+    return analyze_frames(
+        handed.pop(),
+        sim_frame,
+        metadata=session,
+        warnings=warnings,
+        report_extra={"recording": info, "sim_source": source, "signal_sources": sources,
+                      **inputs_section(inputs)},
+        inputs=inputs,
+    )

@@ -15,8 +15,7 @@ from dataclasses import dataclass
 
 from rigval.base.forked_workers import ForkedWorker, WorkerSpec, forked_workers
 
-ANALYSIS = WorkerSpec(("rigval.analysis.compiled",),
-                      ("rigval.analysis.compiled", "load_compiled", (), {}))
+ANALYSIS = WorkerSpec((), ("rigval.analysis.compiled", "load_compiled"))
 # report.rrd is the last file written: its worker imports Rerun at a lower priority, in the
 # time the caller and the analysis worker leave (on 2 cores they would otherwise share them
 # three ways, and the analysis would wait)

@@ -1,7 +1,7 @@
 """Forked worker processes that import their heavy modules while the caller works on.
 
-A `ForkedWorker` is forked at once, imports its modules (and runs a warm-up call, e.g.
-loading compiled code), then runs (module, function, args, kwargs) tasks one at a time: the
+A `ForkedWorker` is forked at once, imports its modules (and calls a warm-up function,
+e.g. loading compiled code), then runs (module, function, args, kwargs) tasks one at a time: the
 caller hands it work later and pays no import. `forked_workers()` forks a named set of them
 where `fork` is the platform's way (Linux) and gives None elsewhere: the caller then runs the
 tasks in-process (`started(None, ...)`), with the same results.
@@ -21,16 +21,13 @@ from rigval.base.errors import RigvalError
 
 _POLL_S = 0.5
 
-Task = tuple[str, str, tuple, dict]  # module, function, args, kwargs
-
-
 class WorkerSpec(NamedTuple):
-    """What a worker does before its first task: import `modules`, then run `warm`; `nice`
-    lowers its priority (a worker whose task comes last leaves the cores to the others
+    """What a worker does before its first task: import `modules`, then call `warm`
+    (module, function: no arguments); `nice` lowers its priority (a worker whose task comes last leaves the cores to the others
     while they are busy, and imports in their idle time)."""
 
     modules: tuple[str, ...]
-    warm: Task | None = None
+    warm: tuple[str, str] | None = None
     nice: int = 0
 
 
@@ -49,7 +46,7 @@ def _serve(tasks, results, spec: WorkerSpec) -> None:
     if (warm := spec.warm) is not None:
         # a failed warm-up only costs its time: the task that needs it raises the real error
         with contextlib.suppress(Exception):
-            call(warm[0], warm[1], *warm[2], **warm[3])
+            call(*warm)
     while (task := tasks.get()) is not None:
         module, function, args, kwargs = task
         try:
