@@ -10,6 +10,7 @@ from collections.abc import Sequence
 import can
 import numpy as np
 
+from rigval.acquisition.payload_bytes import PAD_BYTES, packed_starts
 from rigval.acquisition.raw_frames import (
     FD_DLC_TO_LEN,
     FLAG_BRS,
@@ -51,24 +52,15 @@ def frames_from_messages(messages: Sequence[can.Message], bus_name: str = "can0"
         flags |= _bits([m.error_state_indicator for m in messages], FLAG_ESI)
         fd = (flags & FLAG_FD) != 0
         dlc = np.where(fd, np.searchsorted(FD_DLC_TO_LEN, length), dlc).astype(np.uint8)
-    width = int(length.max()) if n else 0
-    packed = np.frombuffer(b"".join(datas), np.uint8)
-    if n and int(length.min()) == width:
-        data = packed.reshape(n, width).copy()
-    else:  # one gather per length class: cost follows the payload bytes, not n x width
-        data = np.zeros((n, width), np.uint8)
-        starts = np.cumsum(length, dtype=np.int64) - length
-        for size in np.flatnonzero(np.bincount(length)[1:]).tolist():
-            rows = np.flatnonzero(length == size + 1)
-            windows = np.lib.stride_tricks.sliding_window_view(packed, size + 1)
-            data[rows, :size + 1] = windows[starts[rows]]
+    payload = np.frombuffer(b"".join(datas + [bytes(PAD_BYTES)]), np.uint8)
     return RawFrames(
         timestamp_ns=stamps_ns if host_time_ns is None else np.asarray(host_time_ns, np.int64),
         arbitration_id=np.frombuffer(array("I", [m.arbitration_id for m in messages]), np.uint32),
         flags=flags,
         dlc=dlc,
         length=length,
-        data=data,
+        payload=payload,
+        offset=packed_starts(length),
         bus=np.zeros(n, np.uint16),
         bus_names=[bus_name],
         device_timestamp_ns=None if host_time_ns is None else stamps_ns,
@@ -95,10 +87,9 @@ def messages_from_frames(frames: RawFrames, message_type: type[can.Message] = ca
     if channels is None:
         names = frames.bus_names or [""]
         channels = [names[b] for b in frames.bus.tolist()]
-    width = frames.data.shape[1]
-    blob = frames.data.tobytes()
+    blob = frames.packed().tobytes()
     datas = [bytearray(blob[start:start + n]) for start, n in zip(
-        (np.arange(len(frames)) * width).tolist(), frames.length.tolist(), strict=True)]
+        packed_starts(frames.length).tolist(), frames.length.tolist(), strict=True)]
     new = message_type.__new__
     out = []
     append = out.append

@@ -153,18 +153,7 @@ def encode_block(frames: RawFrames, first_sequence: int) -> bytes:
     ts = frames.timestamp_ns.astype(np.int64, copy=False)
     deltas = np.diff(ts, prepend=ts[:1]) if n else ts
     length = frames.length.astype(np.uint8, copy=False)
-    width = frames.data.shape[1] if frames.data.ndim == 2 else 0
-    if n and width and int(length.min()) == width:
-        payload = np.ascontiguousarray(frames.data[:, :width]).tobytes()
-    elif n and width:  # gather each frame's first length[i] bytes: cost ~ payload bytes
-        lengths = length.astype(np.int64)
-        total = int(lengths.sum())
-        row_start = np.repeat(np.arange(n, dtype=np.int64) * width - (np.cumsum(lengths) - lengths),
-                              lengths)
-        flat = np.ascontiguousarray(frames.data).reshape(-1)
-        payload = flat[row_start + np.arange(total, dtype=np.int64)].tobytes()
-    else:
-        payload = b""
+    payload = frames.packed().tobytes()
     block = RawCanBlock(
         bus=frames.bus_names[0] if frames.bus_names else "",
         first_sequence=first_sequence,

@@ -118,6 +118,7 @@ class RecordingProcess:
 
     # -- the RotatingRecording interface ---------------------------------------------------
     def write(self, bus: str, frames: RawFrames, first_sequence: int) -> None:
+        frames = frames.compact()  # its own bytes only, not a shared buffer's
         columns = tuple(getattr(frames, k) for k in _COLUMNS)
         self._send(("write", bus, first_sequence, columns))
 

@@ -14,6 +14,7 @@ import numpy as np
 
 from rigval.acquisition.attachments import bus_dbcs, read_attachments, read_bus_dbcs
 from rigval.acquisition.mcap_chunks import ChunkRef
+from rigval.acquisition.payload_bytes import PAD_BYTES, packed_starts
 from rigval.acquisition.raw_frames import RawFrames
 from rigval.acquisition.recording_format import DecodedBlock, check_columns, parse_raw_block
 from rigval.acquisition.recording_index import (
@@ -122,7 +123,7 @@ def _joined_frames(blocks: list, bus_of_block: list[int], bus_names: list[str],
     column joined once."""
     counts = np.array([b.frame_count for b in blocks], np.int64)
     length = _joined(blocks, "length", np.uint8)
-    packed = _joined(blocks, "data", np.uint8)
+    packed = np.frombuffer(b"".join([b.data for b in blocks] + [bytes(PAD_BYTES)]), np.uint8)
     total = np.concatenate([[0], np.cumsum(length, dtype=np.int64)])
     edges = np.concatenate([[0], np.cumsum(counts)])
     if not np.array_equal(np.diff(total[edges]), [len(b.data) for b in blocks]):
@@ -169,7 +170,7 @@ class _Columns:
     flags: np.ndarray
     dlc: np.ndarray
     length: np.ndarray
-    packed: np.ndarray
+    packed: np.ndarray  # every frame's bytes, then PAD_BYTES zeros
     dev: np.ndarray | None
 
 
@@ -194,16 +195,15 @@ def frames_from_blocks(blocks: list[DecodedBlock], bus_names: list[str]) -> RawF
         flags=cat([b.flags for b in blocks], np.uint8),
         dlc=cat([b.dlc for b in blocks], np.uint8),
         length=cat([b.length for b in blocks], np.uint8),
-        packed=cat([b.packed_data for b in blocks], np.uint8), dev=dev)
+        packed=np.concatenate([b.packed_data for b in blocks] + [np.zeros(PAD_BYTES, np.uint8)]),
+        dev=dev)
     return _assemble(columns, bus_names)
 
 
 def _assemble(c: _Columns, bus_names: list[str]) -> RawFrames:
-    """RawFrames sorted by time from concatenated block columns.
-
-    Payload bytes are gathered straight into their sorted row, one length class at a time,
-    so the cost follows the payload bytes, not N x width.
-    """
+    """RawFrames sorted by time from concatenated block columns. The joined payload bytes
+    (`c.packed`) are the frames' buffer as they are: sorting moves
+    offsets, never bytes."""
     sizes = c.counts
     ts = np.cumsum(c.deltas, dtype=np.int64)
     if sizes.size:  # one cumsum over all blocks, then each block shifted to its first time
@@ -213,11 +213,10 @@ def _assemble(c: _Columns, bus_names: list[str]) -> RawFrames:
         rows = first_rows[keep]
         offsets[keep] = c.first_ts[keep] - ts[rows] + c.deltas[rows]
         ts += np.repeat(offsets, sizes)
-    n = ts.size
-    ids, flags, dlc, length, packed, dev = c.ids, c.flags, c.dlc, c.length, c.packed, c.dev
+    ids, flags, dlc, length, dev = c.ids, c.flags, c.dlc, c.length, c.dev
     bus = np.repeat(c.bus, sizes)
-    starts = np.cumsum(length, dtype=np.int64) - length  # of each frame's bytes in `packed`
-    if n > 1 and not bool((ts[1:] >= ts[:-1]).all()):
+    starts = packed_starts(length)  # of each frame's bytes in `packed`
+    if ts.size > 1 and not bool((ts[1:] >= ts[:-1]).all()):
         order = np.argsort(ts, kind="stable")
         ts, ids, flags, dlc, bus = ts[order], ids[order], flags[order], dlc[order], bus[order]
         length, starts = length[order], starts[order]
@@ -226,20 +225,4 @@ def _assemble(c: _Columns, bus_names: list[str]) -> RawFrames:
     else:  # already in time order: own writable copies, not views of the joined bytes
         ids, flags, dlc, length = ids.copy(), flags.copy(), dlc.copy(), length.copy()
         dev = None if dev is None else dev.copy()
-    counts = np.bincount(length, minlength=1)
-    width = int(np.flatnonzero(counts)[-1]) if n else 0
-    data = np.zeros((n, width), np.uint8)
-    words_per_row = width // 8 if width % 8 == 0 else 0
-    flat_words = data.reshape(-1).view("<u8") if words_per_row else None
-    unaligned = (np.ndarray(shape=(packed.size - 7,), dtype="<u8", buffer=packed, strides=(1,))
-                 if packed.size >= 8 else None)  # a uint64 starting at every byte
-    for size in (np.flatnonzero(counts[1:]) + 1).tolist():
-        rows = np.flatnonzero(length == size)
-        src_start = starts[rows]
-        if flat_words is not None and unaligned is not None and size % 8 == 0:
-            base = rows * words_per_row
-            for k in range(size // 8):  # whole 8-byte words: 1-D gathers and scatters
-                flat_words[base + k] = unaligned[src_start + 8 * k]
-        else:
-            data[rows, :size] = np.lib.stride_tricks.sliding_window_view(packed, size)[src_start]
-    return RawFrames(ts, ids, flags, dlc, length, data, bus, list(bus_names), dev)
+    return RawFrames(ts, ids, flags, dlc, length, c.packed, starts, bus, list(bus_names), dev)

@@ -15,6 +15,7 @@ import numpy as np
 from cantools.database.can import Database
 from cantools.database.can import Signal as DbcSignal
 
+from rigval.acquisition.payload_bytes import words_at
 from rigval.acquisition.raw_frames import FLAG_ERROR, FLAG_EXTENDED, FLAG_REMOTE, RawFrames
 from rigval.base.errors import RigvalError
 
@@ -234,44 +235,26 @@ def _decode_message(
     return DecodedMessage(codec.name, timestamp_ns, values, present_of, truncated)
 
 
-def _matrix_words(data: np.ndarray) -> np.ndarray:
-    """(N, W) zero-padded payload bytes as (N, ceil(W/8)) little-endian uint64 words."""
-    n, width = data.shape
-    if width % 8 or not data.flags.c_contiguous or width == 0:
-        padded = np.zeros((n, max(8, -(-width // 8) * 8)), np.uint8)
-        padded[:, :width] = data
-        data = padded
-    return data.view("<u8")
-
-
-def _words_from_matrix(words: np.ndarray, idx: np.ndarray, n_words: int) -> np.ndarray:
-    have = min(n_words, words.shape[1])
-    sel = words[idx, :have]
-    if have < n_words:
-        sel = np.concatenate([sel, np.zeros((idx.size, n_words - have), np.uint64)], axis=1)
-    return sel
-
-
 def _frame_keys(arbitration_id: np.ndarray, flags: np.ndarray, keep: np.ndarray) -> np.ndarray:
     keys = arbitration_id.astype(np.uint32) | ((flags & FLAG_EXTENDED).astype(np.uint32) << 31)
     return np.where(keep, keys, np.uint32(0x7FFFFFFF))  # no 29-bit id reaches this key
 
 
-def _decode_all(
-    db: Database, timestamp_ns: np.ndarray, keys: np.ndarray, lengths: np.ndarray, words_of,
-    truncation_only: bool = False
-) -> dict[str, DecodedMessage]:
+def _decode_all(db: Database, frames: RawFrames, keys: np.ndarray, truncation_only: bool = False
+                ) -> dict[str, DecodedMessage]:
+    """Each DBC message of `db` decoded from the frames whose key is its key."""
     out = {}
     for codec in _compile_database(db):
         idx = np.flatnonzero(keys == codec.key)
-        if idx.size == 0 or (truncation_only and not (lengths[idx] < codec.n_bytes).any()):
+        lengths = frames.length[idx]
+        if idx.size == 0 or (truncation_only and not (lengths < codec.n_bytes).any()):
             continue
-        ts = timestamp_ns[idx]
+        ts = frames.timestamp_ns[idx]
         if ts.size > 1 and not bool((ts[1:] >= ts[:-1]).all()):
             order = np.argsort(ts, kind="stable")
-            idx, ts = idx[order], ts[order]
-        out[codec.name] = _decode_message(codec, ts, words_of(idx, codec.n_words), lengths[idx],
-                                          truncation_only)
+            idx, ts, lengths = idx[order], ts[order], lengths[order]
+        words = words_at(frames.payload, frames.offset[idx], lengths, codec.n_words)
+        out[codec.name] = _decode_message(codec, ts, words, lengths, truncation_only)
     return out
 
 
@@ -290,15 +273,8 @@ def _decode_frames(frames: RawFrames, db: Database, bus: str | None, truncation_
         if bus not in frames.bus_names:
             raise RigvalError(f"no bus {bus!r} in the recording (has {frames.bus_names})")
         keep &= frames.bus == frames.bus_names.index(bus)
-    words = _matrix_words(frames.data)
-    return _decode_all(
-        db,
-        frames.timestamp_ns,
-        _frame_keys(frames.arbitration_id, frames.flags, keep),
-        frames.length,
-        lambda idx, n_words: _words_from_matrix(words, idx, n_words),
-        truncation_only,
-    )
+    keys = _frame_keys(frames.arbitration_id, frames.flags, keep)
+    return _decode_all(db, frames, keys, truncation_only)
 
 
 def message_keys(db: Database) -> dict[int, str]:

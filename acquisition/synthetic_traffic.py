@@ -35,7 +35,7 @@ def rig_frames(db: Database, duration_s: float, start_ns: int = 1_765_000_000_00
             payload[:, :message.length] = _encode_series(message, n, rng)
             flags = (FLAG_EXTENDED if message.is_extended_frame else 0) | (
                 FLAG_FD | FLAG_BRS if message.is_fd else 0)
-            parts.append(RawFrames(
+            parts.append(RawFrames.from_matrix(
                 t, np.full(n, message.frame_id, np.uint32), np.full(n, flags, np.uint8),
                 np.full(n, _dlc_of(message.length), np.uint8),
                 np.full(n, message.length, np.uint8), payload, np.full(n, b, np.uint16),

@@ -44,7 +44,7 @@ def rig_traffic(duration_s: float = DURATION_S, seed: int = 0) -> RawFrames:
     order = np.argsort(t, kind="stable")
     n = t.size
     length = np.concatenate([np.full(p[0].size, p[3], np.uint8) for p in parts])[order]
-    return RawFrames(
+    return RawFrames.from_matrix(
         timestamp_ns=(1_700_000_000_000_000_000 + t[order] * 1e9).astype(np.int64),
         arbitration_id=np.concatenate([np.full(p[0].size, p[1], np.uint32) for p in parts])[order],
         flags=np.concatenate([np.full(p[0].size, p[2], np.uint8) for p in parts])[order],

@@ -167,15 +167,13 @@ class _MessageSource:
         payload = encode_columns(self.message, physical, k.size)
         keep = ~(self.lost.random(k.size) < config.lost_frame_probability)
         n = int(keep.sum())
-        data = np.zeros((n, traffic.width), np.uint8)
-        data[:, :payload.shape[1]] = payload[keep]
         length = self.message.length
-        frames = RawFrames(
+        frames = RawFrames.from_matrix(
             timestamp_ns=traffic.start_ns + np.round(tau[keep] * 1e9).astype(np.int64),
             arbitration_id=np.full(n, self.message.frame_id, np.uint32),
             flags=np.full(n, self.flags, np.uint8),
             dlc=np.full(n, np.searchsorted(FD_DLC_TO_LEN, length), np.uint8),
-            length=np.full(n, length, np.uint8), data=data,
+            length=np.full(n, length, np.uint8), data=payload[keep],
             bus=np.full(n, self.bus, np.uint16), bus_names=traffic.bus_names)
         return _Rows(np.full(n, self.part), k[keep], frames)
 
@@ -212,11 +210,11 @@ class _ErrorSource:
         index = np.arange(self.next_index, self.next_index + n)
         self.next_index += n
         traffic = self.traffic
-        frames = RawFrames(
+        frames = RawFrames.from_matrix(
             timestamp_ns=traffic.start_ns + np.round(tau * 1e9).astype(np.int64),
             arbitration_id=np.zeros(n, np.uint32), flags=np.full(n, FLAG_ERROR, np.uint8),
             dlc=np.zeros(n, np.uint8), length=np.zeros(n, np.uint8),
-            data=np.zeros((n, traffic.width), np.uint8),
+            data=np.zeros((n, 0), np.uint8),
             bus=(index % len(traffic.bus_names)).astype(np.uint16),
             bus_names=traffic.bus_names)
         return _Rows(np.full(n, self.part), index, frames)
@@ -240,7 +238,6 @@ class Traffic:
             raise RigvalError(f"message_buses: no message {unknown[0]!r} in the DBC")
         self.bus_names = (config.bus_names([m.name for m in self.messages])
                           if config.message_buses else [bus_name])
-        self.width = max((m.length for m in self.messages), default=0)
         sources = self._sources(None)
         errors = int(sources[-1].counts.sum())
         lost = sum(s.lost_frames() for s in sources[:-1])
@@ -300,10 +297,10 @@ class Traffic:
         return RawFrames.concat(parts) if parts else self._empty()
 
     def _empty(self) -> RawFrames:
-        return RawFrames(np.zeros(0, np.int64), np.zeros(0, np.uint32), np.zeros(0, np.uint8),
-                         np.zeros(0, np.uint8), np.zeros(0, np.uint8),
-                         np.zeros((0, self.width), np.uint8), np.zeros(0, np.uint16),
-                         list(self.bus_names))
+        return RawFrames.from_matrix(np.zeros(0, np.int64), np.zeros(0, np.uint32),
+                                     np.zeros(0, np.uint8), np.zeros(0, np.uint8),
+                                     np.zeros(0, np.uint8), np.zeros((0, 0), np.uint8),
+                                     np.zeros(0, np.uint16), list(self.bus_names))
 
 
 def generate_traffic(plant: Plant, db: Database, config: RigConfig, start_ns: int,

@@ -55,7 +55,7 @@ def random_frames(n: int, *, seed: int = 0, fd: bool = True, remote: bool = True
     if device:  # drawn last: the other columns do not depend on it
         dev = 3_600_000_000_123 + np.cumsum(rng.integers(1, 2 * step_ns, n)).astype(np.int64)
         dev[rng.random(n) < 0.1] = -1
-    return RawFrames(ts, ids.astype(np.uint32), flags, dlc, length, data, bus, list(buses), dev)
+    return RawFrames.from_matrix(ts, ids.astype(np.uint32), flags, dlc, length, data, bus, list(buses), dev)
 
 
 def assert_frames_equal(got: RawFrames, want: RawFrames, timestamp_tolerance_ns: int = 0,

@@ -84,7 +84,7 @@ def supplier_frames(omit_messages: tuple[str, ...] = ()) -> RawFrames:
     ts = np.concatenate([r[0] for r in rows])
     order = np.argsort(ts, kind="stable")
     n = ts.size
-    return RawFrames(ts[order], np.concatenate([r[1] for r in rows])[order],
+    return RawFrames.from_matrix(ts[order], np.concatenate([r[1] for r in rows])[order],
                      np.zeros(n, np.uint8), np.full(n, 8, np.uint8), np.full(n, 8, np.uint8),
                      np.concatenate([r[2] for r in rows])[order], np.zeros(n, np.uint16),
                      ["can0"])

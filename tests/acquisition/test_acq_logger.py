@@ -365,7 +365,7 @@ def test_cli_log_info_recover_end_to_end(tmp_path, capsys):
 def _periodic_frames(n: int, period_ns: int, length: int, flags: int, bus: str) -> RawFrames:
     """`n` frames of `length` bytes every `period_ns`, from 2026-01-01 on."""
     ts = 1_767_225_600_000_000_000 + period_ns * np.arange(n, dtype=np.int64)
-    return RawFrames(ts, np.full(n, 0x100, np.uint32), np.full(n, flags, np.uint8),
+    return RawFrames.from_matrix(ts, np.full(n, 0x100, np.uint32), np.full(n, flags, np.uint8),
                      np.full(n, 15 if length > 8 else length, np.uint8),
                      np.full(n, length, np.uint8), np.zeros((n, length), np.uint8),
                      np.zeros(n, np.uint16), [bus])

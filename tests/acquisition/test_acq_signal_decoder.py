@@ -32,7 +32,7 @@ def _message_frames(message, data: np.ndarray, length: np.ndarray | None = None)
     n = data.shape[0]
     length = np.full(n, data.shape[1], np.uint8) if length is None else length.astype(np.uint8)
     flags = (FLAG_EXTENDED if message.is_extended_frame else 0) | (FLAG_FD if message.is_fd else 0)
-    return RawFrames(
+    return RawFrames.from_matrix(
         timestamp_ns=START_NS + np.arange(n, dtype=np.int64) * 1000,
         arbitration_id=np.full(n, message.frame_id, np.uint32),
         flags=np.full(n, flags, np.uint8),

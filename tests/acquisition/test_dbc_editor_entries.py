@@ -87,7 +87,7 @@ def test_import_no_strict_warns_once_decodes_and_keeps_the_dbc_text(tmp_path, ca
     data[:, 0] = np.arange(n)  # Speed raw low byte
     data[:, 2] = np.arange(n) % 2  # Mode
     lengths = np.full(n, 8, np.uint8)
-    frames = RawFrames(1_767_261_600_000_000_000 + np.arange(n, dtype=np.int64) * 10_000_000,
+    frames = RawFrames.from_matrix(1_767_261_600_000_000_000 + np.arange(n, dtype=np.int64) * 10_000_000,
                        np.full(n, 256, np.uint32), np.zeros(n, np.uint8), lengths.copy(), lengths,
                        data, np.zeros(n, np.uint16), ["can0"], None)
     out, err = import_strict_then_lenient(tmp_path, capsys, frames, EDITOR_DBC)

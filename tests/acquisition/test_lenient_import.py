@@ -60,7 +60,7 @@ def _frames(rows: list[tuple[int, bytes]], extended: set[int] = frozenset()) -> 
         data[i, :len(payload)] = np.frombuffer(payload, np.uint8)
     lengths = np.array([len(d) for _, d in rows], np.uint8)
     flags = np.array([FLAG_EXTENDED if i in extended else 0 for i in range(n)], np.uint8)
-    return RawFrames(START_NS + np.arange(n, dtype=np.int64) * 1_000_000,
+    return RawFrames.from_matrix(START_NS + np.arange(n, dtype=np.int64) * 1_000_000,
                      np.array([i for i, _ in rows], np.uint32), flags, lengths.copy(), lengths,
                      data, np.zeros(n, np.uint16), ["can0"], None)
 

@@ -43,7 +43,7 @@ def _frames(intervals_ns: list[np.ndarray], names: tuple[str, ...]) -> RawFrames
     flags = (np.where(ext, FLAG_EXTENDED, 0) | np.where(k % 50 == 0, FLAG_ERROR, 0)).astype(
         np.uint8)
     length = np.full(n, 8, np.uint8)
-    return RawFrames(ts, ids, flags, length.copy(), length, np.zeros((n, 8), np.uint8), bus,
+    return RawFrames.from_matrix(ts, ids, flags, length.copy(), length, np.zeros((n, 8), np.uint8), bus,
                      list(names))
 
 

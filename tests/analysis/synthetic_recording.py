@@ -84,7 +84,7 @@ def build_frames(
     )
     data = np.concatenate([p[2] for p in parts])
     n = ts.size
-    return RawFrames(
+    return RawFrames.from_matrix(
         timestamp_ns=ts[order],
         arbitration_id=ids[order],
         flags=flags[order],

@@ -60,7 +60,7 @@ def _frames_for(db, n_per_message: int, seed: int, truncate: bool = False) -> Ra
         parts = [np.broadcast_to(r[k], (n_per_message,) + np.shape(r[k])[1:]) for r in rows]
         return np.concatenate(parts)[order]
 
-    return RawFrames(
+    return RawFrames.from_matrix(
         timestamp_ns=np.arange(n, dtype=np.int64) * 1000 + 1_700_000_000_000_000_000,
         arbitration_id=np.concatenate([np.full(n_per_message, r[0], np.uint32) for r in rows])[
             order
@@ -216,7 +216,7 @@ def _out_of_order(frames: RawFrames, block: int) -> RawFrames:
     for k, lo in enumerate(starts):
         ts[lo:lo + block] += shift[k]
     ts -= ts % 2000  # pairs of equal times
-    return RawFrames(ts, frames.arbitration_id, frames.flags, frames.dlc, frames.length,
+    return RawFrames.from_matrix(ts, frames.arbitration_id, frames.flags, frames.dlc, frames.length,
                      frames.data, frames.bus, frames.bus_names)
 
 

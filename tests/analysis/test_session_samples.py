@@ -73,7 +73,7 @@ def test_a_block_with_a_frame_before_its_time_is_one_line(tmp_path):
     frames = random_frames(400, seed=3)
     ts = frames.timestamp_ns.copy()
     ts[250:] -= ts[250] - ts[10]  # the second block starts inside the first one's frames
-    backwards = RawFrames(ts, frames.arbitration_id, frames.flags, frames.dlc, frames.length,
+    backwards = RawFrames.from_matrix(ts, frames.arbitration_id, frames.flags, frames.dlc, frames.length,
                           frames.data, frames.bus, frames.bus_names)
     path = tmp_path / "back.mcap"
     with RecordingWriter(path) as w:
@@ -188,7 +188,7 @@ def test_a_slice_joins_small_parts_and_passes_a_large_one_uncopied():
 
 def _frames(ts: list[int], ident: int) -> RawFrames:
     n = len(ts)
-    return RawFrames(np.array(ts, np.int64), np.full(n, ident, np.uint32), np.zeros(n, np.uint8),
+    return RawFrames.from_matrix(np.array(ts, np.int64), np.full(n, ident, np.uint32), np.zeros(n, np.uint8),
                      np.full(n, 8, np.uint8), np.full(n, 8, np.uint8), np.zeros((n, 8), np.uint8),
                      np.zeros(n, np.uint16), ["can0"])
 
