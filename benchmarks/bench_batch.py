@@ -8,7 +8,9 @@ Each cluster (rigval.analysis.batch.local_cluster, the one `rigval batch` starts
 warmed (imports done, compiled code loaded) before the clock starts; `speedup` is the ratio of the best batch wall
 times of alternating runs, `end_to_end_*_s` (and `end_to_end_speedup`) include starting the
 cluster. `machine_2proc_speedup` (2 pure-Python processes vs 1, measured before and after)
-shows how much parallelism the shared machine offered meanwhile: the ceiling for `speedup`.
+shows how much parallelism the shared machine offered meanwhile, and `one_worker_cores_busy`
+(the one worker's CPU seconds over its wall time) how much of it one worker already used: a
+worker that keeps 1.2 of 2 cores busy leaves a second one at most 2 / 1.2 = 1.67x.
 """
 
 import logging
@@ -66,6 +68,14 @@ def _warm(dask_worker=None) -> None:
     load_compiled()
 
 
+def _cpu_s(dask_worker=None) -> float:
+    """CPU seconds of this worker process so far, all its threads."""
+    import resource
+
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return usage.ru_utime + usage.ru_stime
+
+
 def machine_speedup(n: int = 8_000_000) -> float:
     """What 2 processes gain over 1 on pure-Python work right now: the parallelism the shared
     machine actually offers, the ceiling for `speedup`."""
@@ -83,8 +93,9 @@ def machine_speedup(n: int = 8_000_000) -> float:
     return serial / (time.perf_counter() - t0)
 
 
-def _timed_batch(paths, analyze, out: Path, workers: int) -> tuple[float, float]:
-    """(batch wall time on a warm cluster, end-to-end time including cluster start)."""
+def _timed_batch(paths, analyze, out: Path, workers: int) -> tuple[float, float, float]:
+    """(batch wall time on a warm cluster, end-to-end time including cluster start, CPU
+    seconds the workers spent in the batch)."""
     from distributed import Client
 
     from rigval.analysis.batch import local_cluster, run_batch
@@ -92,15 +103,17 @@ def _timed_batch(paths, analyze, out: Path, workers: int) -> tuple[float, float]
     t0 = time.perf_counter()
     with local_cluster(workers) as cluster, Client(cluster) as client:
         client.run(_warm)
+        cpu0 = sum(client.run(_cpu_s).values())
         t1 = time.perf_counter()
         outcome = run_batch(
             paths, out, scheduler=cluster.scheduler_address, analyze=analyze, progress=False
         )
         t2 = time.perf_counter()
+        cpu = sum(client.run(_cpu_s).values()) - cpu0
     errors = [s.row for s in outcome.sessions if s.row["status"] == "ERROR"]
     if errors:
         raise RuntimeError(f"batch benchmark: {errors[0]['session']}: {errors[0]['error']}")
-    return t2 - t1, t2 - t0
+    return t2 - t1, t2 - t0, cpu
 
 
 def run() -> dict:
@@ -118,8 +131,8 @@ def run() -> dict:
                     _timed_batch(paths, analyze, tmp / f"out{workers}-{i}", workers)
                 )
         ceiling.append(machine_speedup())
-        one, one_e2e = min(runs[1])
-        two, two_e2e = min(runs[2])
+        one, one_e2e, one_cpu = min(runs[1])
+        two, two_e2e, _ = min(runs[2])
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     speedup = one / two
@@ -130,6 +143,9 @@ def run() -> dict:
         "two_workers_s": round(two, 2),
         "speedup": round(speedup, 2),
         "machine_2proc_speedup": round(sum(ceiling) / len(ceiling), 2),
+        # a session's work runs partly in threads (the read-ahead, Rerun's encoder): the
+        # cores one worker already keeps busy lower what a second worker can add
+        "one_worker_cores_busy": round(one_cpu / one, 2),
         "end_to_end_one_worker_s": round(one_e2e, 2),
         "end_to_end_two_workers_s": round(two_e2e, 2),
         "end_to_end_speedup": round(one_e2e / two_e2e, 2),
