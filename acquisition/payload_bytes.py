@@ -20,19 +20,34 @@ def byte_words(buffer: np.ndarray) -> np.ndarray | None:
     return np.ndarray((buffer.size - 7,), "<u8", buffer, strides=(1,))
 
 
+def _word_index(buffer: np.ndarray, starts: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """A uint64 view of `buffer`, the index in it of the word at each of `starts` and the
+    index step of 8 bytes: aligned words (2-3x faster to gather and scatter) when the buffer
+    and every start allow, else the view at every byte."""
+    buffer = np.ascontiguousarray(buffer, np.uint8)
+    words = buffer[:buffer.size // 8 * 8].view("<u8")
+    if words.flags.aligned and not (starts & 7).any():
+        return words, starts >> 3, 1
+    return byte_words(buffer), starts, 8
+
+
 def copy_rows(src: np.ndarray, src_start: np.ndarray, dst: np.ndarray,
               dst_start: np.ndarray, length: np.ndarray) -> None:
     """Copy each row's `length[i]` bytes from `src[src_start[i]:]` to `dst[dst_start[i]:]`
     (1-D uint8; `dst` contiguous and writable, rows disjoint in it)."""
     counts = np.bincount(length, minlength=1)
-    sizes = (np.flatnonzero(counts[1:]) + 1).tolist()
-    src_words, dst_words = byte_words(src), byte_words(dst)
-    for size in sizes:
+    for size in (np.flatnonzero(counts[1:]) + 1).tolist():
         rows = slice(None) if counts[size] == length.size else np.flatnonzero(length == size)
-        s, d = src_start[rows].astype(np.int64), dst_start[rows].astype(np.int64)
+        s = src_start[rows].astype(np.int64, copy=False)
+        d = dst_start[rows].astype(np.int64, copy=False)
         whole = size // 8
-        for k in range(whole):
-            dst_words[d + 8 * k] = src_words[s + 8 * k]
+        if whole:  # all the whole words of a row in one gather and one scatter
+            src_words, si, s_step = _word_index(src, s)
+            dst_words, di, d_step = _word_index(dst, d)
+            if whole > 1:
+                k = np.arange(whole)
+                si, di = si[:, None] + s_step * k, di[:, None] + d_step * k
+            dst_words[di] = src_words[si]
         for j in range(8 * whole, size):
             dst[d + j] = src[s + j]
 
@@ -51,19 +66,12 @@ def words_at(payload: np.ndarray, offsets: np.ndarray, lengths: np.ndarray,
     need = int(offsets.max()) + 8 * n_words
     if payload.size < need:  # a buffer without the pad: read from a padded copy
         payload = np.concatenate([payload, np.zeros(need - payload.size, np.uint8)])
-    starts = offsets.astype(np.int64, copy=False)
-    step, view = 8, None
-    if payload.ctypes.data % 8 == 0 and not (starts & 7).any():  # aligned words gather faster
-        step, view, starts = 1, payload[:payload.size // 8 * 8].view("<u8"), starts >> 3
-    view = byte_words(payload) if view is None else view
-    out = np.empty((offsets.size, n_words), np.uint64) if n_words > 1 else None
+    view, starts, step = _word_index(payload, offsets.astype(np.int64, copy=False))
+    k = np.arange(n_words)
+    out = view[starts[:, None] + step * k] if n_words > 1 else view[starts][:, None]
     shortest, longest = int(lengths.min()), int(lengths.max())
-    for k in range(n_words):
-        word = view[starts + step * k if k else starts]
-        if shortest < 8 * (k + 1):  # some frame ends inside (or before) this word
-            word &= (_LOW_BYTES[min(max(shortest - 8 * k, 0), 8)] if shortest == longest else
-                     _LOW_BYTES[np.clip(lengths.astype(np.int64) - 8 * k, 0, 8)])
-        if out is None:
-            return word[:, None]
-        out[:, k] = word
+    if shortest < 8 * n_words:  # some frame ends before its last word: zero what follows
+        valid = np.clip((shortest if shortest == longest else
+                         lengths.astype(np.int64)[:, None]) - 8 * k, 0, 8)
+        out &= _LOW_BYTES[valid]
     return out

@@ -156,19 +156,37 @@ def _row_fields() -> list[Field]:
 
 def _joined_payloads(parts: Sequence[RawFrames]) -> tuple[np.ndarray, np.ndarray]:
     """One payload buffer (ending in PAD_BYTES zeros) and the offsets into it of the frames
-    of `parts`, one after another."""
-    buffers, offsets, base = [], [], 0
-    for part in parts:
-        if not len(part):
-            continue
-        lo = int(part.offset.min())
-        hi = int((part.offset + part.length).max())
-        if hi - lo <= 2 * int(part.length.sum(dtype=np.int64)) + PAD_BYTES:
-            buffer, offset = part.payload[lo:hi], part.offset - lo
-        else:
-            buffer, offset = part.packed(), packed_starts(part.length)
+    of `parts`, one after another. Parts sharing a buffer (rows taken from one chunk) copy
+    the span of it their frames use once, unless that span is mostly other frames' bytes:
+    those parts' frames are packed instead. Spans start at 8-byte boundaries, so aligned
+    offsets stay aligned (the decoder's faster gather)."""
+    shared: dict[int, list[int]] = {}
+    for i, part in enumerate(parts):
+        if len(part):
+            shared.setdefault(id(part.payload), []).append(i)
+    buffers: list[np.ndarray] = []
+    offsets = [np.zeros(0, np.int64)] * len(parts)
+    base = 0  # bytes in `buffers` so far, kept a multiple of 8
+
+    def add(buffer: np.ndarray) -> None:
+        nonlocal base
         buffers.append(buffer)
-        offsets.append(offset.astype(np.int64) + base)
         base += buffer.size
+        if base % 8:
+            buffers.append(np.zeros(8 - base % 8, np.uint8))
+            base += 8 - base % 8
+
+    for members in shared.values():
+        group = [parts[i] for i in members]
+        lo = min(int(p.offset.min()) for p in group) // 8 * 8
+        hi = max(int((p.offset + p.length).max()) for p in group)
+        if hi - lo <= 2 * sum(int(p.length.sum(dtype=np.int64)) for p in group) + PAD_BYTES:
+            for i, p in zip(members, group, strict=True):
+                offsets[i] = p.offset - lo + base
+            add(group[0].payload[lo:hi])
+        else:
+            for i, p in zip(members, group, strict=True):
+                offsets[i] = packed_starts(p.length) + base
+                add(p.packed())
     buffers.append(np.zeros(PAD_BYTES, np.uint8))
-    return np.concatenate(buffers), np.concatenate(offsets or [np.zeros(0, np.int64)])
+    return np.concatenate(buffers), np.concatenate(offsets)

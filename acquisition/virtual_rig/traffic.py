@@ -284,8 +284,8 @@ class Traffic:
                 cut = (order.size if final else int(np.searchsorted(
                     ts[order], self.start_ns + round(edge_s * 1e9), side="left")))
                 held = [merged.take(order[cut:])] if cut < order.size else []
-                if cut:
-                    yield merged.frames.take(order[:cut])
+                if cut:  # bytes in time order too: a block of the window is a view of them
+                    yield merged.frames.take(order[:cut]).compact()
             if final:
                 return
             w += 1

@@ -12,21 +12,25 @@ from rigval.acquisition.payload_bytes import copy_rows, packed_starts, words_at
 from rigval.acquisition.raw_frames import FD_DLC_TO_LEN, RawFrames
 
 BUDGETS = [pytest.param(60, id="quick"), pytest.param(2000, id="many", marks=pytest.mark.fuzz)]
-LENGTHS = st.lists(st.sampled_from(sorted(set(range(9)) | set(FD_DLC_TO_LEN.tolist()))),
-                   min_size=0, max_size=60)
+SIZES = sorted(set(range(9)) | set(FD_DLC_TO_LEN.tolist()))
+ALIGNED_SIZES = [n for n in SIZES if n % 8 == 0]
 
 
 @st.composite
 def layouts(draw):
     """(frame bytes, buffer, offsets): the frames placed in a buffer in a drawn order, with
-    drawn gaps of junk between them, a drawn lead (unaligned starts) and maybe no pad."""
-    lengths = draw(LENGTHS)
+    drawn gaps of junk between them, a drawn lead (unaligned starts) and maybe no pad; or
+    all of them whole 8-byte words (the kernels' aligned path)."""
+    aligned = draw(st.booleans())
+    lengths = draw(st.lists(st.sampled_from(ALIGNED_SIZES if aligned else SIZES), max_size=60))
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    unit = 8 if aligned else 1
     frames = [rng.integers(0, 256, n, dtype=np.uint8) for n in lengths]
     order = rng.permutation(len(frames)) if draw(st.booleans()) else np.arange(len(frames))
-    gaps = rng.integers(0, 9, len(frames)) if draw(st.booleans()) else np.zeros(len(frames), int)
-    parts, offsets, at = [rng.integers(0, 256, draw(st.integers(0, 7)), dtype=np.uint8)], {}, 0
-    at = parts[0].size
+    gaps = unit * (rng.integers(0, 9, len(frames)) if draw(st.booleans())
+                   else np.zeros(len(frames), int))
+    parts = [rng.integers(0, 256, 0 if aligned else draw(st.integers(0, 7)), dtype=np.uint8)]
+    offsets, at = {}, parts[0].size
     for i, gap in zip(order.tolist(), gaps.tolist(), strict=True):
         parts.append(rng.integers(0, 256, gap, dtype=np.uint8))
         offsets[i] = at + gap
