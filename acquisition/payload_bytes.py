@@ -11,7 +11,7 @@ PAD_BYTES = 64  # zero bytes a buffer built by rigval ends with: an 8-byte word 
 _LOW_BYTES = np.array([(1 << (8 * k)) - 1 for k in range(8)] + [2**64 - 1], np.uint64)
 
 
-def byte_words(buffer: np.ndarray) -> np.ndarray | None:
+def _byte_words(buffer: np.ndarray) -> np.ndarray | None:
     """A little-endian uint64 view starting at every byte of `buffer` (writable if it is),
     or None when it holds fewer than 8 bytes."""
     buffer = np.ascontiguousarray(buffer, np.uint8)
@@ -28,7 +28,7 @@ def _word_index(buffer: np.ndarray, starts: np.ndarray) -> tuple[np.ndarray, np.
     words = buffer[:buffer.size // 8 * 8].view("<u8")
     if words.flags.aligned and not (starts & 7).any():
         return words, starts >> 3, 1
-    return byte_words(buffer), starts, 8
+    return _byte_words(buffer), starts, 8
 
 
 def copy_rows(src: np.ndarray, src_start: np.ndarray, dst: np.ndarray,

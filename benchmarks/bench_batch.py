@@ -45,7 +45,7 @@ def _inputs(tmp: Path):
             for rec in recordings:
                 paths.append(tmp / "in" / f"{rec.stem}-{copy}.mcap")
                 shutil.copyfile(rec, paths[-1])
-        return paths, None, f"{len(recordings)} fixture recordings, each twice", 1
+        return paths, None, f"{len(recordings)} fixture recordings, each twice", REPEATS
     if str(ROOT) not in sys.path:
         sys.path.insert(0, str(ROOT))  # workers inherit sys.path and import the fake from tests/
     from tests.analysis.reports.fake_batch import fake_analyze, write_inputs
