@@ -19,7 +19,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
-from scipy import stats
 
 from rigval.sims.paper import PAPER_RANGE_KM
 
@@ -57,6 +56,7 @@ def with_kpis(summary: pd.DataFrame) -> pd.DataFrame:
 
 def t_half_width(se: np.ndarray, df: np.ndarray) -> np.ndarray:
     """Half-width t(CONFIDENCE, df) * se of a Student-t interval (arrays); NaN where df <= 0."""
+    from scipy import stats  # ~0.6 s: only the summary's statistics use it
     df = np.asarray(df, dtype=np.float64)
     with np.errstate(invalid="ignore"):
         return stats.t.ppf(0.5 + CONFIDENCE / 2, np.where(df > 0, df, np.nan)) * se
@@ -92,6 +92,7 @@ def gains(
     (Welch-Satterthwaite interval of the difference, in % of baseline_mean), p_value
     (Welch's t-test). Empty without the factor among `by` or without a baseline group.
     """
+    from scipy import stats  # ~0.6 s: only the summary's statistics use it
     cols = ["kpi", "n", "mean", "std"]
     if factor not in by:
         return pd.DataFrame()
@@ -159,6 +160,7 @@ def trends(frame: pd.DataFrame, by: Sequence[str], kpis: Sequence[str] = KPIS) -
     """Per group and KPI the least-squares slope over the group's sessions in the frame's
     order (the caller sorts by start time), in KPI units per session, its correlation r
     and the slope's two-sided p-value (n >= 3)."""
+    from scipy import stats  # ~0.6 s: only the summary's statistics use it
     ranked = frame.assign(_rank=frame.groupby(list(by), dropna=False).cumcount().astype(float))
     long = ranked.melt(id_vars=[*by, "_rank"], value_vars=list(kpis), var_name="kpi")
     long = long.dropna(subset=["value"])

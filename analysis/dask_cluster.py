@@ -48,6 +48,7 @@ def local_cluster(workers: int):
             processes=True,
             host="127.0.0.1",
             dashboard_address=None,
+            preload=["rigval.base.deferred_imports"],  # no asammdf, sympy (~2 s) per worker
         )
 
 

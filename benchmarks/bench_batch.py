@@ -56,10 +56,13 @@ def _inputs(tmp: Path):
 
 
 def _warm(dask_worker=None) -> None:
-    """A worker's start-up, before the clock: the report modules imported, the compiled
-    code (numba's set-up and cache) loaded."""
+    """A worker's start-up, before the clock: the batch module its tasks run from (their
+    first unpickling imports it, ~2 s) and the report modules imported, the compiled code
+    (numba's set-up and cache) loaded."""
     import rerun  # noqa: F401
 
+    import rigval.analysis.batch  # noqa: F401
+    import rigval.analysis.pipeline  # noqa: F401
     import rigval.analysis.reports.html_report  # noqa: F401
     import rigval.analysis.reports.plots  # noqa: F401
     import rigval.analysis.reports.rrd_report  # noqa: F401

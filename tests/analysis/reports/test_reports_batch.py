@@ -122,3 +122,24 @@ def test_batch_on_local_cluster(tmp_path, dask_scheduler):
     assert set(suites) == {"good", "bad_rmsse", "broken"}
     assert suites["bad_rmsse"].get("failures") == "1" and suites["broken"].get("errors") == "1"
     assert root.get("tests") == "5"
+
+
+def _heavy_after_batch_import() -> dict[str, bool]:
+    """On a worker: which heavy libraries importing the batch module (what unpickling a
+    batch task does) leaves loaded."""
+    import sys
+
+    import rigval.analysis.batch  # noqa: F401
+
+    return {m: sys.modules.get(m) is not None for m in ("asammdf", "sympy", "scipy.stats")}
+
+
+def test_batch_workers_import_only_what_a_session_uses(dask_scheduler):
+    """The local cluster's workers defer imports as the CLI does (a preload): a batch task
+    brings in neither asammdf with sympy (~2 s per worker) nor scipy.stats (~0.6 s), which
+    only the caller's campaign summary uses."""
+    from distributed import Client
+
+    with Client(dask_scheduler) as client:
+        loaded = client.run(_heavy_after_batch_import)
+    assert list(loaded.values()) == [{"asammdf": False, "sympy": False, "scipy.stats": False}]
