@@ -5,8 +5,9 @@ the few bytes left over, so their cost follows the bytes moved, not frames x wid
 
 import numpy as np
 
-PAD_BYTES = 64  # zero bytes a buffer built by rigval ends with: an 8-byte word can be read
-# at any frame's start without a copy (a CAN FD frame is at most 64 bytes)
+PAD_BYTES = 64  # zero bytes the readers', the logger's and concat's buffers end with: an 8-byte
+# word can be read at any frame's start without a copy (a CAN FD frame is at most 64 bytes);
+# `words_at` reads a buffer without them (from_matrix's, compact's) from a padded copy
 
 _LOW_BYTES = np.array([(1 << (8 * k)) - 1 for k in range(8)] + [2**64 - 1], np.uint64)
 

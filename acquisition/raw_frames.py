@@ -60,7 +60,8 @@ class RawFrames:
                     bus: np.ndarray, bus_names: Sequence[str] = (),
                     device_timestamp_ns: np.ndarray | None = None) -> "RawFrames":
         """Frames whose bytes are the rows of an (N, W) zero-padded matrix (its first
-        `length[i]` bytes each), which becomes the payload buffer uncopied."""
+        `length[i]` bytes each), which becomes the payload buffer (uncopied if contiguous)
+        and `data` as given."""
         data = np.ascontiguousarray(data, np.uint8)
         n, width = data.shape
         if n and int(np.max(length)) > width:
@@ -76,7 +77,8 @@ class RawFrames:
 
     @cached_property
     def data(self) -> np.ndarray:
-        """uint8 (N, W) payload matrix, zero padded, W = the widest frame."""
+        """uint8 (N, W) payload matrix, zero padded, W = the widest frame (the matrix given
+        to `from_matrix`)."""
         n = len(self)
         width = int(self.length.max()) if n else 0
         out = np.zeros((n, width), np.uint8)

@@ -202,8 +202,7 @@ def frames_from_blocks(blocks: list[DecodedBlock], bus_names: list[str]) -> RawF
 
 def _assemble(c: _Columns, bus_names: list[str]) -> RawFrames:
     """RawFrames sorted by time from concatenated block columns. The joined payload bytes
-    (`c.packed`) are the frames' buffer as they are: sorting moves
-    offsets, never bytes."""
+    (`c.packed`) are the frames' buffer as they are: sorting moves offsets, never bytes."""
     sizes = c.counts
     ts = np.cumsum(c.deltas, dtype=np.int64)
     if sizes.size:  # one cumsum over all blocks, then each block shifted to its first time
